@@ -1,0 +1,24 @@
+//! Shared helpers of the benchmark binaries: timing and result files.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Median and minimum wall time in seconds of `reps` runs of `f`.
+pub fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
+    let mut times: Vec<f64> = (0..reps.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(f());
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(|a, b| a.total_cmp(b));
+    (times[times.len() / 2], times[0])
+}
+
+/// `bench/results/<name>.json` in the source tree.
+pub fn results_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("results")
+        .join(format!("{name}.json"))
+}

@@ -1,0 +1,120 @@
+//! The decomposed Value graph: nodes solved by one of three atomic Bellman
+//! equations, whose reach and avoid expressions combine propositions and
+//! child Values. Built by [`crate::valtr`]; rendered by [`render`].
+
+pub mod render;
+
+use crate::logic::{Arena, Fid};
+
+/// Index of a node; nodes are stored in topological order (children first;
+/// a loop group's members are contiguous).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct NodeId(pub u32);
+
+impl NodeId {
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+}
+
+impl std::fmt::Display for NodeId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "n{}", self.0)
+    }
+}
+
+/// The Bellman equation that solves a node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum NodeKind {
+    /// `V = min(q, V⁺)`: stay in `q` forever (greatest fixed point).
+    Avoid,
+    /// `V = max(r, min(q, V⁺))`: standard until (least fixed point).
+    ReachAvoid,
+    /// `V_i = min(max(r_i, V⁺_i), q)` with `r_i` reading the next member.
+    ReachAvoidLoop,
+}
+
+impl NodeKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            NodeKind::Avoid => "avoid",
+            NodeKind::ReachAvoid => "reach_avoid",
+            NodeKind::ReachAvoidLoop => "reach_avoid_loop",
+        }
+    }
+}
+
+/// A real-valued expression over propositions and node Values, evaluated
+/// at the current state (robustness algebra: `min`, `max`, constants).
+#[derive(Clone, Debug, PartialEq)]
+pub enum VExpr {
+    Const(f64),
+    /// A purely propositional formula's robustness.
+    Prop(Fid),
+    /// A node's Value at the current state.
+    Value(NodeId),
+    /// The best over actions of the expression at the next state.
+    Next(Box<VExpr>),
+    Min(Vec<VExpr>),
+    Max(Vec<VExpr>),
+}
+
+impl VExpr {
+    /// The nodes whose Values the expression reads, in order of first use.
+    pub fn values(&self, out: &mut Vec<NodeId>) {
+        match self {
+            VExpr::Const(_) | VExpr::Prop(_) => {}
+            VExpr::Value(n) => {
+                if !out.contains(n) {
+                    out.push(*n)
+                }
+            }
+            VExpr::Next(e) => e.values(out),
+            VExpr::Min(es) | VExpr::Max(es) => es.iter().for_each(|e| e.values(out)),
+        }
+    }
+}
+
+/// One Value function of the graph.
+#[derive(Clone, Debug)]
+pub struct DvgNode {
+    pub id: NodeId,
+    pub kind: NodeKind,
+    /// The obligations this node's Value is the Value of.
+    pub formula: Fid,
+    /// Target expression (`None` for Avoid nodes).
+    pub reach: Option<VExpr>,
+    /// Constraint expression.
+    pub avoid: VExpr,
+    /// Nodes read by `reach` and `avoid` (other than the node itself).
+    pub children: Vec<NodeId>,
+    /// For loop members: the group index and the member read by `reach`.
+    pub loop_group: Option<usize>,
+}
+
+/// A decomposed Value graph.
+#[derive(Clone, Debug)]
+pub struct Dvg {
+    pub arena: Arena,
+    /// The normalised spec formula.
+    pub formula: Fid,
+    pub nodes: Vec<DvgNode>,
+    pub root: NodeId,
+    /// Loop groups, each its members in loop order.
+    pub loops: Vec<Vec<NodeId>>,
+}
+
+impl Dvg {
+    pub fn node(&self, id: NodeId) -> &DvgNode {
+        &self.nodes[id.index()]
+    }
+
+    /// Node ids in topological order, children first.
+    pub fn order(&self) -> Vec<NodeId> {
+        self.nodes.iter().map(|n| n.id).collect()
+    }
+
+    pub fn count(&self, kind: NodeKind) -> usize {
+        self.nodes.iter().filter(|n| n.kind == kind).count()
+    }
+}

@@ -1,0 +1,128 @@
+//! The `dvgc` command line.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use miette::{IntoDiagnostic, Report, WrapErr};
+
+use dvgc::gen::{self, Family};
+use dvgc::{spec_to_dvg, Source};
+
+#[derive(Parser)]
+#[command(name = "dvgc", version, about = "Compile temporal-logic tasks into decomposed Value graphs")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check a spec and print its normalised formula.
+    Check {
+        /// The `.tl` file.
+        file: PathBuf,
+    },
+    /// Decompose a spec into its DVG and print it.
+    Dvg {
+        /// The `.tl` file.
+        file: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = Format::Text)]
+        format: Format,
+        /// Write to this file instead of stdout.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// Write a benchmark spec: N goals in any order (breadth) or a chain (depth).
+    Gen {
+        #[arg(value_enum)]
+        family: GenFamily,
+        /// Number of goals (1 to 256).
+        n: usize,
+        /// Write to this file instead of stdout.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    Text,
+    Json,
+    Dot,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum GenFamily {
+    Breadth,
+    Depth,
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(report) => {
+            eprintln!("{report:?}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn read_source(path: &Path) -> miette::Result<Source> {
+    let text = std::fs::read_to_string(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read spec file `{}`", path.display()))?;
+    Ok(Source::new(path.display().to_string(), text))
+}
+
+fn emit(text: &str, output: Option<&Path>) -> miette::Result<()> {
+    match output {
+        Some(path) => std::fs::write(path, text)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot write `{}`", path.display())),
+        None => {
+            print!("{text}");
+            Ok(())
+        }
+    }
+}
+
+fn run(cli: Cli) -> miette::Result<()> {
+    match cli.command {
+        Command::Check { file } => {
+            let source = read_source(&file)?;
+            let spec = dvgc::parse_spec(&source).map_err(Report::new)?;
+            let names = spec.ap_names();
+            let (arena, f) = dvgc::logic::normalize(&spec.formula, &names);
+            println!("{}", arena.print(f));
+            Ok(())
+        }
+        Command::Dvg {
+            file,
+            format,
+            output,
+        } => {
+            let source = read_source(&file)?;
+            let (_, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+            let text = match format {
+                Format::Text => dvg.to_text(),
+                Format::Json => {
+                    let mut s = serde_json::to_string_pretty(&dvg.to_json()).into_diagnostic()?;
+                    s.push('\n');
+                    s
+                }
+                Format::Dot => dvg.to_dot(),
+            };
+            emit(&text, output.as_deref())
+        }
+        Command::Gen { family, n, output } => {
+            let family = match family {
+                GenFamily::Breadth => Family::Breadth,
+                GenFamily::Depth => Family::Depth,
+            };
+            let text = gen::spec_text(family, n).map_err(|e| miette::miette!("{e}"))?;
+            emit(&text, output.as_deref())
+        }
+    }
+}

@@ -1,0 +1,401 @@
+//! Environments a spec can name, their parameters, and the signals and
+//! functions each declares for proposition expressions. Adding a simulator
+//! means declaring its signals here; the type checker is generic over them.
+
+use super::ast::{EnvBlock, Param, Value};
+use super::diag::{ErrorKind, Reporter, SpecError, Span};
+
+/// The shape of a signal or expression value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    Scalar,
+    Vector(usize),
+}
+
+impl Shape {
+    pub fn describe(self) -> String {
+        match self {
+            Shape::Scalar => "a scalar".into(),
+            Shape::Vector(n) => format!("a {n}-vector"),
+        }
+    }
+}
+
+/// A named signal of the environment's state, e.g. `agent0.pos`.
+#[derive(Clone, Debug)]
+pub struct Signal {
+    pub name: String,
+    pub shape: Shape,
+}
+
+/// A function the environment adds to the built-ins, taking string
+/// arguments from a fixed set (e.g. `region("a")` on a grid).
+#[derive(Clone, Debug)]
+pub struct EnvFunction {
+    pub name: String,
+    pub choices: Vec<String>,
+    /// Where the choices come from, for error messages.
+    pub choices_from: String,
+}
+
+/// What proposition expressions may refer to in this environment.
+#[derive(Clone, Debug, Default)]
+pub struct Schema {
+    pub signals: Vec<Signal>,
+    pub functions: Vec<EnvFunction>,
+}
+
+impl Schema {
+    pub fn signal(&self, name: &str) -> Option<&Signal> {
+        self.signals.iter().find(|s| s.name == name)
+    }
+
+    pub fn function(&self, name: &str) -> Option<&EnvFunction> {
+        self.functions.iter().find(|f| f.name == name)
+    }
+
+    fn add(&mut self, name: impl Into<String>, shape: Shape) {
+        self.signals.push(Signal {
+            name: name.into(),
+            shape,
+        });
+    }
+}
+
+/// One cell of a grid map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cell {
+    Wall,
+    /// A free cell, in the region of that letter if any.
+    Free(Option<char>),
+}
+
+/// A grid world's map: `#` walls, `.` free cells, letters regions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridMap {
+    pub rows: usize,
+    pub cols: usize,
+    /// Row-major, `rows * cols` cells.
+    pub cells: Vec<Cell>,
+}
+
+impl GridMap {
+    pub fn cell(&self, row: usize, col: usize) -> Cell {
+        if row < self.rows && col < self.cols {
+            self.cells[row * self.cols + col]
+        } else {
+            Cell::Wall
+        }
+    }
+
+    /// Region letters present on the map, sorted.
+    pub fn regions(&self) -> Vec<char> {
+        let mut letters: Vec<char> = self
+            .cells
+            .iter()
+            .filter_map(|c| match c {
+                Cell::Free(Some(l)) => Some(*l),
+                _ => None,
+            })
+            .collect();
+        letters.sort_unstable();
+        letters.dedup();
+        letters
+    }
+}
+
+/// Which simulator, with its parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EnvKind {
+    Grid(GridMap),
+    DoubleInt { agents: usize, targets: usize },
+    Herding,
+    Delivery,
+}
+
+/// A checked `env` block.
+#[derive(Clone, Debug)]
+pub struct Env {
+    pub name: String,
+    pub kind: EnvKind,
+    pub schema: Schema,
+}
+
+pub const ENV_NAMES: [&str; 4] = ["grid", "double_int", "herding", "delivery"];
+
+/// Checks an `env` block and builds its schema.
+pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
+    let params = Params { block, rep };
+    let kind = match block.name.as_str() {
+        "grid" => {
+            params.only(&["map"])?;
+            let (text, span) = params.string("map")?.ok_or_else(|| {
+                rep.error(
+                    ErrorKind::BadParameter,
+                    block.span,
+                    "`env grid` needs a `map`",
+                    "no map",
+                    Some("add `map = \"\"\" ... \"\"\"` with `#` walls, `.` free cells and letters for regions".into()),
+                )
+            })?;
+            EnvKind::Grid(parse_map(text, span, rep)?)
+        }
+        "double_int" => {
+            params.only(&["agents", "targets"])?;
+            EnvKind::DoubleInt {
+                agents: params.count("agents", 1, 1, 8)?,
+                targets: params.count("targets", 10, 1, 256)?,
+            }
+        }
+        "herding" => {
+            params.only(&[])?;
+            EnvKind::Herding
+        }
+        "delivery" => {
+            params.only(&[])?;
+            EnvKind::Delivery
+        }
+        other => {
+            return Err(rep.error(
+                ErrorKind::UnknownEnv,
+                block.name_span,
+                format!("unknown environment `{other}`"),
+                "no such environment",
+                Some(format!(
+                    "{}the environments are {}",
+                    did_you_mean(other, ENV_NAMES.iter().copied())
+                        .map(|s| format!("did you mean `{s}`? "))
+                        .unwrap_or_default(),
+                    ENV_NAMES.map(|n| format!("`{n}`")).join(", ")
+                )),
+            ))
+        }
+    };
+    let schema = schema_of(&kind);
+    Ok(Env {
+        name: block.name.clone(),
+        kind,
+        schema,
+    })
+}
+
+/// The signals and functions of an environment. The continuous
+/// environments declare the signals of ENVIRONMENTS.md; their simulators
+/// come with the training issue.
+fn schema_of(kind: &EnvKind) -> Schema {
+    let mut s = Schema::default();
+    match kind {
+        EnvKind::Grid(map) => {
+            s.add("cell", Shape::Vector(2));
+            s.functions.push(EnvFunction {
+                name: "region".into(),
+                choices: map.regions().iter().map(|c| c.to_string()).collect(),
+                choices_from: "the letters on the map".into(),
+            });
+        }
+        EnvKind::DoubleInt { agents, targets } => {
+            for i in 0..*agents {
+                s.add(format!("agent{i}.pos"), Shape::Vector(2));
+                s.add(format!("agent{i}.vel"), Shape::Vector(2));
+                s.add(format!("agent{i}.obstacle_distance"), Shape::Scalar);
+                for k in i + 1..*agents {
+                    s.add(format!("agent{i}.distance_to_agent{k}"), Shape::Scalar);
+                }
+            }
+            for j in 0..*targets {
+                s.add(format!("target{j}.center"), Shape::Vector(2));
+                s.add(format!("target{j}"), Shape::Scalar);
+                s.add(format!("target{j}_dense"), Shape::Scalar);
+            }
+            for p in ["obstacles", "oob", "collide"] {
+                s.add(p, Shape::Scalar);
+            }
+        }
+        EnvKind::Herding => {
+            for k in 0..3 {
+                s.add(format!("sheep{k}.pos"), Shape::Vector(2));
+            }
+            for i in 0..2 {
+                s.add(format!("herder{i}.pos"), Shape::Vector(2));
+                s.add(format!("herder{i}.vel"), Shape::Vector(2));
+            }
+            for p in ["gate0", "gate1", "herded", "unsafe"] {
+                s.add(p, Shape::Scalar);
+            }
+        }
+        EnvKind::Delivery => {
+            for i in 0..3 {
+                s.add(format!("agent{i}.pos"), Shape::Vector(2));
+                s.add(format!("agent{i}.vel"), Shape::Vector(2));
+            }
+            for i in 0..2 {
+                s.add(format!("target{i}.pos"), Shape::Vector(2));
+            }
+            for p in [
+                "ag0_target0",
+                "ag1_target1",
+                "ag0_base",
+                "ag1_base",
+                "obstacles",
+                "oob",
+                "aerial_collide",
+            ] {
+                s.add(p, Shape::Scalar);
+            }
+        }
+    }
+    s
+}
+
+struct Params<'a> {
+    block: &'a EnvBlock,
+    rep: &'a Reporter,
+}
+
+impl Params<'_> {
+    fn get(&self, key: &str) -> Option<&Param> {
+        self.block.params.iter().find(|p| p.key == key)
+    }
+
+    /// Rejects unknown and repeated keys.
+    fn only(&self, allowed: &[&str]) -> Result<(), SpecError> {
+        for (i, p) in self.block.params.iter().enumerate() {
+            if !allowed.contains(&p.key.as_str()) {
+                let help = if allowed.is_empty() {
+                    format!("`env {}` takes no parameters", self.block.name)
+                } else {
+                    let suggestion = did_you_mean(&p.key, allowed.iter().copied())
+                        .map(|s| format!("did you mean `{s}`? "))
+                        .unwrap_or_default();
+                    format!(
+                        "{suggestion}`env {}` takes {}",
+                        self.block.name,
+                        allowed.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
+                    )
+                };
+                return Err(self.rep.error(
+                    ErrorKind::BadParameter,
+                    p.key_span,
+                    format!("unknown parameter `{}` for `env {}`", p.key, self.block.name),
+                    "unknown parameter",
+                    Some(help),
+                ));
+            }
+            if self.block.params[..i].iter().any(|q| q.key == p.key) {
+                return Err(self.rep.error(
+                    ErrorKind::BadParameter,
+                    p.key_span,
+                    format!("parameter `{}` is given twice", p.key),
+                    "repeated",
+                    Some("keep one of them".into()),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn string(&self, key: &str) -> Result<Option<(&str, Span)>, SpecError> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(Param {
+                value: Value::Str(s),
+                value_span,
+                ..
+            }) => Ok(Some((s.as_str(), *value_span))),
+            Some(p) => Err(self.wrong_type(p, "a string")),
+        }
+    }
+
+    fn count(&self, key: &str, default: usize, min: usize, max: usize) -> Result<usize, SpecError> {
+        match self.get(key) {
+            None => Ok(default),
+            Some(p) => match p.value {
+                Value::Num(n) if n.fract() == 0.0 && n >= min as f64 && n <= max as f64 => {
+                    Ok(n as usize)
+                }
+                _ => Err(self.rep.error(
+                    ErrorKind::BadParameter,
+                    p.value_span,
+                    format!("`{key}` must be a whole number from {min} to {max}"),
+                    "out of range",
+                    Some(format!("write e.g. `{key} = {default}`")),
+                )),
+            },
+        }
+    }
+
+    fn wrong_type(&self, p: &Param, want: &str) -> SpecError {
+        self.rep.error(
+            ErrorKind::BadParameter,
+            p.value_span,
+            format!("`{}` must be {want}, not {}", p.key, p.value.describe()),
+            "wrong type",
+            None,
+        )
+    }
+}
+
+/// Parses a grid map: `#` walls, `.` free, letters regions.
+fn parse_map(text: &str, span: Span, rep: &Reporter) -> Result<GridMap, SpecError> {
+    let lines: Vec<&str> = text.lines().collect();
+    let bad = |msg: String, help: &str| {
+        rep.error(ErrorKind::BadMap, span, msg, "in this map", Some(help.to_string()))
+    };
+    if lines.iter().all(|l| l.trim().is_empty()) {
+        return Err(rep.error(
+            ErrorKind::EmptyMap,
+            span,
+            "the grid map is empty",
+            "no cells",
+            Some("draw the map with `#` walls, `.` free cells and letters for regions".into()),
+        ));
+    }
+    let cols = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    let mut cells = Vec::with_capacity(lines.len() * cols);
+    for (r, line) in lines.iter().enumerate() {
+        let n = line.chars().count();
+        if n != cols {
+            return Err(bad(
+                format!("map row {r} has {n} cells, other rows have {cols}"),
+                "give every row the same width (pad with `#`)",
+            ));
+        }
+        for (c, ch) in line.chars().enumerate() {
+            cells.push(match ch {
+                '#' => Cell::Wall,
+                '.' => Cell::Free(None),
+                l if l.is_ascii_alphabetic() => Cell::Free(Some(l)),
+                other => {
+                    return Err(bad(
+                        format!("map cell at row {r}, column {c} is `{}`", other.escape_default()),
+                        "cells are `#` (wall), `.` (free) or an ASCII letter (a region)",
+                    ))
+                }
+            });
+        }
+    }
+    if cells.iter().all(|c| *c == Cell::Wall) {
+        return Err(rep.error(
+            ErrorKind::EmptyMap,
+            span,
+            "the grid map has no free cell",
+            "only walls",
+            Some("mark free cells with `.` or a region letter".into()),
+        ));
+    }
+    Ok(GridMap {
+        rows: lines.len(),
+        cols,
+        cells,
+    })
+}
+
+/// The candidate nearest to `name` by edit distance, if near enough.
+pub fn did_you_mean<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let limit = (name.chars().count() / 3).max(1) + 1;
+    candidates
+        .map(|c| (strsim::damerau_levenshtein(name, c), c))
+        .filter(|(d, _)| *d <= limit)
+        .min()
+        .map(|(_, c)| c)
+}

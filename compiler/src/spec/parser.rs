@@ -1,0 +1,625 @@
+//! Recursive-descent parser for `.tl` files: tokens to the syntax tree.
+//! Formulas follow Spot's spellings and precedence (lowest first):
+//! `-> <->` (right associative), `|`, `&`, `U R` (right associative), then
+//! the prefix operators `! X F G`. Operator letters are tokens only when
+//! they stand alone, so `Fa` is an identifier.
+
+use super::ast::*;
+use super::diag::{ErrorKind, Reporter, SpecError, Span};
+use super::lexer::{Tok, Token};
+
+/// Deepest nesting of parentheses and prefix operators accepted; deeper
+/// input is rejected instead of exhausting the stack.
+pub const MAX_NESTING: usize = 512;
+
+pub struct Parser<'a> {
+    toks: &'a [Token],
+    pos: usize,
+    rep: &'a Reporter,
+    depth: usize,
+    /// Open brackets, innermost last, for "unbalanced" diagnostics.
+    open: Vec<(Tok, Span)>,
+}
+
+type PResult<T> = Result<T, SpecError>;
+
+const KEYWORDS: [&str; 3] = ["env", "ap", "spec"];
+
+impl<'a> Parser<'a> {
+    pub fn new(toks: &'a [Token], rep: &'a Reporter) -> Self {
+        Parser {
+            toks,
+            pos: 0,
+            rep,
+            depth: 0,
+            open: Vec::new(),
+        }
+    }
+
+    fn peek(&self) -> &Tok {
+        self.toks
+            .get(self.pos)
+            .map_or(&Tok::Eof, |t: &Token| &t.tok)
+    }
+
+    fn peek_at(&self, k: usize) -> &Tok {
+        self.toks.get(self.pos + k).map_or(&Tok::Eof, |t| &t.tok)
+    }
+
+    fn span(&self) -> Span {
+        self.toks
+            .get(self.pos)
+            .or(self.toks.last())
+            .map_or(Span::default(), |t| t.span)
+    }
+
+    fn bump(&mut self) -> Token {
+        let t = self.toks.get(self.pos).cloned().unwrap_or(Token {
+            tok: Tok::Eof,
+            span: self.span(),
+        });
+        if self.pos < self.toks.len() {
+            self.pos += 1;
+        }
+        t
+    }
+
+    fn at_ident(&self, word: &str) -> bool {
+        matches!(self.peek(), Tok::Ident(s) if s == word)
+    }
+
+    fn error(&self, kind: ErrorKind, span: Span, msg: String, label: &str, help: Option<String>) -> SpecError {
+        self.rep.error(kind, span, msg, label, help)
+    }
+
+    fn unexpected(&self, expected: &str) -> SpecError {
+        let found = self.peek().clone();
+        if let Some(e) = self.unbalanced_close(&found) {
+            return e;
+        }
+        if found == Tok::Eof {
+            if let Some((tok, span)) = self.open.last() {
+                return self.error(
+                    ErrorKind::Unbalanced,
+                    *span,
+                    format!("unclosed {}", tok.describe()),
+                    "opened here and never closed",
+                    Some(format!("add the matching closing bracket; expected {expected}")),
+                );
+            }
+        }
+        self.error(
+            ErrorKind::Syntax,
+            self.span(),
+            format!("expected {expected}, found {}", found.describe()),
+            "unexpected here",
+            None,
+        )
+    }
+
+    /// A closing bracket that matches nothing open.
+    fn unbalanced_close(&self, found: &Tok) -> Option<SpecError> {
+        let closer = matches!(found, Tok::RParen | Tok::RBrack | Tok::RBrace);
+        if !closer {
+            return None;
+        }
+        let matching = match self.open.last() {
+            Some((Tok::LParen, _)) => Tok::RParen,
+            Some((Tok::LBrack, _)) => Tok::RBrack,
+            Some((Tok::LBrace, _)) => Tok::RBrace,
+            _ => {
+                return Some(self.error(
+                    ErrorKind::Unbalanced,
+                    self.span(),
+                    format!("unbalanced {}", found.describe()),
+                    "nothing is open here",
+                    Some("remove it, or add the opening bracket it closes".into()),
+                ))
+            }
+        };
+        if *found != matching {
+            let (open_tok, open_span) = self.open.last().cloned()?;
+            return Some(self.error(
+                ErrorKind::Unbalanced,
+                self.span(),
+                format!(
+                    "{} does not match the {} opened at offset {}",
+                    found.describe(),
+                    open_tok.describe(),
+                    open_span.start
+                ),
+                "mismatched bracket",
+                Some(format!("close with {} first", matching.describe())),
+            ));
+        }
+        None
+    }
+
+    fn expect(&mut self, tok: Tok, what: &str) -> PResult<Span> {
+        if *self.peek() == tok {
+            Ok(self.bump().span)
+        } else {
+            Err(self.unexpected(what))
+        }
+    }
+
+    fn open(&mut self, tok: Tok) -> PResult<Span> {
+        let span = self.bump().span;
+        self.enter(span)?;
+        self.open.push((tok, span));
+        Ok(span)
+    }
+
+    fn close(&mut self, tok: Tok, what: &str) -> PResult<Span> {
+        let span = self.expect(tok, what)?;
+        self.open.pop();
+        self.depth -= 1;
+        Ok(span)
+    }
+
+    fn enter(&mut self, span: Span) -> PResult<()> {
+        self.depth += 1;
+        if self.depth > MAX_NESTING {
+            return Err(self.error(
+                ErrorKind::NestingTooDeep,
+                span,
+                format!("nesting deeper than {MAX_NESTING} levels"),
+                "too deep",
+                Some("split the task into fewer nested operators".into()),
+            ));
+        }
+        Ok(())
+    }
+
+    fn ident(&mut self, what: &str) -> PResult<(String, Span)> {
+        match self.peek().clone() {
+            Tok::Ident(s) => {
+                let span = self.bump().span;
+                Ok((s, span))
+            }
+            _ => Err(self.unexpected(what)),
+        }
+    }
+
+    // ---- items ----
+
+    pub fn file(&mut self) -> PResult<File> {
+        let mut file = File {
+            env: None,
+            aps: Vec::new(),
+            spec: None,
+        };
+        loop {
+            let span = self.span();
+            match self.peek().clone() {
+                Tok::Eof => break,
+                Tok::Ident(w) if w == "env" => {
+                    let env = self.env_block()?;
+                    if let Some(first) = &file.env {
+                        return Err(self.error(
+                            ErrorKind::SecondEnv,
+                            env.span,
+                            "a second `env` block".into(),
+                            "second environment",
+                            Some(format!(
+                                "a file describes one task in one environment; the first `env {}` is at offset {}",
+                                first.name, first.span.start
+                            )),
+                        ));
+                    }
+                    file.env = Some(env);
+                }
+                Tok::Ident(w) if w == "ap" => {
+                    self.bump();
+                    let (name, name_span) = self.ident("a proposition name after `ap`")?;
+                    self.expect(Tok::Assign, "`=` after the proposition name")?;
+                    let expr = self.expr()?;
+                    file.aps.push(ApDef {
+                        name,
+                        name_span,
+                        expr,
+                    });
+                }
+                Tok::Ident(w) if w == "spec" => {
+                    self.bump();
+                    let f = self.formula()?;
+                    let whole = span.to(f.span);
+                    if file.spec.is_some() {
+                        return Err(self.error(
+                            ErrorKind::SecondSpec,
+                            whole,
+                            "a second `spec`".into(),
+                            "second spec",
+                            Some("a file holds exactly one `spec`; join the tasks with `&` or `|`".into()),
+                        ));
+                    }
+                    file.spec = Some((f, whole));
+                    if !matches!(self.peek(), Tok::Eof) && !self.at_item() {
+                        return Err(self.unexpected("an operator or the end of the formula"));
+                    }
+                }
+                _ => {
+                    if let Some(e) = self.unbalanced_close(&self.peek().clone()) {
+                        return Err(e);
+                    }
+                    return Err(self.unexpected("`env`, `ap` or `spec`"));
+                }
+            }
+        }
+        Ok(file)
+    }
+
+    fn at_item(&self) -> bool {
+        KEYWORDS.iter().any(|k| self.at_ident(k))
+    }
+
+    fn env_block(&mut self) -> PResult<EnvBlock> {
+        let start = self.bump().span;
+        let (name, name_span) = self.ident("an environment name after `env`")?;
+        if *self.peek() != Tok::LBrace {
+            return Err(self.unexpected("`{` to open the environment's parameters"));
+        }
+        self.open(Tok::LBrace)?;
+        let mut params = Vec::new();
+        while *self.peek() != Tok::RBrace {
+            if *self.peek() == Tok::Eof {
+                return Err(self.unexpected("`}`"));
+            }
+            let (key, key_span) = self.ident("a parameter name (`key = value`)")?;
+            self.expect(Tok::Assign, "`=` after the parameter name")?;
+            let (value, value_span) = self.value()?;
+            params.push(Param {
+                key,
+                key_span,
+                value,
+                value_span,
+            });
+            if *self.peek() == Tok::Comma {
+                self.bump();
+            }
+        }
+        let end = self.close(Tok::RBrace, "`}`")?;
+        Ok(EnvBlock {
+            name,
+            name_span,
+            span: start.to(end),
+            params,
+        })
+    }
+
+    fn value(&mut self) -> PResult<(Value, Span)> {
+        let start = self.span();
+        match self.peek().clone() {
+            Tok::Num(n) => {
+                self.bump();
+                Ok((Value::Num(n), start))
+            }
+            Tok::Minus => {
+                self.bump();
+                match self.peek().clone() {
+                    Tok::Num(n) => {
+                        let end = self.bump().span;
+                        Ok((Value::Num(-n), start.to(end)))
+                    }
+                    _ => Err(self.unexpected("a number after `-`")),
+                }
+            }
+            Tok::Str(s) => {
+                self.bump();
+                Ok((Value::Str(s), start))
+            }
+            Tok::Ident(w) => {
+                self.bump();
+                Ok((Value::Word(w), start))
+            }
+            Tok::LBrack => {
+                self.open(Tok::LBrack)?;
+                let mut items = Vec::new();
+                while *self.peek() != Tok::RBrack {
+                    items.push(self.value()?);
+                    if *self.peek() == Tok::Comma {
+                        self.bump();
+                    } else {
+                        break;
+                    }
+                }
+                let end = self.close(Tok::RBrack, "`,` or `]`")?;
+                Ok((Value::List(items), start.to(end)))
+            }
+            _ => Err(self.unexpected("a value (number, string, name or list)")),
+        }
+    }
+
+    // ---- expressions ----
+
+    pub fn expr(&mut self) -> PResult<Expr> {
+        let mut lhs = self.term()?;
+        loop {
+            let op = match self.peek() {
+                Tok::Plus => ArithOp::Add,
+                Tok::Minus => ArithOp::Sub,
+                _ => return Ok(lhs),
+            };
+            self.bump();
+            let rhs = self.term()?;
+            let span = lhs.span.to(rhs.span);
+            lhs = Expr {
+                kind: EKind::Bin(op, Box::new(lhs), Box::new(rhs)),
+                span,
+            };
+        }
+    }
+
+    fn term(&mut self) -> PResult<Expr> {
+        let mut lhs = self.unary_expr()?;
+        loop {
+            let op = match self.peek() {
+                Tok::Star => ArithOp::Mul,
+                Tok::Slash => ArithOp::Div,
+                _ => return Ok(lhs),
+            };
+            self.bump();
+            let rhs = self.unary_expr()?;
+            let span = lhs.span.to(rhs.span);
+            lhs = Expr {
+                kind: EKind::Bin(op, Box::new(lhs), Box::new(rhs)),
+                span,
+            };
+        }
+    }
+
+    fn unary_expr(&mut self) -> PResult<Expr> {
+        if *self.peek() == Tok::Minus {
+            let start = self.bump().span;
+            self.enter(start)?;
+            let inner = self.unary_expr()?;
+            self.depth -= 1;
+            let span = start.to(inner.span);
+            return Ok(Expr {
+                kind: EKind::Neg(Box::new(inner)),
+                span,
+            });
+        }
+        let mut e = self.primary_expr()?;
+        while *self.peek() == Tok::LBrack {
+            self.open(Tok::LBrack)?;
+            let idx_span = self.span();
+            let idx = match self.peek().clone() {
+                Tok::Num(n) if n >= 0.0 && n.fract() == 0.0 && n < 1e9 => {
+                    self.bump();
+                    n as usize
+                }
+                _ => {
+                    return Err(self.error(
+                        ErrorKind::Syntax,
+                        idx_span,
+                        "an index must be a whole number".into(),
+                        "not an index",
+                        Some("write e.g. `agent0.pos[1]`".into()),
+                    ))
+                }
+            };
+            let end = self.close(Tok::RBrack, "`]` after the index")?;
+            let span = e.span.to(end);
+            e = Expr {
+                kind: EKind::Index(Box::new(e), idx, idx_span),
+                span,
+            };
+        }
+        Ok(e)
+    }
+
+    fn primary_expr(&mut self) -> PResult<Expr> {
+        let start = self.span();
+        match self.peek().clone() {
+            Tok::Num(n) => {
+                self.bump();
+                Ok(Expr {
+                    kind: EKind::Num(n),
+                    span: start,
+                })
+            }
+            Tok::Str(s) => {
+                self.bump();
+                Ok(Expr {
+                    kind: EKind::Str(s),
+                    span: start,
+                })
+            }
+            Tok::LParen => {
+                self.open(Tok::LParen)?;
+                let inner = self.expr()?;
+                let end = self.close(Tok::RParen, "`)`")?;
+                Ok(Expr {
+                    kind: inner.kind,
+                    span: start.to(end),
+                })
+            }
+            Tok::LBrack => {
+                self.open(Tok::LBrack)?;
+                let mut items = Vec::new();
+                while *self.peek() != Tok::RBrack {
+                    items.push(self.expr()?);
+                    if *self.peek() == Tok::Comma {
+                        self.bump();
+                    } else {
+                        break;
+                    }
+                }
+                let end = self.close(Tok::RBrack, "`,` or `]`")?;
+                Ok(Expr {
+                    kind: EKind::Vector(items),
+                    span: start.to(end),
+                })
+            }
+            Tok::Ident(first) => {
+                if KEYWORDS.contains(&first.as_str()) {
+                    return Err(self.unexpected("an expression"));
+                }
+                self.bump();
+                let mut name = first;
+                let mut span = start;
+                while *self.peek() == Tok::Dot {
+                    self.bump();
+                    let (part, ps) = self.ident("a name after `.`")?;
+                    name.push('.');
+                    name.push_str(&part);
+                    span = span.to(ps);
+                }
+                if *self.peek() == Tok::LParen {
+                    self.open(Tok::LParen)?;
+                    let mut args = Vec::new();
+                    while *self.peek() != Tok::RParen {
+                        args.push(self.expr()?);
+                        if *self.peek() == Tok::Comma {
+                            self.bump();
+                        } else {
+                            break;
+                        }
+                    }
+                    let end = self.close(Tok::RParen, "`,` or `)`")?;
+                    return Ok(Expr {
+                        kind: EKind::Call(name, span, args),
+                        span: start.to(end),
+                    });
+                }
+                Ok(Expr {
+                    kind: EKind::Signal(name),
+                    span,
+                })
+            }
+            _ => Err(self.unexpected("an expression")),
+        }
+    }
+
+    // ---- formulas ----
+
+    pub fn formula(&mut self) -> PResult<Formula> {
+        let lhs = self.or_formula()?;
+        let op = match self.peek() {
+            Tok::Implies => BinOp::Implies,
+            Tok::Iff => BinOp::Iff,
+            _ => return Ok(lhs),
+        };
+        let op_span = self.bump().span;
+        self.enter(op_span)?;
+        let rhs = self.formula()?;
+        self.depth -= 1;
+        Ok(join(op, lhs, rhs))
+    }
+
+    fn or_formula(&mut self) -> PResult<Formula> {
+        let mut lhs = self.and_formula()?;
+        while *self.peek() == Tok::Or {
+            self.bump();
+            let rhs = self.and_formula()?;
+            lhs = join(BinOp::Or, lhs, rhs);
+        }
+        Ok(lhs)
+    }
+
+    fn and_formula(&mut self) -> PResult<Formula> {
+        let mut lhs = self.until_formula()?;
+        while *self.peek() == Tok::And {
+            self.bump();
+            let rhs = self.until_formula()?;
+            lhs = join(BinOp::And, lhs, rhs);
+        }
+        Ok(lhs)
+    }
+
+    fn until_formula(&mut self) -> PResult<Formula> {
+        let lhs = self.prefix_formula()?;
+        let op = if self.at_ident("U") {
+            BinOp::Until
+        } else if self.at_ident("R") {
+            BinOp::Release
+        } else {
+            return Ok(lhs);
+        };
+        let op_span = self.bump().span;
+        self.enter(op_span)?;
+        let rhs = self.until_formula()?;
+        self.depth -= 1;
+        Ok(join(op, lhs, rhs))
+    }
+
+    fn prefix_formula(&mut self) -> PResult<Formula> {
+        let start = self.span();
+        let op = match self.peek() {
+            Tok::Not => Some(UnOp::Not),
+            Tok::Diamond => Some(UnOp::Eventually),
+            Tok::LBrack if *self.peek_at(1) == Tok::RBrack => {
+                self.bump();
+                Some(UnOp::Always)
+            }
+            Tok::Ident(s) if s == "X" => Some(UnOp::Next),
+            Tok::Ident(s) if s == "F" => Some(UnOp::Eventually),
+            Tok::Ident(s) if s == "G" => Some(UnOp::Always),
+            _ => None,
+        };
+        let Some(op) = op else {
+            return self.atom_formula();
+        };
+        self.bump();
+        self.enter(start)?;
+        let inner = self.prefix_formula()?;
+        self.depth -= 1;
+        let span = start.to(inner.span);
+        let mut f = Formula::unary(op, inner);
+        f.span = span;
+        Ok(f)
+    }
+
+    fn atom_formula(&mut self) -> PResult<Formula> {
+        let start = self.span();
+        match self.peek().clone() {
+            Tok::LParen => {
+                self.open(Tok::LParen)?;
+                let inner = self.formula()?;
+                let end = self.close(Tok::RParen, "`)`")?;
+                Ok(Formula {
+                    kind: inner.kind,
+                    span: start.to(end),
+                })
+            }
+            Tok::Ident(s) if s == "U" || s == "R" => Err(self.error(
+                ErrorKind::Syntax,
+                start,
+                format!("`{s}` needs a formula on its left"),
+                "binary operator with nothing on its left",
+                Some(format!("write `a {s} b`")),
+            )),
+            Tok::Ident(s) if KEYWORDS.contains(&s.as_str()) => Err(self.unexpected("a formula")),
+            Tok::Ident(s) => {
+                self.bump();
+                let kind = match s.as_str() {
+                    "true" => FKind::True,
+                    "false" => FKind::False,
+                    _ => FKind::Ap(s),
+                };
+                Ok(Formula { kind, span: start })
+            }
+            _ => Err(self.unexpected("a formula")),
+        }
+    }
+
+    pub fn at_end(&self) -> bool {
+        *self.peek() == Tok::Eof
+    }
+
+    pub fn expect_end(&mut self, what: &str) -> PResult<()> {
+        if self.at_end() {
+            Ok(())
+        } else {
+            Err(self.unexpected(what))
+        }
+    }
+}
+
+fn join(op: BinOp, lhs: Formula, rhs: Formula) -> Formula {
+    let span = lhs.span.to(rhs.span);
+    let mut f = Formula::binary(op, lhs, rhs);
+    f.span = span;
+    f
+}
