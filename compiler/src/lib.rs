@@ -9,11 +9,41 @@ pub mod spec;
 pub mod valtr;
 
 pub use dvg::{Dvg, NodeId, NodeKind};
-pub use spec::{parse_spec, Source, Spec, SpecError};
+pub use spec::{Source, Spec, SpecError};
+
+/// Stack for the recursive passes. Nesting is bounded by
+/// [`spec::MAX_NESTING`]; this covers the deepest accepted input in debug
+/// builds (only the pages touched are committed).
+const STACK_BYTES: usize = 256 << 20;
+
+/// Runs `f` on a thread with a stack large enough for the deepest input
+/// the parser accepts, whatever thread the caller is on.
+fn with_stack<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    std::thread::scope(|s| {
+        match std::thread::Builder::new()
+            .name("dvgc".into())
+            .stack_size(STACK_BYTES)
+            .spawn_scoped(s, f)
+        {
+            Ok(handle) => match handle.join() {
+                Ok(v) => v,
+                Err(panic) => std::panic::resume_unwind(panic),
+            },
+            Err(e) => panic!("cannot start the compiler thread: {e}"),
+        }
+    })
+}
+
+/// Parses and checks a whole `.tl` file.
+pub fn parse_spec(source: &Source) -> Result<Spec, SpecError> {
+    with_stack(|| spec::parse_spec(source))
+}
 
 /// Parses, checks and decomposes a `.tl` source.
 pub fn spec_to_dvg(source: &Source) -> Result<(Spec, Dvg), SpecError> {
-    let spec = parse_spec(source)?;
-    let dvg = valtr::decompose(&spec)?;
-    Ok((spec, dvg))
+    with_stack(|| {
+        let spec = spec::parse_spec(source)?;
+        let dvg = valtr::decompose(&spec)?;
+        Ok((spec, dvg))
+    })
 }

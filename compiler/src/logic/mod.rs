@@ -163,8 +163,7 @@ impl Arena {
             return zero;
         }
         flat.retain(|&p| p != unit);
-        flat.sort_unstable();
-        flat.dedup();
+        self.sort_dedup(&mut flat);
         // X p & X q = X (p & q); X p | X q = X (p | q).
         let nexts: Vec<Fid> = flat
             .iter()
@@ -183,8 +182,7 @@ impl Arena {
             if merged != unit {
                 flat.push(merged);
             }
-            flat.sort_unstable();
-            flat.dedup();
+            self.sort_dedup(&mut flat);
         }
         // Lattice absorption: p & (p | q) = p; p | (p & q) = p.
         if flat.len() > 1 {
@@ -200,7 +198,7 @@ impl Arena {
                 .copied()
                 .filter(|&c| {
                     dual_children(self, c)
-                        .is_some_and(|cs| cs.iter().any(|d| flat.binary_search(d).is_ok()))
+                        .is_some_and(|cs| cs.iter().any(|d| flat.contains(d)))
                 })
                 .collect();
             flat.retain(|p| !drop.contains(p));
@@ -212,7 +210,7 @@ impl Arena {
                 let drop: Vec<Fid> = flat
                     .iter()
                     .copied()
-                    .filter(|&p| always_of(self, p).is_some_and(|g| flat.binary_search(&g).is_ok()))
+                    .filter(|&p| always_of(self, p).is_some_and(|g| flat.contains(&g)))
                     .collect();
                 flat.retain(|p| !drop.contains(p));
             } else {
@@ -220,7 +218,7 @@ impl Arena {
                     .iter()
                     .copied()
                     .filter(|&g| match self.node(g) {
-                        Node::Always(p) => flat.binary_search(p).is_ok(),
+                        Node::Always(p) => flat.contains(p),
                         _ => false,
                     })
                     .collect();
@@ -238,6 +236,53 @@ impl Arena {
                 };
                 self.intern(node)
             }
+        }
+    }
+
+    /// Sorts by [`Arena::compare`] and drops repeats (equal formulas are
+    /// equal ids, so repeats are adjacent).
+    fn sort_dedup(&self, parts: &mut Vec<Fid>) {
+        parts.sort_by(|&a, &b| self.compare(a, b));
+        parts.dedup();
+    }
+
+    /// The canonical order of formulas: by structure, propositions in
+    /// declaration order, so the normal form does not depend on the order
+    /// the user wrote the conjuncts in. Literals come first, then
+    /// junctions, `X`, `U` (so `F`) and `G`.
+    pub fn compare(&self, a: Fid, b: Fid) -> std::cmp::Ordering {
+        use std::cmp::Ordering;
+        if a == b {
+            return Ordering::Equal;
+        }
+        let rank = |n: &Node| match n {
+            Node::True => 0,
+            Node::False => 1,
+            Node::Lit { .. } => 2,
+            Node::Or(_) => 3,
+            Node::And(_) => 4,
+            Node::Next(_) => 5,
+            Node::Until(..) => 6,
+            Node::Always(_) => 7,
+        };
+        let seq = |xs: &[Fid], ys: &[Fid]| {
+            for (&x, &y) in xs.iter().zip(ys) {
+                let o = self.compare(x, y);
+                if o != Ordering::Equal {
+                    return o;
+                }
+            }
+            xs.len().cmp(&ys.len())
+        };
+        let (na, nb) = (self.node(a), self.node(b));
+        match (na, nb) {
+            (Node::Lit { ap: x, neg: nx }, Node::Lit { ap: y, neg: ny }) => (x, nx).cmp(&(y, ny)),
+            (Node::And(xs), Node::And(ys)) | (Node::Or(xs), Node::Or(ys)) => seq(xs, ys),
+            (Node::Next(x), Node::Next(y)) | (Node::Always(x), Node::Always(y)) => {
+                self.compare(*x, *y)
+            }
+            (Node::Until(l1, r1), Node::Until(l2, r2)) => seq(&[*r1, *l1], &[*r2, *l2]),
+            _ => rank(na).cmp(&rank(nb)),
         }
     }
 

@@ -1,0 +1,259 @@
+//! The shape of DVGs: node counts and kinds for the paper's families,
+//! hash-consing, loop groups, and topological order.
+
+mod common;
+
+use common::{counts, dvg_of, grid_spec, many_ap_spec};
+use dvgc::dvg::VExpr;
+use dvgc::{Dvg, NodeKind};
+
+fn children_precede_parents(d: &Dvg) {
+    let order = d.order();
+    let pos = |id| order.iter().position(|&o| o == id).unwrap();
+    for n in &d.nodes {
+        for &c in &n.children {
+            let same_loop = n.loop_group.is_some() && d.node(c).loop_group == n.loop_group;
+            if !same_loop {
+                assert!(pos(c) < pos(n.id), "{} reads {} but comes first", n.id, c);
+            }
+        }
+    }
+    let last = *order.last().unwrap();
+    let root_group = d.node(d.root).loop_group;
+    assert!(
+        last == d.root || (root_group.is_some() && d.node(last).loop_group == root_group),
+        "the root (or its loop group) is last"
+    );
+}
+
+#[test]
+fn two_goals_and_a_wall() {
+    let d = dvg_of(&grid_spec("F a & F b & G !w".replace('w', "c").as_str())).unwrap();
+    assert_eq!(counts(&d), (1, 3, 0));
+    assert_eq!(d.nodes.len(), 4);
+    let root = d.node(d.root);
+    assert_eq!(root.kind, NodeKind::ReachAvoid);
+    assert_eq!(root.children.len(), 2);
+    children_precede_parents(&d);
+}
+
+#[test]
+fn any_order_goals_give_two_to_the_n_minus_one_reach_avoid_nodes() {
+    for n in 1..=10 {
+        let goals: Vec<String> = (0..n).map(|j| format!("F g{j}")).collect();
+        let f = format!("{} & G !w", goals.join(" & "));
+        let d = dvg_of(&many_ap_spec(n, &f)).unwrap();
+        assert_eq!(counts(&d), (1, (1 << n) - 1, 0), "breadth {n}");
+        children_precede_parents(&d);
+    }
+}
+
+#[test]
+fn goal_order_does_not_matter() {
+    let a = dvg_of(&many_ap_spec(3, "F g0 & F g1 & F g2 & G !w")).unwrap();
+    let b = dvg_of(&many_ap_spec(3, "G !w & F g2 & (F g0 & F g1)")).unwrap();
+    assert_eq!(a.to_text(), b.to_text());
+}
+
+#[test]
+fn chains_give_one_node_per_goal() {
+    for n in [1, 2, 3, 8, 32, 128] {
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, n).unwrap();
+        let d = dvg_of(&text).unwrap();
+        assert_eq!(counts(&d), (1, n, 0), "depth {n}");
+        children_precede_parents(&d);
+    }
+}
+
+#[test]
+fn generated_breadth_specs_have_the_expected_size() {
+    for n in 1..=6 {
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Breadth, n).unwrap();
+        let d = dvg_of(&text).unwrap();
+        assert_eq!(counts(&d), (1, (1 << n) - 1, 0), "breadth {n}");
+    }
+}
+
+#[test]
+fn recurrence_of_three_goals_is_one_loop_group_of_three() {
+    let d = dvg_of(&grid_spec("G F a & G F b & G F c & G !d")).unwrap();
+    assert_eq!(counts(&d), (0, 0, 3));
+    assert_eq!(d.loops.len(), 1);
+    assert_eq!(d.loops[0].len(), 3);
+    // Each member reads the next one at the next state, in a cycle.
+    for (i, &m) in d.loops[0].iter().enumerate() {
+        let next = d.loops[0][(i + 1) % 3];
+        let node = d.node(m);
+        assert_eq!(node.children, vec![next]);
+        let mut reads = Vec::new();
+        node.reach.as_ref().unwrap().values(&mut reads);
+        assert_eq!(reads, vec![next]);
+        assert_eq!(d.expr_string(&node.avoid), "!d");
+    }
+}
+
+#[test]
+fn single_recurrence_reads_itself() {
+    let d = dvg_of(&grid_spec("G F a")).unwrap();
+    assert_eq!(counts(&d), (0, 0, 1));
+    let n = d.node(d.root);
+    assert_eq!(
+        n.reach,
+        Some(VExpr::Min(vec![
+            match &n.reach {
+                Some(VExpr::Min(v)) => v[0].clone(),
+                _ => panic!("reach is a min"),
+            },
+            VExpr::Next(Box::new(VExpr::Value(n.id)))
+        ]))
+    );
+}
+
+#[test]
+fn loop_group_with_until_uses_hjr_avoid() {
+    // G (a U b): member avoid is a | b (standard until as HJR).
+    let d = dvg_of(&grid_spec("G (a U b)")).unwrap();
+    assert_eq!(counts(&d), (0, 0, 1));
+    assert_eq!(d.expr_string(&d.node(d.root).avoid), "a | b");
+}
+
+#[test]
+fn reach_stay_is_reach_then_avoid() {
+    let d = dvg_of(&grid_spec("F G a")).unwrap();
+    assert_eq!(counts(&d), (1, 1, 0));
+    let d = dvg_of(&grid_spec("F G a & G !b")).unwrap();
+    assert_eq!(counts(&d), (1, 1, 0));
+    let leaf = d.nodes.iter().find(|n| n.kind == NodeKind::Avoid).unwrap();
+    assert_eq!(d.expr_string(&leaf.avoid), "a & !b");
+}
+
+#[test]
+fn master_form_mixes_goals_and_recurrence() {
+    // F c & G F a & G F b & G !d: one Reach-Avoid above a loop group of 2.
+    let d = dvg_of(&grid_spec("F c & G F a & G F b & G !d")).unwrap();
+    assert_eq!(counts(&d), (0, 1, 2));
+    let root = d.node(d.root);
+    assert_eq!(root.kind, NodeKind::ReachAvoid);
+    assert_eq!(root.children, vec![d.loops[0][0]]);
+    children_precede_parents(&d);
+}
+
+#[test]
+fn herding_builds_with_six_nodes() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/herding.tl")).unwrap();
+    let d = dvg_of(&text).unwrap();
+    // Root and 5 further nodes; one Avoid leaf `G (rh & !c)`.
+    assert_eq!(counts(&d), (1, 5, 0));
+    children_precede_parents(&d);
+    let leaf = d.nodes.iter().find(|n| n.kind == NodeKind::Avoid).unwrap();
+    assert_eq!(d.expr_string(&leaf.avoid), "rh & !c");
+}
+
+#[test]
+fn delivery_builds_one_loop_group_of_four() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl")).unwrap();
+    let d = dvg_of(&text).unwrap();
+    assert_eq!(counts(&d), (0, 0, 4));
+    assert_eq!(d.loops.len(), 1);
+    children_precede_parents(&d);
+}
+
+#[test]
+fn every_shipped_spec_builds_and_renders() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "tl") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let d = dvg_of(&text).unwrap_or_else(|e| panic!("{}: {}", path.display(), e.render()));
+            children_precede_parents(&d);
+            let json = d.to_json();
+            assert_eq!(json["nodes"].as_array().unwrap().len(), d.nodes.len());
+            assert!(d.to_dot().starts_with("digraph dvg {"));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 5, "specs/ holds the shipped specs");
+}
+
+#[test]
+fn next_is_folded_into_the_parent_expression() {
+    // F (a & X b): one Reach-Avoid node whose reach reads b at the next state.
+    let d = dvg_of(&grid_spec("F (a & X b)")).unwrap();
+    assert_eq!(counts(&d), (0, 1, 0));
+    assert_eq!(d.expr_string(d.node(d.root).reach.as_ref().unwrap()), "a & X (b)");
+}
+
+#[test]
+fn release_is_accepted() {
+    // a R b = G b | (b U (a & b)): a max over an Avoid and a Reach-Avoid node.
+    let d = dvg_of(&grid_spec("a R b")).unwrap();
+    assert_eq!(counts(&d), (1, 2, 0));
+    let root = d.node(d.root);
+    assert_eq!(d.expr_string(&root.avoid), "false", "the wrapper root has avoid false");
+    assert_eq!(root.children.len(), 2);
+}
+
+#[test]
+fn top_level_disjunction_is_a_max_of_children() {
+    let d = dvg_of(&grid_spec("(F a & G !c) | F b")).unwrap();
+    let root = d.node(d.root);
+    let reach = root.reach.as_ref().unwrap();
+    assert!(matches!(reach, VExpr::Max(v) if v.len() == 2), "{reach:?}");
+    assert_eq!(root.children.len(), 2);
+    children_precede_parents(&d);
+}
+
+#[test]
+fn propositional_spec_is_a_single_wrapper_node() {
+    let d = dvg_of(&grid_spec("a & !b")).unwrap();
+    assert_eq!(d.nodes.len(), 1);
+    assert_eq!(d.expr_string(d.node(d.root).reach.as_ref().unwrap()), "a & !b");
+}
+
+#[test]
+fn json_has_the_documented_fields() {
+    let d = dvg_of(&grid_spec("F a & F b & G !c")).unwrap();
+    let j = d.to_json();
+    assert_eq!(j["root"], "n3");
+    assert_eq!(j["order"], serde_json::json!(["n0", "n1", "n2", "n3"]));
+    assert_eq!(j["loops"], serde_json::json!([]));
+    for n in j["nodes"].as_array().unwrap() {
+        for key in ["id", "kind", "formula", "reach", "avoid", "children"] {
+            assert!(n.get(key).is_some(), "node lacks {key}");
+        }
+        let kind = n["kind"].as_str().unwrap();
+        assert!(["avoid", "reach_avoid", "reach_avoid_loop"].contains(&kind));
+    }
+    assert_eq!(j["nodes"][0]["kind"], "avoid");
+    assert_eq!(j["nodes"][0]["reach"], serde_json::Value::Null);
+    assert_eq!(j["nodes"][3]["formula"], "F a & F b & G !c");
+}
+
+#[test]
+fn temporal_left_side_of_until_is_rejected_with_its_span() {
+    let text = grid_spec("F a & (G b) U c");
+    let e = dvg_of(&text).unwrap_err();
+    assert_eq!(e.kind, dvgc::spec::ErrorKind::OutsideClass);
+    let underlined = &text[e.span.start..e.span.end];
+    assert_eq!(underlined, "(G b) U c");
+    assert!(e.message.contains("left side of `U`"), "{}", e.message);
+}
+
+#[test]
+fn response_pattern_is_rejected_with_a_reason() {
+    let text = grid_spec("G (a -> F b)");
+    let e = dvg_of(&text).unwrap_err();
+    assert_eq!(e.kind, dvgc::spec::ErrorKind::OutsideClass);
+    assert!(e.help.as_deref().unwrap().contains("response"));
+    assert_eq!(&text[e.span.start..e.span.end], "G (a -> F b)");
+}
+
+#[test]
+fn temporal_target_under_g_is_rejected() {
+    let text = grid_spec("G F (a & F b)");
+    let e = dvg_of(&text).unwrap_err();
+    assert_eq!(e.kind, dvgc::spec::ErrorKind::OutsideClass);
+    assert!(e.message.contains("target"), "{}", e.message);
+}
