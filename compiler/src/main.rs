@@ -10,7 +10,11 @@ use dvgc::gen::{self, Family};
 use dvgc::{spec_to_dvg, Source};
 
 #[derive(Parser)]
-#[command(name = "dvgc", version, about = "Compile temporal-logic tasks into decomposed Value graphs")]
+#[command(
+    name = "dvgc",
+    version,
+    about = "Compile temporal-logic tasks into decomposed Value graphs"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

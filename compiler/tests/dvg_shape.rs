@@ -140,7 +140,8 @@ fn master_form_mixes_goals_and_recurrence() {
 
 #[test]
 fn herding_builds_with_six_nodes() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/herding.tl")).unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/herding.tl"))
+        .unwrap();
     let d = dvg_of(&text).unwrap();
     // Root and 5 further nodes; one Avoid leaf `G (rh & !c)`.
     assert_eq!(counts(&d), (1, 5, 0));
@@ -151,7 +152,9 @@ fn herding_builds_with_six_nodes() {
 
 #[test]
 fn delivery_builds_one_loop_group_of_four() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl")).unwrap();
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
+            .unwrap();
     let d = dvg_of(&text).unwrap();
     assert_eq!(counts(&d), (0, 0, 4));
     assert_eq!(d.loops.len(), 1);
@@ -182,7 +185,10 @@ fn next_is_folded_into_the_parent_expression() {
     // F (a & X b): one Reach-Avoid node whose reach reads b at the next state.
     let d = dvg_of(&grid_spec("F (a & X b)")).unwrap();
     assert_eq!(counts(&d), (0, 1, 0));
-    assert_eq!(d.expr_string(d.node(d.root).reach.as_ref().unwrap()), "a & X (b)");
+    assert_eq!(
+        d.expr_string(d.node(d.root).reach.as_ref().unwrap()),
+        "a & X (b)"
+    );
 }
 
 #[test]
@@ -191,7 +197,11 @@ fn release_is_accepted() {
     let d = dvg_of(&grid_spec("a R b")).unwrap();
     assert_eq!(counts(&d), (1, 2, 0));
     let root = d.node(d.root);
-    assert_eq!(d.expr_string(&root.avoid), "false", "the wrapper root has avoid false");
+    assert_eq!(
+        d.expr_string(&root.avoid),
+        "false",
+        "the wrapper root has avoid false"
+    );
     assert_eq!(root.children.len(), 2);
 }
 
@@ -209,7 +219,10 @@ fn top_level_disjunction_is_a_max_of_children() {
 fn propositional_spec_is_a_single_wrapper_node() {
     let d = dvg_of(&grid_spec("a & !b")).unwrap();
     assert_eq!(d.nodes.len(), 1);
-    assert_eq!(d.expr_string(d.node(d.root).reach.as_ref().unwrap()), "a & !b");
+    assert_eq!(
+        d.expr_string(d.node(d.root).reach.as_ref().unwrap()),
+        "a & !b"
+    );
 }
 
 #[test]

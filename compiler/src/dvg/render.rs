@@ -49,7 +49,11 @@ impl Dvg {
                 }
             }
             VExpr::Min(es) | VExpr::Max(es) => {
-                let sep = if matches!(e, VExpr::Min(_)) { " & " } else { " | " };
+                let sep = if matches!(e, VExpr::Min(_)) {
+                    " & "
+                } else {
+                    " | "
+                };
                 if in_junction {
                     out.push('(');
                 }
@@ -73,8 +77,12 @@ impl Dvg {
             VExpr::Prop(f) => json!({ "prop": self.arena.print(*f) }),
             VExpr::Value(n) => json!({ "value": n.to_string() }),
             VExpr::Next(inner) => json!({ "next": self.expr_json(inner) }),
-            VExpr::Min(es) => json!({ "min": es.iter().map(|c| self.expr_json(c)).collect::<Vec<_>>() }),
-            VExpr::Max(es) => json!({ "max": es.iter().map(|c| self.expr_json(c)).collect::<Vec<_>>() }),
+            VExpr::Min(es) => {
+                json!({ "min": es.iter().map(|c| self.expr_json(c)).collect::<Vec<_>>() })
+            }
+            VExpr::Max(es) => {
+                json!({ "max": es.iter().map(|c| self.expr_json(c)).collect::<Vec<_>>() })
+            }
         }
     }
 
@@ -179,7 +187,11 @@ impl Dvg {
                 let _ = writeln!(out, "  {} -> {}{};", n.id, c, style);
             }
             if group.is_some() && n.children.is_empty() {
-                let _ = writeln!(out, "  {} -> {} [style=dashed, color=\"#e69138\", label=\"X\"];", n.id, n.id);
+                let _ = writeln!(
+                    out,
+                    "  {} -> {} [style=dashed, color=\"#e69138\", label=\"X\"];",
+                    n.id, n.id
+                );
             }
         }
         out.push_str("}\n");
@@ -193,7 +205,11 @@ impl Dvg {
             NodeKind::ReachAvoid => ("RA", "#d0ece7"),
             NodeKind::ReachAvoidLoop => ("RA\u{2113}", "#fce5cd"),
         };
-        let root = if id == self.root { ", penwidth=2.5" } else { "" };
+        let root = if id == self.root {
+            ", penwidth=2.5"
+        } else {
+            ""
+        };
         let mut label = format!("{id}: {symbol}\\n{}", escape(&self.arena.print(n.formula)));
         if let Some(r) = &n.reach {
             let _ = write!(label, "\\nr: {}", escape(&self.expr_string(r)));

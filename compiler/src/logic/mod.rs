@@ -33,7 +33,10 @@ impl Fid {
 pub enum Node {
     True,
     False,
-    Lit { ap: u32, neg: bool },
+    Lit {
+        ap: u32,
+        neg: bool,
+    },
     /// Two or more children, sorted by id, no duplicates.
     And(Box<[Fid]>),
     /// Two or more children, sorted by id, no duplicates.
@@ -197,8 +200,7 @@ impl Arena {
                 .iter()
                 .copied()
                 .filter(|&c| {
-                    dual_children(self, c)
-                        .is_some_and(|cs| cs.iter().any(|d| flat.contains(d)))
+                    dual_children(self, c).is_some_and(|cs| cs.iter().any(|d| flat.contains(d)))
                 })
                 .collect();
             flat.retain(|p| !drop.contains(p));
@@ -349,7 +351,9 @@ impl Arena {
     pub fn to_formula(&self, f: Fid) -> Formula {
         let fold = |cs: &[Fid], and: bool| {
             let mut it = cs.iter().map(|&c| self.to_formula(c));
-            let first = it.next().unwrap_or(Formula::new(if and { FKind::True } else { FKind::False }));
+            let first =
+                it.next()
+                    .unwrap_or(Formula::new(if and { FKind::True } else { FKind::False }));
             it.fold(first, |acc, c| {
                 Formula::new(if and {
                     FKind::And(Box::new(acc), Box::new(c))
@@ -364,7 +368,7 @@ impl Arena {
             Node::Lit { ap, neg } => {
                 let a = Formula::ap(&self.aps[*ap as usize]);
                 if *neg {
-                    Formula::not(a)
+                    Formula::negate(a)
                 } else {
                     a
                 }

@@ -47,7 +47,7 @@ impl Formula {
         Formula::new(FKind::Ap(name.to_string()))
     }
 
-    pub fn not(f: Formula) -> Self {
+    pub fn negate(f: Formula) -> Self {
         Formula::new(FKind::Not(Box::new(f)))
     }
 

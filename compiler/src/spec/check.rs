@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 
 use super::ast::{EKind, Expr, FKind, File, Formula};
-use super::diag::{ErrorKind, Reporter, SpecError, Span};
+use super::diag::{ErrorKind, Reporter, Span, SpecError};
 use super::env::{build_env, did_you_mean, Schema, Shape};
 use super::{ApDef, Spec};
 
@@ -15,7 +15,9 @@ const RESERVED: [&str; 10] = [
 ];
 
 /// Built-in functions of proposition expressions.
-const BUILTINS: [&str; 8] = ["min", "max", "abs", "clip", "sqrt", "dist", "norm", "sparse"];
+const BUILTINS: [&str; 8] = [
+    "min", "max", "abs", "clip", "sqrt", "dist", "norm", "sparse",
+];
 
 pub fn check(file: File, rep: &Reporter) -> Result<Spec, SpecError> {
     let end = rep.source().text.len();
@@ -37,9 +39,15 @@ pub fn check(file: File, rep: &Reporter) -> Result<Spec, SpecError> {
             return Err(rep.error(
                 ErrorKind::ReservedName,
                 def.name_span,
-                format!("`{}` is an operator or keyword and cannot name a proposition", def.name),
+                format!(
+                    "`{}` is an operator or keyword and cannot name a proposition",
+                    def.name
+                ),
                 "reserved",
-                Some(format!("pick another name, e.g. `{}_`", def.name.to_lowercase())),
+                Some(format!(
+                    "pick another name, e.g. `{}_`",
+                    def.name.to_lowercase()
+                )),
             ));
         }
         if let Some(first) = seen.get(&def.name) {
@@ -139,7 +147,11 @@ fn undeclared(name: &str, span: Span, names: &[&str], rep: &Reporter) -> SpecErr
             } else {
                 format!(
                     "declare it with `ap {name} = ...`; declared: {}",
-                    names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+                    names
+                        .iter()
+                        .map(|n| format!("`{n}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 )
             }
         });
@@ -156,7 +168,10 @@ fn undeclared(name: &str, span: Span, names: &[&str], rep: &Reporter) -> SpecErr
 /// declared propositions.
 fn operator_split(name: &str, names: &[&str]) -> Option<String> {
     let declared = |s: &str| names.contains(&s);
-    let prefix_ops = name.bytes().take_while(|b| matches!(b, b'X' | b'F' | b'G')).count();
+    let prefix_ops = name
+        .bytes()
+        .take_while(|b| matches!(b, b'X' | b'F' | b'G'))
+        .count();
     for k in 1..=prefix_ops {
         let rest = &name[k..];
         if declared(rest) {
@@ -200,18 +215,18 @@ impl ExprChecker<'_> {
                     (Shape::Vector(n), Shape::Vector(m)) if n == m => Ok(sa),
                     _ => Err(self.shape_error(
                         e.span,
-                        format!(
-                            "arithmetic on {} and {}",
-                            sa.describe(),
-                            sb.describe()
-                        ),
+                        format!("arithmetic on {} and {}", sa.describe(), sb.describe()),
                         "vectors in arithmetic must have the same length",
                     )),
                 }
             }
             EKind::Vector(items) => {
                 if items.is_empty() {
-                    return Err(self.shape_error(e.span, "an empty vector".into(), "write e.g. `[1.0, 2.0]`"));
+                    return Err(self.shape_error(
+                        e.span,
+                        "an empty vector".into(),
+                        "write e.g. `[1.0, 2.0]`",
+                    ));
                 }
                 for item in items {
                     if self.check(item)? != Shape::Scalar {
@@ -243,7 +258,13 @@ impl ExprChecker<'_> {
         }
     }
 
-    fn call(&self, e: &Expr, name: &str, name_span: Span, args: &[Expr]) -> Result<Shape, SpecError> {
+    fn call(
+        &self,
+        e: &Expr,
+        name: &str,
+        name_span: Span,
+        args: &[Expr],
+    ) -> Result<Shape, SpecError> {
         if let Some(f) = self.schema.function(name) {
             self.arity(name, name_span, args, 1, 1, "one string argument")?;
             let arg = &args[0];
@@ -251,11 +272,19 @@ impl ExprChecker<'_> {
                 return Err(self.shape_error(
                     arg.span,
                     format!("`{name}` takes a string"),
-                    &format!("write e.g. `{name}(\"{}\")`", f.choices.first().map_or("a", |s| s)),
+                    &format!(
+                        "write e.g. `{name}(\"{}\")`",
+                        f.choices.first().map_or("a", |s| s)
+                    ),
                 ));
             };
             if !f.choices.contains(s) {
-                let listed = f.choices.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(", ");
+                let listed = f
+                    .choices
+                    .iter()
+                    .map(|c| format!("`{c}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ");
                 return Err(self.rep.error(
                     ErrorKind::UnknownRegion,
                     arg.span,
@@ -270,11 +299,24 @@ impl ExprChecker<'_> {
             }
             return Ok(Shape::Scalar);
         }
-        let shapes: Vec<Shape> = args.iter().map(|a| self.check(a)).collect::<Result<_, _>>()?;
+        if !BUILTINS.contains(&name) {
+            return Err(self.unknown_function(name, name_span));
+        }
+        let shapes: Vec<Shape> = args
+            .iter()
+            .map(|a| self.check(a))
+            .collect::<Result<_, _>>()?;
         let all_scalar = shapes.iter().all(|s| *s == Shape::Scalar);
         match name {
             "min" | "max" => {
-                self.arity(name, name_span, args, 1, usize::MAX, "at least one argument")?;
+                self.arity(
+                    name,
+                    name_span,
+                    args,
+                    1,
+                    usize::MAX,
+                    "at least one argument",
+                )?;
                 if shapes.len() == 1 || all_scalar {
                     Ok(Shape::Scalar)
                 } else {
@@ -295,7 +337,14 @@ impl ExprChecker<'_> {
                 Ok(Shape::Scalar)
             }
             "clip" => {
-                self.arity(name, name_span, args, 3, 3, "three arguments: value, low, high")?;
+                self.arity(
+                    name,
+                    name_span,
+                    args,
+                    3,
+                    3,
+                    "three arguments: value, low, high",
+                )?;
                 self.scalar_args(name, args, &shapes)?;
                 Ok(Shape::Scalar)
             }
@@ -318,27 +367,40 @@ impl ExprChecker<'_> {
                 }
                 Ok(Shape::Scalar)
             }
-            _ => {
-                let env_fns = self.schema.functions.iter().map(|f| f.name.as_str());
-                let all: Vec<&str> = BUILTINS.iter().copied().chain(env_fns).collect();
-                let suggestion = did_you_mean(name, all.iter().copied())
-                    .map(|s| format!("did you mean `{s}`? "))
-                    .unwrap_or_default();
-                Err(self.rep.error(
-                    ErrorKind::UnknownFunction,
-                    name_span,
-                    format!("unknown function `{name}`"),
-                    "no such function",
-                    Some(format!(
-                        "{suggestion}functions here: {}",
-                        all.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(", ")
-                    )),
-                ))
-            }
+            _ => Err(self.unknown_function(name, name_span)),
         }
     }
 
-    fn arity(&self, name: &str, span: Span, args: &[Expr], min: usize, max: usize, want: &str) -> Result<(), SpecError> {
+    fn unknown_function(&self, name: &str, name_span: Span) -> SpecError {
+        let env_fns = self.schema.functions.iter().map(|f| f.name.as_str());
+        let all: Vec<&str> = BUILTINS.iter().copied().chain(env_fns).collect();
+        let suggestion = did_you_mean(name, all.iter().copied())
+            .map(|s| format!("did you mean `{s}`? "))
+            .unwrap_or_default();
+        self.rep.error(
+            ErrorKind::UnknownFunction,
+            name_span,
+            format!("unknown function `{name}`"),
+            "no such function",
+            Some(format!(
+                "{suggestion}functions here: {}",
+                all.iter()
+                    .map(|f| format!("`{f}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        )
+    }
+
+    fn arity(
+        &self,
+        name: &str,
+        span: Span,
+        args: &[Expr],
+        min: usize,
+        max: usize,
+        want: &str,
+    ) -> Result<(), SpecError> {
         if args.len() < min || args.len() > max {
             return Err(self.rep.error(
                 ErrorKind::Arity,
@@ -365,7 +427,13 @@ impl ExprChecker<'_> {
     }
 
     fn shape_error(&self, span: Span, msg: String, help: &str) -> SpecError {
-        self.rep.error(ErrorKind::Shape, span, msg, "wrong shape", Some(help.to_string()))
+        self.rep.error(
+            ErrorKind::Shape,
+            span,
+            msg,
+            "wrong shape",
+            Some(help.to_string()),
+        )
     }
 
     fn unknown_signal(&self, name: &str, span: Span) -> SpecError {
@@ -385,13 +453,20 @@ impl ExprChecker<'_> {
             .take(12)
             .map(|s| format!("`{}`", s.name))
             .collect();
-        let more = if self.schema.signals.len() > 12 { ", ..." } else { "" };
+        let more = if self.schema.signals.len() > 12 {
+            ", ..."
+        } else {
+            ""
+        };
         self.rep.error(
             ErrorKind::UnknownSignal,
             span,
             format!("unknown signal `{name}`"),
             "not a signal of this environment",
-            Some(format!("{fn_hint}{suggestion}signals: {}{more}", listed.join(", "))),
+            Some(format!(
+                "{fn_hint}{suggestion}signals: {}{more}",
+                listed.join(", ")
+            )),
         )
     }
 }

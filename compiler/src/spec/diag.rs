@@ -79,8 +79,14 @@ pub enum ErrorKind {
 }
 
 /// An error in a `.tl` file, rendered by miette with the span underlined.
+/// Boxed so that `Result`s stay small; its fields are read through
+/// [`ErrorDetails`].
 #[derive(Debug, thiserror::Error)]
-pub struct SpecError {
+pub struct SpecError(Box<ErrorDetails>);
+
+/// What a [`SpecError`] says and where.
+#[derive(Debug)]
+pub struct ErrorDetails {
     pub kind: ErrorKind,
     pub message: String,
     pub span: Span,
@@ -90,6 +96,14 @@ pub struct SpecError {
     pub line: usize,
     pub column: usize,
     src: NamedSource<Arc<String>>,
+}
+
+impl std::ops::Deref for SpecError {
+    type Target = ErrorDetails;
+
+    fn deref(&self) -> &ErrorDetails {
+        &self.0
+    }
 }
 
 impl fmt::Display for SpecError {
@@ -119,10 +133,9 @@ impl Diagnostic for SpecError {
 
     fn labels(&self) -> Option<Box<dyn Iterator<Item = miette::LabeledSpan> + '_>> {
         let span = SourceSpan::new(self.span.start.into(), self.span.end - self.span.start);
-        Some(Box::new(std::iter::once(miette::LabeledSpan::new_with_span(
-            Some(self.label.clone()),
-            span,
-        ))))
+        Some(Box::new(std::iter::once(
+            miette::LabeledSpan::new_with_span(Some(self.label.clone()), span),
+        )))
     }
 }
 
@@ -130,10 +143,9 @@ impl SpecError {
     /// Renders the error as plain text (no colours), as a terminal shows it.
     pub fn render(&self) -> String {
         let mut out = String::new();
-        let handler = miette::GraphicalReportHandler::new_themed(
-            miette::GraphicalTheme::unicode_nocolor(),
-        )
-        .with_width(100);
+        let handler =
+            miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor())
+                .with_width(100);
         if handler.render_report(&mut out, self).is_err() {
             out = self.to_string();
         }
@@ -168,7 +180,7 @@ impl Reporter {
         let start = span.start.min(len);
         let end = span.end.clamp(start, len);
         let (line, column) = self.source.line_col(start);
-        SpecError {
+        SpecError(Box::new(ErrorDetails {
             kind,
             message: message.into(),
             span: Span::new(start, end),
@@ -178,6 +190,6 @@ impl Reporter {
             line,
             column,
             src: NamedSource::new(self.source.name.clone(), self.source.text.clone()),
-        }
+        }))
     }
 }

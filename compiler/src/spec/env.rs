@@ -3,7 +3,7 @@
 //! means declaring its signals here; the type checker is generic over them.
 
 use super::ast::{EnvBlock, Param, Value};
-use super::diag::{ErrorKind, Reporter, SpecError, Span};
+use super::diag::{ErrorKind, Reporter, Span, SpecError};
 
 /// The shape of a signal or expression value.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -270,13 +270,20 @@ impl Params<'_> {
                     format!(
                         "{suggestion}`env {}` takes {}",
                         self.block.name,
-                        allowed.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
+                        allowed
+                            .iter()
+                            .map(|k| format!("`{k}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     )
                 };
                 return Err(self.rep.error(
                     ErrorKind::BadParameter,
                     p.key_span,
-                    format!("unknown parameter `{}` for `env {}`", p.key, self.block.name),
+                    format!(
+                        "unknown parameter `{}` for `env {}`",
+                        p.key, self.block.name
+                    ),
                     "unknown parameter",
                     Some(help),
                 ));
@@ -339,7 +346,13 @@ impl Params<'_> {
 fn parse_map(text: &str, span: Span, rep: &Reporter) -> Result<GridMap, SpecError> {
     let lines: Vec<&str> = text.lines().collect();
     let bad = |msg: String, help: &str| {
-        rep.error(ErrorKind::BadMap, span, msg, "in this map", Some(help.to_string()))
+        rep.error(
+            ErrorKind::BadMap,
+            span,
+            msg,
+            "in this map",
+            Some(help.to_string()),
+        )
     };
     if lines.iter().all(|l| l.trim().is_empty()) {
         return Err(rep.error(
@@ -367,7 +380,10 @@ fn parse_map(text: &str, span: Span, rep: &Reporter) -> Result<GridMap, SpecErro
                 l if l.is_ascii_alphabetic() => Cell::Free(Some(l)),
                 other => {
                     return Err(bad(
-                        format!("map cell at row {r}, column {c} is `{}`", other.escape_default()),
+                        format!(
+                            "map cell at row {r}, column {c} is `{}`",
+                            other.escape_default()
+                        ),
                         "cells are `#` (wall), `.` (free) or an ASCII letter (a region)",
                     ))
                 }

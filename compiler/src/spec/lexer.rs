@@ -2,7 +2,7 @@
 //! `//`) are skipped except inside strings; `"""` strings lose their common
 //! indentation.
 
-use super::diag::{ErrorKind, Reporter, SpecError, Span};
+use super::diag::{ErrorKind, Reporter, Span, SpecError};
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum Tok {

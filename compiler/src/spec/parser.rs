@@ -5,7 +5,7 @@
 //! they stand alone, so `Fa` is an identifier.
 
 use super::ast::*;
-use super::diag::{ErrorKind, Reporter, SpecError, Span};
+use super::diag::{ErrorKind, Reporter, Span, SpecError};
 use super::lexer::{Tok, Token};
 
 /// Deepest nesting of parentheses and prefix operators accepted; deeper
@@ -68,7 +68,14 @@ impl<'a> Parser<'a> {
         matches!(self.peek(), Tok::Ident(s) if s == word)
     }
 
-    fn error(&self, kind: ErrorKind, span: Span, msg: String, label: &str, help: Option<String>) -> SpecError {
+    fn error(
+        &self,
+        kind: ErrorKind,
+        span: Span,
+        msg: String,
+        label: &str,
+        help: Option<String>,
+    ) -> SpecError {
         self.rep.error(kind, span, msg, label, help)
     }
 
@@ -84,7 +91,9 @@ impl<'a> Parser<'a> {
                     *span,
                     format!("unclosed {}", tok.describe()),
                     "opened here and never closed",
-                    Some(format!("add the matching closing bracket; expected {expected}")),
+                    Some(format!(
+                        "add the matching closing bracket; expected {expected}"
+                    )),
                 );
             }
         }
@@ -230,7 +239,10 @@ impl<'a> Parser<'a> {
                             whole,
                             "a second `spec`".into(),
                             "second spec",
-                            Some("a file holds exactly one `spec`; join the tasks with `&` or `|`".into()),
+                            Some(
+                                "a file holds exactly one `spec`; join the tasks with `&` or `|`"
+                                    .into(),
+                            ),
                         ));
                     }
                     file.spec = Some((f, whole));

@@ -68,7 +68,13 @@ pub fn build(arena: Arena, root_formula: Fid) -> Result<Dvg, DecomposeError> {
         // A top-level `|`, a propositional spec or an `X` at the root: the
         // root is a Reach-Avoid node whose reach is that expression and
         // whose avoid is `false`, so its Value is exactly the expression.
-        other => b.push(NodeKind::ReachAvoid, root_formula, Some(other), VExpr::Const(-1.0), None)?,
+        other => b.push(
+            NodeKind::ReachAvoid,
+            root_formula,
+            Some(other),
+            VExpr::Const(-1.0),
+            None,
+        )?,
     };
     Ok(Dvg {
         arena: b.arena,
@@ -176,7 +182,14 @@ impl Builder {
         Ok(())
     }
 
-    fn reject(&self, kind: ErrorKind, f: Fid, message: String, label: &str, help: String) -> DecomposeError {
+    fn reject(
+        &self,
+        kind: ErrorKind,
+        f: Fid,
+        message: String,
+        label: &str,
+        help: String,
+    ) -> DecomposeError {
         DecomposeError {
             kind,
             span: self.arena.origin(f),
@@ -199,7 +212,10 @@ impl Builder {
             return Err(self.reject(
                 ErrorKind::OutsideClass,
                 t,
-                format!("`{}` depends on itself outside a loop group", self.arena.print(t)),
+                format!(
+                    "`{}` depends on itself outside a loop group",
+                    self.arena.print(t)
+                ),
                 "recursive obligation",
                 "this is a bug in valtr's decomposition; please report the spec".into(),
             ));
@@ -213,7 +229,10 @@ impl Builder {
 
     fn obligations_value_inner(&mut self, t: Fid) -> BResult<VExpr> {
         let conjuncts = self.arena.conjuncts(t);
-        if conjuncts.iter().any(|&c| matches!(self.arena.node(c), Node::Next(_))) {
+        if conjuncts
+            .iter()
+            .any(|&c| matches!(self.arena.node(c), Node::Next(_)))
+        {
             return self.next_value(t);
         }
         let mut untils = Vec::new();
@@ -267,7 +286,10 @@ impl Builder {
                     return Err(self.reject(
                         ErrorKind::OutsideClass,
                         c,
-                        format!("`{}` is outside the decomposable class", self.arena.print(c)),
+                        format!(
+                            "`{}` is outside the decomposable class",
+                            self.arena.print(c)
+                        ),
                         "not decomposable",
                         "see docs/spec-language.md for the decomposable class".into(),
                     ))

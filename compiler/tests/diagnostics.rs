@@ -1,0 +1,328 @@
+//! Every diagnostic names the file, line and column, underlines the span
+//! and says what to do.
+
+use dvgc::spec::ErrorKind;
+use dvgc::{Source, SpecError};
+
+const MAP: &str = "env grid {\n  map = \"\"\"\n    #####\n    #a.b#\n    #####\n  \"\"\"\n}\n";
+
+fn err(text: &str) -> SpecError {
+    match dvgc::spec_to_dvg(&Source::new("task.tl", text)) {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => e,
+    }
+}
+
+/// Checks kind, location and the underlined text, and that the rendered
+/// report shows `file:line:col`, the label and the help.
+fn expect(
+    text: &str,
+    kind: ErrorKind,
+    line: usize,
+    col: usize,
+    underlined: &str,
+    help_has: &str,
+) -> SpecError {
+    let e = err(text);
+    let rendered = e.render();
+    assert_eq!(e.kind, kind, "{rendered}");
+    assert_eq!((e.line, e.column), (line, col), "{rendered}");
+    assert_eq!(&text[e.span.start..e.span.end], underlined, "{rendered}");
+    let help = e.help.clone().unwrap_or_default();
+    assert!(help.contains(help_has), "help `{help}` lacks `{help_has}`");
+    assert!(
+        rendered.contains(&format!("task.tl:{line}:{col}")),
+        "{rendered}"
+    );
+    assert!(rendered.contains(&e.label), "{rendered}");
+    assert!(rendered.contains('─'), "underlined: {rendered}");
+    e
+}
+
+fn spec_with(aps: &str, spec: &str) -> String {
+    format!("{MAP}{aps}spec {spec}\n")
+}
+
+const AB: &str = "ap a = region(\"a\")\nap b = region(\"b\")\n";
+
+#[test]
+fn unknown_character() {
+    expect(
+        &spec_with(AB, "F a $ F b"),
+        ErrorKind::UnknownCharacter,
+        10,
+        10,
+        "$",
+        "formulas use",
+    );
+}
+
+#[test]
+fn unbalanced_parentheses() {
+    expect(
+        &spec_with(AB, "F (a & F b"),
+        ErrorKind::Unbalanced,
+        10,
+        8,
+        "(",
+        "closing",
+    );
+    expect(
+        &spec_with(AB, "F a) & F b"),
+        ErrorKind::Unbalanced,
+        10,
+        9,
+        ")",
+        "remove",
+    );
+    expect(
+        &spec_with("ap a = min(region(\"a\"), 1]\n", "F a"),
+        ErrorKind::Unbalanced,
+        8,
+        26,
+        "]",
+        "`)`",
+    );
+}
+
+#[test]
+fn undeclared_proposition_suggests_the_nearest_name() {
+    let text =
+        format!("{MAP}ap goal = region(\"a\")\nap wall = region(\"b\")\nspec F gaol & G !wall\n");
+    let e = expect(
+        &text,
+        ErrorKind::UndeclaredProposition,
+        10,
+        8,
+        "gaol",
+        "did you mean `goal`?",
+    );
+    assert!(e.message.contains("gaol"));
+}
+
+#[test]
+fn glued_operator_suggests_the_split() {
+    expect(
+        &spec_with(AB, "Fa & F b"),
+        ErrorKind::UndeclaredProposition,
+        10,
+        6,
+        "Fa",
+        "did you mean `F a`?",
+    );
+    expect(
+        &spec_with(AB, "GFa"),
+        ErrorKind::UndeclaredProposition,
+        10,
+        6,
+        "GFa",
+        "did you mean `G F a`?",
+    );
+    expect(
+        &spec_with(AB, "aUb"),
+        ErrorKind::UndeclaredProposition,
+        10,
+        6,
+        "aUb",
+        "did you mean `a U b`?",
+    );
+}
+
+#[test]
+fn unknown_environment() {
+    expect(
+        "env gird { }\nspec true\n",
+        ErrorKind::UnknownEnv,
+        1,
+        5,
+        "gird",
+        "did you mean `grid`?",
+    );
+}
+
+#[test]
+fn unknown_signal() {
+    let text =
+        "env double_int { agents = 2 }\nap near = 1 - dist(agent0.pos, agent2.pos)\nspec F near\n";
+    expect(
+        text,
+        ErrorKind::UnknownSignal,
+        2,
+        32,
+        "agent2.pos",
+        "signals:",
+    );
+    let text = "env double_int { agents = 2 }\nap near = 1 - norm(agent0.poss)\nspec F near\n";
+    expect(
+        text,
+        ErrorKind::UnknownSignal,
+        2,
+        20,
+        "agent0.poss",
+        "did you mean `agent0.pos`?",
+    );
+}
+
+#[test]
+fn unknown_function() {
+    expect(
+        &spec_with("ap a = regoin(\"a\")\n", "F a"),
+        ErrorKind::UnknownFunction,
+        8,
+        8,
+        "regoin",
+        "did you mean `region`?",
+    );
+}
+
+#[test]
+fn wrong_arity() {
+    expect(
+        &spec_with("ap a = clip(region(\"a\"), 0)\n", "F a"),
+        ErrorKind::Arity,
+        8,
+        8,
+        "clip",
+        "",
+    );
+    expect(
+        &spec_with("ap a = region(\"a\", \"b\")\n", "F a"),
+        ErrorKind::Arity,
+        8,
+        8,
+        "region",
+        "",
+    );
+}
+
+#[test]
+fn wrong_shape() {
+    // A proposition must be a scalar.
+    let e = expect(
+        &spec_with("ap a = cell\n", "F a"),
+        ErrorKind::Shape,
+        8,
+        8,
+        "cell",
+        "norm",
+    );
+    assert!(e.message.contains("2-vector"));
+    expect(
+        &spec_with("ap a = dist(cell, [1, 2, 3])\n", "F a"),
+        ErrorKind::Shape,
+        8,
+        8,
+        "dist(cell, [1, 2, 3])",
+        "same shape",
+    );
+    expect(
+        &spec_with("ap a = cell[2]\n", "F a"),
+        ErrorKind::Shape,
+        8,
+        13,
+        "2",
+        "0 to 1",
+    );
+}
+
+#[test]
+fn duplicate_proposition() {
+    let text = spec_with("ap a = region(\"a\")\nap a = region(\"b\")\n", "F a");
+    expect(
+        &text,
+        ErrorKind::DuplicateProposition,
+        9,
+        4,
+        "a",
+        "line 8, column 4",
+    );
+}
+
+#[test]
+fn missing_spec() {
+    let text = format!("{MAP}{AB}");
+    let e = err(&text);
+    assert_eq!(e.kind, ErrorKind::MissingSpec);
+    assert!(e.help.as_deref().unwrap().contains("spec"));
+    assert_eq!(e.line, 10);
+}
+
+#[test]
+fn second_spec() {
+    let text = format!("{MAP}{AB}spec F a\nspec F b\n");
+    expect(
+        &text,
+        ErrorKind::SecondSpec,
+        11,
+        1,
+        "spec F b",
+        "exactly one",
+    );
+}
+
+#[test]
+fn empty_grid_map() {
+    let text = "env grid {\n  map = \"\"\"\n  \"\"\"\n}\nspec true\n";
+    expect(text, ErrorKind::EmptyMap, 2, 9, "\"\"\"\n  \"\"\"", "walls");
+    let text = "env grid { map = \"###\" }\nspec true\n";
+    expect(text, ErrorKind::EmptyMap, 1, 18, "\"###\"", "free cells");
+}
+
+#[test]
+fn region_letter_not_on_the_map() {
+    expect(
+        &spec_with("ap a = region(\"z\")\n", "F a"),
+        ErrorKind::UnknownRegion,
+        8,
+        15,
+        "\"z\"",
+        "`a`, `b`",
+    );
+}
+
+#[test]
+fn reserved_names_and_bad_parameters() {
+    expect(
+        &spec_with("ap F = region(\"a\")\n", "true"),
+        ErrorKind::ReservedName,
+        8,
+        4,
+        "F",
+        "another name",
+    );
+    expect(
+        "env double_int { agent = 2 }\nspec true\n",
+        ErrorKind::BadParameter,
+        1,
+        18,
+        "agent",
+        "did you mean `agents`?",
+    );
+    expect(
+        "env double_int { agents = 0 }\nspec true\n",
+        ErrorKind::BadParameter,
+        1,
+        27,
+        "0",
+        "agents = 1",
+    );
+}
+
+#[test]
+fn outside_the_decomposable_class() {
+    let e = expect(
+        &spec_with(AB, "F b & (F a) U b"),
+        ErrorKind::OutsideClass,
+        10,
+        12,
+        "(F a) U b",
+        "propositional left side",
+    );
+    assert!(e.message.contains("`F a`"));
+}
+
+#[test]
+fn a_good_file_has_no_error() {
+    let text = spec_with(AB, "F a & F b");
+    assert!(dvgc::spec_to_dvg(&Source::new("task.tl", text)).is_ok());
+}
