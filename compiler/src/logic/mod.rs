@@ -14,7 +14,7 @@
 //! Untils stay standard (Spot's); the HJR form is used only by valtr
 //! inside loop groups.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use crate::spec::{FKind, Formula, Span};
 
@@ -54,7 +54,7 @@ pub struct Arena {
     pp: Vec<bool>,
     /// Source span of the formula a node was first made from, if any.
     origin: Vec<Option<Span>>,
-    index: HashMap<Node, Fid>,
+    index: FxHashMap<Node, Fid>,
     aps: Vec<String>,
     current_span: Option<Span>,
 }
@@ -66,7 +66,7 @@ impl Arena {
             nodes: Vec::new(),
             pp: Vec::new(),
             origin: Vec::new(),
-            index: HashMap::new(),
+            index: FxHashMap::default(),
             aps: aps.iter().map(|s| s.to_string()).collect(),
             current_span: None,
         };

@@ -20,7 +20,7 @@
 //! temporal conjuncts: that is how targets with temporal parts and
 //! top-level disjunctions are handled.
 
-use std::collections::{HashMap, HashSet};
+use rustc_hash::{FxHashMap, FxHashSet};
 
 use crate::dvg::{Dvg, DvgNode, NodeId, NodeKind, VExpr};
 use crate::logic::{Arena, Fid, Node};
@@ -57,9 +57,9 @@ pub fn build(arena: Arena, root_formula: Fid) -> Result<Dvg, DecomposeError> {
     let mut b = Builder {
         arena,
         nodes: Vec::new(),
-        node_of: HashMap::new(),
-        value_memo: HashMap::new(),
-        in_progress: HashSet::new(),
+        node_of: FxHashMap::default(),
+        value_memo: FxHashMap::default(),
+        in_progress: FxHashSet::default(),
         loops: Vec::new(),
     };
     let root_value = b.value(root_formula)?;
@@ -89,9 +89,9 @@ struct Builder {
     arena: Arena,
     nodes: Vec<DvgNode>,
     /// Node formula → node (a loop group's formula → its first member).
-    node_of: HashMap<Fid, NodeId>,
-    value_memo: HashMap<Fid, VExpr>,
-    in_progress: HashSet<Fid>,
+    node_of: FxHashMap<Fid, NodeId>,
+    value_memo: FxHashMap<Fid, VExpr>,
+    in_progress: FxHashSet<Fid>,
     loops: Vec<Vec<NodeId>>,
 }
 
@@ -111,9 +111,6 @@ impl Builder {
         if self.arena.is_pp(f) {
             return Ok(self.prop(f));
         }
-        if let Some(e) = self.value_memo.get(&f) {
-            return Ok(e.clone());
-        }
         let terms = self.dnf(f)?;
         let mut alternatives = Vec::with_capacity(terms.len());
         for (props, temporal) in terms {
@@ -126,9 +123,7 @@ impl Builder {
             };
             alternatives.push(min(vec![self.prop(pi), tv]));
         }
-        let e = max(alternatives);
-        self.value_memo.insert(f, e.clone());
-        Ok(e)
+        Ok(max(alternatives))
     }
 
     /// Disjunctive normal form over propositional parts and temporal
@@ -145,6 +140,11 @@ impl Builder {
                     self.check_terms(out.len(), f)?;
                 }
                 Ok(out)
+            }
+            Node::And(cs) if !cs.iter().any(|&c| self.is_temporal_or(c)) => {
+                // No disjunction to distribute: one term.
+                let (props, temporal) = cs.iter().partition(|&&c| self.arena.is_pp(c));
+                Ok(vec![(props, temporal)])
             }
             Node::And(cs) => {
                 let mut acc: Vec<(Vec<Fid>, Vec<Fid>)> = vec![(vec![], vec![])];
@@ -167,6 +167,10 @@ impl Builder {
             }
             _ => Ok(vec![(vec![], vec![f])]),
         }
+    }
+
+    fn is_temporal_or(&self, f: Fid) -> bool {
+        matches!(self.arena.node(f), Node::Or(_)) && !self.arena.is_pp(f)
     }
 
     fn check_terms(&self, n: usize, f: Fid) -> BResult<()> {
@@ -348,10 +352,22 @@ impl Builder {
         let mut reaches = Vec::with_capacity(untils.len());
         for &(u, _, r) in untils {
             let rest: Vec<Fid> = conjuncts.iter().copied().filter(|&c| c != u).collect();
-            let mut parts = rest;
-            parts.push(r);
-            let target = self.arena.and(parts);
-            reaches.push(self.value(target)?);
+            let reached = if self.arena.is_pp(r) {
+                // weak-AND: V[r ∧ Φ_{-i}] = min(r, V[Φ_{-i}]).
+                let rest = self.arena.and(rest);
+                let rest_value = if rest == self.arena.tt() {
+                    VExpr::Const(1.0)
+                } else {
+                    self.obligations_value(rest)?
+                };
+                min(vec![self.prop(r), rest_value])
+            } else {
+                let mut parts = rest;
+                parts.push(r);
+                let target = self.arena.and(parts);
+                self.value(target)?
+            };
+            reaches.push(reached);
         }
         let reach = max(reaches);
         let id = self.push(NodeKind::ReachAvoid, t, Some(reach), avoid, None)?;
