@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod lasso;
+
 use dvgc::{Dvg, NodeKind, Source, SpecError};
 
 /// A grid spec whose map has regions `a`..`e`, with `ap x = region("x")`
