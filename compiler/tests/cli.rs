@@ -1,0 +1,88 @@
+//! The `dvgc` binary as a user runs it.
+
+use std::process::Command;
+
+fn dvgc(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_dvgc"))
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("run dvgc");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn dvg_prints_one_line_per_node() {
+    let (ok, out, err) = dvgc(&["dvg", "specs/two_goals.tl"]);
+    assert!(ok, "{err}");
+    let node_lines: Vec<&str> = out.lines().filter(|l| l.starts_with('n')).collect();
+    assert_eq!(node_lines.len(), 4, "{out}");
+    assert!(node_lines[3].starts_with("n3* reach_avoid"), "{out}");
+}
+
+#[test]
+fn dvg_json_parses_and_names_the_root() {
+    let (ok, out, err) = dvgc(&["dvg", "specs/herding.tl", "--format", "json"]);
+    assert!(ok, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["nodes"].as_array().unwrap().len(), 6);
+    let root = j["root"].as_str().unwrap();
+    assert_eq!(j["order"].as_array().unwrap().last().unwrap(), root);
+}
+
+#[test]
+fn dvg_dot_writes_a_file() {
+    let dir = std::env::temp_dir().join(format!("dvgc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("delivery.dot");
+    let (ok, _, err) = dvgc(&["dvg", "specs/delivery.tl", "--format", "dot", "-o", path.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let dot = std::fs::read_to_string(&path).unwrap();
+    assert!(dot.starts_with("digraph dvg {"));
+    assert!(dot.contains("cluster_loop0"));
+    assert_eq!(dot.matches("RA\u{2113}").count(), 4, "four loop members drawn as RAℓ");
+}
+
+#[test]
+fn check_prints_the_normal_form() {
+    let (ok, out, err) = dvgc(&["check", "specs/grid_reach_until.tl"]);
+    assert!(ok, "{err}");
+    assert_eq!(out.trim(), "F A & F B & !D U K & G !w");
+}
+
+#[test]
+fn gen_writes_specs_that_compile() {
+    let (ok, out, _) = dvgc(&["gen", "breadth", "3"]);
+    assert!(ok);
+    assert!(out.contains("F target0 & F target1 & F target2"), "{out}");
+    let (ok, out, _) = dvgc(&["gen", "depth", "2"]);
+    assert!(ok);
+    assert!(out.contains("F(target0 & F target1)"), "{out}");
+    let (ok, _, err) = dvgc(&["gen", "depth", "0"]);
+    assert!(!ok);
+    assert!(err.contains("from 1 to 256"), "{err}");
+}
+
+#[test]
+fn a_bad_spec_fails_with_a_located_diagnostic() {
+    let dir = std::env::temp_dir().join(format!("dvgc-cli-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.tl");
+    std::fs::write(&path, "env grid { map = \"#a.#\" }\nap a = region(\"a\")\nspec F a & Fb\n").unwrap();
+    let (ok, out, err) = dvgc(&["dvg", path.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(out.is_empty());
+    assert!(err.contains("bad.tl:3:12"), "{err}");
+    assert!(err.contains("undeclared proposition `Fb`"), "{err}");
+}
+
+#[test]
+fn a_missing_file_is_a_clear_error() {
+    let (ok, _, err) = dvgc(&["dvg", "specs/nope.tl"]);
+    assert!(!ok);
+    assert!(err.contains("cannot read spec file `specs/nope.tl`"), "{err}");
+}
