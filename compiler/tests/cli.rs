@@ -39,12 +39,23 @@ fn dvg_dot_writes_a_file() {
     let dir = std::env::temp_dir().join(format!("dvgc-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("delivery.dot");
-    let (ok, _, err) = dvgc(&["dvg", "specs/delivery.tl", "--format", "dot", "-o", path.to_str().unwrap()]);
+    let (ok, _, err) = dvgc(&[
+        "dvg",
+        "specs/delivery.tl",
+        "--format",
+        "dot",
+        "-o",
+        path.to_str().unwrap(),
+    ]);
     assert!(ok, "{err}");
     let dot = std::fs::read_to_string(&path).unwrap();
     assert!(dot.starts_with("digraph dvg {"));
     assert!(dot.contains("cluster_loop0"));
-    assert_eq!(dot.matches("RA\u{2113}").count(), 4, "four loop members drawn as RAℓ");
+    assert_eq!(
+        dot.matches("RA\u{2113}").count(),
+        4,
+        "four loop members drawn as RAℓ"
+    );
 }
 
 #[test]
@@ -72,7 +83,11 @@ fn a_bad_spec_fails_with_a_located_diagnostic() {
     let dir = std::env::temp_dir().join(format!("dvgc-cli-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("bad.tl");
-    std::fs::write(&path, "env grid { map = \"#a.#\" }\nap a = region(\"a\")\nspec F a & Fb\n").unwrap();
+    std::fs::write(
+        &path,
+        "env grid { map = \"#a.#\" }\nap a = region(\"a\")\nspec F a & Fb\n",
+    )
+    .unwrap();
     let (ok, out, err) = dvgc(&["dvg", path.to_str().unwrap()]);
     assert!(!ok);
     assert!(out.is_empty());
@@ -84,5 +99,8 @@ fn a_bad_spec_fails_with_a_located_diagnostic() {
 fn a_missing_file_is_a_clear_error() {
     let (ok, _, err) = dvgc(&["dvg", "specs/nope.tl"]);
     assert!(!ok);
-    assert!(err.contains("cannot read spec file `specs/nope.tl`"), "{err}");
+    assert!(
+        err.contains("cannot read spec file `specs/nope.tl`"),
+        "{err}"
+    );
 }
