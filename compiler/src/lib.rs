@@ -5,6 +5,7 @@
 pub mod dvg;
 pub mod gen;
 pub mod logic;
+pub mod solve;
 pub mod spec;
 pub mod valtr;
 

@@ -38,6 +38,23 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Solve a grid spec exactly by dynamic programming.
+    Solve {
+        /// The `.tl` file (a grid world).
+        file: PathBuf,
+        /// Discount factor; 1 (default) gives the exact undiscounted Values.
+        #[arg(long, default_value_t = 1.0)]
+        gamma: f64,
+        /// Print the Values as JSON to stdout.
+        #[arg(long)]
+        json: bool,
+        /// Write heat maps (PNG) per node, the optimal path and the DVG here.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Start of the optimal path drawn by --plot, as ROW,COL.
+        #[arg(long, value_parser = parse_cell, requires = "plot")]
+        from: Option<(usize, usize)>,
+    },
     /// Write a benchmark spec: N goals in any order (breadth) or a chain (depth).
     Gen {
         #[arg(value_enum)]
@@ -71,6 +88,18 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn parse_cell(s: &str) -> Result<(usize, usize), String> {
+    let (r, c) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected ROW,COL (e.g. 1,2), got `{s}`"))?;
+    let num = |x: &str| {
+        x.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{x}` is not a row or column number (counting from 0)"))
+    };
+    Ok((num(r)?, num(c)?))
 }
 
 fn read_source(path: &Path) -> miette::Result<Source> {
@@ -120,6 +149,13 @@ fn run(cli: Cli) -> miette::Result<()> {
             };
             emit(&text, output.as_deref())
         }
+        Command::Solve {
+            file,
+            gamma,
+            json,
+            plot,
+            from,
+        } => solve(&file, gamma, json, plot.as_deref(), from),
         Command::Gen { family, n, output } => {
             let family = match family {
                 GenFamily::Breadth => Family::Breadth,
@@ -129,4 +165,40 @@ fn run(cli: Cli) -> miette::Result<()> {
             emit(&text, output.as_deref())
         }
     }
+}
+
+fn solve(
+    file: &Path,
+    gamma: f64,
+    json: bool,
+    plot: Option<&Path>,
+    from: Option<(usize, usize)>,
+) -> miette::Result<()> {
+    use dvgc::solve::{solve, GridProblem};
+    let source = read_source(file)?;
+    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+    let problem = GridProblem::from_spec(&spec)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot solve `{}`", file.display()))?;
+    let sol = solve(&dvg, &problem, gamma).into_diagnostic()?;
+    for n in &dvg.nodes {
+        eprintln!(
+            "{:>5} {:<16} {:>6} sweeps  {}",
+            n.id.to_string(),
+            n.kind.name(),
+            sol.sweeps[n.id.index()],
+            dvg.arena.print(n.formula)
+        );
+    }
+    for (g, outer) in sol.outer_iterations.iter().enumerate() {
+        eprintln!("loop group {g}: {outer} outer iterations");
+    }
+    if json {
+        let doc = dvgc::solve::report::solution_json(&dvg, &problem, &sol);
+        println!("{}", serde_json::to_string_pretty(&doc).into_diagnostic()?);
+    } else {
+        print!("{}", dvgc::solve::report::value_table(&dvg, &problem, &sol));
+    }
+    let _ = (plot, from);
+    Ok(())
 }

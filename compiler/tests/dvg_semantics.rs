@@ -11,10 +11,11 @@ mod common;
 
 use std::collections::HashMap;
 
+use common::formulas::decomposable;
 use common::lasso::{lasso, rho, Lasso, APS};
 use dvgc::dvg::VExpr;
 use dvgc::logic::Fid;
-use dvgc::spec::{print_formula, FKind, Formula};
+use dvgc::spec::{print_formula, Formula};
 use dvgc::{Dvg, NodeKind};
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
@@ -124,53 +125,6 @@ impl Solver<'_> {
         }
         panic!("loop group did not converge");
     }
-}
-
-fn pp() -> impl Strategy<Value = Formula> {
-    let leaf = prop_oneof![
-        6 => prop::sample::select(APS.to_vec()).prop_map(Formula::ap),
-        1 => Just(Formula::new(FKind::True)),
-        1 => Just(Formula::new(FKind::False)),
-    ];
-    leaf.prop_recursive(2, 6, 2, |inner| {
-        prop_oneof![
-            inner.clone().prop_map(Formula::negate),
-            (inner.clone(), inner.clone()).prop_map(|(a, b)| bin(FKind::And, a, b)),
-            (inner.clone(), inner).prop_map(|(a, b)| bin(FKind::Or, a, b)),
-        ]
-    })
-}
-
-fn bin(k: fn(Box<Formula>, Box<Formula>) -> FKind, a: Formula, b: Formula) -> Formula {
-    Formula::new(k(Box::new(a), Box::new(b)))
-}
-
-fn un(k: fn(Box<Formula>) -> FKind, a: Formula) -> Formula {
-    Formula::new(k(Box::new(a)))
-}
-
-/// Formulas of the decomposable class: until chains with temporal targets,
-/// any-order goals, safety, reach-stay, recurrences, `X`, `R` and `|`.
-fn decomposable() -> impl Strategy<Value = Formula> {
-    let atoms = prop_oneof![
-        pp().prop_map(|p| un(FKind::Eventually, p)),
-        pp().prop_map(|p| un(FKind::Always, p)),
-        pp().prop_map(|p| un(FKind::Always, un(FKind::Eventually, p))),
-        (pp(), pp()).prop_map(|(q, r)| un(FKind::Always, bin(FKind::Until, q, r))),
-        pp().prop_map(|p| un(FKind::Eventually, un(FKind::Always, p))),
-        (pp(), pp()).prop_map(|(q, r)| bin(FKind::Until, q, r)),
-        (pp(), pp()).prop_map(|(q, r)| bin(FKind::Release, q, r)),
-        pp(),
-    ];
-    atoms.prop_recursive(3, 12, 2, |inner| {
-        prop_oneof![
-            3 => (inner.clone(), inner.clone()).prop_map(|(a, b)| bin(FKind::And, a, b)),
-            1 => (inner.clone(), inner.clone()).prop_map(|(a, b)| bin(FKind::Or, a, b)),
-            2 => (pp(), inner.clone()).prop_map(|(p, t)| un(FKind::Eventually, bin(FKind::And, p, t))),
-            1 => (pp(), pp(), inner.clone()).prop_map(|(q, p, t)| bin(FKind::Until, q, bin(FKind::And, p, t))),
-            1 => inner.prop_map(|t| un(FKind::Next, t)),
-        ]
-    })
 }
 
 fn check(f: &Formula, traces: &[Lasso]) -> Result<(), TestCaseError> {

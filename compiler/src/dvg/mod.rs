@@ -88,8 +88,11 @@ pub struct DvgNode {
     pub avoid: VExpr,
     /// Nodes read by `reach` and `avoid` (other than the node itself).
     pub children: Vec<NodeId>,
-    /// For loop members: the group index and the member read by `reach`.
+    /// For loop members: the index of their group in [`Dvg::loops`].
     pub loop_group: Option<usize>,
+    /// For loop members: the propositional target `r_i & q` alone (the
+    /// discounted operator's `(1-γ) min(r_i, q)` term reads it).
+    pub loop_target: Option<VExpr>,
 }
 
 /// A decomposed Value graph.

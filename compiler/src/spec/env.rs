@@ -62,47 +62,7 @@ impl Schema {
     }
 }
 
-/// One cell of a grid map.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Cell {
-    Wall,
-    /// A free cell, in the region of that letter if any.
-    Free(Option<char>),
-}
-
-/// A grid world's map: `#` walls, `.` free cells, letters regions.
-#[derive(Clone, Debug, PartialEq)]
-pub struct GridMap {
-    pub rows: usize,
-    pub cols: usize,
-    /// Row-major, `rows * cols` cells.
-    pub cells: Vec<Cell>,
-}
-
-impl GridMap {
-    pub fn cell(&self, row: usize, col: usize) -> Cell {
-        if row < self.rows && col < self.cols {
-            self.cells[row * self.cols + col]
-        } else {
-            Cell::Wall
-        }
-    }
-
-    /// Region letters present on the map, sorted.
-    pub fn regions(&self) -> Vec<char> {
-        let mut letters: Vec<char> = self
-            .cells
-            .iter()
-            .filter_map(|c| match c {
-                Cell::Free(Some(l)) => Some(*l),
-                _ => None,
-            })
-            .collect();
-        letters.sort_unstable();
-        letters.dedup();
-        letters
-    }
-}
+pub use dvg_sim::grid::{Cell, GridMap};
 
 /// Which simulator, with its parameters.
 #[derive(Clone, Debug, PartialEq)]

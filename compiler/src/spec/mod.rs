@@ -5,6 +5,7 @@ pub mod ast;
 mod check;
 pub mod diag;
 pub mod env;
+pub mod eval;
 mod lexer;
 mod parser;
 mod print;

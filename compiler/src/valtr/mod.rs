@@ -398,7 +398,8 @@ impl Builder {
                 VExpr::Next(Box::new(VExpr::Value(next_member))),
             ]);
             let avoid = self.prop(avoid_f);
-            self.push(NodeKind::ReachAvoidLoop, t, Some(reach), avoid, Some(group))?;
+            let id = self.push(NodeKind::ReachAvoidLoop, t, Some(reach), avoid, Some(group))?;
+            self.nodes[id.index()].loop_target = Some(self.prop(target));
         }
         self.loops.push(members.clone());
         self.node_of.insert(t, members[0]);
@@ -520,6 +521,7 @@ impl Builder {
             avoid,
             children,
             loop_group,
+            loop_target: None,
         });
         Ok(id)
     }

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod formulas;
+pub mod ground_truth;
 pub mod lasso;
 
 use dvgc::{Dvg, NodeKind, Source, SpecError};
