@@ -7,73 +7,13 @@
 mod common;
 
 use common::formulas::decomposable;
+use common::grids::{grid, spec_text, Grid};
 use common::ground_truth::optimal_values;
 use common::lasso::APS;
 use dvgc::solve::{solve, GridProblem};
-use dvgc::spec::{print_formula, Formula};
+use dvgc::spec::Formula;
 use dvgc::Source;
 use proptest::prelude::*;
-
-#[derive(Clone, Debug)]
-struct Grid {
-    rows: Vec<String>,
-    aps: Vec<String>,
-}
-
-/// Maps up to 6×7 (≤ 40 cells, border walls), walls and the three
-/// propositions as regions or dense distance predicates.
-fn grid() -> impl Strategy<Value = Grid> {
-    (2usize..6, 2usize..7)
-        .prop_flat_map(|(h, w)| {
-            (
-                Just((h, w)),
-                prop::collection::vec(prop::sample::select(vec!['.', '.', '.', '.', '#', 'a', 'b', 'c']), h * w),
-                prop::collection::vec((0u8..3, 0..h, 0..w), 3),
-            )
-        })
-        .prop_map(|((h, w), mut cells, ap_kinds)| {
-            let mut aps = Vec::new();
-            for (i, &(kind, r, c)) in ap_kinds.iter().enumerate() {
-                let name = APS[i];
-                let letter = name.chars().next().unwrap();
-                aps.push(match kind {
-                    0 => {
-                        if !cells.contains(&letter) {
-                            // Overwrite a cell that holds no region letter.
-                            let start = r * w + c;
-                            if let Some(k) = (0..h * w)
-                                .map(|k| (start + k) % (h * w))
-                                .find(|&k| !cells[k].is_ascii_alphabetic())
-                            {
-                                cells[k] = letter;
-                            }
-                        }
-                        format!("ap {name} = region(\"{letter}\")")
-                    }
-                    1 => format!("ap {name} = 0.4 * dist(cell, [{}, {}]) - 0.6", r + 1, c + 1),
-                    _ => format!("ap {name} = 0.6 - 0.4 * dist(cell, [{}, {}])", r + 1, c + 1),
-                });
-            }
-            if !cells.iter().any(|&c| c != '#') {
-                cells[0] = '.';
-            }
-            let mut rows = vec!["#".repeat(w + 2)];
-            for r in 0..h {
-                rows.push(format!("#{}#", cells[r * w..(r + 1) * w].iter().collect::<String>()));
-            }
-            rows.push("#".repeat(w + 2));
-            Grid { rows, aps }
-        })
-}
-
-fn spec_text(g: &Grid, f: &Formula) -> String {
-    let map: String = g.rows.iter().map(|r| format!("    {r}\n")).collect();
-    format!(
-        "env grid {{\n  map = \"\"\"\n{map}  \"\"\"\n}}\n{}\nspec {}\n",
-        g.aps.join("\n"),
-        print_formula(f)
-    )
-}
 
 fn check(g: &Grid, f: &Formula) -> Result<(), TestCaseError> {
     let text = spec_text(g, f);
@@ -81,7 +21,12 @@ fn check(g: &Grid, f: &Formula) -> Result<(), TestCaseError> {
         .map_err(|e| TestCaseError::fail(format!("{}\n{text}", e.render())))?;
     let problem = GridProblem::from_spec(&spec).unwrap();
     let sol = solve(&dvg, &problem, 1.0).unwrap();
-    let truth = optimal_values(&spec.formula, &APS, problem.world.transitions(), &problem.ap_values);
+    let truth = optimal_values(
+        &spec.formula,
+        &APS,
+        problem.world.transitions(),
+        &problem.ap_values,
+    );
     let got = sol.root_values(&dvg);
     for s in 0..problem.num_states() {
         prop_assert_eq!(
@@ -114,7 +59,12 @@ fn shipped_grid_specs_equal_ground_truth() {
         let problem = GridProblem::from_spec(&spec).unwrap();
         let sol = solve(&dvg, &problem, 1.0).unwrap();
         let names = spec.ap_names();
-        let truth = optimal_values(&spec.formula, &names, problem.world.transitions(), &problem.ap_values);
+        let truth = optimal_values(
+            &spec.formula,
+            &names,
+            problem.world.transitions(),
+            &problem.ap_values,
+        );
         assert_eq!(sol.root_values(&dvg), truth.as_slice(), "{name}");
     }
 }

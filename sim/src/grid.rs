@@ -55,7 +55,13 @@ pub enum Action {
     Right,
 }
 
-pub const ACTIONS: [Action; 5] = [Action::Stay, Action::Up, Action::Down, Action::Left, Action::Right];
+pub const ACTIONS: [Action; 5] = [
+    Action::Stay,
+    Action::Up,
+    Action::Down,
+    Action::Left,
+    Action::Right,
+];
 
 impl Action {
     pub fn name(self) -> &'static str {

@@ -2,6 +2,7 @@
 //! equations, whose reach and avoid expressions combine propositions and
 //! child Values. Built by [`crate::valtr`]; rendered by [`render`].
 
+pub mod lower;
 pub mod render;
 
 use crate::logic::{Arena, Fid};

@@ -14,6 +14,8 @@
 //! Untils stay standard (Spot's); the HJR form is used only by valtr
 //! inside loop groups.
 
+pub mod robustness;
+
 use rustc_hash::FxHashMap;
 
 use crate::spec::{FKind, Formula, Span};

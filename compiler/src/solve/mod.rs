@@ -9,6 +9,7 @@
 //! progress towards the trigger, which is how the executive breaks ties
 //! (DESIGN §7).
 
+pub mod policy;
 pub mod report;
 
 use rustc_hash::FxHashMap;
@@ -60,7 +61,11 @@ impl Signals for GridSignals<'_> {
             return None;
         }
         let here = self.world.region(self.state).map(|l| l.to_string());
-        Some(if here.as_deref() == Some(arg) { 1.0 } else { -1.0 })
+        Some(if here.as_deref() == Some(arg) {
+            1.0
+        } else {
+            -1.0
+        })
     }
 }
 
@@ -76,7 +81,15 @@ impl GridProblem {
             .iter()
             .map(|ap| {
                 (0..world.num_states() as State)
-                    .map(|state| predicate(&ap.expr, &GridSignals { world: &world, state }))
+                    .map(|state| {
+                        predicate(
+                            &ap.expr,
+                            &GridSignals {
+                                world: &world,
+                                state,
+                            },
+                        )
+                    })
                     .collect()
             })
             .collect();
@@ -173,7 +186,11 @@ impl<'a> Evaluator<'a> {
                     .world
                     .transitions()
                     .iter()
-                    .map(|succ| succ.iter().map(|&s| v[s as usize]).fold(f64::NEG_INFINITY, f64::max))
+                    .map(|succ| {
+                        succ.iter()
+                            .map(|&s| v[s as usize])
+                            .fold(f64::NEG_INFINITY, f64::max)
+                    })
                     .collect()
             }
             VExpr::Min(es) | VExpr::Max(es) => {
@@ -192,20 +209,37 @@ impl<'a> Evaluator<'a> {
 }
 
 fn best_next(v: &[f64], succ: &[State; 5]) -> f64 {
-    succ.iter().map(|&s| v[s as usize]).fold(f64::NEG_INFINITY, f64::max)
+    succ.iter()
+        .map(|&s| v[s as usize])
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// Least fixed point of `V = max(r, min(q, V⁺))` from `r`, with stamps.
-fn reach_avoid_lfp(world: &GridWorld, r: &[f64], q: &[f64], clock: &mut u64) -> (Vec<f64>, Vec<u64>, usize) {
+fn reach_avoid_lfp(
+    world: &GridWorld,
+    r: &[f64],
+    q: &[f64],
+    clock: &mut u64,
+) -> (Vec<f64>, Vec<u64>, usize) {
     hjr_or_standard_lfp(world, r, q, clock, false)
 }
 
 /// The least fixed point of the standard (`hjr = false`,
 /// `V = max(r, min(q, V⁺))` from `r`) or HJR (`V = min(max(r, V⁺), q)` from
 /// `min(r, q)`) Reach-Avoid operator.
-fn hjr_or_standard_lfp(world: &GridWorld, r: &[f64], q: &[f64], clock: &mut u64, hjr: bool) -> (Vec<f64>, Vec<u64>, usize) {
+fn hjr_or_standard_lfp(
+    world: &GridWorld,
+    r: &[f64],
+    q: &[f64],
+    clock: &mut u64,
+    hjr: bool,
+) -> (Vec<f64>, Vec<u64>, usize) {
     let n = world.num_states();
-    let mut v: Vec<f64> = if hjr { (0..n).map(|s| r[s].min(q[s])).collect() } else { r.to_vec() };
+    let mut v: Vec<f64> = if hjr {
+        (0..n).map(|s| r[s].min(q[s])).collect()
+    } else {
+        r.to_vec()
+    };
     let mut stamps = vec![0u64; n];
     let next = world.transitions();
     let mut sweeps = 0;
@@ -214,7 +248,11 @@ fn hjr_or_standard_lfp(world: &GridWorld, r: &[f64], q: &[f64], clock: &mut u64,
         let mut changed = false;
         for s in 0..n {
             let best = best_next(&v, &next[s]);
-            let new = if hjr { r[s].max(best).min(q[s]) } else { r[s].max(q[s].min(best)) };
+            let new = if hjr {
+                r[s].max(best).min(q[s])
+            } else {
+                r[s].max(q[s].min(best))
+            };
             if new > v[s] {
                 v[s] = new;
                 *clock += 1;
@@ -250,7 +288,10 @@ fn avoid_gfp(world: &GridWorld, q: &[f64]) -> (Vec<f64>, usize) {
 }
 
 /// Iterates a contraction `V(s) ← step(V, s)` in place to [`TOLERANCE`].
-fn discounted(init: Vec<f64>, step: impl Fn(&[f64], usize) -> f64) -> Result<(Vec<f64>, usize), SolveError> {
+fn discounted(
+    init: Vec<f64>,
+    step: impl Fn(&[f64], usize) -> f64,
+) -> Result<(Vec<f64>, usize), SolveError> {
     let mut v = init;
     for sweeps in 1..=MAX_DISCOUNTED_SWEEPS {
         let mut delta: f64 = 0.0;
@@ -289,7 +330,9 @@ pub fn solve(dvg: &Dvg, problem: &GridProblem, gamma: f64) -> Result<Solution, S
         let node = &dvg.nodes[i];
         if let Some(group) = node.loop_group {
             let members = dvg.loops[group].clone();
-            solve_loop(dvg, problem, gamma, &members, group, &mut ev, &mut sol, &mut clock)?;
+            solve_loop(
+                dvg, problem, gamma, &members, group, &mut ev, &mut sol, &mut clock,
+            )?;
             i += members.len();
             continue;
         }
@@ -301,12 +344,18 @@ pub fn solve(dvg: &Dvg, problem: &GridProblem, gamma: f64) -> Result<Solution, S
                 sol.sweeps[i] = sweeps;
             }
             NodeKind::Avoid => {
-                let (v, sweeps) = discounted(q.clone(), |v, s| (1.0 - gamma) * q[s] + gamma * q[s].min(best_next(v, &next[s])))?;
+                let (v, sweeps) = discounted(q.clone(), |v, s| {
+                    (1.0 - gamma) * q[s] + gamma * q[s].min(best_next(v, &next[s]))
+                })?;
                 sol.values[i] = v;
                 sol.sweeps[i] = sweeps;
             }
             NodeKind::ReachAvoid => {
-                let reach = node.reach.as_ref().map(|r| ev.eval(r, &sol.values)).unwrap_or_else(|| vec![-1.0; n]);
+                let reach = node
+                    .reach
+                    .as_ref()
+                    .map(|r| ev.eval(r, &sol.values))
+                    .unwrap_or_else(|| vec![-1.0; n]);
                 if gamma == 1.0 {
                     let (v, stamps, sweeps) = reach_avoid_lfp(world, &reach, &q, &mut clock);
                     sol.values[i] = v;
@@ -314,7 +363,8 @@ pub fn solve(dvg: &Dvg, problem: &GridProblem, gamma: f64) -> Result<Solution, S
                     sol.sweeps[i] = sweeps;
                 } else {
                     let (v, sweeps) = discounted(reach.clone(), |v, s| {
-                        (1.0 - gamma) * reach[s] + gamma * reach[s].max(q[s].min(best_next(v, &next[s])))
+                        (1.0 - gamma) * reach[s]
+                            + gamma * reach[s].max(q[s].min(best_next(v, &next[s])))
                     })?;
                     sol.values[i] = v;
                     sol.sweeps[i] = sweeps;
@@ -345,7 +395,10 @@ fn solve_loop(
     let n = problem.num_states();
     let world = &problem.world;
     let next = world.transitions();
-    let avoid: Vec<Vec<f64>> = members.iter().map(|m| ev.eval(&dvg.node(*m).avoid, &sol.values)).collect();
+    let avoid: Vec<Vec<f64>> = members
+        .iter()
+        .map(|m| ev.eval(&dvg.node(*m).avoid, &sol.values))
+        .collect();
     if gamma == 1.0 {
         for m in members {
             sol.values[m.index()] = vec![f64::INFINITY; n];
@@ -355,11 +408,20 @@ fn solve_loop(
             outer += 1;
             let reaches: Vec<Vec<f64>> = members
                 .iter()
-                .map(|m| ev.eval(dvg.node(*m).reach.as_ref().expect("loop members have a reach"), &sol.values))
+                .map(|m| {
+                    ev.eval(
+                        dvg.node(*m)
+                            .reach
+                            .as_ref()
+                            .expect("loop members have a reach"),
+                        &sol.values,
+                    )
+                })
                 .collect();
             let mut changed = false;
             for (k, m) in members.iter().enumerate() {
-                let (v, stamps, sweeps) = hjr_or_standard_lfp(world, &reaches[k], &avoid[k], clock, true);
+                let (v, stamps, sweeps) =
+                    hjr_or_standard_lfp(world, &reaches[k], &avoid[k], clock, true);
                 changed |= v != sol.values[m.index()];
                 sol.values[m.index()] = v;
                 sol.stamps[m.index()] = stamps;
@@ -376,12 +438,17 @@ fn solve_loop(
         .iter()
         .map(|m| {
             let node = dvg.node(*m);
-            let t = node.loop_target.as_ref().expect("loop members have a target");
+            let t = node
+                .loop_target
+                .as_ref()
+                .expect("loop members have a target");
             ev.eval(t, &sol.values)
         })
         .collect();
     let k = members.len();
-    let mut vals: Vec<Vec<f64>> = (0..k).map(|i| (0..n).map(|s| targets[i][s].min(avoid[i][s])).collect()).collect();
+    let mut vals: Vec<Vec<f64>> = (0..k)
+        .map(|i| (0..n).map(|s| targets[i][s].min(avoid[i][s])).collect())
+        .collect();
     let mut sweeps = 0;
     loop {
         sweeps += 1;

@@ -78,13 +78,19 @@ pub fn eval(e: &Expr, signals: &dyn Signals) -> Val {
             };
             zip(eval(a, signals), eval(b, signals), f)
         }
-        EKind::Vector(items) => Val::Vector(items.iter().map(|i| scalar(eval(i, signals))).collect()),
+        EKind::Vector(items) => {
+            Val::Vector(items.iter().map(|i| scalar(eval(i, signals))).collect())
+        }
         EKind::Index(v, i, _) => match eval(v, signals) {
             Val::Vector(xs) => Val::Scalar(xs.get(*i).copied().unwrap_or(f64::NAN)),
             Val::Scalar(_) => Val::Scalar(f64::NAN),
         },
         EKind::Call(name, _, args) => {
-            if let [Expr { kind: EKind::Str(s), .. }] = args.as_slice() {
+            if let [Expr {
+                kind: EKind::Str(s),
+                ..
+            }] = args.as_slice()
+            {
                 if let Some(v) = signals.call(name, s) {
                     return Val::Scalar(v);
                 }
@@ -100,30 +106,60 @@ fn call_builtin(name: &str, mut args: Vec<Val>) -> Val {
     match (name, args.len()) {
         ("min" | "max", 1) => {
             let xs = elements(args.remove(0));
-            let init = if name == "min" { f64::INFINITY } else { f64::NEG_INFINITY };
-            Val::Scalar(xs.into_iter().fold(init, |a, b| if name == "min" { a.min(b) } else { a.max(b) }))
+            let init = if name == "min" {
+                f64::INFINITY
+            } else {
+                f64::NEG_INFINITY
+            };
+            Val::Scalar(
+                xs.into_iter()
+                    .fold(init, |a, b| if name == "min" { a.min(b) } else { a.max(b) }),
+            )
         }
         ("min" | "max", _) => {
             let xs: Vec<f64> = args.into_iter().map(scalar).collect();
-            let init = if name == "min" { f64::INFINITY } else { f64::NEG_INFINITY };
-            Val::Scalar(xs.into_iter().fold(init, |a, b| if name == "min" { a.min(b) } else { a.max(b) }))
+            let init = if name == "min" {
+                f64::INFINITY
+            } else {
+                f64::NEG_INFINITY
+            };
+            Val::Scalar(
+                xs.into_iter()
+                    .fold(init, |a, b| if name == "min" { a.min(b) } else { a.max(b) }),
+            )
         }
         ("abs", 1) => map(args.remove(0), f64::abs),
         ("sqrt", 1) => map(args.remove(0), f64::sqrt),
-        ("sparse", 1) => Val::Scalar(if scalar(args.remove(0)) >= 0.0 { 1.0 } else { -1.0 }),
+        ("sparse", 1) => Val::Scalar(if scalar(args.remove(0)) >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        }),
         ("clip", 3) => {
             let hi = scalar(args.remove(2));
             let lo = scalar(args.remove(1));
             Val::Scalar(scalar(args.remove(0)).max(lo).min(hi))
         }
-        ("norm", 1) => Val::Scalar(elements(args.remove(0)).iter().map(|x| x * x).sum::<f64>().sqrt()),
+        ("norm", 1) => Val::Scalar(
+            elements(args.remove(0))
+                .iter()
+                .map(|x| x * x)
+                .sum::<f64>()
+                .sqrt(),
+        ),
         ("dist", 2) => {
             let b = elements(args.remove(1));
             let a = elements(args.remove(0));
             if a.len() != b.len() {
                 return nan;
             }
-            Val::Scalar(a.iter().zip(&b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt())
+            Val::Scalar(
+                a.iter()
+                    .zip(&b)
+                    .map(|(x, y)| (x - y) * (x - y))
+                    .sum::<f64>()
+                    .sqrt(),
+            )
         }
         _ => nan,
     }

@@ -51,4 +51,3 @@ pub fn decomposable() -> impl Strategy<Value = Formula> {
         ]
     })
 }
-

@@ -45,7 +45,10 @@ impl Forms {
             FKind::True => self.add(tt),
             FKind::False => self.add(ff),
             FKind::Ap(n) => {
-                let i = aps.iter().position(|a| a == n).expect("declared proposition");
+                let i = aps
+                    .iter()
+                    .position(|a| a == n)
+                    .expect("declared proposition");
                 self.add(G::Lit(i, neg))
             }
             FKind::Not(a) => self.nnf(a, !neg, aps),
@@ -89,6 +92,8 @@ impl Forms {
 }
 
 type Obligations = Vec<usize>;
+/// One-step expansions: next obligations and the untils left pending.
+type Expansions = Vec<(Obligations, BTreeSet<usize>)>;
 
 struct Checker<'a> {
     forms: &'a Forms,
@@ -111,10 +116,15 @@ impl Checker<'_> {
     }
 
     /// One-step expansions of `obl` at state s: (next obligations, pending untils).
-    fn expand(&self, obl: &[usize], s: usize, lambda: f64) -> Vec<(Obligations, BTreeSet<usize>)> {
+    fn expand(&self, obl: &[usize], s: usize, lambda: f64) -> Expansions {
         let mut out = Vec::new();
-        let mut stack = vec![(obl.to_vec(), BTreeSet::new(), BTreeSet::new(), BTreeSet::new())];
-        while let Some((mut todo, mut done, mut next, mut pending)) = stack.pop() {
+        let mut stack = vec![(
+            obl.to_vec(),
+            BTreeSet::new(),
+            BTreeSet::new(),
+            BTreeSet::new(),
+        )];
+        while let Some((mut todo, mut done, mut next, pending)) = stack.pop() {
             let mut alive = true;
             while let Some(f) = todo.pop() {
                 if !done.insert(f) {
@@ -178,9 +188,13 @@ impl Checker<'_> {
         let mut index: HashMap<(usize, Obligations), usize> = HashMap::new();
         let mut nodes: Vec<(usize, Obligations)> = Vec::new();
         let mut edges: Vec<Vec<(usize, BTreeSet<usize>)>> = Vec::new();
-        let mut expansions: HashMap<(usize, Obligations), Vec<(Obligations, BTreeSet<usize>)>> = HashMap::new();
+        let mut expansions: HashMap<(usize, Obligations), Expansions> = HashMap::new();
         let mut queue = Vec::new();
-        let mut intern = |key: (usize, Obligations), nodes: &mut Vec<_>, edges: &mut Vec<Vec<_>>, queue: &mut Vec<usize>| -> usize {
+        let mut intern = |key: (usize, Obligations),
+                          nodes: &mut Vec<_>,
+                          edges: &mut Vec<Vec<_>>,
+                          queue: &mut Vec<usize>|
+         -> usize {
             if let Some(&i) = index.get(&key) {
                 return i;
             }
@@ -201,7 +215,12 @@ impl Checker<'_> {
                 .clone();
             for (next, pending) in exps {
                 for &t in &self.succ[s] {
-                    let j = intern((t as usize, next.clone()), &mut nodes, &mut edges, &mut queue);
+                    let j = intern(
+                        (t as usize, next.clone()),
+                        &mut nodes,
+                        &mut edges,
+                        &mut queue,
+                    );
                     edges[i].push((j, pending.clone()));
                 }
             }
@@ -292,7 +311,12 @@ fn tarjan(edges: &[Vec<(usize, BTreeSet<usize>)>]) -> Vec<usize> {
 }
 
 /// V*(x) at every state of a deterministic system with 5 actions.
-pub fn optimal_values(f: &Formula, aps: &[&str], succ: &[[u32; 5]], ap_values: &[Vec<f64>]) -> Vec<f64> {
+pub fn optimal_values(
+    f: &Formula,
+    aps: &[&str],
+    succ: &[[u32; 5]],
+    ap_values: &[Vec<f64>],
+) -> Vec<f64> {
     let mut forms = Forms {
         nodes: Vec::new(),
         ids: HashMap::new(),

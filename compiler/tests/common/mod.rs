@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod formulas;
+pub mod grids;
 pub mod ground_truth;
 pub mod lasso;
 

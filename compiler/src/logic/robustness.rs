@@ -1,0 +1,92 @@
+//! Robustness of a normalised formula on a lasso (an ultimately periodic
+//! trace: positions `0..n`, the last followed by `loop_start`), by the
+//! least fixed point for `U` and the greatest for `G`.
+
+use rustc_hash::FxHashMap;
+
+use super::{Arena, Fid, Node};
+
+/// A lasso over proposition values.
+pub struct Lasso<'a> {
+    pub len: usize,
+    pub loop_start: usize,
+    /// The value of proposition `ap` at position `t`.
+    pub ap: &'a dyn Fn(usize, u32) -> f64,
+}
+
+impl Lasso<'_> {
+    fn succ(&self, t: usize) -> usize {
+        if t + 1 < self.len {
+            t + 1
+        } else {
+            self.loop_start
+        }
+    }
+}
+
+/// `ρ[f]` at every position of the lasso.
+pub fn on_lasso(arena: &Arena, f: Fid, lasso: &Lasso) -> Vec<f64> {
+    let mut memo = FxHashMap::default();
+    eval(arena, f, lasso, &mut memo)
+}
+
+fn eval(arena: &Arena, f: Fid, tr: &Lasso, memo: &mut FxHashMap<Fid, Vec<f64>>) -> Vec<f64> {
+    if let Some(v) = memo.get(&f) {
+        return v.clone();
+    }
+    let n = tr.len;
+    let v = match arena.node(f).clone() {
+        Node::True => vec![1.0; n],
+        Node::False => vec![-1.0; n],
+        Node::Lit { ap, neg } => (0..n)
+            .map(|t| if neg { -(tr.ap)(t, ap) } else { (tr.ap)(t, ap) })
+            .collect(),
+        Node::And(cs) | Node::Or(cs) => {
+            let is_and = matches!(arena.node(f), Node::And(_));
+            let mut acc = eval(arena, cs[0], tr, memo);
+            for &c in &cs[1..] {
+                let o = eval(arena, c, tr, memo);
+                for (a, b) in acc.iter_mut().zip(o) {
+                    *a = if is_and { a.min(b) } else { a.max(b) };
+                }
+            }
+            acc
+        }
+        Node::Next(p) => {
+            let pv = eval(arena, p, tr, memo);
+            (0..n).map(|t| pv[tr.succ(t)]).collect()
+        }
+        Node::Until(l, r) => {
+            let (lv, rv) = (eval(arena, l, tr, memo), eval(arena, r, tr, memo));
+            fixed_point(tr, f64::NEG_INFINITY, |v, t| {
+                rv[t].max(lv[t].min(v[tr.succ(t)]))
+            })
+        }
+        Node::Always(p) => {
+            let pv = eval(arena, p, tr, memo);
+            fixed_point(tr, f64::INFINITY, |v, t| pv[t].min(v[tr.succ(t)]))
+        }
+    };
+    memo.insert(f, v.clone());
+    v
+}
+
+/// Iterates `v[t] = step(v, t)` from `init` (backwards, in place) until
+/// stable; on a lasso that takes at most `len + 1` passes.
+fn fixed_point(tr: &Lasso, init: f64, step: impl Fn(&[f64], usize) -> f64) -> Vec<f64> {
+    let mut v = vec![init; tr.len];
+    for _ in 0..=tr.len + 1 {
+        let mut changed = false;
+        for t in (0..tr.len).rev() {
+            let new = step(&v, t);
+            if new != v[t] {
+                v[t] = new;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    v
+}

@@ -1,0 +1,142 @@
+//! The DP tables as the executive's value oracle, and rollouts of the
+//! composed policy on the grid.
+
+use rustc_hash::FxHashMap;
+
+use dvg_runtime::executive::{Executive, Fault, Mode, Oracle};
+use dvg_sim::grid::{State, ACTIONS};
+
+use super::{Evaluator, GridProblem, Solution};
+use crate::dvg::lower::FlatDvg;
+use crate::dvg::Dvg;
+use crate::logic::robustness::{on_lasso, Lasso};
+
+/// Values, propositions and dynamics of a solved grid problem.
+pub struct DpOracle<'a> {
+    problem: &'a GridProblem,
+    sol: &'a Solution,
+    /// `props[prop][state]` for the flat graph's proposition indices.
+    props: Vec<Vec<f64>>,
+}
+
+impl<'a> DpOracle<'a> {
+    pub fn new(dvg: &'a Dvg, flat: &FlatDvg, problem: &'a GridProblem, sol: &'a Solution) -> Self {
+        let mut ev = Evaluator::new(dvg, problem);
+        let props = flat.props.iter().map(|&f| ev.prop(f)).collect();
+        DpOracle {
+            problem,
+            sol,
+            props,
+        }
+    }
+}
+
+impl Oracle for DpOracle<'_> {
+    type State = State;
+    type Value = f64;
+
+    fn constant(&self, c: f32) -> f64 {
+        f64::from(c)
+    }
+
+    fn prop(&self, prop: u16, x: &State) -> f64 {
+        self.props[usize::from(prop)][*x as usize]
+    }
+
+    fn value(&self, node: u16, x: &State) -> f64 {
+        self.sol.values[usize::from(node)][*x as usize]
+    }
+
+    fn actions(&self) -> u8 {
+        ACTIONS.len() as u8
+    }
+
+    fn successor(&self, x: &State, action: u8) -> Option<State> {
+        ACTIONS
+            .get(usize::from(action))
+            .map(|&a| self.problem.world.step(*x, a))
+    }
+
+    /// Greedy on the node's Value; ties go to the successor whose value was
+    /// settled earliest by the least fixed point (progress), then to the
+    /// first action.
+    fn policy(&self, node: u16, x: &State) -> u8 {
+        let values = &self.sol.values[usize::from(node)];
+        let stamps = &self.sol.stamps[usize::from(node)];
+        let key = |s: State| {
+            let stamp = stamps.get(s as usize).copied().unwrap_or(0);
+            (values[s as usize], std::cmp::Reverse(stamp))
+        };
+        let mut best = 0u8;
+        let mut best_key = key(self.problem.world.step(*x, ACTIONS[0]));
+        for (i, &a) in ACTIONS.iter().enumerate().skip(1) {
+            let k = key(self.problem.world.step(*x, a));
+            if k.0 > best_key.0 || (k.0 == best_key.0 && k.1 > best_key.1) {
+                best = i as u8;
+                best_key = k;
+            }
+        }
+        best
+    }
+}
+
+/// A closed rollout of the composed policy.
+#[derive(Clone, Debug)]
+pub struct Rollout {
+    /// States visited, `states[0]` the start.
+    pub states: Vec<State>,
+    /// The node acted in at each state (`None` once done).
+    pub nodes: Vec<Option<u16>>,
+    /// The action taken at each state.
+    pub actions: Vec<u8>,
+    /// Where the trajectory's loop starts: the state and mode after the last
+    /// step equal those at this index. `None` if `max_steps` ran out first.
+    pub loop_start: Option<usize>,
+    /// Robustness of the spec on the lasso (`None` if it did not close).
+    pub robustness: Option<f64>,
+}
+
+/// Runs the executive from `start` until (state, mode) repeats.
+pub fn rollout(
+    dvg: &Dvg,
+    flat: &FlatDvg,
+    problem: &GridProblem,
+    sol: &Solution,
+    start: State,
+    max_steps: usize,
+) -> Result<Rollout, Fault> {
+    let graph = flat.graph().map_err(|_| Fault::BadGraph)?;
+    let oracle = DpOracle::new(dvg, flat, problem, sol);
+    let mut exec = Executive::new(&graph);
+    let mut seen: FxHashMap<(State, Mode), usize> = FxHashMap::default();
+    let mut r = Rollout {
+        states: Vec::new(),
+        nodes: Vec::new(),
+        actions: Vec::new(),
+        loop_start: None,
+        robustness: None,
+    };
+    let mut x = start;
+    for t in 0..max_steps {
+        if let Some(&t0) = seen.get(&(x, exec.mode())) {
+            r.loop_start = Some(t0);
+            break;
+        }
+        seen.insert((x, exec.mode()), t);
+        let d = exec.step(&graph, &oracle, &x)?;
+        r.states.push(x);
+        r.nodes.push(d.node);
+        r.actions.push(d.action);
+        x = oracle.successor(&x, d.action).ok_or(Fault::NoModel)?;
+    }
+    if let Some(loop_start) = r.loop_start {
+        let ap = |t: usize, ap: u32| problem.ap_values[ap as usize][r.states[t] as usize];
+        let lasso = Lasso {
+            len: r.states.len(),
+            loop_start,
+            ap: &ap,
+        };
+        r.robustness = Some(on_lasso(&dvg.arena, dvg.formula, &lasso)[0]);
+    }
+    Ok(r)
+}

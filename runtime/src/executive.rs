@@ -1,0 +1,254 @@
+//! Policy composition (the paper's Algorithm "Policy Composition"): keep the
+//! current node; each step, while the node's reach expression attains the
+//! node's Value (the trigger), switch to what attains it — the best
+//! alternative of a max (OR), the temporal part of a min (weak-AND), a
+//! child node (right-U), or one greedy step with the switch after it (NEXT)
+//! — and then act with the node's own policy. Written once, for the host
+//! and the MCU: no allocation, every loop bounded, errors instead of panics.
+
+use crate::graph::{Graph, Kind, Op, NO_EXPR};
+
+/// Deepest expression nesting evaluated (expressions are validated acyclic;
+/// this bounds the recursion).
+pub const MAX_EXPR_DEPTH: u8 = 32;
+
+/// What the executive needs to know about Values, propositions and actions.
+pub trait Oracle {
+    /// A state of the system.
+    type State;
+    /// A Value (f64 for exact DP, f32 or fixed point on the MCU).
+    type Value: Copy + PartialOrd;
+
+    fn constant(&self, c: f32) -> Self::Value;
+    /// A propositional formula's robustness at `x`.
+    fn prop(&self, prop: u16, x: &Self::State) -> Self::Value;
+    /// A node's Value at `x`.
+    fn value(&self, node: u16, x: &Self::State) -> Self::Value;
+    /// Number of actions.
+    fn actions(&self) -> u8;
+    /// The successor of `x` under an action, for `X`; `None` where the
+    /// oracle has no model of the dynamics.
+    fn successor(&self, x: &Self::State, action: u8) -> Option<Self::State>;
+    /// The node's own optimal action at `x`.
+    fn policy(&self, node: u16, x: &Self::State) -> u8;
+}
+
+/// Where the executive is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Acting in a node.
+    Node(u16),
+    /// A NEXT step was taken from `node`; `expr` resolves at the new state.
+    Pending { node: u16, expr: u16 },
+    /// Every obligation is met: nothing is left to do.
+    Done,
+}
+
+/// One step's decision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Decision {
+    pub action: u8,
+    /// The node acted in (`None` once done).
+    pub node: Option<u16>,
+}
+
+/// Why a step could not be decided.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fault {
+    /// An index the graph validation should have excluded.
+    BadGraph,
+    /// An expression nested deeper than [`MAX_EXPR_DEPTH`].
+    TooDeep,
+    /// An `X` needs the dynamics and the oracle has none.
+    NoModel,
+    /// More switches in one step than the graph has nodes.
+    SwitchLimit,
+    /// The oracle has no actions.
+    NoActions,
+}
+
+/// What resolving a satisfied reach expression leads to.
+enum Target {
+    Node(u16),
+    Next { expr: u16, action: u8 },
+    Done,
+}
+
+/// The node-switching state machine.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Executive {
+    mode: Mode,
+}
+
+impl Executive {
+    /// Starts at the graph's root.
+    pub fn new(graph: &Graph) -> Self {
+        Executive {
+            mode: Mode::Node(graph.root()),
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Decides the action at state `x` and updates the mode.
+    pub fn step<O: Oracle>(&mut self, g: &Graph, o: &O, x: &O::State) -> Result<Decision, Fault> {
+        if o.actions() == 0 {
+            return Err(Fault::NoActions);
+        }
+        if let Mode::Pending { node, expr } = self.mode {
+            match resolve(g, o, expr, x, 0)? {
+                Target::Node(c) => self.mode = Mode::Node(c),
+                Target::Next { expr, action } => {
+                    self.mode = Mode::Pending { node, expr };
+                    return Ok(Decision {
+                        action,
+                        node: Some(node),
+                    });
+                }
+                Target::Done => self.mode = Mode::Done,
+            }
+        }
+        for _ in 0..=g.num_nodes() {
+            let n = match self.mode {
+                Mode::Done => {
+                    return Ok(Decision {
+                        action: 0,
+                        node: None,
+                    })
+                }
+                Mode::Pending { node, .. } => node,
+                Mode::Node(n) => n,
+            };
+            let rec = g.node(n).ok_or(Fault::BadGraph)?;
+            if rec.kind != Kind::Avoid && rec.reach != NO_EXPR {
+                let reach = eval(g, o, rec.reach, x, 0)?;
+                if reach >= o.value(n, x) {
+                    match resolve(g, o, rec.reach, x, 0)? {
+                        Target::Node(c) if c != n => {
+                            self.mode = Mode::Node(c);
+                            continue;
+                        }
+                        Target::Node(_) => {}
+                        Target::Next { expr, action } => {
+                            self.mode = Mode::Pending { node: n, expr };
+                            return Ok(Decision {
+                                action,
+                                node: Some(n),
+                            });
+                        }
+                        Target::Done => {
+                            self.mode = Mode::Done;
+                            return Ok(Decision {
+                                action: 0,
+                                node: None,
+                            });
+                        }
+                    }
+                }
+            }
+            return Ok(Decision {
+                action: o.policy(n, x),
+                node: Some(n),
+            });
+        }
+        Err(Fault::SwitchLimit)
+    }
+}
+
+fn deeper(depth: u8) -> Result<u8, Fault> {
+    if depth >= MAX_EXPR_DEPTH {
+        return Err(Fault::TooDeep);
+    }
+    depth.checked_add(1).ok_or(Fault::TooDeep)
+}
+
+/// An expression's value at `x`.
+pub fn eval<O: Oracle>(
+    g: &Graph,
+    o: &O,
+    e: u16,
+    x: &O::State,
+    depth: u8,
+) -> Result<O::Value, Fault> {
+    let d = deeper(depth)?;
+    match g.op(e).ok_or(Fault::BadGraph)? {
+        Op::Const(c) => Ok(o.constant(c)),
+        Op::Prop(p) => Ok(o.prop(p, x)),
+        Op::Value(n) => Ok(o.value(n, x)),
+        Op::Next(inner) => Ok(best_action(g, o, inner, x, d)?.1),
+        Op::Min { first, len } | Op::Max { first, len } => {
+            let is_min = matches!(g.op(e), Some(Op::Min { .. }));
+            let mut acc: Option<O::Value> = None;
+            for k in 0..len {
+                let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
+                let v = eval(g, o, c, x, d)?;
+                acc = Some(match acc {
+                    None => v,
+                    Some(a) if (is_min && v < a) || (!is_min && v > a) => v,
+                    Some(a) => a,
+                });
+            }
+            acc.ok_or(Fault::BadGraph)
+        }
+    }
+}
+
+/// The action maximising `e` at the successor, and that maximum.
+fn best_action<O: Oracle>(
+    g: &Graph,
+    o: &O,
+    e: u16,
+    x: &O::State,
+    depth: u8,
+) -> Result<(u8, O::Value), Fault> {
+    let mut best: Option<(u8, O::Value)> = None;
+    for a in 0..o.actions() {
+        let next = o.successor(x, a).ok_or(Fault::NoModel)?;
+        let v = eval(g, o, e, &next, depth)?;
+        if best.is_none_or(|(_, b)| v > b) {
+            best = Some((a, v));
+        }
+    }
+    best.ok_or(Fault::NoActions)
+}
+
+/// Follows a satisfied expression to what attains it.
+fn resolve<O: Oracle>(g: &Graph, o: &O, e: u16, x: &O::State, depth: u8) -> Result<Target, Fault> {
+    let d = deeper(depth)?;
+    match g.op(e).ok_or(Fault::BadGraph)? {
+        Op::Const(_) | Op::Prop(_) => Ok(Target::Done),
+        Op::Value(n) => Ok(Target::Node(n)),
+        Op::Next(inner) => {
+            let (action, _) = best_action(g, o, inner, x, d)?;
+            Ok(Target::Next {
+                expr: inner,
+                action,
+            })
+        }
+        Op::Max { first, len } => {
+            let mut best: Option<(u16, O::Value)> = None;
+            for k in 0..len {
+                let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
+                let v = eval(g, o, c, x, d)?;
+                if best.is_none_or(|(_, b)| v > b) {
+                    best = Some((c, v));
+                }
+            }
+            let (c, _) = best.ok_or(Fault::BadGraph)?;
+            resolve(g, o, c, x, d)
+        }
+        // weak-AND: the propositional parts are already met; follow the
+        // temporal part.
+        Op::Min { first, len } => {
+            for k in 0..len {
+                let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
+                if !matches!(g.op(c), Some(Op::Const(_) | Op::Prop(_))) {
+                    return resolve(g, o, c, x, d);
+                }
+            }
+            Ok(Target::Done)
+        }
+    }
+}
