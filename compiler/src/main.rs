@@ -55,6 +55,20 @@ enum Command {
         #[arg(long, value_parser = parse_cell, requires = "plot")]
         from: Option<(usize, usize)>,
     },
+    /// Roll out the composed policy on a grid spec's exact DP Values.
+    Rollout {
+        /// The `.tl` file (a grid world).
+        file: PathBuf,
+        /// Start cell, as ROW,COL (counting from 0).
+        #[arg(long, value_parser = parse_cell)]
+        from: (usize, usize),
+        /// Most steps; the rollout stops earlier when it closes a loop.
+        #[arg(long, default_value_t = 10_000)]
+        steps: usize,
+        /// Discount factor of the Values the policy acts on.
+        #[arg(long, default_value_t = 1.0)]
+        gamma: f64,
+    },
     /// Write a benchmark spec: N goals in any order (breadth) or a chain (depth).
     Gen {
         #[arg(value_enum)]
@@ -156,6 +170,12 @@ fn run(cli: Cli) -> miette::Result<()> {
             plot,
             from,
         } => solve(&file, gamma, json, plot.as_deref(), from),
+        Command::Rollout {
+            file,
+            from,
+            steps,
+            gamma,
+        } => rollout(&file, from, steps, gamma),
         Command::Gen { family, n, output } => {
             let family = match family {
                 GenFamily::Breadth => Family::Breadth,
@@ -167,6 +187,70 @@ fn run(cli: Cli) -> miette::Result<()> {
     }
 }
 
+/// Parses, decomposes and solves a grid spec.
+fn solved(
+    file: &Path,
+    gamma: f64,
+) -> miette::Result<(dvgc::Dvg, dvgc::solve::GridProblem, dvgc::solve::Solution)> {
+    let source = read_source(file)?;
+    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+    let problem = dvgc::solve::GridProblem::from_spec(&spec)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot solve `{}`", file.display()))?;
+    let sol = dvgc::solve::solve(&dvg, &problem, gamma).into_diagnostic()?;
+    Ok((dvg, problem, sol))
+}
+
+fn start_state(problem: &dvgc::solve::GridProblem, (r, c): (usize, usize)) -> miette::Result<u32> {
+    problem.world.state_at(r, c).ok_or_else(|| {
+        miette::miette!(
+            "{r},{c} is not a free cell of the map ({} rows, {} columns, counting from 0)",
+            problem.world.map.rows,
+            problem.world.map.cols
+        )
+    })
+}
+
+fn rollout(file: &Path, from: (usize, usize), steps: usize, gamma: f64) -> miette::Result<()> {
+    let (dvg, problem, sol) = solved(file, gamma)?;
+    let start = start_state(&problem, from)?;
+    let flat = dvg
+        .lower()
+        .ok_or_else(|| miette::miette!("the DVG is too large for the runtime's 16-bit tables"))?;
+    let r = dvgc::solve::policy::rollout(&dvg, &flat, &problem, &sol, start, steps)
+        .map_err(|f| miette::miette!("the executive faulted: {f:?}"))?;
+    println!(
+        "{:>5}  {:>9}  {:<6}  {:<6}  node formula",
+        "step", "cell", "node", "action"
+    );
+    for (t, &s) in r.states.iter().enumerate() {
+        let (row, col) = problem.world.position(s);
+        let node = r.nodes[t].map_or("done".to_string(), |n| format!("n{n}"));
+        let formula = r.nodes[t].map_or(String::new(), |n| {
+            dvg.arena.print(dvg.nodes[usize::from(n)].formula)
+        });
+        let action = dvg_sim::grid::ACTIONS[usize::from(r.actions[t])].name();
+        let mark = if r.loop_start == Some(t) {
+            "  <- loop starts"
+        } else {
+            ""
+        };
+        println!(
+            "{t:>5}  {:>9}  {node:<6}  {action:<6}  {formula}{mark}",
+            format!("{row},{col}")
+        );
+    }
+    let v = sol.root_values(&dvg)[start as usize];
+    match (r.loop_start, r.robustness) {
+        (Some(l), Some(rho)) => println!(
+            "the trajectory repeats from step {l} (period {}); robustness {rho} (V* = {v})",
+            r.states.len() - l
+        ),
+        _ => println!("no loop within {steps} steps; V* = {v}"),
+    }
+    Ok(())
+}
+
 fn solve(
     file: &Path,
     gamma: f64,
@@ -174,13 +258,7 @@ fn solve(
     plot: Option<&Path>,
     from: Option<(usize, usize)>,
 ) -> miette::Result<()> {
-    use dvgc::solve::{solve, GridProblem};
-    let source = read_source(file)?;
-    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
-    let problem = GridProblem::from_spec(&spec)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot solve `{}`", file.display()))?;
-    let sol = solve(&dvg, &problem, gamma).into_diagnostic()?;
+    let (dvg, problem, sol) = solved(file, gamma)?;
     for n in &dvg.nodes {
         eprintln!(
             "{:>5} {:<16} {:>6} sweeps  {}",
@@ -199,6 +277,17 @@ fn solve(
     } else {
         print!("{}", dvgc::solve::report::value_table(&dvg, &problem, &sol));
     }
-    let _ = (plot, from);
+    if let Some(dir) = plot {
+        let start = match from {
+            Some(cell) => Some(start_state(&problem, cell)?),
+            None => None,
+        };
+        let written = dvgc::solve::plot::write_all(dir, &dvg, &problem, &sol, start)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot write plots to `{}`", dir.display()))?;
+        for p in written {
+            eprintln!("wrote {}", p.display());
+        }
+    }
     Ok(())
 }

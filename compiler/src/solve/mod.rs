@@ -9,6 +9,7 @@
 //! progress towards the trigger, which is how the executive breaks ties
 //! (DESIGN §7).
 
+pub mod plot;
 pub mod policy;
 pub mod report;
 
