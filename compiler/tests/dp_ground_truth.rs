@@ -89,3 +89,53 @@ fn ground_truth_matches_hand_computed_values() {
     // c holds on the w cell: `!c U b` fails there at once.
     assert_eq!(gt("!c U b"), vec![-1.0, -1.0, -1.0, 1.0, 1.0]);
 }
+
+fn kernels_agree(text: &str, threads: usize) {
+    use dvgc::solve::{solve_with, Kernel};
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("k.tl", text)).unwrap();
+    let problem = GridProblem::from_spec(&spec).unwrap();
+    let fast = solve_with(&dvg, &problem, 1.0, Kernel::Stencil { threads }).unwrap();
+    let slow = solve_with(&dvg, &problem, 1.0, Kernel::Reference).unwrap();
+    assert_eq!(fast.values, slow.values, "{text}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// The stencil kernel (Jacobi, padded layout) and the reference kernel
+    /// (Gauss-Seidel over the transition table) compute the same Values.
+    #[test]
+    fn stencil_and_reference_kernels_agree(g in grid(), f in decomposable()) {
+        kernels_agree(&spec_text(&g, &f), 1);
+    }
+}
+
+/// A grid large enough for the multi-threaded stencil (≥ 16 384 cells),
+/// with walls and a loop, against the reference kernel.
+#[test]
+fn multithreaded_stencil_agrees_on_a_large_grid() {
+    let (h, w) = (130, 140);
+    let mut rows = Vec::new();
+    for r in 0..h {
+        let row: String = (0..w)
+            .map(|c| match (r, c) {
+                (0, _) | (_, 0) => '#',
+                _ if r == h - 1 || c == w - 1 => '#',
+                _ if c % 17 == 8 && r % 29 != 3 => '#',
+                (5, 5) => 'a',
+                (120, 130) => 'b',
+                (64, 70) => 'c',
+                _ if (r * 7 + c * 13) % 31 == 0 => 'w',
+                _ => '.',
+            })
+            .collect();
+        rows.push(format!("    {row}\n"));
+    }
+    let map: String = rows.concat();
+    let text = format!(
+        "env grid {{\n  map = \"\"\"\n{map}  \"\"\"\n}}\nap a = region(\"a\")\nap b = region(\"b\")\nap c = region(\"c\")\nap w = region(\"w\")\n\
+         ap near = 0.6 - 0.02 * dist(cell, [64, 70])\nspec F a & F (b & F c) & G !w & G F near\n"
+    );
+    kernels_agree(&text, 2);
+    kernels_agree(&text, 3);
+}

@@ -12,6 +12,7 @@
 pub mod plot;
 pub mod policy;
 pub mod report;
+mod stencil;
 
 use rustc_hash::FxHashMap;
 
@@ -215,16 +216,6 @@ fn best_next(v: &[f64], succ: &[State; 5]) -> f64 {
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// Least fixed point of `V = max(r, min(q, V⁺))` from `r`, with stamps.
-fn reach_avoid_lfp(
-    world: &GridWorld,
-    r: &[f64],
-    q: &[f64],
-    clock: &mut u64,
-) -> (Vec<f64>, Vec<u64>, usize) {
-    hjr_or_standard_lfp(world, r, q, clock, false)
-}
-
 /// The least fixed point of the standard (`hjr = false`,
 /// `V = max(r, min(q, V⁺))` from `r`) or HJR (`V = min(max(r, V⁺), q)` from
 /// `min(r, q)`) Reach-Avoid operator.
@@ -308,8 +299,68 @@ fn discounted(
     Err(SolveError::NoConvergence)
 }
 
-/// Solves every node of the DVG on the grid.
+/// How γ = 1 fixed points are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// The padded five-point stencil, Jacobi sweeps on this many threads.
+    Stencil { threads: usize },
+    /// Per-state Gauss-Seidel over the transition table (the reference).
+    Reference,
+}
+
+impl Kernel {
+    /// The stencil on every core.
+    pub fn default_for_machine() -> Self {
+        Kernel::Stencil {
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        }
+    }
+}
+
+/// Solves every node of the DVG on the grid (the stencil kernel on every core).
 pub fn solve(dvg: &Dvg, problem: &GridProblem, gamma: f64) -> Result<Solution, SolveError> {
+    solve_with(dvg, problem, gamma, Kernel::default_for_machine())
+}
+
+/// A γ = 1 least or greatest fixed point with the chosen kernel.
+fn exact_fixed_point(
+    kernel: Kernel,
+    layout: &stencil::Layout,
+    world: &GridWorld,
+    op: stencil::Operator,
+    r: &[f64],
+    q: &[f64],
+    clock: &mut u64,
+) -> (Vec<f64>, Vec<u64>, usize) {
+    use stencil::Operator;
+    match kernel {
+        Kernel::Stencil { threads } => {
+            let (v, stamps, sweeps) = stencil::fixed_point(layout, op, r, q, threads);
+            let stamps = if op == Operator::Avoid {
+                Vec::new()
+            } else {
+                stamps
+            };
+            (v, stamps, sweeps)
+        }
+        Kernel::Reference => match op {
+            Operator::Avoid => {
+                let (v, sweeps) = avoid_gfp(world, q);
+                (v, Vec::new(), sweeps)
+            }
+            Operator::ReachAvoid => hjr_or_standard_lfp(world, r, q, clock, false),
+            Operator::HjrReachAvoid => hjr_or_standard_lfp(world, r, q, clock, true),
+        },
+    }
+}
+
+/// Solves every node of the DVG on the grid with the chosen kernel.
+pub fn solve_with(
+    dvg: &Dvg,
+    problem: &GridProblem,
+    gamma: f64,
+    kernel: Kernel,
+) -> Result<Solution, SolveError> {
     if !(gamma > 0.0 && gamma <= 1.0) {
         return Err(SolveError::BadGamma(gamma));
     }
@@ -326,13 +377,25 @@ pub fn solve(dvg: &Dvg, problem: &GridProblem, gamma: f64) -> Result<Solution, S
     };
     let mut ev = Evaluator::new(dvg, problem);
     let mut clock = 0u64;
+    let layout = stencil::Layout::new(world);
     let mut i = 0;
     while i < n_nodes {
         let node = &dvg.nodes[i];
         if let Some(group) = node.loop_group {
             let members = dvg.loops[group].clone();
+            let fp = |r: &[f64], q: &[f64], clock: &mut u64| {
+                exact_fixed_point(
+                    kernel,
+                    &layout,
+                    world,
+                    stencil::Operator::HjrReachAvoid,
+                    r,
+                    q,
+                    clock,
+                )
+            };
             solve_loop(
-                dvg, problem, gamma, &members, group, &mut ev, &mut sol, &mut clock,
+                dvg, problem, gamma, &members, group, &mut ev, &mut sol, &mut clock, &fp,
             )?;
             i += members.len();
             continue;
@@ -340,7 +403,15 @@ pub fn solve(dvg: &Dvg, problem: &GridProblem, gamma: f64) -> Result<Solution, S
         let q = ev.eval(&node.avoid, &sol.values);
         match node.kind {
             NodeKind::Avoid if gamma == 1.0 => {
-                let (v, sweeps) = avoid_gfp(world, &q);
+                let (v, _, sweeps) = exact_fixed_point(
+                    kernel,
+                    &layout,
+                    world,
+                    stencil::Operator::Avoid,
+                    &q,
+                    &q,
+                    &mut clock,
+                );
                 sol.values[i] = v;
                 sol.sweeps[i] = sweeps;
             }
@@ -358,7 +429,15 @@ pub fn solve(dvg: &Dvg, problem: &GridProblem, gamma: f64) -> Result<Solution, S
                     .map(|r| ev.eval(r, &sol.values))
                     .unwrap_or_else(|| vec![-1.0; n]);
                 if gamma == 1.0 {
-                    let (v, stamps, sweeps) = reach_avoid_lfp(world, &reach, &q, &mut clock);
+                    let (v, stamps, sweeps) = exact_fixed_point(
+                        kernel,
+                        &layout,
+                        world,
+                        stencil::Operator::ReachAvoid,
+                        &reach,
+                        &q,
+                        &mut clock,
+                    );
                     sol.values[i] = v;
                     sol.stamps[i] = stamps;
                     sol.sweeps[i] = sweeps;
@@ -392,6 +471,7 @@ fn solve_loop(
     ev: &mut Evaluator,
     sol: &mut Solution,
     clock: &mut u64,
+    hjr_fixed_point: &dyn Fn(&[f64], &[f64], &mut u64) -> (Vec<f64>, Vec<u64>, usize),
 ) -> Result<(), SolveError> {
     let n = problem.num_states();
     let world = &problem.world;
@@ -421,8 +501,7 @@ fn solve_loop(
                 .collect();
             let mut changed = false;
             for (k, m) in members.iter().enumerate() {
-                let (v, stamps, sweeps) =
-                    hjr_or_standard_lfp(world, &reaches[k], &avoid[k], clock, true);
+                let (v, stamps, sweeps) = hjr_fixed_point(&reaches[k], &avoid[k], clock);
                 changed |= v != sol.values[m.index()];
                 sol.values[m.index()] = v;
                 sol.stamps[m.index()] = stamps;
