@@ -299,6 +299,10 @@ fn discounted(
     Err(SolveError::NoConvergence)
 }
 
+/// A γ = 1 fixed point from `(r, q)`: values, stamps, sweeps.
+type FixedPoint = (Vec<f64>, Vec<u64>, usize);
+type FixedPointFn<'a> = dyn Fn(&[f64], &[f64], &mut u64) -> FixedPoint + 'a;
+
 /// How γ = 1 fixed points are computed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kernel {
@@ -471,7 +475,7 @@ fn solve_loop(
     ev: &mut Evaluator,
     sol: &mut Solution,
     clock: &mut u64,
-    hjr_fixed_point: &dyn Fn(&[f64], &[f64], &mut u64) -> (Vec<f64>, Vec<u64>, usize),
+    hjr_fixed_point: &FixedPointFn,
 ) -> Result<(), SolveError> {
     let n = problem.num_states();
     let world = &problem.world;
