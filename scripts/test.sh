@@ -12,12 +12,19 @@ need_component() {
 }
 need_component fmt rustfmt
 need_component clippy clippy
+if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
+  echo "== installing the thumbv7em-none-eabihf target"
+  rustup target add thumbv7em-none-eabihf
+fi
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
+
+echo "== dvg-runtime for the Crazyflie's Cortex-M4F (thumbv7em-none-eabihf, release)"
+cargo build -p dvg-runtime --target thumbv7em-none-eabihf --release
 
 echo "== cargo test"
 cargo test --workspace

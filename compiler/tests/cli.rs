@@ -104,3 +104,94 @@ fn a_missing_file_is_a_clear_error() {
         "{err}"
     );
 }
+
+#[test]
+fn solve_json_has_the_documented_shape() {
+    let (ok, out, err) = dvgc(&["solve", "specs/two_goals.tl", "--json"]);
+    assert!(ok, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let keys: Vec<&str> = j.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    assert_eq!(keys, ["gamma", "states", "root", "value", "nodes"]);
+    assert_eq!(j["gamma"], 1.0);
+    let states = j["states"].as_array().unwrap();
+    assert_eq!(states.len(), 28, "7 x 4 free cells");
+    assert_eq!(states[0], serde_json::json!([1, 1]));
+    assert_eq!(j["root"], "n3");
+    assert_eq!(j["value"].as_array().unwrap().len(), 28);
+    // The wall cells' Value is -1, every other cell can do the task.
+    let wall_cells = j["value"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v.as_f64() == Some(-1.0))
+        .count();
+    assert_eq!(wall_cells, 3);
+    for n in j["nodes"].as_array().unwrap() {
+        let keys: Vec<&str> = n.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        assert_eq!(keys, ["id", "kind", "formula", "children", "values"]);
+        assert_eq!(n["values"].as_array().unwrap().len(), 28);
+    }
+    assert!(err.contains("sweeps"), "sweeps per node on stderr: {err}");
+}
+
+#[test]
+fn solve_discounted_values_are_below_the_exact_ones() {
+    let (ok, out, _) = dvgc(&["solve", "specs/two_goals.tl", "--json", "--gamma", "0.9"]);
+    assert!(ok);
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["gamma"], 0.9);
+    for v in j["value"].as_array().unwrap() {
+        let v = v.as_f64().unwrap();
+        assert!((-1.0..1.0).contains(&v), "{v}");
+    }
+}
+
+#[test]
+fn solve_rejects_a_non_grid_environment_by_name() {
+    let (ok, _, err) = dvgc(&["solve", "specs/herding.tl"]);
+    assert!(!ok);
+    assert!(
+        err.contains("grid world") && err.contains("`herding`"),
+        "{err}"
+    );
+    let (ok, _, err) = dvgc(&["solve", "specs/two_goals.tl", "--gamma", "1.5"]);
+    assert!(!ok);
+    assert!(err.contains("gamma must be in (0, 1]"), "{err}");
+}
+
+#[test]
+fn rollout_prints_the_path_and_its_robustness() {
+    let (ok, out, err) = dvgc(&["rollout", "specs/two_goals.tl", "--from", "1,1"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("robustness 1 (V* = 1)"), "{out}");
+    assert!(out.lines().nth(1).unwrap().contains("1,1"), "{out}");
+    let (ok, _, err) = dvgc(&["rollout", "specs/two_goals.tl", "--from", "0,0"]);
+    assert!(!ok);
+    assert!(err.contains("not a free cell"), "{err}");
+    let (ok, _, err) = dvgc(&["rollout", "specs/two_goals.tl", "--from", "x"]);
+    assert!(!ok);
+    assert!(err.contains("ROW,COL"), "{err}");
+}
+
+#[test]
+fn plot_writes_a_heat_map_per_node_and_the_dvg() {
+    let dir = std::env::temp_dir().join(format!("dvgc-plot-{}", std::process::id()));
+    let (ok, _, err) = dvgc(&[
+        "solve",
+        "specs/grid_patrol.tl",
+        "--plot",
+        dir.to_str().unwrap(),
+        "--from",
+        "4,5",
+    ]);
+    assert!(ok, "{err}");
+    for f in [
+        "n0.png", "n1.png", "n2.png", "n3.png", "path.png", "dvg.dot",
+    ] {
+        let bytes = std::fs::read(dir.join(f)).unwrap_or_else(|_| panic!("{f} written"));
+        if f.ends_with(".png") {
+            assert_eq!(&bytes[1..4], b"PNG", "{f} is a PNG");
+            assert!(bytes.len() > 2000, "{f} has content");
+        }
+    }
+}

@@ -12,6 +12,10 @@ use crate::graph::{Graph, Kind, Op, NO_EXPR};
 /// this bounds the recursion).
 pub const MAX_EXPR_DEPTH: u8 = 32;
 
+/// Most operations evaluated in one step: nested `X` multiplies work by the
+/// number of actions, so a hostile graph could otherwise stall the MCU.
+pub const STEP_BUDGET: u32 = 100_000;
+
 /// What the executive needs to know about Values, propositions and actions.
 pub trait Oracle {
     /// A state of the system.
@@ -65,6 +69,8 @@ pub enum Fault {
     SwitchLimit,
     /// The oracle has no actions.
     NoActions,
+    /// More than [`STEP_BUDGET`] operations in one step.
+    OverBudget,
 }
 
 /// What resolving a satisfied reach expression leads to.
@@ -97,8 +103,9 @@ impl Executive {
         if o.actions() == 0 {
             return Err(Fault::NoActions);
         }
+        let budget = &mut { STEP_BUDGET };
         if let Mode::Pending { node, expr } = self.mode {
-            match resolve(g, o, expr, x, 0)? {
+            match resolve(g, o, expr, x, 0, budget)? {
                 Target::Node(c) => self.mode = Mode::Node(c),
                 Target::Next { expr, action } => {
                     self.mode = Mode::Pending { node, expr };
@@ -123,9 +130,9 @@ impl Executive {
             };
             let rec = g.node(n).ok_or(Fault::BadGraph)?;
             if rec.kind != Kind::Avoid && rec.reach != NO_EXPR {
-                let reach = eval(g, o, rec.reach, x, 0)?;
+                let reach = eval(g, o, rec.reach, x, 0, budget)?;
                 if reach >= o.value(n, x) {
-                    match resolve(g, o, rec.reach, x, 0)? {
+                    match resolve(g, o, rec.reach, x, 0, budget)? {
                         Target::Node(c) if c != n => {
                             self.mode = Mode::Node(c);
                             continue;
@@ -157,7 +164,8 @@ impl Executive {
     }
 }
 
-fn deeper(depth: u8) -> Result<u8, Fault> {
+fn deeper(depth: u8, budget: &mut u32) -> Result<u8, Fault> {
+    *budget = budget.checked_sub(1).ok_or(Fault::OverBudget)?;
     if depth >= MAX_EXPR_DEPTH {
         return Err(Fault::TooDeep);
     }
@@ -171,19 +179,20 @@ pub fn eval<O: Oracle>(
     e: u16,
     x: &O::State,
     depth: u8,
+    budget: &mut u32,
 ) -> Result<O::Value, Fault> {
-    let d = deeper(depth)?;
+    let d = deeper(depth, budget)?;
     match g.op(e).ok_or(Fault::BadGraph)? {
         Op::Const(c) => Ok(o.constant(c)),
         Op::Prop(p) => Ok(o.prop(p, x)),
         Op::Value(n) => Ok(o.value(n, x)),
-        Op::Next(inner) => Ok(best_action(g, o, inner, x, d)?.1),
+        Op::Next(inner) => Ok(best_action(g, o, inner, x, d, budget)?.1),
         Op::Min { first, len } | Op::Max { first, len } => {
             let is_min = matches!(g.op(e), Some(Op::Min { .. }));
             let mut acc: Option<O::Value> = None;
             for k in 0..len {
                 let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
-                let v = eval(g, o, c, x, d)?;
+                let v = eval(g, o, c, x, d, budget)?;
                 acc = Some(match acc {
                     None => v,
                     Some(a) if (is_min && v < a) || (!is_min && v > a) => v,
@@ -202,11 +211,12 @@ fn best_action<O: Oracle>(
     e: u16,
     x: &O::State,
     depth: u8,
+    budget: &mut u32,
 ) -> Result<(u8, O::Value), Fault> {
     let mut best: Option<(u8, O::Value)> = None;
     for a in 0..o.actions() {
         let next = o.successor(x, a).ok_or(Fault::NoModel)?;
-        let v = eval(g, o, e, &next, depth)?;
+        let v = eval(g, o, e, &next, depth, budget)?;
         if best.is_none_or(|(_, b)| v > b) {
             best = Some((a, v));
         }
@@ -215,13 +225,20 @@ fn best_action<O: Oracle>(
 }
 
 /// Follows a satisfied expression to what attains it.
-fn resolve<O: Oracle>(g: &Graph, o: &O, e: u16, x: &O::State, depth: u8) -> Result<Target, Fault> {
-    let d = deeper(depth)?;
+fn resolve<O: Oracle>(
+    g: &Graph,
+    o: &O,
+    e: u16,
+    x: &O::State,
+    depth: u8,
+    budget: &mut u32,
+) -> Result<Target, Fault> {
+    let d = deeper(depth, budget)?;
     match g.op(e).ok_or(Fault::BadGraph)? {
         Op::Const(_) | Op::Prop(_) => Ok(Target::Done),
         Op::Value(n) => Ok(Target::Node(n)),
         Op::Next(inner) => {
-            let (action, _) = best_action(g, o, inner, x, d)?;
+            let (action, _) = best_action(g, o, inner, x, d, budget)?;
             Ok(Target::Next {
                 expr: inner,
                 action,
@@ -231,13 +248,13 @@ fn resolve<O: Oracle>(g: &Graph, o: &O, e: u16, x: &O::State, depth: u8) -> Resu
             let mut best: Option<(u16, O::Value)> = None;
             for k in 0..len {
                 let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
-                let v = eval(g, o, c, x, d)?;
+                let v = eval(g, o, c, x, d, budget)?;
                 if best.is_none_or(|(_, b)| v > b) {
                     best = Some((c, v));
                 }
             }
             let (c, _) = best.ok_or(Fault::BadGraph)?;
-            resolve(g, o, c, x, d)
+            resolve(g, o, c, x, d, budget)
         }
         // weak-AND: the propositional parts are already met; follow the
         // temporal part.
@@ -245,7 +262,7 @@ fn resolve<O: Oracle>(g: &Graph, o: &O, e: u16, x: &O::State, depth: u8) -> Resu
             for k in 0..len {
                 let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
                 if !matches!(g.op(c), Some(Op::Const(_) | Op::Prop(_))) {
-                    return resolve(g, o, c, x, d);
+                    return resolve(g, o, c, x, d, budget);
                 }
             }
             Ok(Target::Done)

@@ -31,7 +31,7 @@ pub const TOLERANCE: f64 = 1e-9;
 /// Why a spec cannot be solved by DP.
 #[derive(Debug, thiserror::Error)]
 pub enum SolveError {
-    #[error("`dvgc solve` needs a grid world, but this spec's environment is `{0}`")]
+    #[error("exact DP needs a grid world, but this spec's environment is `{0}`; continuous environments are solved by training (VDPPO), not by `dvgc solve`")]
     NotGrid(String),
     #[error("gamma must be in (0, 1], got {0}")]
     BadGamma(f64),

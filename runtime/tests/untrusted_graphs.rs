@@ -1,0 +1,149 @@
+//! Arbitrary graphs (as a corrupted blob would give) are rejected or run
+//! without panicking; every executive step returns a decision or a fault.
+#![allow(
+    clippy::unwrap_used,
+    clippy::indexing_slicing,
+    clippy::arithmetic_side_effects,
+    clippy::panic
+)]
+
+use dvg_runtime::executive::{Executive, Fault, Oracle};
+use dvg_runtime::graph::{Graph, GraphError, Kind, NodeRec, Op, NO_EXPR};
+use proptest::prelude::*;
+
+/// A ring of 6 states with 3 actions (back, stay, forward) and arbitrary
+/// values.
+struct Ring {
+    values: Vec<f32>,
+}
+
+impl Oracle for Ring {
+    type State = u8;
+    type Value = f32;
+    fn constant(&self, c: f32) -> f32 {
+        c
+    }
+    fn prop(&self, prop: u16, x: &u8) -> f32 {
+        self.values[(usize::from(prop) * 7 + usize::from(*x)) % self.values.len()]
+    }
+    fn value(&self, node: u16, x: &u8) -> f32 {
+        self.values[(usize::from(node) * 13 + usize::from(*x) + 3) % self.values.len()]
+    }
+    fn actions(&self) -> u8 {
+        3
+    }
+    fn successor(&self, x: &u8, a: u8) -> Option<u8> {
+        Some((x + 5 + a) % 6)
+    }
+    fn policy(&self, node: u16, x: &u8) -> u8 {
+        ((node as u8) ^ x) % 3
+    }
+}
+
+fn op() -> impl Strategy<Value = Op> {
+    prop_oneof![
+        (-2.0f32..2.0).prop_map(Op::Const),
+        (0u16..6).prop_map(Op::Prop),
+        (0u16..8).prop_map(Op::Value),
+        (0u16..24).prop_map(Op::Next),
+        (0u16..24, 0u16..5).prop_map(|(first, len)| Op::Min { first, len }),
+        (0u16..24, 0u16..5).prop_map(|(first, len)| Op::Max { first, len }),
+    ]
+}
+
+fn node() -> impl Strategy<Value = NodeRec> {
+    (
+        prop::sample::select(vec![Kind::Avoid, Kind::ReachAvoid, Kind::ReachAvoidLoop]),
+        prop_oneof![Just(NO_EXPR), 0u16..24],
+        0u16..24,
+    )
+        .prop_map(|(kind, reach, avoid)| NodeRec { kind, reach, avoid })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 5000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn arbitrary_graphs_never_panic(
+        nodes in prop::collection::vec(node(), 0..8),
+        ops in prop::collection::vec(op(), 0..24),
+        args in prop::collection::vec(0u16..24, 0..24),
+        root in 0u16..9,
+        props in 0u16..7,
+        values in prop::collection::vec(-1.0f32..1.0, 1..16),
+        start in 0u8..6,
+    ) {
+        let Ok(g) = Graph::new(&nodes, &ops, &args, root, props) else { return Ok(()) };
+        let oracle = Ring { values };
+        let mut exec = Executive::new(&g);
+        let mut x = start;
+        for _ in 0..30 {
+            match exec.step(&g, &oracle, &x) {
+                Ok(d) => {
+                    prop_assert!(d.action < 3);
+                    x = oracle.successor(&x, d.action).unwrap();
+                }
+                Err(Fault::BadGraph) => prop_assert!(false, "validated graphs have no bad indices"),
+                Err(_) => break,
+            }
+        }
+    }
+}
+
+#[test]
+fn validation_names_the_problem() {
+    let n = |kind, reach, avoid| NodeRec { kind, reach, avoid };
+    let ops = [Op::Const(1.0), Op::Prop(0), Op::Min { first: 0, len: 2 }];
+    let args = [0u16, 1];
+    assert!(Graph::new(&[n(Kind::ReachAvoid, 2, 0)], &ops, &args, 0, 1).is_ok());
+    assert_eq!(
+        Graph::new(&[], &ops, &args, 0, 1).unwrap_err(),
+        GraphError::NoNodes
+    );
+    assert_eq!(
+        Graph::new(&[n(Kind::ReachAvoid, 2, 0)], &ops, &args, 1, 1).unwrap_err(),
+        GraphError::RootOutOfRange
+    );
+    assert_eq!(
+        Graph::new(&[n(Kind::ReachAvoid, NO_EXPR, 0)], &ops, &args, 0, 1).unwrap_err(),
+        GraphError::MissingReach(0)
+    );
+    assert_eq!(
+        Graph::new(&[n(Kind::Avoid, NO_EXPR, 9)], &ops, &args, 0, 1).unwrap_err(),
+        GraphError::NodeExprOutOfRange(0)
+    );
+    assert_eq!(
+        Graph::new(&[n(Kind::Avoid, NO_EXPR, 0)], &ops, &args, 0, 0).unwrap_err(),
+        GraphError::RefOutOfRange(1)
+    );
+    let cyclic = [Op::Next(0)];
+    assert_eq!(
+        Graph::new(&[n(Kind::Avoid, NO_EXPR, 0)], &cyclic, &[], 0, 0).unwrap_err(),
+        GraphError::NotTopological(0)
+    );
+    let long = [Op::Const(1.0), Op::Max { first: 1, len: 5 }];
+    assert_eq!(
+        Graph::new(&[n(Kind::Avoid, NO_EXPR, 0)], &long, &[0, 0], 0, 0).unwrap_err(),
+        GraphError::ArgsOutOfRange(1)
+    );
+}
+
+#[test]
+fn nested_next_is_bounded_by_the_step_budget() {
+    // X X X ... (30 deep) of a proposition: 3^30 evaluations unbounded.
+    let mut ops = vec![Op::Prop(0)];
+    for i in 0..30u16 {
+        ops.push(Op::Next(i));
+    }
+    let nodes = [NodeRec {
+        kind: Kind::ReachAvoid,
+        reach: 30,
+        avoid: 0,
+    }];
+    let g = Graph::new(&nodes, &ops, &[], 0, 1).unwrap();
+    let oracle = Ring {
+        values: vec![0.5, -0.5, 0.25],
+    };
+    let mut exec = Executive::new(&g);
+    assert_eq!(exec.step(&g, &oracle, &0), Err(Fault::OverBudget));
+}
