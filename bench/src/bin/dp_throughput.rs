@@ -96,8 +96,8 @@ fn main() {
             .as_f64()
             .unwrap_or(0.0)
     };
-    let baseline = |spec: usize| {
-        results[spec]["runs"][2]["updates_per_s"]
+    let wall = |spec: usize, run: usize| {
+        results[spec]["runs"][run]["median_s"]
             .as_f64()
             .unwrap_or(f64::NAN)
     };
@@ -109,7 +109,8 @@ fn main() {
         "results": results,
         "goal_updates_per_s": 2.0e8,
         "goal_met": best(0) >= 2.0e8 && best(1) >= 2.0e8,
-        "speedup_vs_reference": [best(0) / baseline(0), best(1) / baseline(1)],
+        "wall_time_speedup_vs_reference": { "two_goals": wall(0, 2) / wall(0, 0), "breadth_4": wall(1, 2) / wall(1, 0) },
+        "wall_time_speedup_all_cores_vs_one": { "two_goals": wall(0, 1) / wall(0, 0), "breadth_4": wall(1, 1) / wall(1, 0) },
     });
     let path = dvg_bench::results_path("dp_throughput");
     std::fs::create_dir_all(path.parent().expect("results dir")).expect("create bench/results");
