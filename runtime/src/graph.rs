@@ -1,6 +1,12 @@
-//! The DVG as the runtime reads it: node records and expression operations
-//! in flat arrays (borrowed, so they can live in flash), every index
-//! checked once by [`Graph::new`].
+//! The DVG as the runtime reads it: node records, expression operations
+//! and argument lists as little-endian byte tables (borrowed, so they can
+//! be read in place from a blob in flash), every index checked once by
+//! [`Graph::new`].
+//!
+//! Records: a node is 5 bytes (`kind u8, reach u16, avoid u16`); an
+//! operation 5 bytes (`tag u8` then `f32` for `Const`, `u16` for
+//! `Prop`/`Value`/`Next`, `first u16, len u16` for `Min`/`Max`); an
+//! argument a `u16`.
 
 /// The Bellman equation of a node.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,42 +67,156 @@ pub enum GraphError {
     ArgsOutOfRange(u16),
     /// More entries than 16-bit indices can address.
     TooLarge,
+    /// A table's length is not a whole number of records.
+    Truncated,
+    /// Record `.0` has an unknown tag or a non-finite constant.
+    BadRecord(u16),
 }
 
-/// A validated DVG.
+/// Bytes of one node record.
+pub const NODE_BYTES: usize = 5;
+/// Bytes of one operation record.
+pub const OP_BYTES: usize = 5;
+
+fn u16_at(b: &[u8], at: usize) -> Option<u16> {
+    let end = at.checked_add(2)?;
+    let s = b.get(at..end)?;
+    Some(u16::from_le_bytes([*s.first()?, *s.get(1)?]))
+}
+
+impl Kind {
+    fn code(self) -> u8 {
+        match self {
+            Kind::Avoid => 0,
+            Kind::ReachAvoid => 1,
+            Kind::ReachAvoidLoop => 2,
+        }
+    }
+
+    fn from_code(c: u8) -> Option<Self> {
+        match c {
+            0 => Some(Kind::Avoid),
+            1 => Some(Kind::ReachAvoid),
+            2 => Some(Kind::ReachAvoidLoop),
+            _ => None,
+        }
+    }
+}
+
+impl NodeRec {
+    /// The 5-byte record.
+    pub fn encode(&self) -> [u8; NODE_BYTES] {
+        let [r0, r1] = self.reach.to_le_bytes();
+        let [a0, a1] = self.avoid.to_le_bytes();
+        [self.kind.code(), r0, r1, a0, a1]
+    }
+
+    fn decode(b: &[u8]) -> Option<Self> {
+        Some(NodeRec {
+            kind: Kind::from_code(*b.first()?)?,
+            reach: u16_at(b, 1)?,
+            avoid: u16_at(b, 3)?,
+        })
+    }
+}
+
+impl Op {
+    /// The 5-byte record.
+    pub fn encode(&self) -> [u8; OP_BYTES] {
+        let two = |tag: u8, a: u16, b: u16| {
+            let [a0, a1] = a.to_le_bytes();
+            let [b0, b1] = b.to_le_bytes();
+            [tag, a0, a1, b0, b1]
+        };
+        match *self {
+            Op::Const(c) => {
+                let [c0, c1, c2, c3] = c.to_le_bytes();
+                [0, c0, c1, c2, c3]
+            }
+            Op::Prop(p) => two(1, p, 0),
+            Op::Value(n) => two(2, n, 0),
+            Op::Next(e) => two(3, e, 0),
+            Op::Min { first, len } => two(4, first, len),
+            Op::Max { first, len } => two(5, first, len),
+        }
+    }
+
+    fn decode(b: &[u8]) -> Option<Self> {
+        let a = u16_at(b, 1)?;
+        let second = u16_at(b, 3)?;
+        Some(match *b.first()? {
+            0 => {
+                let c = f32::from_le_bytes([*b.get(1)?, *b.get(2)?, *b.get(3)?, *b.get(4)?]);
+                if !c.is_finite() {
+                    return None;
+                }
+                Op::Const(c)
+            }
+            1 => Op::Prop(a),
+            2 => Op::Value(a),
+            3 => Op::Next(a),
+            4 => Op::Min {
+                first: a,
+                len: second,
+            },
+            5 => Op::Max {
+                first: a,
+                len: second,
+            },
+            _ => return None,
+        })
+    }
+}
+
+/// A validated DVG over byte tables.
 #[derive(Clone, Copy, Debug)]
 pub struct Graph<'a> {
-    nodes: &'a [NodeRec],
-    ops: &'a [Op],
-    args: &'a [u16],
+    nodes: &'a [u8],
+    ops: &'a [u8],
+    args: &'a [u8],
     root: u16,
     props: u16,
 }
 
 impl<'a> Graph<'a> {
-    /// Checks every index: node expressions exist, operations only refer to
-    /// earlier operations (so expressions are acyclic), to existing nodes
-    /// and to propositions below `props`.
+    /// Checks every record and index: node expressions exist, operations
+    /// only refer to earlier operations (so expressions are acyclic), to
+    /// existing nodes and to propositions below `props`.
     pub fn new(
-        nodes: &'a [NodeRec],
-        ops: &'a [Op],
-        args: &'a [u16],
+        nodes: &'a [u8],
+        ops: &'a [u8],
+        args: &'a [u8],
         root: u16,
         props: u16,
     ) -> Result<Self, GraphError> {
+        if nodes.len() % NODE_BYTES != 0 || ops.len() % OP_BYTES != 0 || args.len() % 2 != 0 {
+            return Err(GraphError::Truncated);
+        }
+        let (n_nodes, n_ops, n_args) = (
+            nodes.len() / NODE_BYTES,
+            ops.len() / OP_BYTES,
+            args.len() / 2,
+        );
         let limit = usize::from(u16::MAX);
-        if nodes.len() >= limit || ops.len() >= limit || args.len() >= limit {
+        if n_nodes >= limit || n_ops >= limit || n_args >= limit {
             return Err(GraphError::TooLarge);
         }
-        if nodes.is_empty() {
+        if n_nodes == 0 {
             return Err(GraphError::NoNodes);
         }
-        if usize::from(root) >= nodes.len() {
+        if usize::from(root) >= n_nodes {
             return Err(GraphError::RootOutOfRange);
         }
-        let n_ops = ops.len();
-        for (i, node) in nodes.iter().enumerate() {
+        let g = Graph {
+            nodes,
+            ops,
+            args,
+            root,
+            props,
+        };
+        for i in 0..n_nodes {
             let id = i as u16;
+            let node = g.node(id).ok_or(GraphError::BadRecord(id))?;
             if usize::from(node.avoid) >= n_ops {
                 return Err(GraphError::NodeExprOutOfRange(id));
             }
@@ -109,12 +229,12 @@ impl<'a> Graph<'a> {
                 _ => {}
             }
         }
-        for (i, op) in ops.iter().enumerate() {
+        for i in 0..n_ops {
             let id = i as u16;
-            match *op {
+            match g.op(id).ok_or(GraphError::BadRecord(id))? {
                 Op::Const(_) => {}
                 Op::Prop(p) if p >= props => return Err(GraphError::RefOutOfRange(id)),
-                Op::Value(n) if usize::from(n) >= nodes.len() => {
+                Op::Value(n) if usize::from(n) >= n_nodes => {
                     return Err(GraphError::RefOutOfRange(id))
                 }
                 Op::Prop(_) | Op::Value(_) => {}
@@ -122,26 +242,19 @@ impl<'a> Graph<'a> {
                 Op::Next(_) => {}
                 Op::Min { first, len } | Op::Max { first, len } => {
                     let end = usize::from(first).checked_add(usize::from(len));
-                    let list = end.and_then(|end| args.get(usize::from(first)..end));
-                    let Some(list) = list else {
-                        return Err(GraphError::ArgsOutOfRange(id));
-                    };
-                    if list.is_empty() {
+                    if len == 0 || end.is_none_or(|e| e > n_args) {
                         return Err(GraphError::ArgsOutOfRange(id));
                     }
-                    if list.iter().any(|&c| c >= id) {
-                        return Err(GraphError::NotTopological(id));
+                    for k in 0..len {
+                        let c = g.arg(first, k).ok_or(GraphError::ArgsOutOfRange(id))?;
+                        if c >= id {
+                            return Err(GraphError::NotTopological(id));
+                        }
                     }
                 }
             }
         }
-        Ok(Graph {
-            nodes,
-            ops,
-            args,
-            root,
-            props,
-        })
+        Ok(g)
     }
 
     pub fn root(&self) -> u16 {
@@ -149,7 +262,11 @@ impl<'a> Graph<'a> {
     }
 
     pub fn num_nodes(&self) -> usize {
-        self.nodes.len()
+        self.nodes.len() / NODE_BYTES
+    }
+
+    pub fn num_ops(&self) -> usize {
+        self.ops.len() / OP_BYTES
     }
 
     pub fn num_props(&self) -> u16 {
@@ -157,17 +274,18 @@ impl<'a> Graph<'a> {
     }
 
     pub fn node(&self, id: u16) -> Option<NodeRec> {
-        self.nodes.get(usize::from(id)).copied()
+        let at = usize::from(id).checked_mul(NODE_BYTES)?;
+        NodeRec::decode(self.nodes.get(at..at.checked_add(NODE_BYTES)?)?)
     }
 
     pub fn op(&self, id: u16) -> Option<Op> {
-        self.ops.get(usize::from(id)).copied()
+        let at = usize::from(id).checked_mul(OP_BYTES)?;
+        Op::decode(self.ops.get(at..at.checked_add(OP_BYTES)?)?)
     }
 
     /// The `k`-th argument of a Min/Max operation.
     pub fn arg(&self, first: u16, k: u16) -> Option<u16> {
-        self.args
-            .get(usize::from(first).checked_add(usize::from(k))?)
-            .copied()
+        let idx = usize::from(first).checked_add(usize::from(k))?;
+        u16_at(self.args, idx.checked_mul(2)?)
     }
 }

@@ -73,7 +73,10 @@ proptest! {
         values in prop::collection::vec(-1.0f32..1.0, 1..16),
         start in 0u8..6,
     ) {
-        let Ok(g) = Graph::new(&nodes, &ops, &args, root, props) else { return Ok(()) };
+        let nb: Vec<u8> = nodes.iter().flat_map(|n| n.encode()).collect();
+        let ob: Vec<u8> = ops.iter().flat_map(|o| o.encode()).collect();
+        let ab: Vec<u8> = args.iter().flat_map(|a| a.to_le_bytes()).collect();
+        let Ok(g) = Graph::new(&nb, &ob, &ab, root, props) else { return Ok(()) };
         let oracle = Ring { values };
         let mut exec = Executive::new(&g);
         let mut x = start;
@@ -90,41 +93,96 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 5000, ..ProptestConfig::default() })]
+
+    /// Raw bytes as tables: rejected, or run without panicking.
+    #[test]
+    fn random_bytes_never_panic(
+        nb in prop::collection::vec(any::<u8>(), 0..40),
+        ob in prop::collection::vec(any::<u8>(), 0..80),
+        ab in prop::collection::vec(any::<u8>(), 0..40),
+        root in 0u16..9,
+        props in 0u16..7,
+    ) {
+        let Ok(g) = Graph::new(&nb, &ob, &ab, root, props) else { return Ok(()) };
+        let oracle = Ring { values: vec![0.5, -0.25, 1.0, -1.0, 0.0] };
+        let mut exec = Executive::new(&g);
+        let mut x = 0u8;
+        for _ in 0..20 {
+            match exec.step(&g, &oracle, &x) {
+                Ok(d) => x = oracle.successor(&x, d.action).unwrap(),
+                Err(Fault::BadGraph) => prop_assert!(false, "validated graphs have no bad indices"),
+                Err(_) => break,
+            }
+        }
+    }
+}
+
+fn enc_nodes(ns: &[NodeRec]) -> Vec<u8> {
+    ns.iter().flat_map(|n| n.encode()).collect()
+}
+
+fn enc_ops(os: &[Op]) -> Vec<u8> {
+    os.iter().flat_map(|o| o.encode()).collect()
+}
+
+fn enc_args(a: &[u16]) -> Vec<u8> {
+    a.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
 #[test]
 fn validation_names_the_problem() {
     let n = |kind, reach, avoid| NodeRec { kind, reach, avoid };
-    let ops = [Op::Const(1.0), Op::Prop(0), Op::Min { first: 0, len: 2 }];
-    let args = [0u16, 1];
-    assert!(Graph::new(&[n(Kind::ReachAvoid, 2, 0)], &ops, &args, 0, 1).is_ok());
+    let ops = enc_ops(&[Op::Const(1.0), Op::Prop(0), Op::Min { first: 0, len: 2 }]);
+    let args = enc_args(&[0u16, 1]);
+    let g = |ns: &[NodeRec], ops: &[u8], args: &[u8], root, props| {
+        Graph::new(&enc_nodes(ns), ops, args, root, props).map(|_| ())
+    };
+    assert!(g(&[n(Kind::ReachAvoid, 2, 0)], &ops, &args, 0, 1).is_ok());
+    assert_eq!(g(&[], &ops, &args, 0, 1).unwrap_err(), GraphError::NoNodes);
     assert_eq!(
-        Graph::new(&[], &ops, &args, 0, 1).unwrap_err(),
-        GraphError::NoNodes
-    );
-    assert_eq!(
-        Graph::new(&[n(Kind::ReachAvoid, 2, 0)], &ops, &args, 1, 1).unwrap_err(),
+        g(&[n(Kind::ReachAvoid, 2, 0)], &ops, &args, 1, 1).unwrap_err(),
         GraphError::RootOutOfRange
     );
     assert_eq!(
-        Graph::new(&[n(Kind::ReachAvoid, NO_EXPR, 0)], &ops, &args, 0, 1).unwrap_err(),
+        g(&[n(Kind::ReachAvoid, NO_EXPR, 0)], &ops, &args, 0, 1).unwrap_err(),
         GraphError::MissingReach(0)
     );
     assert_eq!(
-        Graph::new(&[n(Kind::Avoid, NO_EXPR, 9)], &ops, &args, 0, 1).unwrap_err(),
+        g(&[n(Kind::Avoid, NO_EXPR, 9)], &ops, &args, 0, 1).unwrap_err(),
         GraphError::NodeExprOutOfRange(0)
     );
     assert_eq!(
-        Graph::new(&[n(Kind::Avoid, NO_EXPR, 0)], &ops, &args, 0, 0).unwrap_err(),
+        g(&[n(Kind::Avoid, NO_EXPR, 0)], &ops, &args, 0, 0).unwrap_err(),
         GraphError::RefOutOfRange(1)
     );
-    let cyclic = [Op::Next(0)];
+    let cyclic = enc_ops(&[Op::Next(0)]);
     assert_eq!(
-        Graph::new(&[n(Kind::Avoid, NO_EXPR, 0)], &cyclic, &[], 0, 0).unwrap_err(),
+        g(&[n(Kind::Avoid, NO_EXPR, 0)], &cyclic, &[], 0, 0).unwrap_err(),
         GraphError::NotTopological(0)
     );
-    let long = [Op::Const(1.0), Op::Max { first: 1, len: 5 }];
+    let long = enc_ops(&[Op::Const(1.0), Op::Max { first: 1, len: 5 }]);
     assert_eq!(
-        Graph::new(&[n(Kind::Avoid, NO_EXPR, 0)], &long, &[0, 0], 0, 0).unwrap_err(),
+        g(
+            &[n(Kind::Avoid, NO_EXPR, 0)],
+            &long,
+            &enc_args(&[0, 0]),
+            0,
+            0
+        )
+        .unwrap_err(),
         GraphError::ArgsOutOfRange(1)
+    );
+    assert_eq!(
+        g(&[n(Kind::Avoid, NO_EXPR, 0)], &ops[..7], &args, 0, 1).unwrap_err(),
+        GraphError::Truncated
+    );
+    let mut bad = ops.clone();
+    bad[5] = 9;
+    assert_eq!(
+        g(&[n(Kind::Avoid, NO_EXPR, 0)], &bad, &args, 0, 1).unwrap_err(),
+        GraphError::BadRecord(1)
     );
 }
 
@@ -140,7 +198,8 @@ fn nested_next_is_bounded_by_the_step_budget() {
         reach: 30,
         avoid: 0,
     }];
-    let g = Graph::new(&nodes, &ops, &[], 0, 1).unwrap();
+    let (nb, ob) = (enc_nodes(&nodes), enc_ops(&ops));
+    let g = Graph::new(&nb, &ob, &[], 0, 1).unwrap();
     let oracle = Ring {
         values: vec![0.5, -0.5, 0.25],
     };

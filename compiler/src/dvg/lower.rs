@@ -20,16 +20,29 @@ pub struct FlatDvg {
     pub props: Vec<Fid>,
 }
 
+/// A DVG's byte tables, as the blob stores them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GraphBytes {
+    pub nodes: Vec<u8>,
+    pub ops: Vec<u8>,
+    pub args: Vec<u8>,
+}
+
 impl FlatDvg {
+    /// The little-endian tables of docs/blob-format.md.
+    pub fn bytes(&self) -> GraphBytes {
+        GraphBytes {
+            nodes: self.nodes.iter().flat_map(|n| n.encode()).collect(),
+            ops: self.ops.iter().flat_map(|o| o.encode()).collect(),
+            args: self.args.iter().flat_map(|a| a.to_le_bytes()).collect(),
+        }
+    }
+}
+
+impl GraphBytes {
     /// The runtime's validated view.
-    pub fn graph(&self) -> Result<Graph<'_>, GraphError> {
-        Graph::new(
-            &self.nodes,
-            &self.ops,
-            &self.args,
-            self.root,
-            self.props.len() as u16,
-        )
+    pub fn graph(&self, root: u16, props: u16) -> Result<Graph<'_>, GraphError> {
+        Graph::new(&self.nodes, &self.ops, &self.args, root, props)
     }
 }
 

@@ -105,7 +105,10 @@ pub fn rollout(
     start: State,
     max_steps: usize,
 ) -> Result<Rollout, Fault> {
-    let graph = flat.graph().map_err(|_| Fault::BadGraph)?;
+    let bytes = flat.bytes();
+    let graph = bytes
+        .graph(flat.root, flat.props.len() as u16)
+        .map_err(|_| Fault::BadGraph)?;
     let oracle = DpOracle::new(dvg, flat, problem, sol);
     let mut exec = Executive::new(&graph);
     let mut seen: FxHashMap<(State, Mode), usize> = FxHashMap::default();
