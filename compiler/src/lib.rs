@@ -2,6 +2,7 @@
 //! graphs. Data flows one way: text → [`spec`] (AST, checked) →
 //! [`logic`] (normal form) → [`valtr`] (decomposition) → [`dvg`].
 
+pub mod blob;
 pub mod dvg;
 pub mod gen;
 pub mod logic;

@@ -22,6 +22,22 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Compile a spec into a blob for the runtime (grid specs: exact DP tables).
+    Compile {
+        /// The `.tl` file.
+        file: PathBuf,
+        /// Where to write the blob (default: out/<spec name>.dvgb).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Discount factor of the Values (grid specs).
+        #[arg(long, default_value_t = 1.0)]
+        gamma: f64,
+    },
+    /// Print a blob's header, sections and DVG, and check its CRC.
+    Inspect {
+        /// The `.dvgb` file.
+        blob: PathBuf,
+    },
     /// Check a spec and print its normalised formula.
     Check {
         /// The `.tl` file.
@@ -137,6 +153,12 @@ fn emit(text: &str, output: Option<&Path>) -> miette::Result<()> {
 
 fn run(cli: Cli) -> miette::Result<()> {
     match cli.command {
+        Command::Compile {
+            file,
+            output,
+            gamma,
+        } => compile(&file, output, gamma),
+        Command::Inspect { blob } => inspect(&blob),
         Command::Check { file } => {
             let source = read_source(&file)?;
             let spec = dvgc::parse_spec(&source).map_err(Report::new)?;
@@ -290,4 +312,60 @@ fn solve(
         }
     }
     Ok(())
+}
+
+fn compile(file: &Path, output: Option<PathBuf>, gamma: f64) -> miette::Result<()> {
+    let source = read_source(file)?;
+    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+    if !matches!(spec.env.kind, dvgc::spec::EnvKind::Grid(_)) {
+        return Err(miette::miette!(
+            help = "grid specs compile from exact DP; trained policies (`--policy CHECKPOINT`) come with the network part of the runtime/blob issue",
+            "`{}` uses `env {}`: compiling it needs trained networks, which this build cannot write yet",
+            file.display(),
+            spec.env.name
+        ));
+    }
+    let problem = dvgc::solve::GridProblem::from_spec(&spec).into_diagnostic()?;
+    let sol = dvgc::solve::solve(&dvg, &problem, gamma).into_diagnostic()?;
+    let blob = dvgc::blob::grid_blob(&spec, &dvg, &problem, &sol).into_diagnostic()?;
+    let out = output.unwrap_or_else(|| {
+        let stem = file
+            .file_stem()
+            .map_or("spec".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from("out").join(format!("{stem}.dvgb"))
+    });
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot create `{}`", dir.display()))?;
+    }
+    std::fs::write(&out, &blob)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot write `{}`", out.display()))?;
+    println!(
+        "wrote {} ({} bytes): {} nodes, {} states, gamma {gamma}; V*[spec] from {} to {}",
+        out.display(),
+        blob.len(),
+        dvg.nodes.len(),
+        problem.num_states(),
+        sol.root_values(&dvg)
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min),
+        sol.root_values(&dvg)
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max),
+    );
+    Ok(())
+}
+
+fn inspect(path: &Path) -> miette::Result<()> {
+    let bytes = std::fs::read(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read blob `{}`", path.display()))?;
+    print!("{}", dvgc::blob::inspect::describe(&bytes));
+    dvg_runtime::blob::Blob::parse(&bytes)
+        .map(|_| ())
+        .map_err(|e| miette::miette!("`{}` is not a valid blob: {e:?}", path.display()))
 }

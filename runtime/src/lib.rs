@@ -4,8 +4,17 @@
 //!
 //! - [`graph`]: the DVG in flat, index-based form, validated on creation;
 //! - [`executive`]: the paper's Algorithm "Policy Composition", generic over
-//!   a value oracle (DP tables, later quantised networks).
+//!   a value oracle (DP tables, later quantised networks);
+//! - [`blob`]: the versioned, checksummed blob (header + postcard payload),
+//!   decoded in place and validated;
+//! - [`tables`]: the value-table oracle of grid tasks;
+//! - [`Runtime`]: blob in, one decision per state.
 #![no_std]
 
+pub mod blob;
 pub mod executive;
 pub mod graph;
+mod runtime;
+pub mod tables;
+
+pub use runtime::{Fault, FaultKind, Runtime, Step, MAX_AGENTS};

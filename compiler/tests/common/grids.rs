@@ -26,6 +26,12 @@ pub fn grid() -> impl Strategy<Value = Grid> {
             )
         })
         .prop_map(|((h, w), mut cells, ap_kinds)| {
+            let required: Vec<char> = ap_kinds
+                .iter()
+                .enumerate()
+                .filter(|(_, k)| k.0 == 0)
+                .map(|(i, _)| APS[i].chars().next().unwrap())
+                .collect();
             let mut aps = Vec::new();
             for (i, &(kind, r, c)) in ap_kinds.iter().enumerate() {
                 let name = APS[i];
@@ -33,11 +39,11 @@ pub fn grid() -> impl Strategy<Value = Grid> {
                 aps.push(match kind {
                     0 => {
                         if !cells.contains(&letter) {
-                            // Overwrite a cell that holds no region letter.
+                            // Overwrite a cell that holds no required letter.
                             let start = r * w + c;
                             if let Some(k) = (0..h * w)
                                 .map(|k| (start + k) % (h * w))
-                                .find(|&k| !cells[k].is_ascii_alphabetic())
+                                .find(|&k| !required.contains(&cells[k]))
                             {
                                 cells[k] = letter;
                             }

@@ -1,0 +1,133 @@
+//! Writes blobs (the format is owned by `dvg_runtime::blob`): for grid
+//! specs, the lowered DVG, the transition table, exact DP Values and
+//! proposition values as order-preserving codes, and each node's optimal
+//! action.
+
+pub mod inspect;
+
+use dvg_runtime::blob::{frame, DvgSection, GridTables, OracleSection, Payload, HEADER_BYTES};
+use dvg_runtime::executive::Oracle;
+use dvg_sim::grid::ACTIONS;
+
+use crate::dvg::Dvg;
+use crate::solve::policy::DpOracle;
+use crate::solve::{Evaluator, GridProblem, Solution};
+use crate::spec::Spec;
+
+/// Why a blob could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum BlobWriteError {
+    #[error("the DVG's expression tables outgrow the runtime's 16-bit indices; split the task")]
+    DvgTooLarge,
+    #[error("the grid has {0} free cells; the runtime addresses at most 65 534")]
+    TooManyStates(usize),
+    #[error("the task has {0} distinct values; the value tables code at most 65 535")]
+    TooManyLevels(usize),
+    #[error("cannot encode the payload: {0}")]
+    Encode(String),
+}
+
+/// FNV-1a, 64-bit: identifies the spec a blob was compiled from.
+pub fn spec_hash(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+fn le16(xs: impl IntoIterator<Item = u16>) -> Vec<u8> {
+    xs.into_iter().flat_map(u16::to_le_bytes).collect()
+}
+
+/// The blob of a solved grid spec.
+pub fn grid_blob(
+    spec: &Spec,
+    dvg: &Dvg,
+    problem: &GridProblem,
+    sol: &Solution,
+) -> Result<Vec<u8>, BlobWriteError> {
+    let flat = dvg.lower().ok_or(BlobWriteError::DvgTooLarge)?;
+    let graph_bytes = flat.bytes();
+    let states = problem.num_states();
+    let map = &problem.world.map;
+    if states >= usize::from(u16::MAX)
+        || map.rows > usize::from(u16::MAX)
+        || map.cols > usize::from(u16::MAX)
+    {
+        return Err(BlobWriteError::TooManyStates(states));
+    }
+    let mut ev = Evaluator::new(dvg, problem);
+    let prop_values: Vec<Vec<f64>> = flat.props.iter().map(|&f| ev.prop(f)).collect();
+
+    // Every value the executive compares, ranked: codes preserve order exactly.
+    let mut levels: Vec<f64> = sol
+        .values
+        .iter()
+        .chain(&prop_values)
+        .flatten()
+        .copied()
+        .chain([-1.0, 1.0])
+        .collect();
+    levels.sort_by(f64::total_cmp);
+    levels.dedup();
+    if levels.len() > usize::from(u16::MAX) {
+        return Err(BlobWriteError::TooManyLevels(levels.len()));
+    }
+    let code = |v: f64| levels.binary_search_by(|l| l.total_cmp(&v)).unwrap_or(0) as u16;
+    let values = le16(sol.values.iter().flatten().map(|&v| code(v)));
+    let props = le16(prop_values.iter().flatten().map(|&v| code(v)));
+
+    let oracle = DpOracle::new(dvg, &flat, problem, sol);
+    let policy: Vec<u8> = (0..dvg.nodes.len() as u16)
+        .flat_map(|n| (0..states as u32).map(move |s| (n, s)))
+        .map(|(n, s)| oracle.policy(n, &s))
+        .collect();
+
+    let world = &problem.world;
+    let cells = le16(
+        (0..map.rows)
+            .flat_map(|r| (0..map.cols).map(move |c| (r, c)))
+            .map(|(r, c)| world.state_at(r, c).map_or(u16::MAX, |s| s as u16)),
+    );
+    let next = le16(
+        world
+            .transitions()
+            .iter()
+            .flat_map(|succ| succ.iter().map(|&s| s as u16)),
+    );
+    let level_bytes: Vec<u8> = levels
+        .iter()
+        .flat_map(|&l| (l as f32).to_le_bytes())
+        .collect();
+
+    let payload = Payload {
+        spec_hash: spec_hash(&spec.source.text),
+        env: "grid",
+        state_dim: 2,
+        agents: 1,
+        actions_per_agent: ACTIONS.len() as u8,
+        safe_action: 0,
+        dvg: DvgSection {
+            root: flat.root,
+            props: flat.props.len() as u16,
+            nodes: &graph_bytes.nodes,
+            ops: &graph_bytes.ops,
+            args: &graph_bytes.args,
+        },
+        oracle: OracleSection::Grid(GridTables {
+            rows: map.rows as u16,
+            cols: map.cols as u16,
+            states: states as u16,
+            cells: &cells,
+            next: &next,
+            levels: &level_bytes,
+            values: &values,
+            props: &props,
+            policy: &policy,
+        }),
+    };
+    let body =
+        postcard::to_allocvec(&payload).map_err(|e| BlobWriteError::Encode(e.to_string()))?;
+    let mut out = vec![0u8; HEADER_BYTES + body.len()];
+    frame(&body, &mut out).ok_or_else(|| BlobWriteError::Encode("payload over 4 GiB".into()))?;
+    Ok(out)
+}

@@ -1,0 +1,99 @@
+//! Bad blobs: every single flipped byte is caught; with the CRC recomputed,
+//! random mutations decode to an error or to a valid blob, never a panic.
+
+use dvg_runtime::blob::{crc32, BlobError, HEADER_BYTES};
+use dvg_runtime::Runtime;
+use dvgc::blob::grid_blob;
+use dvgc::solve::{solve, GridProblem};
+use dvgc::Source;
+use proptest::prelude::*;
+
+fn compiled(name: &str) -> Vec<u8> {
+    let text =
+        std::fs::read_to_string(format!("{}/../specs/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new(name, text)).unwrap();
+    let problem = GridProblem::from_spec(&spec).unwrap();
+    let sol = solve(&dvg, &problem, 1.0).unwrap();
+    grid_blob(&spec, &dvg, &problem, &sol).unwrap()
+}
+
+fn recrc(blob: &mut [u8]) {
+    let n = (blob.len() - HEADER_BYTES) as u32;
+    blob[8..12].copy_from_slice(&n.to_le_bytes());
+    let crc = crc32(&blob[HEADER_BYTES..]);
+    blob[12..16].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// Exercises a blob that parsed: every cell of its map, a few steps each.
+fn drive(blob: &[u8]) {
+    if let Ok(mut rt) = Runtime::new(blob) {
+        for r in 0..8 {
+            for c in 0..12 {
+                for _ in 0..3 {
+                    let _ = rt.step(&[r as f32, c as f32]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn every_flipped_byte_is_caught() {
+    for name in ["two_goals.tl", "grid_patrol.tl"] {
+        let blob = compiled(name);
+        assert!(Runtime::new(&blob).is_ok());
+        for i in 0..blob.len() {
+            for mask in [0x01u8, 0x80, 0xFF] {
+                let mut bad = blob.clone();
+                bad[i] ^= mask;
+                let e = Runtime::new(&bad).unwrap_err();
+                if i >= HEADER_BYTES || (12..16).contains(&i) {
+                    assert!(
+                        matches!(e, BlobError::CrcMismatch { .. }),
+                        "byte {i}: {e:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn truncated_and_extended_blobs_are_rejected() {
+    let blob = compiled("two_goals.tl");
+    for n in 0..blob.len() {
+        assert!(Runtime::new(&blob[..n]).is_err(), "prefix of {n} bytes");
+    }
+    let mut longer = blob.clone();
+    longer.push(0);
+    assert!(matches!(
+        Runtime::new(&longer).unwrap_err(),
+        BlobError::LengthMismatch { .. }
+    ));
+    recrc(&mut longer);
+    assert_eq!(Runtime::new(&longer).unwrap_err(), BlobError::TrailingBytes);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutations_with_a_fixed_crc_never_panic(
+        which in 0usize..2,
+        edits in prop::collection::vec((any::<prop::sample::Index>(), 0u8..4, any::<u8>()), 1..8),
+    ) {
+        let mut blob = compiled(["two_goals.tl", "grid_reach_until.tl"][which]);
+        for (at, op, byte) in edits {
+            let i = HEADER_BYTES + at.index(blob.len() - HEADER_BYTES);
+            match op {
+                0 => blob[i] = byte,
+                1 => blob[i] ^= 1 << (byte % 8),
+                2 => { blob.remove(i); }
+                _ => blob.insert(i, byte),
+            }
+            if blob.len() <= HEADER_BYTES { break; }
+        }
+        recrc(&mut blob);
+        drive(&blob);
+    }
+}

@@ -1,0 +1,134 @@
+//! `Runtime`: a validated blob and the executive's state; one decision per
+//! state vector. A state that is the wrong length, not finite or outside
+//! the task gives a [`Fault`] carrying the blob's safe action.
+
+use crate::blob::{Blob, BlobError, OracleSection};
+use crate::executive::{self, Executive};
+use crate::tables::TableOracle;
+
+/// Most agents a blob may drive.
+pub const MAX_AGENTS: usize = 4;
+
+/// One step's decision: per-agent action indices and the current node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Step {
+    pub actions: [u8; MAX_AGENTS],
+    pub agents: u8,
+    /// The node acted in (`None` once every obligation is met).
+    pub node: Option<u16>,
+}
+
+impl Step {
+    /// The actions of the agents that exist.
+    pub fn agent_actions(&self) -> &[u8] {
+        self.actions.get(..usize::from(self.agents)).unwrap_or(&[])
+    }
+}
+
+/// What went wrong in a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FaultKind {
+    WrongLength {
+        expected: u16,
+        got: usize,
+    },
+    NotFinite,
+    /// The state is outside what the task covers (off the map, on a wall).
+    OutsideTask,
+    Executive(executive::Fault),
+}
+
+/// A failed step, with the action to take instead.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Fault {
+    pub kind: FaultKind,
+    pub safe: Step,
+}
+
+/// A blob ready to run.
+#[derive(Clone, Copy, Debug)]
+pub struct Runtime<'a> {
+    blob: Blob<'a>,
+    exec: Executive,
+}
+
+impl<'a> Runtime<'a> {
+    /// Validates the blob; nothing is copied out of it.
+    pub fn new(blob: &'a [u8]) -> Result<Self, BlobError> {
+        let blob = Blob::parse(blob)?;
+        Ok(Runtime {
+            exec: Executive::new(&blob.graph),
+            blob,
+        })
+    }
+
+    pub fn blob(&self) -> &Blob<'a> {
+        &self.blob
+    }
+
+    /// Back to the root node.
+    pub fn reset(&mut self) {
+        self.exec = Executive::new(&self.blob.graph);
+    }
+
+    fn safe_step(&self) -> Step {
+        let p = &self.blob.payload;
+        Step {
+            actions: [p.safe_action; MAX_AGENTS],
+            agents: p.agents,
+            node: None,
+        }
+    }
+
+    fn fault(&self, kind: FaultKind) -> Fault {
+        Fault {
+            kind,
+            safe: self.safe_step(),
+        }
+    }
+
+    /// Decides the actions for `state` (for grid tasks `[row, col]`).
+    pub fn step(&mut self, state: &[f32]) -> Result<Step, Fault> {
+        let p = self.blob.payload;
+        if state.len() != usize::from(p.state_dim) {
+            return Err(self.fault(FaultKind::WrongLength {
+                expected: p.state_dim,
+                got: state.len(),
+            }));
+        }
+        if state.iter().any(|x| !x.is_finite()) {
+            return Err(self.fault(FaultKind::NotFinite));
+        }
+        match p.oracle {
+            OracleSection::Grid(t) => {
+                let oracle = TableOracle::new(t);
+                let cell = |v: f32| (0.0..65_536.0).contains(&v).then_some(v as usize);
+                let (Some(&r), Some(&c)) = (state.first(), state.get(1)) else {
+                    return Err(self.fault(FaultKind::OutsideTask));
+                };
+                let x = match (cell(r), cell(c)) {
+                    (Some(r), Some(c)) => oracle.state_at(r, c),
+                    _ => None,
+                };
+                let Some(x) = x else {
+                    return Err(self.fault(FaultKind::OutsideTask));
+                };
+                let graph = self.blob.graph;
+                match self.exec.step(&graph, &oracle, &x) {
+                    Ok(d) => {
+                        let mut actions = [p.safe_action; MAX_AGENTS];
+                        if let Some(a) = actions.first_mut() {
+                            *a = d.action;
+                        }
+                        Ok(Step {
+                            actions,
+                            agents: p.agents,
+                            node: d.node,
+                        })
+                    }
+                    Err(e) => Err(self.fault(FaultKind::Executive(e))),
+                }
+            }
+        }
+    }
+}
