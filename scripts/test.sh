@@ -25,9 +25,18 @@ cargo clippy --workspace --all-targets -- -D warnings
 
 echo "== dvg-runtime for the Crazyflie's Cortex-M4F (thumbv7em-none-eabihf, release)"
 cargo build -p dvg-runtime --target thumbv7em-none-eabihf --release
+size_tool="$(rustc --print sysroot)/lib/rustlib/x86_64-unknown-linux-gnu/bin/llvm-size"
+if [ ! -x "$size_tool" ]; then
+  rustup component add llvm-tools >/dev/null 2>&1 || true
+fi
+if [ -x "$size_tool" ]; then
+  echo "code and data of the dvg-runtime library (before linking; generic code is sized where the firmware instantiates it):"
+  "$size_tool" -t target/thumbv7em-none-eabihf/release/libdvg_runtime.rlib | tail -n 1
+fi
 
 echo "== cargo test"
 cargo test --workspace
 
 echo "== README main command"
-cargo run --quiet -p dvgc -- dvg specs/two_goals.tl
+cargo run --quiet -p dvgc -- compile specs/two_goals.tl
+cargo run --quiet -p dvgc -- inspect out/two_goals.dvgb

@@ -195,3 +195,33 @@ fn plot_writes_a_heat_map_per_node_and_the_dvg() {
         }
     }
 }
+
+#[test]
+fn compile_writes_a_blob_that_inspect_reads() {
+    let dir = std::env::temp_dir().join(format!("dvgc-blob-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("two.dvgb");
+    let (ok, out, err) = dvgc(&[
+        "compile",
+        "specs/two_goals.tl",
+        "-o",
+        path.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("4 nodes, 28 states"), "{out}");
+    let (ok, out, err) = dvgc(&["inspect", path.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("computed (ok)"), "{out}");
+    assert!(out.contains("n3* reach_avoid"), "{out}");
+    let mut bytes = std::fs::read(&path).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 0x10;
+    std::fs::write(&path, &bytes).unwrap();
+    let (ok, out, err) = dvgc(&["inspect", path.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(out.contains("MISMATCH"), "{out}");
+    assert!(err.contains("CrcMismatch"), "{err}");
+    let (ok, _, err) = dvgc(&["compile", "specs/herding.tl"]);
+    assert!(!ok);
+    assert!(err.contains("trained networks"), "{err}");
+}
