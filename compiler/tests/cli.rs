@@ -223,5 +223,5 @@ fn compile_writes_a_blob_that_inspect_reads() {
     assert!(err.contains("CrcMismatch"), "{err}");
     let (ok, _, err) = dvgc(&["compile", "specs/herding.tl"]);
     assert!(!ok);
-    assert!(err.contains("trained networks"), "{err}");
+    assert!(err.contains("needs trained") && err.contains("env herding"), "{err}");
 }
