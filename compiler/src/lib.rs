@@ -6,6 +6,7 @@ pub mod blob;
 pub mod dvg;
 pub mod gen;
 pub mod logic;
+pub mod quant;
 pub mod solve;
 pub mod spec;
 pub mod valtr;

@@ -223,5 +223,8 @@ fn compile_writes_a_blob_that_inspect_reads() {
     assert!(err.contains("CrcMismatch"), "{err}");
     let (ok, _, err) = dvgc(&["compile", "specs/herding.tl"]);
     assert!(!ok);
-    assert!(err.contains("needs trained") && err.contains("env herding"), "{err}");
+    assert!(
+        err.contains("needs trained") && err.contains("env herding"),
+        "{err}"
+    );
 }

@@ -14,6 +14,7 @@
 pub mod blob;
 pub mod executive;
 pub mod graph;
+pub mod mlp;
 mod runtime;
 pub mod tables;
 

@@ -1,0 +1,282 @@
+//! int8 multilayer perceptrons, integer-only (the TFLite quantisation
+//! scheme): int8 activations `real = scale · (q − zero)`, per-output-channel
+//! symmetric int8 weights, int32 biases (the input zero point folded in by
+//! the compiler), requantisation by an int32 multiplier and a shift
+//! (gemmlowp's rounding doubling high multiply and rounding right shift),
+//! tanh through a 256-entry int8 table, or ReLU as a clamp at the zero
+//! point. Layers borrow their tables from the blob (any alignment).
+//!
+//! Hand-written because the arithmetic must match the compiler's quantiser
+//! bit for bit on host and MCU, with no allocation and no panics; no crate
+//! offers that for `no_std` on Cortex-M.
+
+/// A layer's activation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Activation {
+    /// The requantised pre-activation, as is.
+    Linear,
+    /// `max(q, zero)`.
+    Relu,
+    /// The 256-entry table at the requantised pre-activation, which has 8
+    /// extra fraction bits: linear interpolation between adjacent entries.
+    Tanh,
+}
+
+/// One quantised layer over borrowed little-endian tables.
+#[derive(Clone, Copy, Debug)]
+pub struct QLayer<'a> {
+    pub inputs: u16,
+    pub outputs: u16,
+    pub activation: Activation,
+    /// `outputs × inputs` int8 weights, row-major (as bytes).
+    pub weights: &'a [u8],
+    /// `outputs` int32 biases with `−zero_in · Σ w` folded in.
+    pub bias: &'a [u8],
+    /// `outputs` int32 requantisation multipliers (Q31, in [2³⁰, 2³¹)).
+    pub multiplier: &'a [u8],
+    /// `outputs` int8 shifts: the multiplier is `m · 2^(shift − 31)`.
+    pub shift: &'a [u8],
+    /// Zero point of the requantised output.
+    pub out_zero: i8,
+    /// 256 int8 entries (tanh layers).
+    pub table: &'a [u8],
+}
+
+/// Why a forward pass was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MlpError {
+    /// Layer `.0`'s tables have the wrong sizes or do not chain.
+    Shape(usize),
+    /// A layer is wider than the scratch buffers.
+    TooWide(usize),
+}
+
+fn i32_at(b: &[u8], i: usize) -> Option<i32> {
+    let at = i.checked_mul(4)?;
+    let s = b.get(at..at.checked_add(4)?)?;
+    Some(i32::from_le_bytes([
+        *s.first()?,
+        *s.get(1)?,
+        *s.get(2)?,
+        *s.get(3)?,
+    ]))
+}
+
+/// gemmlowp's `SaturatingRoundingDoublingHighMul`.
+pub fn rounding_doubling_high_mul(a: i32, b: i32) -> i32 {
+    if a == i32::MIN && b == i32::MIN {
+        return i32::MAX;
+    }
+    let ab = i64::from(a).wrapping_mul(i64::from(b));
+    let nudge: i64 = if ab >= 0 { 1 << 30 } else { 1 - (1 << 30) };
+    let q = ab.wrapping_add(nudge) / (1i64 << 31);
+    i32::try_from(q).unwrap_or(if q > 0 { i32::MAX } else { i32::MIN })
+}
+
+/// gemmlowp's `RoundingDivideByPOT` (round half away from zero).
+pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
+    if exponent == 0 {
+        return x;
+    }
+    let e = exponent.min(31);
+    let mask = (1i64 << e).wrapping_sub(1);
+    let x64 = i64::from(x);
+    let remainder = x64 & mask;
+    let threshold = (mask >> 1).wrapping_add(i64::from(x < 0));
+    let q = (x64 >> e).wrapping_add(i64::from(remainder > threshold));
+    i32::try_from(q).unwrap_or(0)
+}
+
+/// `acc · multiplier · 2^(shift − 31)`, rounded, as TFLite's
+/// `MultiplyByQuantizedMultiplier`.
+pub fn requantize(acc: i32, multiplier: i32, shift: i8) -> i32 {
+    let left = u32::try_from(shift.max(0)).unwrap_or(0).min(30);
+    let right = u32::from(shift.min(0).unsigned_abs());
+    let scaled = acc.saturating_mul(1i32 << left);
+    rounding_divide_by_pot(rounding_doubling_high_mul(scaled, multiplier), right)
+}
+
+impl QLayer<'_> {
+    /// Checks the tables' sizes.
+    pub fn check(&self, index: usize) -> Result<(), MlpError> {
+        let (i, o) = (usize::from(self.inputs), usize::from(self.outputs));
+        let sizes_ok = self.weights.len() == i.saturating_mul(o)
+            && self.bias.len() == o.saturating_mul(4)
+            && self.multiplier.len() == o.saturating_mul(4)
+            && self.shift.len() == o
+            && (self.activation != Activation::Tanh || self.table.len() == 256);
+        if sizes_ok && i > 0 && o > 0 {
+            Ok(())
+        } else {
+            Err(MlpError::Shape(index))
+        }
+    }
+
+    /// One layer: `out[o] = act(zero + requant(bias[o] + Σ w[o,i] · x[i]))`.
+    pub fn forward(&self, x: &[i8], out: &mut [i8]) -> Result<(), MlpError> {
+        let (n_in, n_out) = (usize::from(self.inputs), usize::from(self.outputs));
+        let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
+            return Err(MlpError::Shape(0));
+        };
+        for (o, y) in out.iter_mut().enumerate() {
+            let row = o
+                .checked_mul(n_in)
+                .and_then(|s| self.weights.get(s..s.checked_add(n_in)?));
+            let Some(row) = row else {
+                return Err(MlpError::Shape(0));
+            };
+            let acc = dot(row, x).wrapping_add(i32_at(self.bias, o).unwrap_or(0));
+            let m = i32_at(self.multiplier, o).unwrap_or(0);
+            let shift = self.shift.get(o).map_or(0, |&s| s as i8);
+            let q = requantize(acc, m, shift).saturating_add(i32::from(self.out_zero));
+            *y = match self.activation {
+                Activation::Linear => q.clamp(-128, 127) as i8,
+                Activation::Relu => q.clamp(i32::from(self.out_zero), 127) as i8,
+                Activation::Tanh => self.interpolate(q),
+            };
+        }
+        Ok(())
+    }
+}
+
+impl QLayer<'_> {
+    /// The table at a code with 8 fraction bits (`q = 256 · code + frac`).
+    fn interpolate(&self, q: i32) -> i8 {
+        let q = q.clamp(-128 * 256, 127 * 256);
+        let idx = usize::try_from((q >> 8).saturating_add(128)).unwrap_or(0);
+        let frac = q & 0xFF;
+        let at = |i: usize| self.table.get(i).map_or(0, |&t| i32::from(t as i8));
+        let (lo, hi) = (at(idx), at(idx.saturating_add(1).min(255)));
+        let mixed = lo
+            .wrapping_mul(256i32.wrapping_sub(frac))
+            .wrapping_add(hi.wrapping_mul(frac))
+            .wrapping_add(128);
+        (mixed >> 8).clamp(-128, 127) as i8
+    }
+
+    /// A linear layer with int32 outputs (no int8 clamp): the compiler
+    /// scales its multipliers for an output step 2¹⁶ times finer, which
+    /// keeps logits and Values free of the last rounding.
+    pub fn forward_wide(&self, x: &[i8], out: &mut [i32]) -> Result<(), MlpError> {
+        let (n_in, n_out) = (usize::from(self.inputs), usize::from(self.outputs));
+        let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
+            return Err(MlpError::Shape(0));
+        };
+        for (o, y) in out.iter_mut().enumerate() {
+            let row = o
+                .checked_mul(n_in)
+                .and_then(|s| self.weights.get(s..s.checked_add(n_in)?));
+            let Some(row) = row else {
+                return Err(MlpError::Shape(0));
+            };
+            let acc = dot(row, x).wrapping_add(i32_at(self.bias, o).unwrap_or(0));
+            let m = i32_at(self.multiplier, o).unwrap_or(0);
+            let shift = self.shift.get(o).map_or(0, |&s| s as i8);
+            *y = requantize(acc, m, shift).saturating_add(i32::from(self.out_zero));
+        }
+        Ok(())
+    }
+}
+
+/// `Σ w[i] · x[i]` over int8, accumulated in int32 (portable kernel).
+#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
+fn dot(w: &[u8], x: &[i8]) -> i32 {
+    w.iter().zip(x).fold(0i32, |acc, (&w, &x)| {
+        acc.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)))
+    })
+}
+
+/// `Σ w[i] · x[i]` with the Cortex-M4 DSP extension: two int8 pairs
+/// sign-extended to int16 lanes (SXTB16) and multiply-accumulated per
+/// instruction (SMLAD); cargo feature `dsp` on ARM. Same result as the
+/// portable kernel (checked under QEMU by the firmware tests): int32
+/// wrapping accumulation of exact products.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+fn dot(w: &[u8], x: &[i8]) -> i32 {
+    let mut acc: i32 = 0;
+    let mut wc = w.chunks_exact(4);
+    let mut xc = x.chunks_exact(4);
+    for (wq, xq) in (&mut wc).zip(&mut xc) {
+        let (Ok(wb), Ok(xb)) = (<[u8; 4]>::try_from(wq), <[i8; 4]>::try_from(xq)) else {
+            break;
+        };
+        let wv = u32::from_le_bytes(wb);
+        let xv = u32::from_le_bytes(xb.map(|v| v as u8));
+        // SAFETY: pure register arithmetic, no memory access.
+        unsafe {
+            core::arch::asm!(
+                "sxtb16 {we}, {w}",
+                "sxtb16 {xe}, {x}",
+                "smlad {acc}, {we}, {xe}, {acc}",
+                "sxtb16 {we}, {w}, ror #8",
+                "sxtb16 {xe}, {x}, ror #8",
+                "smlad {acc}, {we}, {xe}, {acc}",
+                w = in(reg) wv,
+                x = in(reg) xv,
+                we = out(reg) _,
+                xe = out(reg) _,
+                acc = inout(reg) acc,
+                options(pure, nomem, nostack),
+            );
+        }
+    }
+    for (&w, &x) in wc.remainder().iter().zip(xc.remainder()) {
+        acc = acc.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)));
+    }
+    acc
+}
+
+/// Runs the layers in turn on `input`, ping-ponging between two scratch
+/// buffers of `N` codes; returns the last layer's output.
+pub fn forward<'s, const N: usize>(
+    layers: &[QLayer],
+    input: &[i8],
+    scratch: &'s mut [[i8; N]; 2],
+) -> Result<&'s [i8], MlpError> {
+    let [a, b] = scratch;
+    let first = a.get_mut(..input.len()).ok_or(MlpError::TooWide(0))?;
+    first.copy_from_slice(input);
+    let mut in_a = true;
+    let mut width = input.len();
+    for (k, layer) in layers.iter().enumerate() {
+        layer.check(k)?;
+        if usize::from(layer.inputs) != width {
+            return Err(MlpError::Shape(k));
+        }
+        if usize::from(layer.outputs) > N {
+            return Err(MlpError::TooWide(k));
+        }
+        if in_a {
+            layer.forward(&a[..], &mut b[..])?;
+        } else {
+            layer.forward(&b[..], &mut a[..])?;
+        }
+        in_a = !in_a;
+        width = usize::from(layer.outputs);
+    }
+    let out = if in_a { &a[..] } else { &b[..] };
+    out.get(..width).ok_or(MlpError::TooWide(layers.len()))
+}
+
+/// Runs the hidden layers in int8 and the last (linear) layer wide, writing
+/// its int32 outputs to `logits`.
+pub fn forward_logits<'o, const N: usize>(
+    layers: &[QLayer],
+    input: &[i8],
+    scratch: &mut [[i8; N]; 2],
+    logits: &'o mut [i32],
+) -> Result<&'o [i32], MlpError> {
+    let (last, hidden) = layers.split_last().ok_or(MlpError::Shape(0))?;
+    last.check(hidden.len())?;
+    if last.activation != Activation::Linear {
+        return Err(MlpError::Shape(hidden.len()));
+    }
+    let h = forward(hidden, input, scratch)?;
+    if h.len() != usize::from(last.inputs) {
+        return Err(MlpError::Shape(hidden.len()));
+    }
+    last.forward_wide(h, logits)?;
+    logits
+        .get(..usize::from(last.outputs))
+        .ok_or(MlpError::TooWide(hidden.len()))
+}
