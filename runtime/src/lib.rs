@@ -17,5 +17,6 @@ pub mod graph;
 pub mod mlp;
 mod runtime;
 pub mod tables;
+pub mod vm;
 
 pub use runtime::{Fault, FaultKind, Runtime, Step, MAX_AGENTS};

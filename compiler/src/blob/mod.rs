@@ -4,6 +4,7 @@
 //! action.
 
 pub mod inspect;
+pub mod props;
 
 use dvg_runtime::blob::{frame, DvgSection, GridTables, OracleSection, Payload, HEADER_BYTES};
 use dvg_runtime::executive::Oracle;
