@@ -32,6 +32,12 @@ enum Command {
         /// Discount factor of the Values (grid specs).
         #[arg(long, default_value_t = 1.0)]
         gamma: f64,
+        /// Networks for non-grid specs: `random` (until training exists).
+        #[arg(long, value_parser = ["random"])]
+        init: Option<String>,
+        /// Seed of `--init random`.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
     },
     /// Print a blob's header, sections and DVG, and check its CRC.
     Inspect {
@@ -157,7 +163,9 @@ fn run(cli: Cli) -> miette::Result<()> {
             file,
             output,
             gamma,
-        } => compile(&file, output, gamma),
+            init,
+            seed,
+        } => compile(&file, output, gamma, init.is_some().then_some(seed)),
         Command::Inspect { blob } => inspect(&blob),
         Command::Check { file } => {
             let source = read_source(&file)?;
@@ -314,16 +322,35 @@ fn solve(
     Ok(())
 }
 
-fn compile(file: &Path, output: Option<PathBuf>, gamma: f64) -> miette::Result<()> {
+fn compile(
+    file: &Path,
+    output: Option<PathBuf>,
+    gamma: f64,
+    random_seed: Option<u64>,
+) -> miette::Result<()> {
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
     if !matches!(spec.env.kind, dvgc::spec::EnvKind::Grid(_)) {
-        return Err(miette::miette!(
-            help = "grid specs compile from exact DP; trained policies (`--policy CHECKPOINT`) come with the network part of the runtime/blob issue",
-            "`{}` uses `env {}`: compiling it needs trained networks, which this build cannot write yet",
-            file.display(),
-            spec.env.name
-        ));
+        let Some(seed) = random_seed else {
+            return Err(miette::miette!(
+                help = "pass `--init random --seed S` to exercise the pipeline with seeded networks; trained policies (`--policy CHECKPOINT`) come with training",
+                "`{}` uses `env {}`: compiling it needs networks",
+                file.display(),
+                spec.env.name
+            ));
+        };
+        let policy = dvgc::blob::networks::random_policy(&spec, &dvg, seed).into_diagnostic()?;
+        let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).into_diagnostic()?;
+        let out = output.unwrap_or_else(|| default_blob_path(file));
+        write_blob(&out, &blob)?;
+        println!(
+            "wrote {} ({} bytes): {} nodes, random networks (seed {seed}), {} parameters",
+            out.display(),
+            blob.len(),
+            dvg.nodes.len(),
+            policy.actor.parameters() + policy.critic.parameters()
+        );
+        return Ok(());
     }
     let problem = dvgc::solve::GridProblem::from_spec(&spec).into_diagnostic()?;
     let sol = dvgc::solve::solve(&dvg, &problem, gamma).into_diagnostic()?;
@@ -358,6 +385,24 @@ fn compile(file: &Path, output: Option<PathBuf>, gamma: f64) -> miette::Result<(
             .fold(f64::NEG_INFINITY, f64::max),
     );
     Ok(())
+}
+
+fn default_blob_path(file: &Path) -> PathBuf {
+    let stem = file
+        .file_stem()
+        .map_or("spec".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("out").join(format!("{stem}.dvgb"))
+}
+
+fn write_blob(out: &Path, blob: &[u8]) -> miette::Result<()> {
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot create `{}`", dir.display()))?;
+    }
+    std::fs::write(out, blob)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot write `{}`", out.display()))
 }
 
 fn inspect(path: &Path) -> miette::Result<()> {

@@ -53,6 +53,37 @@ pub enum OracleSection<'a> {
     /// Exact DP tables of a grid task.
     #[serde(borrow)]
     Grid(GridTables<'a>),
+    /// Proposition programs and int8 actor and critic networks.
+    #[serde(borrow)]
+    Networks(NetTables<'a>),
+}
+
+/// Proposition programs and the two networks of a continuous task. Both
+/// networks read the state followed by a one-hot of the node.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetTables<'a> {
+    /// Programs (see [`crate::vm`]) back to back.
+    pub programs: &'a [u8],
+    /// `u32` end offset of each proposition's program in `programs`.
+    pub program_ends: &'a [u8],
+    #[serde(borrow)]
+    pub actor: NetBytes<'a>,
+    #[serde(borrow)]
+    pub critic: NetBytes<'a>,
+}
+
+/// One int8 network: input quantisation, output scale, and its layers,
+/// each `inputs u16, outputs u16, activation u8 (0 linear, 1 relu,
+/// 2 tanh), out_zero i8`, then weights `i8[outputs·inputs]`, bias
+/// `i32[outputs]`, multiplier `i32[outputs]`, shift `i8[outputs]` and,
+/// for tanh, the table `i8[256]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetBytes<'a> {
+    pub input_scale: f32,
+    pub input_zero: i8,
+    /// Real value of one step of the last layer's int32 output.
+    pub output_scale: f32,
+    pub layers: &'a [u8],
 }
 
 /// A grid task's tables. Values and proposition values are stored as
@@ -114,7 +145,7 @@ pub struct Blob<'a> {
     pub graph: Graph<'a>,
 }
 
-fn u32_at(b: &[u8], at: usize) -> Option<u32> {
+pub(crate) fn u32_at(b: &[u8], at: usize) -> Option<u32> {
     let s = b.get(at..at.checked_add(4)?)?;
     Some(u32::from_le_bytes([
         *s.first()?,
@@ -188,6 +219,7 @@ impl<'a> Blob<'a> {
         }
         match &p.oracle {
             OracleSection::Grid(t) => validate_grid(&p, t, &graph)?,
+            OracleSection::Networks(t) => crate::networks::validate(&p, t, &graph)?,
         }
         Ok(Blob { payload: p, graph })
     }

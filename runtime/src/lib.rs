@@ -15,6 +15,7 @@ pub mod blob;
 pub mod executive;
 pub mod graph;
 pub mod mlp;
+pub mod networks;
 mod runtime;
 pub mod tables;
 pub mod vm;

@@ -4,6 +4,7 @@
 
 use crate::blob::{Blob, BlobError, OracleSection};
 use crate::executive::{self, Executive};
+use crate::networks::{Net, NetOracle};
 use crate::tables::TableOracle;
 
 /// Most agents a blob may drive.
@@ -50,15 +51,31 @@ pub struct Fault {
 pub struct Runtime<'a> {
     blob: Blob<'a>,
     exec: Executive,
+    /// Actor and critic, parsed once (continuous tasks).
+    nets: Option<(Net<'a>, Net<'a>)>,
 }
 
 impl<'a> Runtime<'a> {
     /// Validates the blob; nothing is copied out of it.
     pub fn new(blob: &'a [u8]) -> Result<Self, BlobError> {
         let blob = Blob::parse(blob)?;
+        let p = blob.payload;
+        let nets = match p.oracle {
+            OracleSection::Grid(_) => None,
+            OracleSection::Networks(t) => {
+                let inputs = usize::from(p.state_dim).saturating_add(blob.graph.num_nodes());
+                let outputs =
+                    usize::from(p.agents).saturating_mul(usize::from(p.actions_per_agent));
+                Some((
+                    Net::parse(t.actor, inputs, outputs)?,
+                    Net::parse(t.critic, inputs, 1)?,
+                ))
+            }
+        };
         Ok(Runtime {
             exec: Executive::new(&blob.graph),
             blob,
+            nets,
         })
     }
 
@@ -119,6 +136,41 @@ impl<'a> Runtime<'a> {
                         let mut actions = [p.safe_action; MAX_AGENTS];
                         if let Some(a) = actions.first_mut() {
                             *a = d.action;
+                        }
+                        Ok(Step {
+                            actions,
+                            agents: p.agents,
+                            node: d.node,
+                        })
+                    }
+                    Err(e) => Err(self.fault(FaultKind::Executive(e))),
+                }
+            }
+            OracleSection::Networks(tables) => {
+                let Some((actor, critic)) = self.nets else {
+                    return Err(self.fault(FaultKind::OutsideTask));
+                };
+                let oracle = NetOracle {
+                    tables,
+                    actor,
+                    critic,
+                    state,
+                    nodes: self.blob.graph.num_nodes(),
+                    agents: p.agents,
+                    actions_per_agent: p.actions_per_agent,
+                };
+                let graph = self.blob.graph;
+                match self.exec.step(&graph, &oracle, &()) {
+                    Ok(d) => {
+                        let mut actions = [p.safe_action; MAX_AGENTS];
+                        let mut joint = usize::from(d.action);
+                        let a = usize::from(p.actions_per_agent).max(1);
+                        for slot in actions.iter_mut().take(usize::from(p.agents)) {
+                            *slot = joint
+                                .checked_rem(a)
+                                .and_then(|r| u8::try_from(r).ok())
+                                .unwrap_or(p.safe_action);
+                            joint = joint.checked_div(a).unwrap_or(0);
                         }
                         Ok(Step {
                             actions,

@@ -98,6 +98,7 @@ pub fn describe(bytes: &[u8]) -> String {
         p.dvg.root
     );
     match p.oracle {
+        OracleSection::Networks(_) => {}
         OracleSection::Grid(t) => {
             let _ = writeln!(
                 out,
@@ -114,6 +115,16 @@ pub fn describe(bytes: &[u8]) -> String {
                 t.policy.len()
             );
         }
+    }
+    if let OracleSection::Networks(t) = p.oracle {
+        let _ = writeln!(
+            out,
+            "oracle: networks, {} proposition programs ({} B), actor {} B, critic {} B",
+            t.program_ends.len() / 4,
+            t.programs.len(),
+            t.actor.layers.len(),
+            t.critic.layers.len()
+        );
     }
     let g = blob.graph;
     for n in 0..g.num_nodes() as u16 {

@@ -4,6 +4,7 @@
 //! action.
 
 pub mod inspect;
+pub mod networks;
 pub mod props;
 
 use dvg_runtime::blob::{frame, DvgSection, GridTables, OracleSection, Payload, HEADER_BYTES};
@@ -26,6 +27,14 @@ pub enum BlobWriteError {
     TooManyLevels(usize),
     #[error("cannot encode the payload: {0}")]
     Encode(String),
+    #[error("this environment is a grid: compile it from exact DP, not from networks")]
+    NotContinuous,
+    #[error("the networks' input (state plus one-hot of the node) would be {0} wide; the runtime takes at most 256")]
+    TooWide(usize),
+    #[error("{0} joint actions; the executive encodes at most 255 (up to 2 agents of 9 commands)")]
+    TooManyActions(u32),
+    #[error("{0}")]
+    Proposition(String),
 }
 
 /// FNV-1a, 64-bit: identifies the spec a blob was compiled from.

@@ -1,0 +1,167 @@
+//! Writes blobs of continuous tasks: proposition programs, and int8 actor
+//! and critic networks (state ⊕ one-hot of the node → per-agent logits /
+//! Value). Until training exists, `--init random --seed S` makes the
+//! networks from a seed so the whole pipeline can be exercised.
+
+use dvg_runtime::blob::{
+    frame, DvgSection, NetBytes, NetTables, OracleSection, Payload, HEADER_BYTES,
+};
+use dvg_runtime::mlp::Activation;
+
+use super::props::{formula_program, StateLayout};
+use super::{spec_hash, BlobWriteError};
+use crate::dvg::Dvg;
+use crate::quant::{quantize, FloatMlp, QuantMlp, SplitMix64};
+use crate::spec::{EnvKind, Spec};
+
+/// Discrete commands per agent (3 × 3 velocity commands).
+pub const ACTIONS_PER_AGENT: u8 = 9;
+/// Hidden layers of the authors' networks.
+pub const HIDDEN: [usize; 2] = [128, 128];
+
+/// Agents of a continuous environment (`None` for grids).
+pub fn agents(env: &EnvKind) -> Option<u8> {
+    match env {
+        EnvKind::Grid(_) => None,
+        EnvKind::DoubleInt { agents, .. } => Some(*agents as u8),
+        EnvKind::Herding => Some(2),
+        EnvKind::Delivery => Some(3),
+    }
+}
+
+/// A network's layers in the blob's encoding (see `dvg_runtime::blob::NetBytes`).
+pub fn layer_bytes(q: &QuantMlp) -> Vec<u8> {
+    let mut out = Vec::new();
+    for l in &q.layers {
+        out.extend_from_slice(&l.inputs.to_le_bytes());
+        out.extend_from_slice(&l.outputs.to_le_bytes());
+        out.push(match l.activation {
+            Activation::Linear => 0,
+            Activation::Relu => 1,
+            Activation::Tanh => 2,
+        });
+        out.push(l.out_zero as u8);
+        out.extend_from_slice(&l.weights);
+        out.extend_from_slice(&l.bias);
+        out.extend_from_slice(&l.multiplier);
+        out.extend_from_slice(&l.shift);
+        out.extend_from_slice(&l.table);
+    }
+    out
+}
+
+/// The actor, critic and their quantisation for a task, from a seed.
+pub struct RandomPolicy {
+    pub actor: FloatMlp,
+    pub critic: FloatMlp,
+    pub actor_q: QuantMlp,
+    pub critic_q: QuantMlp,
+    pub layout: StateLayout,
+}
+
+/// Random networks for a spec (2 × 128 tanh), calibrated on random states
+/// in ±5 (the arena) with random node one-hots.
+pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<RandomPolicy, BlobWriteError> {
+    let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
+    let layout = StateLayout::of(&spec.env.schema);
+    let nodes = dvg.nodes.len();
+    let inputs = layout.dim + nodes;
+    if inputs > dvg_runtime::networks::MAX_WIDTH {
+        return Err(BlobWriteError::TooWide(inputs));
+    }
+    let outputs = usize::from(agents) * usize::from(ACTIONS_PER_AGENT);
+    let actor = FloatMlp::random(
+        &[inputs, HIDDEN[0], HIDDEN[1], outputs],
+        Activation::Tanh,
+        1.0,
+        seed,
+    );
+    let critic = FloatMlp::random(
+        &[inputs, HIDDEN[0], HIDDEN[1], 1],
+        Activation::Tanh,
+        1.0,
+        seed ^ 0x5EED,
+    );
+    let mut rng = SplitMix64(seed ^ 0xCA11);
+    let calibration: Vec<Vec<f32>> = (0..512)
+        .map(|_| {
+            let node = (rng.next_u64() % nodes as u64) as usize;
+            (0..inputs)
+                .map(|k| {
+                    if k < layout.dim {
+                        rng.symmetric() * 5.0
+                    } else {
+                        f32::from(u8::from(k - layout.dim == node))
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let actor_q = quantize(&actor, &calibration);
+    let critic_q = quantize(&critic, &calibration);
+    Ok(RandomPolicy {
+        actor,
+        critic,
+        actor_q,
+        critic_q,
+        layout,
+    })
+}
+
+/// The blob of a continuous task with the given networks.
+pub fn network_blob(
+    spec: &Spec,
+    dvg: &Dvg,
+    policy: &RandomPolicy,
+) -> Result<Vec<u8>, BlobWriteError> {
+    let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
+    let joint = u32::from(ACTIONS_PER_AGENT).pow(u32::from(agents));
+    if joint > 255 {
+        return Err(BlobWriteError::TooManyActions(joint));
+    }
+    let flat = dvg.lower().ok_or(BlobWriteError::DvgTooLarge)?;
+    let graph_bytes = flat.bytes();
+    let mut programs = Vec::new();
+    let mut ends = Vec::new();
+    for &f in &flat.props {
+        let code = formula_program(&dvg.arena, f, &spec.aps, &policy.layout)
+            .map_err(|e| BlobWriteError::Proposition(e.to_string()))?;
+        programs.extend_from_slice(&code);
+        ends.extend_from_slice(&(programs.len() as u32).to_le_bytes());
+    }
+    fn net<'b>(q: &QuantMlp, bytes: &'b [u8]) -> NetBytes<'b> {
+        NetBytes {
+            input_scale: q.input_scale,
+            input_zero: q.input_zero,
+            output_scale: q.layers.last().map_or(1.0, |l| l.out_scale),
+            layers: bytes,
+        }
+    }
+    let (actor_bytes, critic_bytes) = (layer_bytes(&policy.actor_q), layer_bytes(&policy.critic_q));
+    let payload = Payload {
+        spec_hash: spec_hash(&spec.source.text),
+        env: &spec.env.name,
+        state_dim: policy.layout.dim as u16,
+        agents,
+        actions_per_agent: ACTIONS_PER_AGENT,
+        safe_action: 4,
+        dvg: DvgSection {
+            root: flat.root,
+            props: flat.props.len() as u16,
+            nodes: &graph_bytes.nodes,
+            ops: &graph_bytes.ops,
+            args: &graph_bytes.args,
+        },
+        oracle: OracleSection::Networks(NetTables {
+            programs: &programs,
+            program_ends: &ends,
+            actor: net(&policy.actor_q, &actor_bytes),
+            critic: net(&policy.critic_q, &critic_bytes),
+        }),
+    };
+    let body =
+        postcard::to_allocvec(&payload).map_err(|e| BlobWriteError::Encode(e.to_string()))?;
+    let mut out = vec![0u8; HEADER_BYTES + body.len()];
+    frame(&body, &mut out).ok_or_else(|| BlobWriteError::Encode("payload over 4 GiB".into()))?;
+    Ok(out)
+}

@@ -1,0 +1,260 @@
+//! The network oracle of continuous tasks: propositions by the stack VM on
+//! the state vector, node Values by the int8 critic and node policies by
+//! the int8 actor, both fed the state and a one-hot of the node.
+
+use crate::blob::{u32_at, BlobError, NetBytes, NetTables, Payload};
+use crate::executive::Oracle;
+use crate::graph::Graph;
+use crate::mlp::{forward_logits, Activation, QLayer};
+use crate::vm;
+
+/// Most layers per network.
+pub const MAX_LAYERS: usize = 4;
+/// Widest layer (and widest network input).
+pub const MAX_WIDTH: usize = 256;
+
+/// A network's layers, parsed from the blob (borrowing its tables).
+#[derive(Clone, Copy, Debug)]
+pub struct Net<'a> {
+    pub bytes: NetBytes<'a>,
+    layers: [Option<QLayer<'a>>; MAX_LAYERS],
+    count: usize,
+}
+
+fn take<'a>(b: &mut &'a [u8], n: usize) -> Result<&'a [u8], BlobError> {
+    if b.len() < n {
+        return Err(BlobError::Table("network layers"));
+    }
+    let (head, tail) = b.split_at(n);
+    *b = tail;
+    Ok(head)
+}
+
+impl<'a> Net<'a> {
+    /// Parses and checks the layers: widths chain from `inputs` to
+    /// `outputs`, every table has its size, the last layer is linear.
+    pub fn parse(bytes: NetBytes<'a>, inputs: usize, outputs: usize) -> Result<Self, BlobError> {
+        let bad = BlobError::Table("network layers");
+        if !(bytes.input_scale.is_finite()
+            && bytes.input_scale > 0.0
+            && bytes.output_scale.is_finite())
+        {
+            return Err(BlobError::Table("network scales"));
+        }
+        let mut layers = [None; MAX_LAYERS];
+        let mut rest = bytes.layers;
+        let mut width = inputs;
+        let mut count = 0;
+        while !rest.is_empty() {
+            if count >= MAX_LAYERS {
+                return Err(bad);
+            }
+            let h = take(&mut rest, 6)?;
+            let (i, o) = (
+                u16::from_le_bytes([*h.first().ok_or(bad)?, *h.get(1).ok_or(bad)?]),
+                u16::from_le_bytes([*h.get(2).ok_or(bad)?, *h.get(3).ok_or(bad)?]),
+            );
+            let activation = match h.get(4) {
+                Some(0) => Activation::Linear,
+                Some(1) => Activation::Relu,
+                Some(2) => Activation::Tanh,
+                _ => return Err(bad),
+            };
+            let out_zero = *h.get(5).ok_or(bad)? as i8;
+            let (ni, no) = (usize::from(i), usize::from(o));
+            if ni != width || no == 0 || no > MAX_WIDTH || ni > MAX_WIDTH {
+                return Err(bad);
+            }
+            let weights = take(&mut rest, ni.saturating_mul(no))?;
+            let bias = take(&mut rest, no.saturating_mul(4))?;
+            let multiplier = take(&mut rest, no.saturating_mul(4))?;
+            let shift = take(&mut rest, no)?;
+            let table = if activation == Activation::Tanh {
+                take(&mut rest, 256)?
+            } else {
+                &[][..]
+            };
+            let layer = QLayer {
+                inputs: i,
+                outputs: o,
+                activation,
+                weights,
+                bias,
+                multiplier,
+                shift,
+                out_zero,
+                table,
+            };
+            layer.check(count).map_err(|_| bad)?;
+            *layers.get_mut(count).ok_or(bad)? = Some(layer);
+            count = count.saturating_add(1);
+            width = no;
+        }
+        let last = count
+            .checked_sub(1)
+            .and_then(|k| layers.get(k).copied().flatten())
+            .ok_or(bad)?;
+        if width != outputs || last.activation != Activation::Linear {
+            return Err(bad);
+        }
+        Ok(Net {
+            bytes,
+            layers,
+            count,
+        })
+    }
+
+    /// Runs the network on `state ⊕ one-hot(node)`; the last layer's int32
+    /// outputs go to `out`, which gets the outputs' count.
+    fn run(
+        &self,
+        state: &[f32],
+        node: u16,
+        nodes: usize,
+        out: &mut [i32; MAX_WIDTH],
+    ) -> Option<usize> {
+        let mut input = [0i8; MAX_WIDTH];
+        let n = state.len().checked_add(nodes)?;
+        let slots = input.get_mut(..n)?;
+        let s = self.bytes.input_scale;
+        let z = f32::from(self.bytes.input_zero);
+        for (k, q) in slots.iter_mut().enumerate() {
+            let x = match state.get(k) {
+                Some(&v) => v,
+                None => f32::from(u8::from(
+                    k.checked_sub(state.len()) == Some(usize::from(node)),
+                )),
+            };
+            let code = libm::roundf(x / s) + z;
+            *q = code.clamp(-128.0, 127.0) as i8;
+        }
+        let mut layers: [QLayer; MAX_LAYERS] =
+            [self.layers.first().copied().flatten()?; MAX_LAYERS];
+        for (dst, src) in layers.iter_mut().zip(self.layers.iter()) {
+            if let Some(l) = src {
+                *dst = *l;
+            }
+        }
+        let mut scratch = [[0i8; MAX_WIDTH]; 2];
+        let got = forward_logits(
+            layers.get(..self.count)?,
+            input.get(..n)?,
+            &mut scratch,
+            out,
+        )
+        .ok()?;
+        Some(got.len())
+    }
+}
+
+/// Checks a networks section against the payload and the graph.
+pub(crate) fn validate(p: &Payload, t: &NetTables, g: &Graph) -> Result<(), BlobError> {
+    let joint = u32::from(p.actions_per_agent).checked_pow(u32::from(p.agents));
+    if joint.is_none_or(|j| j > 255) {
+        return Err(BlobError::Table("joint actions"));
+    }
+    let inputs = usize::from(p.state_dim).saturating_add(g.num_nodes());
+    let per_agent = usize::from(p.agents).saturating_mul(usize::from(p.actions_per_agent));
+    Net::parse(t.actor, inputs, per_agent)?;
+    Net::parse(t.critic, inputs, 1)?;
+    let props = usize::from(g.num_props());
+    if t.program_ends.len() != props.saturating_mul(4) {
+        return Err(BlobError::Table("program_ends"));
+    }
+    let mut start = 0usize;
+    for k in 0..props {
+        let end = u32_at(t.program_ends, k.saturating_mul(4))
+            .ok_or(BlobError::Table("program_ends"))? as usize;
+        let program = t
+            .programs
+            .get(start..end)
+            .ok_or(BlobError::Table("programs"))?;
+        vm::check(program, usize::from(p.state_dim)).map_err(|_| BlobError::Table("programs"))?;
+        start = end;
+    }
+    if start != t.programs.len() {
+        return Err(BlobError::Table("programs"));
+    }
+    Ok(())
+}
+
+/// Values, propositions and policies of a continuous task at one state.
+pub struct NetOracle<'a, 's> {
+    pub tables: NetTables<'a>,
+    pub actor: Net<'a>,
+    pub critic: Net<'a>,
+    pub state: &'s [f32],
+    pub nodes: usize,
+    pub agents: u8,
+    pub actions_per_agent: u8,
+}
+
+impl NetOracle<'_, '_> {
+    fn program(&self, prop: u16) -> &[u8] {
+        let end = |k: usize| {
+            u32_at(self.tables.program_ends, k.saturating_mul(4)).map_or(0, |e| e as usize)
+        };
+        let k = usize::from(prop);
+        let start = k.checked_sub(1).map_or(0, end);
+        self.tables.programs.get(start..end(k)).unwrap_or(&[])
+    }
+}
+
+impl Oracle for NetOracle<'_, '_> {
+    /// The state lives in the oracle; the executive's state is a token.
+    type State = ();
+    type Value = f32;
+
+    fn constant(&self, c: f32) -> f32 {
+        c
+    }
+
+    fn prop(&self, prop: u16, _: &()) -> f32 {
+        vm::run(self.program(prop), self.state)
+    }
+
+    fn value(&self, node: u16, _: &()) -> f32 {
+        let mut out = [0i32; MAX_WIDTH];
+        match self.critic.run(self.state, node, self.nodes, &mut out) {
+            Some(1) => (out.first().copied().unwrap_or(0) as f32 * self.critic.bytes.output_scale)
+                .clamp(-1.0, 1.0),
+            _ => -1.0,
+        }
+    }
+
+    fn actions(&self) -> u8 {
+        u32::from(self.actions_per_agent)
+            .checked_pow(u32::from(self.agents))
+            .and_then(|j| u8::try_from(j).ok())
+            .unwrap_or(0)
+    }
+
+    /// No model of the dynamics on board: `X` is refused.
+    fn successor(&self, _: &(), _: u8) -> Option<()> {
+        None
+    }
+
+    /// Per-agent argmax of the actor's logits, as one joint index
+    /// (`Σ a_k · A^k`).
+    fn policy(&self, node: u16, _: &()) -> u8 {
+        let mut out = [0i32; MAX_WIDTH];
+        let a = usize::from(self.actions_per_agent);
+        let Some(n) = self.actor.run(self.state, node, self.nodes, &mut out) else {
+            return 0;
+        };
+        let mut joint = 0usize;
+        let mut place = 1usize;
+        for chunk in out.get(..n).unwrap_or(&[]).chunks(a.max(1)) {
+            let best = chunk.iter().enumerate().fold(0, |b, (i, &v)| {
+                if chunk.get(b).is_some_and(|&w| v > w) {
+                    i
+                } else {
+                    b
+                }
+            });
+            joint = joint.saturating_add(best.saturating_mul(place));
+            place = place.saturating_mul(a);
+        }
+        u8::try_from(joint).unwrap_or(0)
+    }
+}
