@@ -224,7 +224,23 @@ fn compile_writes_a_blob_that_inspect_reads() {
     let (ok, _, err) = dvgc(&["compile", "specs/herding.tl"]);
     assert!(!ok);
     assert!(
-        err.contains("needs trained") && err.contains("env herding"),
+        err.contains("needs networks") && err.contains("--init random"),
         "{err}"
     );
+    let net = dir.join("herding.dvgb");
+    let (ok, out, err) = dvgc(&[
+        "compile",
+        "specs/herding.tl",
+        "--init",
+        "random",
+        "--seed",
+        "2",
+        "-o",
+        net.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("random networks (seed 2)"), "{out}");
+    let (ok, out, err) = dvgc(&["inspect", net.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("oracle: networks"), "{out}");
 }
