@@ -179,11 +179,24 @@ impl QLayer<'_> {
 }
 
 /// `Σ w[i] · x[i]` over int8, accumulated in int32 (portable kernel).
+/// Sixteen independent lanes let the compiler vectorise it (x86-64's
+/// baseline SSE2 multiply-adds int16 pairs into int32: `pmaddwd`); the sum
+/// is exact, so the lane order does not change the result.
 #[cfg(not(all(target_arch = "arm", feature = "dsp")))]
 fn dot(w: &[u8], x: &[i8]) -> i32 {
-    w.iter().zip(x).fold(0i32, |acc, (&w, &x)| {
+    const LANES: usize = 16;
+    let mut lanes = [0i32; LANES];
+    let (wc, xc) = (w.chunks_exact(LANES), x.chunks_exact(LANES));
+    let (wr, xr) = (wc.remainder(), xc.remainder());
+    for (wq, xq) in wc.zip(xc) {
+        for ((l, &wv), &xv) in lanes.iter_mut().zip(wq).zip(xq) {
+            *l = l.wrapping_add(i32::from(i16::from(wv as i8).wrapping_mul(i16::from(xv))));
+        }
+    }
+    let tail = wr.iter().zip(xr).fold(0i32, |acc, (&w, &x)| {
         acc.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)))
-    })
+    });
+    lanes.iter().fold(tail, |acc, &l| acc.wrapping_add(l))
 }
 
 /// `Σ w[i] · x[i]` with the Cortex-M4 DSP extension: two int8 pairs

@@ -1,0 +1,216 @@
+//! One runtime step of a Herding-sized policy (30-number state, 2 × 128
+//! tanh hidden layers, 2 agents × 9 actions, an 8-node DVG): host
+//! nanoseconds and instruction counts (callgrind) of the int8 runtime and
+//! of the float reference (same executive, float networks) in one run,
+//! the blob's size against its parameter count, and the runtime's RAM.
+//! Writes bench/results/runtime_step.json.
+//!
+//! Run: `cargo run --release -p dvg-bench --bin runtime_step`
+//! (instruction counts need valgrind; without it they are left out).
+
+use std::process::Command;
+
+use dvg_runtime::executive::{Executive, Oracle};
+use dvg_runtime::Runtime;
+use dvgc::blob::networks::{network_blob, random_policy, RandomPolicy};
+use dvgc::quant::{FloatMlp, SplitMix64};
+use dvgc::Source;
+use serde_json::json;
+
+/// 2 agents and 4 targets: 30 state numbers; 3 goals and a `G`: 8 nodes.
+const SPEC: &str = "env double_int { agents = 2, targets = 4 }
+ap obstacles = obstacles
+ap t0 = target0
+ap t1 = target1
+ap t2 = target2
+spec G !obstacles & F t0 & F t1 & F t2
+";
+
+struct FloatOracle<'a> {
+    actor: &'a FloatMlp,
+    critic: &'a FloatMlp,
+    props: Vec<Vec<u8>>,
+    state: &'a [f32],
+    nodes: usize,
+}
+
+impl FloatOracle<'_> {
+    fn input(&self, node: u16) -> Vec<f32> {
+        let mut x = self.state.to_vec();
+        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == usize::from(node)))));
+        x
+    }
+}
+
+impl Oracle for FloatOracle<'_> {
+    type State = ();
+    type Value = f32;
+    fn constant(&self, c: f32) -> f32 {
+        c
+    }
+    fn prop(&self, prop: u16, _: &()) -> f32 {
+        dvg_runtime::vm::run(&self.props[usize::from(prop)], self.state)
+    }
+    fn value(&self, node: u16, _: &()) -> f32 {
+        self.critic.forward(&self.input(node))[0].clamp(-1.0, 1.0)
+    }
+    fn actions(&self) -> u8 {
+        81
+    }
+    fn successor(&self, _: &(), _: u8) -> Option<()> {
+        None
+    }
+    fn policy(&self, node: u16, _: &()) -> u8 {
+        let y = self.actor.forward(&self.input(node));
+        let argmax = |c: &[f32]| {
+            c.iter()
+                .enumerate()
+                .fold(0, |b, (i, &v)| if v > c[b] { i } else { b })
+        };
+        (argmax(&y[..9]) + 9 * argmax(&y[9..])) as u8
+    }
+}
+
+fn setup() -> (dvgc::Spec, dvgc::Dvg, RandomPolicy, Vec<u8>) {
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("bench.tl", SPEC)).expect("bench spec");
+    let policy = random_policy(&spec, &dvg, 42).expect("policy");
+    let blob = network_blob(&spec, &dvg, &policy).expect("blob");
+    (spec, dvg, policy, blob)
+}
+
+fn states(dim: usize, n: usize) -> Vec<Vec<f32>> {
+    let mut rng = SplitMix64(9);
+    (0..n)
+        .map(|_| (0..dim).map(|_| rng.symmetric() * 4.0).collect())
+        .collect()
+}
+
+/// Runs `steps` steps of one path; used directly and under callgrind.
+fn run_steps(mode: &str, steps: usize) -> u64 {
+    let (spec, dvg, policy, blob) = setup();
+    let xs = states(policy.layout.dim, steps.max(1));
+    let mut checksum = 0u64;
+    match mode {
+        "int8" => {
+            let mut rt = Runtime::new(&blob).expect("valid blob");
+            for x in xs.iter().take(steps) {
+                rt.reset();
+                if let Ok(s) = rt.step(x) {
+                    checksum += u64::from(s.actions[0]) + u64::from(s.node.unwrap_or(99));
+                }
+            }
+        }
+        _ => {
+            let flat = dvg.lower().expect("lowered");
+            let bytes = flat.bytes();
+            let graph = bytes
+                .graph(flat.root, flat.props.len() as u16)
+                .expect("graph");
+            let layout = &policy.layout;
+            let props: Vec<Vec<u8>> = flat
+                .props
+                .iter()
+                .map(|&f| {
+                    dvgc::blob::props::formula_program(&dvg.arena, f, &spec.aps, layout)
+                        .expect("program")
+                })
+                .collect();
+            for x in xs.iter().take(steps) {
+                let oracle = FloatOracle {
+                    actor: &policy.actor,
+                    critic: &policy.critic,
+                    props: props.clone(),
+                    state: x,
+                    nodes: dvg.nodes.len(),
+                };
+                let mut exec = Executive::new(&graph);
+                if let Ok(d) = exec.step(&graph, &oracle, &()) {
+                    checksum += u64::from(d.action) + u64::from(d.node.unwrap_or(99));
+                }
+            }
+        }
+    }
+    checksum
+}
+
+/// Total instructions of `runtime_step --child MODE STEPS` under callgrind.
+fn instructions(mode: &str, steps: usize) -> Option<u64> {
+    let exe = std::env::current_exe().ok()?;
+    let out_file = std::env::temp_dir().join(format!(
+        "dvg-callgrind-{mode}-{steps}-{}.out",
+        std::process::id()
+    ));
+    let status = Command::new("valgrind")
+        .arg("--tool=callgrind")
+        .arg(format!("--callgrind-out-file={}", out_file.display()))
+        .arg(&exe)
+        .args(["--child", mode, &steps.to_string()])
+        .output()
+        .ok()?;
+    if !status.status.success() {
+        return None;
+    }
+    let text = std::fs::read_to_string(&out_file).ok()?;
+    let _ = std::fs::remove_file(&out_file);
+    text.lines()
+        .find_map(|l| {
+            l.strip_prefix("totals:")
+                .or_else(|| l.strip_prefix("summary:"))
+        })
+        .and_then(|v| v.trim().split_whitespace().next()?.parse().ok())
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() == 4 && args[1] == "--child" {
+        let steps = args[3].parse().unwrap_or(0);
+        std::hint::black_box(run_steps(&args[2], steps));
+        return;
+    }
+    let (_, dvg, policy, blob) = setup();
+    let params = policy.actor.parameters() + policy.critic.parameters();
+    let n = 2000;
+    let mut rows = Vec::new();
+    for mode in ["int8", "float"] {
+        let (median, _) = dvg_bench::time(5, || run_steps(mode, n));
+        let (setup_only, _) = dvg_bench::time(5, || run_steps(mode, 0));
+        let ns = (median - setup_only).max(0.0) / n as f64 * 1e9;
+        let per_step_ir = match (instructions(mode, 200), instructions(mode, 0)) {
+            (Some(a), Some(b)) => Some((a.saturating_sub(b)) as f64 / 200.0),
+            _ => None,
+        };
+        eprintln!(
+            "{mode:>5}: {ns:>9.0} ns/step  {:>12} instructions/step",
+            per_step_ir.map_or("n/a".into(), |v| format!("{v:.0}"))
+        );
+        rows.push(
+            json!({ "kernel": mode, "ns_per_step": ns, "instructions_per_step": per_step_ir }),
+        );
+    }
+    let ir = |k: usize| rows[k]["instructions_per_step"].as_f64();
+    let runtime_bytes = std::mem::size_of::<Runtime>();
+    // Stack buffers of one network call: input codes, two scratch rows, int32 outputs.
+    let w = dvg_runtime::networks::MAX_WIDTH;
+    let call_stack = w + 2 * w + 4 * w;
+    let out = json!({
+        "benchmark": "runtime_step",
+        "what": "one Runtime::step from the root (executive + critic per node visited + actor) of a 30-dim, 2x128, 2x9-action, 8-node policy; float = same executive with f32 networks",
+        "command": "cargo run --release -p dvg-bench --bin runtime_step",
+        "dvg_nodes": dvg.nodes.len(),
+        "state_dim": policy.layout.dim,
+        "results": rows,
+        "instruction_ratio_float_over_int8": match (ir(0), ir(1)) { (Some(a), Some(b)) => json!(b / a), _ => json!(null) },
+        "blob_bytes": blob.len(),
+        "parameters": params,
+        "blob_budget_bytes": 1.1 * params as f64 + 4096.0,
+        "ram": { "runtime_struct_bytes": runtime_bytes, "network_call_stack_buffers_bytes": call_stack, "total_estimate_bytes": runtime_bytes + call_stack },
+    });
+    let path = dvg_bench::results_path("runtime_step");
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&out).expect("json") + "\n",
+    )
+    .expect("write results");
+    eprintln!("blob {} bytes for {params} parameters (budget {:.0}); Runtime {runtime_bytes} B + {call_stack} B of stack buffers per network call", blob.len(), 1.1 * params as f64 + 4096.0);
+    eprintln!("wrote {}", path.display());
+}
