@@ -157,7 +157,7 @@ fn instructions(mode: &str, steps: usize) -> Option<u64> {
             l.strip_prefix("totals:")
                 .or_else(|| l.strip_prefix("summary:"))
         })
-        .and_then(|v| v.trim().split_whitespace().next()?.parse().ok())
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
 }
 
 fn main() {
