@@ -17,6 +17,13 @@ fn compiled(name: &str) -> Vec<u8> {
     grid_blob(&spec, &dvg, &problem, &sol).unwrap()
 }
 
+fn network(seed: u64) -> Vec<u8> {
+    let text = std::fs::read_to_string(format!("{}/../specs/herding.tl", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("herding.tl", text)).unwrap();
+    let policy = dvgc::blob::networks::random_policy(&spec, &dvg, seed).unwrap();
+    dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
+}
+
 fn recrc(blob: &mut [u8]) {
     let n = (blob.len() - HEADER_BYTES) as u32;
     blob[8..12].copy_from_slice(&n.to_le_bytes());
@@ -24,9 +31,18 @@ fn recrc(blob: &mut [u8]) {
     blob[12..16].copy_from_slice(&crc.to_le_bytes());
 }
 
-/// Exercises a blob that parsed: every cell of its map, a few steps each.
+/// Exercises a blob that parsed: every cell of its map (or grid-like
+/// states of its length), a few steps each.
 fn drive(blob: &[u8]) {
     if let Ok(mut rt) = Runtime::new(blob) {
+        let dim = usize::from(rt.blob().payload.state_dim);
+        if dim != 2 {
+            for k in 0..40 {
+                let state: Vec<f32> = (0..dim).map(|i| ((i * 7 + k) % 11) as f32 - 5.0).collect();
+                let _ = rt.step(&state);
+            }
+            return;
+        }
         for r in 0..8 {
             for c in 0..12 {
                 for _ in 0..3 {
@@ -39,8 +55,7 @@ fn drive(blob: &[u8]) {
 
 #[test]
 fn every_flipped_byte_is_caught() {
-    for name in ["two_goals.tl", "grid_patrol.tl"] {
-        let blob = compiled(name);
+    for blob in [compiled("two_goals.tl"), compiled("grid_patrol.tl"), network(3)] {
         assert!(Runtime::new(&blob).is_ok());
         for i in 0..blob.len() {
             for mask in [0x01u8, 0x80, 0xFF] {
@@ -79,10 +94,12 @@ proptest! {
 
     #[test]
     fn mutations_with_a_fixed_crc_never_panic(
-        which in 0usize..2,
+        which in 0usize..3,
         edits in prop::collection::vec((any::<prop::sample::Index>(), 0u8..4, any::<u8>()), 1..8),
     ) {
-        let mut blob = compiled(["two_goals.tl", "grid_reach_until.tl"][which]);
+        static BLOBS: std::sync::OnceLock<[Vec<u8>; 3]> = std::sync::OnceLock::new();
+        let blobs = BLOBS.get_or_init(|| [compiled("two_goals.tl"), compiled("grid_reach_until.tl"), network(1)]);
+        let mut blob = blobs[which].clone();
         for (at, op, byte) in edits {
             let i = HEADER_BYTES + at.index(blob.len() - HEADER_BYTES);
             match op {
