@@ -18,7 +18,11 @@ fn compiled(name: &str) -> Vec<u8> {
 }
 
 fn network(seed: u64) -> Vec<u8> {
-    let text = std::fs::read_to_string(format!("{}/../specs/herding.tl", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let text = std::fs::read_to_string(format!(
+        "{}/../specs/herding.tl",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
     let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("herding.tl", text)).unwrap();
     let policy = dvgc::blob::networks::random_policy(&spec, &dvg, seed).unwrap();
     dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
@@ -55,7 +59,11 @@ fn drive(blob: &[u8]) {
 
 #[test]
 fn every_flipped_byte_is_caught() {
-    for blob in [compiled("two_goals.tl"), compiled("grid_patrol.tl"), network(3)] {
+    for blob in [
+        compiled("two_goals.tl"),
+        compiled("grid_patrol.tl"),
+        network(3),
+    ] {
         assert!(Runtime::new(&blob).is_ok());
         for i in 0..blob.len() {
             for mask in [0x01u8, 0x80, 0xFF] {
