@@ -31,7 +31,7 @@ fn round_trip(name: &str, text: &str) -> Result<(), String> {
             let step = rt
                 .step(&[r as f32, c as f32])
                 .map_err(|f| format!("{f:?}"))?;
-            if step.agent_actions() != [dp.actions[t]] || step.node != dp.nodes[t] {
+            if step.agent_actions() != [dp.actions[t] as u8] || step.node != dp.nodes[t] {
                 return Err(format!(
                     "{name} from {:?}, step {t}: runtime {:?} node {:?}, DP {} node {:?}",
                     problem.world.position(start),

@@ -93,3 +93,52 @@ fn runtime_steps_on_arbitrary_states_never_panic() {
     assert!(ok > 1000);
     assert!(rt.step(&[0.0; 3]).is_err(), "wrong length");
 }
+
+#[test]
+fn three_agents_decode_into_per_agent_actions() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
+            .unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("delivery.tl", text)).unwrap();
+    let policy = random_policy(&spec, &dvg, 4).unwrap();
+    let blob = network_blob(&spec, &dvg, &policy).unwrap();
+    let parsed = Blob::parse(&blob).unwrap();
+    let OracleSection::Networks(t) = parsed.payload.oracle else {
+        panic!("networks blob")
+    };
+    let nodes = parsed.graph.num_nodes();
+    let dim = policy.layout.dim;
+    let actor = Net::parse(t.actor, dim + nodes, 27).unwrap();
+    let critic = Net::parse(t.critic, dim + nodes, 1).unwrap();
+    let mut rt = Runtime::new(&blob).unwrap();
+    let mut rng = SplitMix64(8);
+    let mut seen = std::collections::HashSet::new();
+    for _ in 0..300 {
+        let state: Vec<f32> = (0..dim).map(|_| rng.symmetric() * 4.0).collect();
+        rt.reset();
+        let step = rt.step(&state).unwrap();
+        assert_eq!(step.agents, 3);
+        let node = step.node.unwrap();
+        let oracle = NetOracle {
+            tables: t,
+            actor,
+            critic,
+            state: &state,
+            nodes,
+            agents: 3,
+            actions_per_agent: 9,
+        };
+        let joint = oracle.policy(node, &());
+        let a = step.agent_actions();
+        assert_eq!(
+            u16::from(a[0]) + 9 * u16::from(a[1]) + 81 * u16::from(a[2]),
+            joint,
+            "joint index decodes agent by agent"
+        );
+        seen.insert(joint);
+    }
+    assert!(
+        seen.len() > 5,
+        "the random actor picks varied joint actions"
+    );
+}

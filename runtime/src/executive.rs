@@ -28,13 +28,13 @@ pub trait Oracle {
     fn prop(&self, prop: u16, x: &Self::State) -> Self::Value;
     /// A node's Value at `x`.
     fn value(&self, node: u16, x: &Self::State) -> Self::Value;
-    /// Number of actions.
-    fn actions(&self) -> u8;
+    /// Number of (joint) actions.
+    fn actions(&self) -> u16;
     /// The successor of `x` under an action, for `X`; `None` where the
     /// oracle has no model of the dynamics.
-    fn successor(&self, x: &Self::State, action: u8) -> Option<Self::State>;
+    fn successor(&self, x: &Self::State, action: u16) -> Option<Self::State>;
     /// The node's own optimal action at `x`.
-    fn policy(&self, node: u16, x: &Self::State) -> u8;
+    fn policy(&self, node: u16, x: &Self::State) -> u16;
 }
 
 /// Where the executive is.
@@ -51,7 +51,8 @@ pub enum Mode {
 /// One step's decision.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Decision {
-    pub action: u8,
+    /// The (joint) action index.
+    pub action: u16,
     /// The node acted in (`None` once done).
     pub node: Option<u16>,
 }
@@ -76,7 +77,7 @@ pub enum Fault {
 /// What resolving a satisfied reach expression leads to.
 enum Target {
     Node(u16),
-    Next { expr: u16, action: u8 },
+    Next { expr: u16, action: u16 },
     Done,
 }
 
@@ -212,8 +213,8 @@ fn best_action<O: Oracle>(
     x: &O::State,
     depth: u8,
     budget: &mut u32,
-) -> Result<(u8, O::Value), Fault> {
-    let mut best: Option<(u8, O::Value)> = None;
+) -> Result<(u16, O::Value), Fault> {
+    let mut best: Option<(u16, O::Value)> = None;
     for a in 0..o.actions() {
         let next = o.successor(x, a).ok_or(Fault::NoModel)?;
         let v = eval(g, o, e, &next, depth, budget)?;

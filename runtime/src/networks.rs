@@ -150,7 +150,7 @@ impl<'a> Net<'a> {
 /// Checks a networks section against the payload and the graph.
 pub(crate) fn validate(p: &Payload, t: &NetTables, g: &Graph) -> Result<(), BlobError> {
     let joint = u32::from(p.actions_per_agent).checked_pow(u32::from(p.agents));
-    if joint.is_none_or(|j| j > 255) {
+    if joint.is_none_or(|j| j > u32::from(u16::MAX)) {
         return Err(BlobError::Table("joint actions"));
     }
     let inputs = usize::from(p.state_dim).saturating_add(g.num_nodes());
@@ -222,21 +222,21 @@ impl Oracle for NetOracle<'_, '_> {
         }
     }
 
-    fn actions(&self) -> u8 {
+    fn actions(&self) -> u16 {
         u32::from(self.actions_per_agent)
             .checked_pow(u32::from(self.agents))
-            .and_then(|j| u8::try_from(j).ok())
+            .and_then(|j| u16::try_from(j).ok())
             .unwrap_or(0)
     }
 
     /// No model of the dynamics on board: `X` is refused.
-    fn successor(&self, _: &(), _: u8) -> Option<()> {
+    fn successor(&self, _: &(), _: u16) -> Option<()> {
         None
     }
 
     /// Per-agent argmax of the actor's logits, as one joint index
     /// (`Σ a_k · A^k`).
-    fn policy(&self, node: u16, _: &()) -> u8 {
+    fn policy(&self, node: u16, _: &()) -> u16 {
         let mut out = [0i32; MAX_WIDTH];
         let a = usize::from(self.actions_per_agent);
         let Some(n) = self.actor.run(self.state, node, self.nodes, &mut out) else {
@@ -255,6 +255,6 @@ impl Oracle for NetOracle<'_, '_> {
             joint = joint.saturating_add(best.saturating_mul(place));
             place = place.saturating_mul(a);
         }
-        u8::try_from(joint).unwrap_or(0)
+        u16::try_from(joint).unwrap_or(0)
     }
 }

@@ -135,7 +135,7 @@ impl<'a> Runtime<'a> {
                     Ok(d) => {
                         let mut actions = [p.safe_action; MAX_AGENTS];
                         if let Some(a) = actions.first_mut() {
-                            *a = d.action;
+                            *a = u8::try_from(d.action).unwrap_or(p.safe_action);
                         }
                         Ok(Step {
                             actions,

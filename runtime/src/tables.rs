@@ -76,12 +76,12 @@ impl Oracle for TableOracle<'_> {
         Self::code(self.t.values, node, self.states(), *x)
     }
 
-    fn actions(&self) -> u8 {
-        GRID_ACTIONS
+    fn actions(&self) -> u16 {
+        u16::from(GRID_ACTIONS)
     }
 
-    fn successor(&self, x: &u16, action: u8) -> Option<u16> {
-        if action >= GRID_ACTIONS {
+    fn successor(&self, x: &u16, action: u16) -> Option<u16> {
+        if action >= u16::from(GRID_ACTIONS) {
             return None;
         }
         let i = usize::from(*x)
@@ -90,11 +90,11 @@ impl Oracle for TableOracle<'_> {
         u16_at(self.t.next, i)
     }
 
-    fn policy(&self, node: u16, x: &u16) -> u8 {
+    fn policy(&self, node: u16, x: &u16) -> u16 {
         usize::from(node)
             .checked_mul(self.states())
             .and_then(|i| i.checked_add(usize::from(*x)))
             .and_then(|i| self.t.policy.get(i).copied())
-            .unwrap_or(0)
+            .map_or(0, u16::from)
     }
 }

@@ -29,14 +29,14 @@ impl Oracle for Ring {
     fn value(&self, node: u16, x: &u8) -> f32 {
         self.values[(usize::from(node) * 13 + usize::from(*x) + 3) % self.values.len()]
     }
-    fn actions(&self) -> u8 {
+    fn actions(&self) -> u16 {
         3
     }
-    fn successor(&self, x: &u8, a: u8) -> Option<u8> {
-        Some((x + 5 + a) % 6)
+    fn successor(&self, x: &u8, a: u16) -> Option<u8> {
+        Some(((u16::from(*x) + 5 + a) % 6) as u8)
     }
-    fn policy(&self, node: u16, x: &u8) -> u8 {
-        ((node as u8) ^ x) % 3
+    fn policy(&self, node: u16, x: &u8) -> u16 {
+        u16::from(((node as u8) ^ x) % 3)
     }
 }
 

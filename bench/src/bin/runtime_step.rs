@@ -54,20 +54,20 @@ impl Oracle for FloatOracle<'_> {
     fn value(&self, node: u16, _: &()) -> f32 {
         self.critic.forward(&self.input(node))[0].clamp(-1.0, 1.0)
     }
-    fn actions(&self) -> u8 {
+    fn actions(&self) -> u16 {
         81
     }
-    fn successor(&self, _: &(), _: u8) -> Option<()> {
+    fn successor(&self, _: &(), _: u16) -> Option<()> {
         None
     }
-    fn policy(&self, node: u16, _: &()) -> u8 {
+    fn policy(&self, node: u16, _: &()) -> u16 {
         let y = self.actor.forward(&self.input(node));
         let argmax = |c: &[f32]| {
             c.iter()
                 .enumerate()
                 .fold(0, |b, (i, &v)| if v > c[b] { i } else { b })
         };
-        (argmax(&y[..9]) + 9 * argmax(&y[9..])) as u8
+        (argmax(&y[..9]) + 9 * argmax(&y[9..])) as u16
     }
 }
 

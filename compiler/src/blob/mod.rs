@@ -31,7 +31,7 @@ pub enum BlobWriteError {
     NotContinuous,
     #[error("the networks' input (state plus one-hot of the node) would be {0} wide; the runtime takes at most 256")]
     TooWide(usize),
-    #[error("{0} joint actions; the executive encodes at most 255 (up to 2 agents of 9 commands)")]
+    #[error("{0} joint actions; the executive encodes at most 65 535")]
     TooManyActions(u32),
     #[error("{0}")]
     Proposition(String),
@@ -89,7 +89,7 @@ pub fn grid_blob(
     let oracle = DpOracle::new(dvg, &flat, problem, sol);
     let policy: Vec<u8> = (0..dvg.nodes.len() as u16)
         .flat_map(|n| (0..states as u32).map(move |s| (n, s)))
-        .map(|(n, s)| oracle.policy(n, &s))
+        .map(|(n, s)| oracle.policy(n, &s) as u8)
         .collect();
 
     let world = &problem.world;

@@ -116,7 +116,7 @@ pub fn network_blob(
 ) -> Result<Vec<u8>, BlobWriteError> {
     let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
     let joint = u32::from(ACTIONS_PER_AGENT).pow(u32::from(agents));
-    if joint > 255 {
+    if joint > u32::from(u16::MAX) {
         return Err(BlobWriteError::TooManyActions(joint));
     }
     let flat = dvg.lower().ok_or(BlobWriteError::DvgTooLarge)?;

@@ -47,11 +47,11 @@ impl Oracle for DpOracle<'_> {
         self.sol.values[usize::from(node)][*x as usize]
     }
 
-    fn actions(&self) -> u8 {
-        ACTIONS.len() as u8
+    fn actions(&self) -> u16 {
+        ACTIONS.len() as u16
     }
 
-    fn successor(&self, x: &State, action: u8) -> Option<State> {
+    fn successor(&self, x: &State, action: u16) -> Option<State> {
         ACTIONS
             .get(usize::from(action))
             .map(|&a| self.problem.world.step(*x, a))
@@ -60,19 +60,19 @@ impl Oracle for DpOracle<'_> {
     /// Greedy on the node's Value; ties go to the successor whose value was
     /// settled earliest by the least fixed point (progress), then to the
     /// first action.
-    fn policy(&self, node: u16, x: &State) -> u8 {
+    fn policy(&self, node: u16, x: &State) -> u16 {
         let values = &self.sol.values[usize::from(node)];
         let stamps = &self.sol.stamps[usize::from(node)];
         let key = |s: State| {
             let stamp = stamps.get(s as usize).copied().unwrap_or(0);
             (values[s as usize], std::cmp::Reverse(stamp))
         };
-        let mut best = 0u8;
+        let mut best = 0u16;
         let mut best_key = key(self.problem.world.step(*x, ACTIONS[0]));
         for (i, &a) in ACTIONS.iter().enumerate().skip(1) {
             let k = key(self.problem.world.step(*x, a));
             if k.0 > best_key.0 || (k.0 == best_key.0 && k.1 > best_key.1) {
-                best = i as u8;
+                best = i as u16;
                 best_key = k;
             }
         }
@@ -88,7 +88,7 @@ pub struct Rollout {
     /// The node acted in at each state (`None` once done).
     pub nodes: Vec<Option<u16>>,
     /// The action taken at each state.
-    pub actions: Vec<u8>,
+    pub actions: Vec<u16>,
     /// Where the trajectory's loop starts: the state and mode after the last
     /// step equal those at this index. `None` if `max_steps` ran out first.
     pub loop_start: Option<usize>,
