@@ -64,7 +64,7 @@ pub enum Fault {
     BadGraph,
     /// An expression nested deeper than [`MAX_EXPR_DEPTH`].
     TooDeep,
-    /// An `X` needs the dynamics and the oracle has none.
+    /// The oracle's model gave no successor for an action it offers.
     NoModel,
     /// More switches in one step than the graph has nodes.
     SwitchLimit,
@@ -205,7 +205,10 @@ pub fn eval<O: Oracle>(
     }
 }
 
-/// The action maximising `e` at the successor, and that maximum.
+/// The action maximising `e` at the successor, and that maximum. Without a
+/// model of the dynamics (networks on board) the next Value is read at the
+/// current state and the action is the policy of the node `e` leads to —
+/// the learned policy of that node is what maximises its Value.
 fn best_action<O: Oracle>(
     g: &Graph,
     o: &O,
@@ -214,6 +217,15 @@ fn best_action<O: Oracle>(
     depth: u8,
     budget: &mut u32,
 ) -> Result<(u16, O::Value), Fault> {
+    if o.successor(x, 0).is_none() {
+        let v = eval(g, o, e, x, depth, budget)?;
+        let action = match resolve(g, o, e, x, depth, budget)? {
+            Target::Node(c) => o.policy(c, x),
+            Target::Next { action, .. } => action,
+            Target::Done => 0,
+        };
+        return Ok((action, v));
+    }
     let mut best: Option<(u16, O::Value)> = None;
     for a in 0..o.actions() {
         let next = o.successor(x, a).ok_or(Fault::NoModel)?;

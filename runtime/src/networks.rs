@@ -229,7 +229,8 @@ impl Oracle for NetOracle<'_, '_> {
             .unwrap_or(0)
     }
 
-    /// No model of the dynamics on board: `X` is refused.
+    /// No model of the dynamics on board (the executive then reads `X` at
+    /// the current state and acts with the target node's policy).
     fn successor(&self, _: &(), _: u16) -> Option<()> {
         None
     }
