@@ -118,24 +118,35 @@ impl QLayer<'_> {
         let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
             return Err(MlpError::Shape(0));
         };
-        for (o, y) in out.iter_mut().enumerate() {
-            let row = o
-                .checked_mul(n_in)
-                .and_then(|s| self.weights.get(s..s.checked_add(n_in)?));
-            let Some(row) = row else {
-                return Err(MlpError::Shape(0));
-            };
-            let acc = dot(row, x).wrapping_add(i32_at(self.bias, o).unwrap_or(0));
-            let m = i32_at(self.multiplier, o).unwrap_or(0);
-            let shift = self.shift.get(o).map_or(0, |&s| s as i8);
-            let q = requantize(acc, m, shift).saturating_add(i32::from(self.out_zero));
+        if self.weights.len() != n_in.saturating_mul(n_out) || n_in == 0 {
+            return Err(MlpError::Shape(0));
+        }
+        let zero = i32::from(self.out_zero);
+        let rows = self.weights.chunks_exact(n_in);
+        let params = self
+            .bias
+            .chunks_exact(4)
+            .zip(self.multiplier.chunks_exact(4))
+            .zip(self.shift);
+        for ((y, row), ((b, m), &shift)) in out.iter_mut().zip(rows).zip(params) {
+            let acc = dot(row, x).wrapping_add(le_i32(b));
+            let q = requantize(acc, le_i32(m), shift as i8).saturating_add(zero);
             *y = match self.activation {
                 Activation::Linear => q.clamp(-128, 127) as i8,
-                Activation::Relu => q.clamp(i32::from(self.out_zero), 127) as i8,
+                Activation::Relu => q.clamp(zero, 127) as i8,
                 Activation::Tanh => self.interpolate(q),
             };
         }
         Ok(())
+    }
+}
+
+/// A 4-byte little-endian int32 (`chunks_exact(4)` guarantees the length).
+#[inline(always)]
+fn le_i32(b: &[u8]) -> i32 {
+    match b {
+        [a, b, c, d] => i32::from_le_bytes([*a, *b, *c, *d]),
+        _ => 0,
     }
 }
 
