@@ -22,3 +22,17 @@ pub fn results_path(name: &str) -> PathBuf {
         .join("results")
         .join(format!("{name}.json"))
 }
+
+/// Writes a benchmark's JSON to `bench/results/<name>.json` and says so.
+pub fn write_results(name: &str, doc: &serde_json::Value) {
+    let path = results_path(name);
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).expect("create bench/results");
+    }
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(doc).expect("json") + "\n",
+    )
+    .expect("write results");
+    eprintln!("wrote {}", path.display());
+}

@@ -4,42 +4,13 @@
 
 mod common;
 
-use dvgc::spec::{parse_formula, print_formula, FKind, Formula};
+use common::formulas::any_formula;
+
+use dvgc::spec::{parse_formula, print_formula, FKind};
 use dvgc::Source;
 use proptest::prelude::*;
 
 const APS: [&str; 5] = ["a", "b", "goal_1", "Fa", "x2"];
-
-fn formula() -> impl Strategy<Value = Formula> {
-    let leaf = prop_oneof![
-        8 => prop::sample::select(APS.to_vec()).prop_map(Formula::ap),
-        1 => Just(Formula::new(FKind::True)),
-        1 => Just(Formula::new(FKind::False)),
-    ];
-    leaf.prop_recursive(7, 60, 2, |inner| {
-        let b = |f: fn(Box<Formula>, Box<Formula>) -> FKind| {
-            (inner.clone(), inner.clone())
-                .prop_map(move |(x, y)| Formula::new(f(Box::new(x), Box::new(y))))
-        };
-        let u = |f: fn(Box<Formula>) -> FKind| {
-            inner
-                .clone()
-                .prop_map(move |x| Formula::new(f(Box::new(x))))
-        };
-        prop_oneof![
-            u(FKind::Not),
-            b(FKind::And),
-            b(FKind::Or),
-            b(FKind::Implies),
-            b(FKind::Iff),
-            u(FKind::Next),
-            u(FKind::Eventually),
-            u(FKind::Always),
-            b(FKind::Until),
-            b(FKind::Release),
-        ]
-    })
-}
 
 fn shipped_specs() -> Vec<String> {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs");
@@ -72,7 +43,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
 
     #[test]
-    fn print_then_parse_is_identity(f in formula()) {
+    fn print_then_parse_is_identity(f in any_formula(&APS, 7, 60)) {
         let text = print_formula(&f);
         let back = parse_formula(&text, &APS).map_err(|e| TestCaseError::fail(e.render()))?;
         prop_assert_eq!(&back, &f, "printed as {}", text);

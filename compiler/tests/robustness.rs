@@ -8,40 +8,10 @@
 
 mod common;
 
+use common::formulas::any_formula;
 use common::lasso::{lasso, rho, Lasso, APS};
-use dvgc::spec::{FKind, Formula};
+use dvgc::spec::Formula;
 use proptest::prelude::*;
-
-fn formula() -> impl Strategy<Value = Formula> {
-    let leaf = prop_oneof![
-        6 => prop::sample::select(APS.to_vec()).prop_map(Formula::ap),
-        1 => Just(Formula::new(FKind::True)),
-        1 => Just(Formula::new(FKind::False)),
-    ];
-    leaf.prop_recursive(6, 40, 2, |inner| {
-        let b = |f: fn(Box<Formula>, Box<Formula>) -> FKind| {
-            (inner.clone(), inner.clone())
-                .prop_map(move |(x, y)| Formula::new(f(Box::new(x), Box::new(y))))
-        };
-        let u = |f: fn(Box<Formula>) -> FKind| {
-            inner
-                .clone()
-                .prop_map(move |x| Formula::new(f(Box::new(x))))
-        };
-        prop_oneof![
-            2 => u(FKind::Not),
-            2 => b(FKind::And),
-            2 => b(FKind::Or),
-            1 => b(FKind::Implies),
-            1 => b(FKind::Iff),
-            1 => u(FKind::Next),
-            2 => u(FKind::Eventually),
-            2 => u(FKind::Always),
-            2 => b(FKind::Until),
-            1 => b(FKind::Release),
-        ]
-    })
-}
 
 fn check(f: &Formula, traces: &[Lasso]) -> Result<(), TestCaseError> {
     let (arena, id) = dvgc::logic::normalize(f, &APS);
@@ -64,7 +34,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 4000, ..ProptestConfig::default() })]
 
     #[test]
-    fn normal_form_preserves_robustness(f in formula(), traces in prop::collection::vec(lasso(), 12)) {
+    fn normal_form_preserves_robustness(f in any_formula(&APS, 6, 40), traces in prop::collection::vec(lasso(), 12)) {
         check(&f, &traces)?;
     }
 }

@@ -112,12 +112,5 @@ fn main() {
         "wall_time_speedup_vs_reference": { "two_goals": wall(0, 2) / wall(0, 0), "breadth_4": wall(1, 2) / wall(1, 0) },
         "wall_time_speedup_all_cores_vs_one": { "two_goals": wall(0, 1) / wall(0, 0), "breadth_4": wall(1, 1) / wall(1, 0) },
     });
-    let path = dvg_bench::results_path("dp_throughput");
-    std::fs::create_dir_all(path.parent().expect("results dir")).expect("create bench/results");
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&out).expect("json") + "\n",
-    )
-    .expect("write results");
-    eprintln!("wrote {}", path.display());
+    dvg_bench::write_results("dp_throughput", &out);
 }

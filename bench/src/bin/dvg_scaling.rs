@@ -84,14 +84,7 @@ fn main() {
             "rows": reference,
         },
     });
-    let path = dvg_bench::results_path("dvg_scaling");
-    std::fs::create_dir_all(path.parent().expect("results dir")).expect("create bench/results");
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&out).expect("json") + "\n",
-    )
-    .expect("write results");
-    eprintln!("wrote {}", path.display());
+    dvg_bench::write_results("dvg_scaling", &out);
     for g in out["goals"].as_array().into_iter().flatten() {
         eprintln!(
             "goal {}: {:.3} ms (goal {:.3} ms) {}",

@@ -205,12 +205,5 @@ fn main() {
         "blob_budget_bytes": 1.1 * params as f64 + 4096.0,
         "ram": { "runtime_struct_bytes": runtime_bytes, "network_call_stack_buffers_bytes": call_stack, "total_estimate_bytes": runtime_bytes + call_stack },
     });
-    let path = dvg_bench::results_path("runtime_step");
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&out).expect("json") + "\n",
-    )
-    .expect("write results");
-    eprintln!("blob {} bytes for {params} parameters (budget {:.0}); Runtime {runtime_bytes} B + {call_stack} B of stack buffers per network call", blob.len(), 1.1 * params as f64 + 4096.0);
-    eprintln!("wrote {}", path.display());
+    dvg_bench::write_results("runtime_step", &out);
 }

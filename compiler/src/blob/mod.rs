@@ -116,13 +116,7 @@ pub fn grid_blob(
         agents: 1,
         actions_per_agent: ACTIONS.len() as u8,
         safe_action: 0,
-        dvg: DvgSection {
-            root: flat.root,
-            props: flat.props.len() as u16,
-            nodes: &graph_bytes.nodes,
-            ops: &graph_bytes.ops,
-            args: &graph_bytes.args,
-        },
+        dvg: dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Grid(GridTables {
             rows: map.rows as u16,
             cols: map.cols as u16,
@@ -135,9 +129,27 @@ pub fn grid_blob(
             policy: &policy,
         }),
     };
-    let body =
-        postcard::to_allocvec(&payload).map_err(|e| BlobWriteError::Encode(e.to_string()))?;
+    encode(&payload)
+}
+
+/// Header + postcard payload.
+pub(crate) fn encode(payload: &Payload) -> Result<Vec<u8>, BlobWriteError> {
+    let body = postcard::to_allocvec(payload).map_err(|e| BlobWriteError::Encode(e.to_string()))?;
     let mut out = vec![0u8; HEADER_BYTES + body.len()];
     frame(&body, &mut out).ok_or_else(|| BlobWriteError::Encode("payload over 4 GiB".into()))?;
     Ok(out)
+}
+
+/// The DVG section of a payload, borrowing the lowered tables.
+pub(crate) fn dvg_section<'a>(
+    flat: &crate::dvg::lower::FlatDvg,
+    bytes: &'a crate::dvg::lower::GraphBytes,
+) -> DvgSection<'a> {
+    DvgSection {
+        root: flat.root,
+        props: flat.props.len() as u16,
+        nodes: &bytes.nodes,
+        ops: &bytes.ops,
+        args: &bytes.args,
+    }
 }

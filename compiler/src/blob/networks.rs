@@ -3,9 +3,7 @@
 //! Value). Until training exists, `--init random --seed S` makes the
 //! networks from a seed so the whole pipeline can be exercised.
 
-use dvg_runtime::blob::{
-    frame, DvgSection, NetBytes, NetTables, OracleSection, Payload, HEADER_BYTES,
-};
+use dvg_runtime::blob::{NetBytes, NetTables, OracleSection, Payload};
 use dvg_runtime::mlp::Activation;
 
 use super::props::{formula_program, StateLayout};
@@ -145,13 +143,7 @@ pub fn network_blob(
         agents,
         actions_per_agent: ACTIONS_PER_AGENT,
         safe_action: 4,
-        dvg: DvgSection {
-            root: flat.root,
-            props: flat.props.len() as u16,
-            nodes: &graph_bytes.nodes,
-            ops: &graph_bytes.ops,
-            args: &graph_bytes.args,
-        },
+        dvg: super::dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Networks(NetTables {
             programs: &programs,
             program_ends: &ends,
@@ -159,9 +151,5 @@ pub fn network_blob(
             critic: net(&policy.critic_q, &critic_bytes),
         }),
     };
-    let body =
-        postcard::to_allocvec(&payload).map_err(|e| BlobWriteError::Encode(e.to_string()))?;
-    let mut out = vec![0u8; HEADER_BYTES + body.len()];
-    frame(&body, &mut out).ok_or_else(|| BlobWriteError::Encode("payload over 4 GiB".into()))?;
-    Ok(out)
+    super::encode(&payload)
 }

@@ -104,29 +104,19 @@ pub fn eval(e: &Expr, signals: &dyn Signals) -> Val {
 fn call_builtin(name: &str, mut args: Vec<Val>) -> Val {
     let nan = Val::Scalar(f64::NAN);
     match (name, args.len()) {
-        ("min" | "max", 1) => {
-            let xs = elements(args.remove(0));
-            let init = if name == "min" {
-                f64::INFINITY
+        ("min" | "max", n) => {
+            // One argument: reduce a vector; several: reduce the scalars.
+            let xs: Vec<f64> = if n == 1 {
+                elements(args.remove(0))
             } else {
-                f64::NEG_INFINITY
+                args.into_iter().map(scalar).collect()
             };
-            Val::Scalar(
-                xs.into_iter()
-                    .fold(init, |a, b| if name == "min" { a.min(b) } else { a.max(b) }),
-            )
-        }
-        ("min" | "max", _) => {
-            let xs: Vec<f64> = args.into_iter().map(scalar).collect();
-            let init = if name == "min" {
-                f64::INFINITY
+            let reduced = if name == "min" {
+                xs.into_iter().fold(f64::INFINITY, f64::min)
             } else {
-                f64::NEG_INFINITY
+                xs.into_iter().fold(f64::NEG_INFINITY, f64::max)
             };
-            Val::Scalar(
-                xs.into_iter()
-                    .fold(init, |a, b| if name == "min" { a.min(b) } else { a.max(b) }),
-            )
+            Val::Scalar(reduced)
         }
         ("abs", 1) => map(args.remove(0), f64::abs),
         ("sqrt", 1) => map(args.remove(0), f64::sqrt),

@@ -51,3 +51,36 @@ pub fn decomposable() -> impl Strategy<Value = Formula> {
         ]
     })
 }
+
+/// Any formula over `aps` mixing `! & | -> <-> X F G U R`, as deep as
+/// `depth` with about `size` nodes.
+pub fn any_formula(aps: &[&'static str], depth: u32, size: u32) -> impl Strategy<Value = Formula> {
+    let leaf = prop_oneof![
+        6 => prop::sample::select(aps.to_vec()).prop_map(Formula::ap),
+        1 => Just(Formula::new(FKind::True)),
+        1 => Just(Formula::new(FKind::False)),
+    ];
+    leaf.prop_recursive(depth, size, 2, |inner| {
+        let b = |f: fn(Box<Formula>, Box<Formula>) -> FKind| {
+            (inner.clone(), inner.clone())
+                .prop_map(move |(x, y)| Formula::new(f(Box::new(x), Box::new(y))))
+        };
+        let u = |f: fn(Box<Formula>) -> FKind| {
+            inner
+                .clone()
+                .prop_map(move |x| Formula::new(f(Box::new(x))))
+        };
+        prop_oneof![
+            2 => u(FKind::Not),
+            2 => b(FKind::And),
+            2 => b(FKind::Or),
+            1 => b(FKind::Implies),
+            1 => b(FKind::Iff),
+            1 => u(FKind::Next),
+            2 => u(FKind::Eventually),
+            2 => u(FKind::Always),
+            2 => b(FKind::Until),
+            1 => b(FKind::Release),
+        ]
+    })
+}
