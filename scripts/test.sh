@@ -12,6 +12,10 @@ need_component() {
 }
 need_component fmt rustfmt
 need_component clippy clippy
+if ! command -v qemu-system-arm >/dev/null 2>&1; then
+  echo "== installing qemu-system-arm (firmware-in-the-loop tests)"
+  apt-get install -y -qq qemu-system-arm >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq qemu-system-arm; }
+fi
 if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
   echo "== installing the thumbv7em-none-eabihf target"
   rustup target add thumbv7em-none-eabihf
@@ -19,9 +23,11 @@ fi
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
+(cd firmware/qemu && cargo fmt -- --check)
 
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
+(cd firmware/qemu && cargo clippy --release -- -D warnings)
 
 echo "== dvg-runtime for the Crazyflie's Cortex-M4F (thumbv7em-none-eabihf, release)"
 cargo build -p dvg-runtime --target thumbv7em-none-eabihf --release
@@ -34,7 +40,7 @@ if [ -x "$size_tool" ]; then
   "$size_tool" -t target/thumbv7em-none-eabihf/release/libdvg_runtime.rlib | tail -n 1
 fi
 
-echo "== cargo test"
+echo "== cargo test (includes the firmware-in-the-loop tests under QEMU)"
 cargo test --workspace
 
 echo "== README main command"

@@ -1,0 +1,111 @@
+//! Firmware in the loop under QEMU: reads state frames (`f32` little-endian,
+//! `state_dim` per frame) from the host file `states.bin`, runs the
+//! embedded blob's `Runtime::step` on each, and writes one action frame per
+//! state to `actions.bin`: `agents` action bytes, the node (`u16`, 0xFFFF
+//! when done or faulted) and a fault byte (0 ok, 1 fault). Host files are
+//! reached through semihosting; the program ends with a semihosting exit.
+#![no_std]
+#![no_main]
+
+use core::panic::PanicInfo;
+
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, syscall};
+use dvg_runtime::Runtime;
+
+static BLOB: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/policy.dvgb"));
+
+const SYS_OPEN: usize = 0x01;
+const SYS_CLOSE: usize = 0x02;
+const SYS_WRITE: usize = 0x05;
+const SYS_READ: usize = 0x06;
+/// Semihosting open modes: "rb" and "wb".
+const MODE_RB: usize = 1;
+const MODE_WB: usize = 5;
+
+fn open(name: &[u8], mode: usize) -> Option<usize> {
+    // The name must be NUL-terminated; its length excludes the NUL.
+    let fd = unsafe { syscall!(OPEN, name.as_ptr(), mode, name.len() - 1) };
+    (fd != usize::MAX).then_some(fd)
+}
+
+/// Reads exactly `buf.len()` bytes; false at end of file.
+fn read_exact(fd: usize, buf: &mut [u8]) -> bool {
+    // SYS_READ returns the number of bytes *not* read.
+    let left = unsafe { syscall!(READ, fd, buf.as_mut_ptr(), buf.len()) };
+    left == 0
+}
+
+fn write_all(fd: usize, buf: &[u8]) {
+    unsafe {
+        syscall!(WRITE, fd, buf.as_ptr(), buf.len());
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let _ = (SYS_OPEN, SYS_CLOSE, SYS_WRITE, SYS_READ);
+    let code = run();
+    debug::exit(if code {
+        debug::EXIT_SUCCESS
+    } else {
+        debug::EXIT_FAILURE
+    });
+    loop {
+        cortex_m::asm::nop();
+    }
+}
+
+fn run() -> bool {
+    let Ok(mut rt) = Runtime::new(BLOB) else {
+        return false;
+    };
+    let dim = usize::from(rt.blob().payload.state_dim);
+    let agents = usize::from(rt.blob().payload.agents);
+    if dim > 256 {
+        return false;
+    }
+    let (Some(input), Some(output)) = (
+        open(b"states.bin\0", MODE_RB),
+        open(b"actions.bin\0", MODE_WB),
+    ) else {
+        return false;
+    };
+    let mut raw = [0u8; 4 * 256];
+    let mut state = [0f32; 256];
+    loop {
+        let Some(frame) = raw.get_mut(..4 * dim) else {
+            return false;
+        };
+        if !read_exact(input, frame) {
+            break;
+        }
+        for (x, b) in state.iter_mut().zip(frame.chunks_exact(4)) {
+            *x = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        }
+        let mut out = [0u8; 8];
+        let (step, fault) = match rt.step(&state[..dim]) {
+            Ok(s) => (s, 0u8),
+            Err(f) => (f.safe, 1u8),
+        };
+        out[..agents].copy_from_slice(&step.actions[..agents]);
+        let node = step.node.unwrap_or(u16::MAX).to_le_bytes();
+        out[agents] = node[0];
+        out[agents + 1] = node[1];
+        out[agents + 2] = fault;
+        write_all(output, &out[..agents + 3]);
+    }
+    unsafe {
+        syscall!(CLOSE, input);
+        syscall!(CLOSE, output);
+    }
+    true
+}
+
+#[panic_handler]
+fn panic(_: &PanicInfo) -> ! {
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::nop();
+    }
+}
