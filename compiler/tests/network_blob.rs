@@ -40,15 +40,7 @@ fn runtime_networks_equal_the_int8_reference() {
     let mut rng = SplitMix64(3);
     for _ in 0..300 {
         let state: Vec<f32> = (0..dim).map(|_| rng.symmetric() * 5.0).collect();
-        let oracle = NetOracle {
-            tables: t,
-            actor,
-            critic,
-            state: &state,
-            nodes,
-            agents: 2,
-            actions_per_agent: 9,
-        };
+        let oracle = NetOracle::new(t, actor, critic, &state, nodes, 2, 9);
         for node in 0..nodes as u16 {
             let mut input = state.clone();
             input.extend((0..nodes).map(|k| f32::from(u8::from(k == usize::from(node)))));
@@ -119,15 +111,7 @@ fn three_agents_decode_into_per_agent_actions() {
         let step = rt.step(&state).unwrap();
         assert_eq!(step.agents, 3);
         let node = step.node.unwrap();
-        let oracle = NetOracle {
-            tables: t,
-            actor,
-            critic,
-            state: &state,
-            nodes,
-            agents: 3,
-            actions_per_agent: 9,
-        };
+        let oracle = NetOracle::new(t, actor, critic, &state, nodes, 3, 9);
         let joint = oracle.policy(node, &());
         let a = step.agent_actions();
         assert_eq!(

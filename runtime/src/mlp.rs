@@ -218,25 +218,41 @@ fn dot(w: &[u8], x: &[i8]) -> i32 {
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 fn dot(w: &[u8], x: &[i8]) -> i32 {
     let mut acc: i32 = 0;
-    let mut wc = w.chunks_exact(4);
-    let mut xc = x.chunks_exact(4);
+    let mut wc = w.chunks_exact(8);
+    let mut xc = x.chunks_exact(8);
     for (wq, xq) in (&mut wc).zip(&mut xc) {
-        let (Ok(wb), Ok(xb)) = (<[u8; 4]>::try_from(wq), <[i8; 4]>::try_from(xq)) else {
+        let (Some(w0), Some(w1), Some(x0), Some(x1)) = (
+            wq.first_chunk::<4>(),
+            wq.last_chunk::<4>(),
+            xq.first_chunk::<4>(),
+            xq.last_chunk::<4>(),
+        ) else {
             break;
         };
-        let wv = u32::from_le_bytes(wb);
-        let xv = u32::from_le_bytes(xb.map(|v| v as u8));
+        let (w0, w1) = (u32::from_le_bytes(*w0), u32::from_le_bytes(*w1));
+        let (x0, x1) = (
+            u32::from_le_bytes(x0.map(|v| v as u8)),
+            u32::from_le_bytes(x1.map(|v| v as u8)),
+        );
         // SAFETY: pure register arithmetic, no memory access.
         unsafe {
             core::arch::asm!(
-                "sxtb16 {we}, {w}",
-                "sxtb16 {xe}, {x}",
+                "sxtb16 {we}, {w0}",
+                "sxtb16 {xe}, {x0}",
                 "smlad {acc}, {we}, {xe}, {acc}",
-                "sxtb16 {we}, {w}, ror #8",
-                "sxtb16 {xe}, {x}, ror #8",
+                "sxtb16 {we}, {w0}, ror #8",
+                "sxtb16 {xe}, {x0}, ror #8",
                 "smlad {acc}, {we}, {xe}, {acc}",
-                w = in(reg) wv,
-                x = in(reg) xv,
+                "sxtb16 {we}, {w1}",
+                "sxtb16 {xe}, {x1}",
+                "smlad {acc}, {we}, {xe}, {acc}",
+                "sxtb16 {we}, {w1}, ror #8",
+                "sxtb16 {xe}, {x1}, ror #8",
+                "smlad {acc}, {we}, {xe}, {acc}",
+                w0 = in(reg) w0,
+                w1 = in(reg) w1,
+                x0 = in(reg) x0,
+                x1 = in(reg) x1,
                 we = out(reg) _,
                 xe = out(reg) _,
                 acc = inout(reg) acc,

@@ -178,7 +178,13 @@ pub(crate) fn validate(p: &Payload, t: &NetTables, g: &Graph) -> Result<(), Blob
     Ok(())
 }
 
+/// Nodes whose critic Values are remembered within one step.
+pub const VALUE_MEMO: usize = 64;
+
 /// Values, propositions and policies of a continuous task at one state.
+/// Built per step: within a step the executive asks for the same node
+/// Values several times (trigger test, resolution, the child's own test),
+/// so the critic's answers are remembered.
 pub struct NetOracle<'a, 's> {
     pub tables: NetTables<'a>,
     pub actor: Net<'a>,
@@ -187,6 +193,39 @@ pub struct NetOracle<'a, 's> {
     pub nodes: usize,
     pub agents: u8,
     pub actions_per_agent: u8,
+    memo: [core::cell::Cell<Option<f32>>; VALUE_MEMO],
+}
+
+impl<'a, 's> NetOracle<'a, 's> {
+    pub fn new(
+        tables: NetTables<'a>,
+        actor: Net<'a>,
+        critic: Net<'a>,
+        state: &'s [f32],
+        nodes: usize,
+        agents: u8,
+        actions_per_agent: u8,
+    ) -> Self {
+        NetOracle {
+            tables,
+            actor,
+            critic,
+            state,
+            nodes,
+            agents,
+            actions_per_agent,
+            memo: [const { core::cell::Cell::new(None) }; VALUE_MEMO],
+        }
+    }
+
+    fn critic_value(&self, node: u16) -> f32 {
+        let mut out = [0i32; MAX_WIDTH];
+        match self.critic.run(self.state, node, self.nodes, &mut out) {
+            Some(1) => (out.first().copied().unwrap_or(0) as f32 * self.critic.bytes.output_scale)
+                .clamp(-1.0, 1.0),
+            _ => -1.0,
+        }
+    }
 }
 
 impl NetOracle<'_, '_> {
@@ -214,12 +253,15 @@ impl Oracle for NetOracle<'_, '_> {
     }
 
     fn value(&self, node: u16, _: &()) -> f32 {
-        let mut out = [0i32; MAX_WIDTH];
-        match self.critic.run(self.state, node, self.nodes, &mut out) {
-            Some(1) => (out.first().copied().unwrap_or(0) as f32 * self.critic.bytes.output_scale)
-                .clamp(-1.0, 1.0),
-            _ => -1.0,
+        let Some(slot) = self.memo.get(usize::from(node)) else {
+            return self.critic_value(node);
+        };
+        if let Some(v) = slot.get() {
+            return v;
         }
+        let v = self.critic_value(node);
+        slot.set(Some(v));
+        v
     }
 
     fn actions(&self) -> u16 {

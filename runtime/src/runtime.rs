@@ -150,15 +150,15 @@ impl<'a> Runtime<'a> {
                 let Some((actor, critic)) = self.nets else {
                     return Err(self.fault(FaultKind::OutsideTask));
                 };
-                let oracle = NetOracle {
+                let oracle = NetOracle::new(
                     tables,
                     actor,
                     critic,
                     state,
-                    nodes: self.blob.graph.num_nodes(),
-                    agents: p.agents,
-                    actions_per_agent: p.actions_per_agent,
-                };
+                    self.blob.graph.num_nodes(),
+                    p.agents,
+                    p.actions_per_agent,
+                );
                 let graph = self.blob.graph;
                 match self.exec.step(&graph, &oracle, &()) {
                     Ok(d) => {

@@ -26,12 +26,15 @@ ap t2 = target2
 spec G !obstacles & F t0 & F t1 & F t2
 ";
 
+/// The float reference, remembering node Values within a step as the
+/// runtime's network oracle does.
 struct FloatOracle<'a> {
     actor: &'a FloatMlp,
     critic: &'a FloatMlp,
     props: Vec<Vec<u8>>,
     state: &'a [f32],
     nodes: usize,
+    memo: std::cell::RefCell<Vec<Option<f32>>>,
 }
 
 impl FloatOracle<'_> {
@@ -52,7 +55,12 @@ impl Oracle for FloatOracle<'_> {
         dvg_runtime::vm::run(&self.props[usize::from(prop)], self.state)
     }
     fn value(&self, node: u16, _: &()) -> f32 {
-        self.critic.forward(&self.input(node))[0].clamp(-1.0, 1.0)
+        if let Some(v) = self.memo.borrow()[usize::from(node)] {
+            return v;
+        }
+        let v = self.critic.forward(&self.input(node))[0].clamp(-1.0, 1.0);
+        self.memo.borrow_mut()[usize::from(node)] = Some(v);
+        v
     }
     fn actions(&self) -> u16 {
         81
@@ -122,6 +130,7 @@ fn run_steps(mode: &str, steps: usize) -> u64 {
                     props: props.clone(),
                     state: x,
                     nodes: dvg.nodes.len(),
+                    memo: std::cell::RefCell::new(vec![None; dvg.nodes.len()]),
                 };
                 let mut exec = Executive::new(&graph);
                 if let Ok(d) = exec.step(&graph, &oracle, &()) {

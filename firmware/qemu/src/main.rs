@@ -56,10 +56,67 @@ fn main() -> ! {
     }
 }
 
+/// SysTick as a free-running 24-bit down-counter at the core clock.
+#[cfg(feature = "bench")]
+struct Ticks(cortex_m::peripheral::SYST);
+
+#[cfg(feature = "bench")]
+impl Ticks {
+    fn start() -> Option<Self> {
+        let mut p = cortex_m::Peripherals::take()?;
+        p.SYST
+            .set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
+        p.SYST.set_reload(0x00FF_FFFF);
+        p.SYST.clear_current();
+        p.SYST.enable_counter();
+        Some(Ticks(p.SYST))
+    }
+
+    fn now(&self) -> u32 {
+        cortex_m::peripheral::SYST::get_current()
+    }
+
+    /// Ticks from `from` to now (the counter counts down and wraps at 2^24).
+    fn since(&self, from: u32) -> u32 {
+        from.wrapping_sub(self.now()) & 0x00FF_FFFF
+    }
+}
+
+/// A loop of exactly `4 * n` instructions (nop, nop, subs, bne per round).
+#[cfg(feature = "bench")]
+fn calibration_loop(n: u32) {
+    unsafe {
+        core::arch::asm!(
+            "2:",
+            "nop",
+            "nop",
+            "subs {n}, {n}, #1",
+            "bne 2b",
+            n = inout(reg) n => _,
+            options(nomem, nostack),
+        );
+    }
+}
+
 fn run() -> bool {
     let Ok(mut rt) = Runtime::new(BLOB) else {
         return false;
     };
+    #[cfg(feature = "bench")]
+    let Some(ticks) = Ticks::start() else {
+        return false;
+    };
+    #[cfg(feature = "bench")]
+    let Some(tick_file) = open(b"ticks.bin\0", MODE_WB) else {
+        return false;
+    };
+    #[cfg(feature = "bench")]
+    {
+        // Ticks of 400 000 instructions, for converting ticks to instructions.
+        let t0 = ticks.now();
+        calibration_loop(100_000);
+        write_all(tick_file, &ticks.since(t0).to_le_bytes());
+    }
     let dim = usize::from(rt.blob().payload.state_dim);
     let agents = usize::from(rt.blob().payload.agents);
     if dim > 256 {
@@ -84,7 +141,12 @@ fn run() -> bool {
             *x = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         }
         let mut out = [0u8; 8];
-        let (step, fault) = match rt.step(&state[..dim]) {
+        #[cfg(feature = "bench")]
+        let t0 = ticks.now();
+        let result = rt.step(&state[..dim]);
+        #[cfg(feature = "bench")]
+        write_all(tick_file, &ticks.since(t0).to_le_bytes());
+        let (step, fault) = match result {
             Ok(s) => (s, 0u8),
             Err(f) => (f.safe, 1u8),
         };
