@@ -24,10 +24,12 @@ fi
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 (cd firmware/qemu && cargo fmt -- --check)
+(cd firmware/crazyflie-app && cargo fmt -- --check)
 
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
 (cd firmware/qemu && cargo clippy --release -- -D warnings)
+(cd firmware/crazyflie-app && cargo clippy --release --target thumbv7em-none-eabihf -- -D warnings && cargo clippy --tests -- -D warnings)
 
 echo "== dvg-runtime for the Crazyflie's Cortex-M4F (thumbv7em-none-eabihf, release)"
 cargo build -p dvg-runtime --target thumbv7em-none-eabihf --release
@@ -42,6 +44,12 @@ fi
 
 echo "== cargo test (includes the firmware-in-the-loop tests under QEMU)"
 cargo test --workspace
+
+echo "== Crazyflie app: host tests, thumbv7em build, flash and RAM of its object"
+(cd firmware/crazyflie-app && cargo test && cargo build --release --target thumbv7em-none-eabihf)
+if [ -x "$size_tool" ]; then
+  "$size_tool" firmware/crazyflie-app/target/thumbv7em-none-eabihf/release/libdvgapp.a | grep -E "text|dvgapp-" | sed 's/ (ex .*//'
+fi
 
 echo "== README main command"
 cargo run --quiet -p dvgc -- compile specs/two_goals.tl

@@ -99,6 +99,13 @@ impl Executive {
         self.mode
     }
 
+    /// Starts in a given node (the caller checks it exists).
+    pub fn at(node: u16) -> Self {
+        Executive {
+            mode: Mode::Node(node),
+        }
+    }
+
     /// Decides the action at state `x` and updates the mode.
     pub fn step<O: Oracle>(&mut self, g: &Graph, o: &O, x: &O::State) -> Result<Decision, Fault> {
         if o.actions() == 0 {

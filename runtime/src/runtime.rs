@@ -88,6 +88,24 @@ impl<'a> Runtime<'a> {
         self.exec = Executive::new(&self.blob.graph);
     }
 
+    /// The node the executive is in (`None` once done).
+    pub fn node(&self) -> Option<u16> {
+        match self.exec.mode() {
+            executive::Mode::Node(n) | executive::Mode::Pending { node: n, .. } => Some(n),
+            executive::Mode::Done => None,
+        }
+    }
+
+    /// Moves the executive to `node` (e.g. the node a team agreed on);
+    /// false, and no change, if the blob has no such node.
+    pub fn enter_node(&mut self, node: u16) -> bool {
+        if usize::from(node) >= self.blob.graph.num_nodes() {
+            return false;
+        }
+        self.exec = Executive::at(node);
+        true
+    }
+
     fn safe_step(&self) -> Step {
         let p = &self.blob.payload;
         Step {
