@@ -201,7 +201,10 @@ fn main() {
     // Stack during a step: one network call's input codes, two scratch rows
     // and int32 outputs, plus the step's oracle (with its Value memo).
     let w = dvg_runtime::networks::MAX_WIDTH;
-    let call_stack = w + 2 * w + 4 * w + std::mem::size_of::<dvg_runtime::networks::NetOracle<'static, 'static>>();
+    let call_stack = w
+        + 2 * w
+        + 4 * w
+        + std::mem::size_of::<dvg_runtime::networks::NetOracle<'static, 'static>>();
     let out = json!({
         "benchmark": "runtime_step",
         "what": "one Runtime::step from the root (executive + critic per node visited + actor) of a 30-dim, 2x128, 2x9-action, 8-node policy; float = same executive with f32 networks",
