@@ -39,6 +39,21 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// Build the deployable firmware for a blob: the Crazyflie app (staticlib,
+    /// header, Kbuild glue) and the QEMU image, into DIR.
+    Firmware {
+        /// The `.dvgb` file.
+        blob: PathBuf,
+        /// Where to put the artifacts.
+        #[arg(long)]
+        out: PathBuf,
+        /// Use the portable int8 kernel instead of the Cortex-M4 DSP kernel.
+        #[arg(long)]
+        portable: bool,
+        /// The repository's `firmware/` folder (default: the one dvgc was built from).
+        #[arg(long)]
+        source: Option<PathBuf>,
+    },
     /// Print a blob's header, sections and DVG, and check its CRC.
     Inspect {
         /// The `.dvgb` file.
@@ -167,6 +182,12 @@ fn run(cli: Cli) -> miette::Result<()> {
             seed,
         } => compile(&file, output, gamma, init.is_some().then_some(seed)),
         Command::Inspect { blob } => inspect(&blob),
+        Command::Firmware {
+            blob,
+            out,
+            portable,
+            source,
+        } => firmware(&blob, &out, !portable, source),
         Command::Check { file } => {
             let source = read_source(&file)?;
             let spec = dvgc::parse_spec(&source).map_err(Report::new)?;
@@ -413,4 +434,98 @@ fn inspect(path: &Path) -> miette::Result<()> {
     dvg_runtime::blob::Blob::parse(&bytes)
         .map(|_| ())
         .map_err(|e| miette::miette!("`{}` is not a valid blob: {e:?}", path.display()))
+}
+
+/// Kbuild of the deployable app folder: links the prebuilt staticlib's own
+/// object (the blob is inside it) and compiles the C glue.
+const PREBUILT_KBUILD: &str = "# dvg app, prebuilt by `dvgc firmware` (blob embedded).
+obj-y += app.o
+obj-y += glue/app_main.o
+EXTRA_CFLAGS += -I$(src)/include
+
+$(obj)/app.o: $(src)/libdvgapp.a
+\trm -rf $(obj)/rust-objs && mkdir -p $(obj)/rust-objs
+\tcd $(obj)/rust-objs && $(AR) x $(src)/libdvgapp.a
+\tcp $(obj)/rust-objs/dvgapp-*.o $@
+";
+
+fn firmware(blob: &Path, out: &Path, dsp: bool, source: Option<PathBuf>) -> miette::Result<()> {
+    let bytes = std::fs::read(blob)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read blob `{}`", blob.display()))?;
+    dvg_runtime::blob::Blob::parse(&bytes)
+        .map_err(|e| miette::miette!("`{}` is not a valid blob: {e:?}", blob.display()))?;
+    let blob = std::fs::canonicalize(blob).into_diagnostic()?;
+    let source = source
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware")));
+    if !source.join("crazyflie-app/Cargo.toml").exists() || !source.join("qemu/Cargo.toml").exists()
+    {
+        return Err(miette::miette!(
+            help = "pass --source PATH/TO/dvg/firmware",
+            "`{}` does not hold the firmware sources (crazyflie-app/ and qemu/)",
+            source.display()
+        ));
+    }
+    std::fs::create_dir_all(out)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot create `{}`", out.display()))?;
+    let build = |dir: &str| -> miette::Result<()> {
+        let mut cmd = std::process::Command::new("cargo");
+        cmd.current_dir(source.join(dir))
+            .args(["build", "--release", "--target", "thumbv7em-none-eabihf"])
+            .env("DVG_BLOB", &blob);
+        if dsp {
+            cmd.args(["--features", "dsp"]);
+        }
+        let status = cmd
+            .status()
+            .into_diagnostic()
+            .wrap_err("cannot run cargo")?;
+        if !status.success() {
+            return Err(miette::miette!(
+                help = "is the target installed? `rustup target add thumbv7em-none-eabihf`",
+                "building firmware/{dir} failed"
+            ));
+        }
+        Ok(())
+    };
+    build("qemu")?;
+    build("crazyflie-app")?;
+    let copy = |from: PathBuf, to: PathBuf| -> miette::Result<()> {
+        if let Some(d) = to.parent() {
+            std::fs::create_dir_all(d).into_diagnostic()?;
+        }
+        std::fs::copy(&from, &to)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot copy `{}`", from.display()))
+            .map(|_| ())
+    };
+    let release = "target/thumbv7em-none-eabihf/release";
+    copy(
+        source.join(format!("qemu/{release}/dvg-firmware-qemu")),
+        out.join("dvg-firmware-qemu.elf"),
+    )?;
+    let app = out.join("crazyflie-app");
+    for f in [
+        "Makefile",
+        "app-config",
+        "include/dvg_app.h",
+        "glue/app_main.c",
+    ] {
+        copy(source.join("crazyflie-app").join(f), app.join(f))?;
+    }
+    copy(
+        source.join(format!("crazyflie-app/{release}/libdvgapp.a")),
+        app.join("libdvgapp.a"),
+    )?;
+    // The shipped app links the prebuilt library instead of building the crate.
+    std::fs::write(app.join("Kbuild"), PREBUILT_KBUILD)
+        .into_diagnostic()
+        .wrap_err("cannot write Kbuild")?;
+    println!(
+        "wrote {}: dvg-firmware-qemu.elf (run it as in docs/firmware.md) and crazyflie-app/ (libdvgapp.a, dvg_app.h, Kbuild glue; see docs/deploy.md), {} kernel",
+        out.display(),
+        if dsp { "DSP" } else { "portable" }
+    );
+    Ok(())
 }

@@ -244,3 +244,43 @@ fn compile_writes_a_blob_that_inspect_reads() {
     assert!(ok, "{err}");
     assert!(out.contains("oracle: networks"), "{out}");
 }
+
+#[test]
+fn firmware_builds_the_deployable_artifacts() {
+    let dir = std::env::temp_dir().join(format!("dvgc-fw-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let blob = dir.join("g.dvgb");
+    let (ok, _, err) = dvgc(&[
+        "compile",
+        "specs/two_goals.tl",
+        "-o",
+        blob.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let out = dir.join("fw");
+    let (ok, stdout, err) = dvgc(&[
+        "firmware",
+        blob.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("DSP kernel"), "{stdout}");
+    let elf = std::fs::read(out.join("dvg-firmware-qemu.elf")).unwrap();
+    assert_eq!(&elf[..4], b"\x7fELF");
+    let lib = std::fs::read(out.join("crazyflie-app/libdvgapp.a")).unwrap();
+    assert_eq!(&lib[..8], b"!<arch>\n");
+    let header = std::fs::read_to_string(out.join("crazyflie-app/include/dvg_app.h")).unwrap();
+    assert!(header.contains("dvg_app_on_packet"));
+    assert!(std::fs::read_to_string(out.join("crazyflie-app/Kbuild"))
+        .unwrap()
+        .contains("libdvgapp.a"));
+    let (ok, _, err) = dvgc(&[
+        "firmware",
+        "specs/two_goals.tl",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!ok, "a spec is not a blob");
+    assert!(err.contains("not a valid blob"), "{err}");
+}
