@@ -3,6 +3,16 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// A Herding-sized task: 2 agents and 4 targets on the double integrator
+/// (a 30-number state), 3 goals and a `G` (an 8-node DVG).
+pub const HERDING_SIZED_SPEC: &str = "env double_int { agents = 2, targets = 4 }
+ap obstacles = obstacles
+ap t0 = target0
+ap t1 = target1
+ap t2 = target2
+spec G !obstacles & F t0 & F t1 & F t2
+";
+
 /// Median and minimum wall time in seconds of `reps` runs of `f`.
 pub fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
     let mut times: Vec<f64> = (0..reps.max(1))

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::graph::{Graph, GraphError};
+use crate::le;
 
 pub const MAGIC: [u8; 4] = *b"DVGB";
 pub const VERSION: u16 = 1;
@@ -145,33 +146,6 @@ pub struct Blob<'a> {
     pub graph: Graph<'a>,
 }
 
-pub(crate) fn u32_at(b: &[u8], at: usize) -> Option<u32> {
-    let s = b.get(at..at.checked_add(4)?)?;
-    Some(u32::from_le_bytes([
-        *s.first()?,
-        *s.get(1)?,
-        *s.get(2)?,
-        *s.get(3)?,
-    ]))
-}
-
-pub(crate) fn u16_at(b: &[u8], index: usize) -> Option<u16> {
-    let at = index.checked_mul(2)?;
-    let s = b.get(at..at.checked_add(2)?)?;
-    Some(u16::from_le_bytes([*s.first()?, *s.get(1)?]))
-}
-
-pub(crate) fn f32_at(b: &[u8], index: usize) -> Option<f32> {
-    let at = index.checked_mul(4)?;
-    let s = b.get(at..at.checked_add(4)?)?;
-    Some(f32::from_le_bytes([
-        *s.first()?,
-        *s.get(1)?,
-        *s.get(2)?,
-        *s.get(3)?,
-    ]))
-}
-
 impl<'a> Blob<'a> {
     /// Checks the header and CRC, decodes the payload in place and
     /// validates every table.
@@ -180,14 +154,14 @@ impl<'a> Blob<'a> {
         if header.get(..4) != Some(&MAGIC[..]) {
             return Err(BlobError::BadMagic);
         }
-        let version = u16_at(header, 2).ok_or(BlobError::TooShort)?;
+        let version = le::u16_le(header, 4).ok_or(BlobError::TooShort)?;
         if version != VERSION {
             return Err(BlobError::UnsupportedVersion(version));
         }
         if header.get(6..8) != Some(&[0, 0][..]) {
             return Err(BlobError::ReservedNotZero);
         }
-        let declared = u32_at(header, 8).ok_or(BlobError::TooShort)?;
+        let declared = le::u32_le(header, 8).ok_or(BlobError::TooShort)?;
         let payload = bytes.get(HEADER_BYTES..).ok_or(BlobError::TooShort)?;
         let actual_len = u32::try_from(payload.len()).unwrap_or(u32::MAX);
         if declared != actual_len {
@@ -196,7 +170,7 @@ impl<'a> Blob<'a> {
                 actual: actual_len,
             });
         }
-        let crc = u32_at(header, 12).ok_or(BlobError::TooShort)?;
+        let crc = le::u32_le(header, 12).ok_or(BlobError::TooShort)?;
         let actual_crc = crc32(payload);
         if crc != actual_crc {
             return Err(BlobError::CrcMismatch {
@@ -241,7 +215,7 @@ fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError
         return Err(bad("cells"));
     }
     for i in 0..cells {
-        let s = u16_at(t.cells, i).ok_or(bad("cells"))?;
+        let s = le::u16_item(t.cells, i).ok_or(bad("cells"))?;
         if s != u16::MAX && usize::from(s) >= states {
             return Err(bad("cells"));
         }
@@ -252,7 +226,7 @@ fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError
         return Err(bad("next"));
     }
     for i in 0..transitions {
-        if usize::from(u16_at(t.next, i).ok_or(bad("next"))?) >= states {
+        if usize::from(le::u16_item(t.next, i).ok_or(bad("next"))?) >= states {
             return Err(bad("next"));
         }
     }
@@ -263,7 +237,7 @@ fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError
     let n_levels = t.levels.len() / 4;
     let mut last = f32::NEG_INFINITY;
     for i in 0..n_levels {
-        let v = f32_at(t.levels, i).ok_or(bad("levels"))?;
+        let v = le::f32_item(t.levels, i).ok_or(bad("levels"))?;
         if !v.is_finite() || v < last {
             return Err(bad("levels"));
         }
@@ -278,7 +252,7 @@ fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError
             return Err(bad(name));
         }
         for i in 0..rows.saturating_mul(states) {
-            if usize::from(u16_at(table, i).ok_or(bad(name))?) >= n_levels {
+            if usize::from(le::u16_item(table, i).ok_or(bad(name))?) >= n_levels {
                 return Err(bad(name));
             }
         }

@@ -8,6 +8,8 @@
 //! `Prop`/`Value`/`Next`, `first u16, len u16` for `Min`/`Max`); an
 //! argument a `u16`.
 
+use crate::le;
+
 /// The Bellman equation of a node.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
@@ -78,12 +80,6 @@ pub const NODE_BYTES: usize = 5;
 /// Bytes of one operation record.
 pub const OP_BYTES: usize = 5;
 
-fn u16_at(b: &[u8], at: usize) -> Option<u16> {
-    let end = at.checked_add(2)?;
-    let s = b.get(at..end)?;
-    Some(u16::from_le_bytes([*s.first()?, *s.get(1)?]))
-}
-
 impl Kind {
     fn code(self) -> u8 {
         match self {
@@ -114,8 +110,8 @@ impl NodeRec {
     fn decode(b: &[u8]) -> Option<Self> {
         Some(NodeRec {
             kind: Kind::from_code(*b.first()?)?,
-            reach: u16_at(b, 1)?,
-            avoid: u16_at(b, 3)?,
+            reach: le::u16_le(b, 1)?,
+            avoid: le::u16_le(b, 3)?,
         })
     }
 }
@@ -142,8 +138,8 @@ impl Op {
     }
 
     fn decode(b: &[u8]) -> Option<Self> {
-        let a = u16_at(b, 1)?;
-        let second = u16_at(b, 3)?;
+        let a = le::u16_le(b, 1)?;
+        let second = le::u16_le(b, 3)?;
         Some(match *b.first()? {
             0 => {
                 let c = f32::from_le_bytes([*b.get(1)?, *b.get(2)?, *b.get(3)?, *b.get(4)?]);
@@ -286,6 +282,6 @@ impl<'a> Graph<'a> {
     /// The `k`-th argument of a Min/Max operation.
     pub fn arg(&self, first: u16, k: u16) -> Option<u16> {
         let idx = usize::from(first).checked_add(usize::from(k))?;
-        u16_at(self.args, idx.checked_mul(2)?)
+        le::u16_item(self.args, idx)
     }
 }

@@ -14,6 +14,7 @@
 pub mod blob;
 pub mod executive;
 pub mod graph;
+mod le;
 pub mod mlp;
 pub mod networks;
 mod runtime;

@@ -10,6 +10,8 @@
 //! bit for bit on host and MCU, with no allocation and no panics; no crate
 //! offers that for `no_std` on Cortex-M.
 
+use crate::le;
+
 /// A layer's activation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Activation {
@@ -49,17 +51,6 @@ pub enum MlpError {
     Shape(usize),
     /// A layer is wider than the scratch buffers.
     TooWide(usize),
-}
-
-fn i32_at(b: &[u8], i: usize) -> Option<i32> {
-    let at = i.checked_mul(4)?;
-    let s = b.get(at..at.checked_add(4)?)?;
-    Some(i32::from_le_bytes([
-        *s.first()?,
-        *s.get(1)?,
-        *s.get(2)?,
-        *s.get(3)?,
-    ]))
 }
 
 /// gemmlowp's `SaturatingRoundingDoublingHighMul`.
@@ -180,8 +171,8 @@ impl QLayer<'_> {
             let Some(row) = row else {
                 return Err(MlpError::Shape(0));
             };
-            let acc = dot(row, x).wrapping_add(i32_at(self.bias, o).unwrap_or(0));
-            let m = i32_at(self.multiplier, o).unwrap_or(0);
+            let acc = dot(row, x).wrapping_add(le::i32_item(self.bias, o).unwrap_or(0));
+            let m = le::i32_item(self.multiplier, o).unwrap_or(0);
             let shift = self.shift.get(o).map_or(0, |&s| s as i8);
             *y = requantize(acc, m, shift).saturating_add(i32::from(self.out_zero));
         }

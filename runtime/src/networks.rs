@@ -2,9 +2,10 @@
 //! the state vector, node Values by the int8 critic and node policies by
 //! the int8 actor, both fed the state and a one-hot of the node.
 
-use crate::blob::{u32_at, BlobError, NetBytes, NetTables, Payload};
+use crate::blob::{BlobError, NetBytes, NetTables, Payload};
 use crate::executive::Oracle;
 use crate::graph::Graph;
+use crate::le;
 use crate::mlp::{forward_logits, Activation, QLayer};
 use crate::vm;
 
@@ -163,7 +164,7 @@ pub(crate) fn validate(p: &Payload, t: &NetTables, g: &Graph) -> Result<(), Blob
     }
     let mut start = 0usize;
     for k in 0..props {
-        let end = u32_at(t.program_ends, k.saturating_mul(4))
+        let end = le::u32_le(t.program_ends, k.saturating_mul(4))
             .ok_or(BlobError::Table("program_ends"))? as usize;
         let program = t
             .programs
@@ -231,7 +232,7 @@ impl<'a, 's> NetOracle<'a, 's> {
 impl NetOracle<'_, '_> {
     fn program(&self, prop: u16) -> &[u8] {
         let end = |k: usize| {
-            u32_at(self.tables.program_ends, k.saturating_mul(4)).map_or(0, |e| e as usize)
+            le::u32_le(self.tables.program_ends, k.saturating_mul(4)).map_or(0, |e| e as usize)
         };
         let k = usize::from(prop);
         let start = k.checked_sub(1).map_or(0, end);

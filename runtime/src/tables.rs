@@ -2,8 +2,9 @@
 //! values as order-preserving codes, the transition table, and each node's
 //! optimal action (with the progress tie-breaking already applied).
 
-use crate::blob::{f32_at, u16_at, GridTables, GRID_ACTIONS};
+use crate::blob::{GridTables, GRID_ACTIONS};
 use crate::executive::Oracle;
+use crate::le;
 
 /// A grid task's tables as an [`Oracle`] over state indices.
 #[derive(Clone, Copy, Debug)]
@@ -26,7 +27,7 @@ impl<'a> TableOracle<'a> {
         if row >= usize::from(self.t.rows) || col >= usize::from(self.t.cols) {
             return None;
         }
-        let s = u16_at(
+        let s = le::u16_item(
             self.t.cells,
             row.checked_mul(usize::from(self.t.cols))?
                 .checked_add(col)?,
@@ -36,14 +37,14 @@ impl<'a> TableOracle<'a> {
 
     /// The value a code stands for.
     pub fn level(&self, code: u16) -> f32 {
-        f32_at(self.t.levels, usize::from(code)).unwrap_or(f32::NAN)
+        le::f32_item(self.t.levels, usize::from(code)).unwrap_or(f32::NAN)
     }
 
     fn code(table: &[u8], row: u16, states: usize, x: u16) -> u16 {
         usize::from(row)
             .checked_mul(states)
             .and_then(|i| i.checked_add(usize::from(x)))
-            .and_then(|i| u16_at(table, i))
+            .and_then(|i| le::u16_item(table, i))
             .unwrap_or(0)
     }
 }
@@ -59,7 +60,7 @@ impl Oracle for TableOracle<'_> {
         let (mut lo, mut hi) = (0usize, n);
         while lo < hi {
             let mid = lo.saturating_add(hi.saturating_sub(lo) / 2);
-            if f32_at(self.t.levels, mid).is_some_and(|v| v <= c) {
+            if le::f32_item(self.t.levels, mid).is_some_and(|v| v <= c) {
                 lo = mid.saturating_add(1);
             } else {
                 hi = mid;
@@ -87,7 +88,7 @@ impl Oracle for TableOracle<'_> {
         let i = usize::from(*x)
             .checked_mul(usize::from(GRID_ACTIONS))?
             .checked_add(usize::from(action))?;
-        u16_at(self.t.next, i)
+        le::u16_item(self.t.next, i)
     }
 
     fn policy(&self, node: u16, x: &u16) -> u16 {

@@ -16,14 +16,7 @@ use dvgc::quant::SplitMix64;
 use dvgc::Source;
 use serde_json::json;
 
-/// The same task as `runtime_step`.
-const SPEC: &str = "env double_int { agents = 2, targets = 4 }
-ap obstacles = obstacles
-ap t0 = target0
-ap t1 = target1
-ap t2 = target2
-spec G !obstacles & F t0 & F t1 & F t2
-";
+const SPEC: &str = dvg_bench::HERDING_SIZED_SPEC;
 const CALIBRATION_INSTRUCTIONS: f64 = 400_000.0;
 const STEPS: usize = 200;
 

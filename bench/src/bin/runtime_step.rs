@@ -17,14 +17,7 @@ use dvgc::quant::{FloatMlp, SplitMix64};
 use dvgc::Source;
 use serde_json::json;
 
-/// 2 agents and 4 targets: 30 state numbers; 3 goals and a `G`: 8 nodes.
-const SPEC: &str = "env double_int { agents = 2, targets = 4 }
-ap obstacles = obstacles
-ap t0 = target0
-ap t1 = target1
-ap t2 = target2
-spec G !obstacles & F t0 & F t1 & F t2
-";
+const SPEC: &str = dvg_bench::HERDING_SIZED_SPEC;
 
 /// The float reference, remembering node Values within a step as the
 /// runtime's network oracle does.
