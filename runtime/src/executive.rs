@@ -233,15 +233,26 @@ fn best_action<O: Oracle>(
         };
         return Ok((action, v));
     }
-    let mut best: Option<(u16, O::Value)> = None;
-    for a in 0..o.actions() {
+    let scored = (0..o.actions()).map(|a| {
         let next = o.successor(x, a).ok_or(Fault::NoModel)?;
-        let v = eval(g, o, e, &next, depth, budget)?;
-        if best.is_none_or(|(_, b)| v > b) {
-            best = Some((a, v));
+        Ok((a, eval(g, o, e, &next, depth, budget)?))
+    });
+    first_max(scored)?.ok_or(Fault::NoActions)
+}
+
+/// The first item of greatest value (ties go to the earliest), or the
+/// first error.
+fn first_max<K, V: PartialOrd>(
+    items: impl Iterator<Item = Result<(K, V), Fault>>,
+) -> Result<Option<(K, V)>, Fault> {
+    let mut best: Option<(K, V)> = None;
+    for item in items {
+        let (k, v) = item?;
+        if best.as_ref().is_none_or(|(_, b)| v > *b) {
+            best = Some((k, v));
         }
     }
-    best.ok_or(Fault::NoActions)
+    Ok(best)
 }
 
 /// Follows a satisfied expression to what attains it.
@@ -265,15 +276,11 @@ fn resolve<O: Oracle>(
             })
         }
         Op::Max { first, len } => {
-            let mut best: Option<(u16, O::Value)> = None;
-            for k in 0..len {
+            let scored = (0..len).map(|k| {
                 let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
-                let v = eval(g, o, c, x, d, budget)?;
-                if best.is_none_or(|(_, b)| v > b) {
-                    best = Some((c, v));
-                }
-            }
-            let (c, _) = best.ok_or(Fault::BadGraph)?;
+                Ok((c, eval(g, o, c, x, d, &mut *budget)?))
+            });
+            let (c, _) = first_max(scored)?.ok_or(Fault::BadGraph)?;
             resolve(g, o, c, x, d, budget)
         }
         // weak-AND: the propositional parts are already met; follow the

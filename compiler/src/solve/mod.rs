@@ -3,11 +3,12 @@
 //! Avoid, greatest-of-least for loop groups, appendix "G(...) Fixed Point
 //! Iteration"), or with γ < 1 the discounted operators to 1e-9.
 //!
-//! Sweeps are Gauss-Seidel in state order. For least fixed points each
-//! state keeps the time stamp of its last change (a global update count):
-//! among successors of maximal Value, one with a smaller stamp makes
-//! progress towards the trigger, which is how the executive breaks ties
-//! (DESIGN §7).
+//! γ = 1 fixed points run on the vectorised stencil ([`Kernel::Stencil`],
+//! the default) or on per-state Gauss-Seidel sweeps ([`Kernel::Reference`]);
+//! both give the same Values. For least fixed points each state keeps a
+//! stamp of its last change: among successors of maximal Value, one with a
+//! smaller stamp makes progress towards the trigger, which is how the
+//! executive breaks ties (DESIGN §7).
 
 pub mod plot;
 pub mod policy;
