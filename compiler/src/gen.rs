@@ -31,7 +31,9 @@ pub fn spec_text(family: Family, n: usize) -> Result<String, String> {
     let _ = writeln!(s, "ap oob = oob");
     let _ = writeln!(s, "ap obstacles = obstacles");
     for j in 0..n {
-        let _ = writeln!(s, "ap target{j} = target{j}");
+        // The paper uses dense target predicates on DoubleInt (same sign as
+        // the sparse ones, so success is unchanged; a gradient to learn from).
+        let _ = writeln!(s, "ap target{j} = target{j}_dense");
     }
     s.push_str("spec G !oob & G !obstacles");
     match family {

@@ -1,4 +1,6 @@
 //! dvg-sim: the environments specs run in. The same code serves exact
-//! dynamic programming, rollouts and tests.
+//! dynamic programming, training, rollouts and tests.
 
+pub mod double_int;
 pub mod grid;
+pub mod rng;

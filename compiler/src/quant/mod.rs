@@ -30,25 +30,7 @@ pub struct FloatMlp {
     pub layers: Vec<FloatLayer>,
 }
 
-/// SplitMix64: reproducible across platforms and crate versions (random
-/// initialisation must give the same blob for the same seed everywhere).
-#[derive(Clone, Debug)]
-pub struct SplitMix64(pub u64);
-
-impl SplitMix64 {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [-1, 1).
-    pub fn symmetric(&mut self) -> f32 {
-        ((self.next_u64() >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-    }
-}
+pub use dvg_sim::rng::SplitMix64;
 
 fn act(a: Activation, x: f32) -> f32 {
     match a {

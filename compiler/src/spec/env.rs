@@ -139,9 +139,10 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
     })
 }
 
-/// The signals and functions of an environment. The continuous
-/// environments declare the signals of ENVIRONMENTS.md; their simulators
-/// come with the training issue.
+/// The signals and functions of an environment. The double integrator's
+/// come from its simulator (`dvg_sim::double_int`), in the order it writes
+/// them; Herding and Delivery declare ENVIRONMENTS.md's signals ahead of
+/// their simulators.
 fn schema_of(kind: &EnvKind) -> Schema {
     let mut s = Schema::default();
     match kind {
@@ -154,21 +155,13 @@ fn schema_of(kind: &EnvKind) -> Schema {
             });
         }
         EnvKind::DoubleInt { agents, targets } => {
-            for i in 0..*agents {
-                s.add(format!("agent{i}.pos"), Shape::Vector(2));
-                s.add(format!("agent{i}.vel"), Shape::Vector(2));
-                s.add(format!("agent{i}.obstacle_distance"), Shape::Scalar);
-                for k in i + 1..*agents {
-                    s.add(format!("agent{i}.distance_to_agent{k}"), Shape::Scalar);
-                }
-            }
-            for j in 0..*targets {
-                s.add(format!("target{j}.center"), Shape::Vector(2));
-                s.add(format!("target{j}"), Shape::Scalar);
-                s.add(format!("target{j}_dense"), Shape::Scalar);
-            }
-            for p in ["obstacles", "oob", "collide"] {
-                s.add(p, Shape::Scalar);
+            for (name, width) in dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets) {
+                let shape = if width == 1 {
+                    Shape::Scalar
+                } else {
+                    Shape::Vector(width)
+                };
+                s.add(name, shape);
             }
         }
         EnvKind::Herding => {
