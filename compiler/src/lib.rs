@@ -8,6 +8,7 @@ pub mod gen;
 pub mod logic;
 pub mod quant;
 pub mod solve;
+pub mod train;
 pub mod spec;
 pub mod valtr;
 

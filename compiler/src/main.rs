@@ -39,6 +39,48 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
     },
+    /// Train a policy for a continuous spec (VDPPO, or the PPO baseline):
+    /// checkpoint, training curve and a final evaluation in DIR.
+    Train {
+        /// The `.tl` file.
+        file: PathBuf,
+        /// Environment steps (default: the config's, 20 M).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Seed of networks, initial states and sampling.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder (default: out/<spec name>-<algo>-s<seed>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// A TOML file overriding the training settings (see docs/train.md).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// `vdppo` (default) or `ppo` (the baseline).
+        #[arg(long, value_parser = ["vdppo", "ppo"])]
+        algo: Option<String>,
+    },
+    /// Evaluate a trained checkpoint: success rate, per-conjunct
+    /// satisfaction and the robustness histogram.
+    Eval {
+        /// The `.tl` file the checkpoint was trained on.
+        file: PathBuf,
+        /// The checkpoint (`checkpoint.json` from `dvgc train`).
+        #[arg(long)]
+        policy: PathBuf,
+        /// Initial conditions.
+        #[arg(long, default_value_t = 256)]
+        episodes: usize,
+        /// Seed of the initial conditions.
+        #[arg(long, default_value_t = dvgc::train::eval::EVAL_SEED)]
+        seed: u64,
+        /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Also draw the robustness histogram to this PNG.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
     /// Build the deployable firmware for a blob: the Crazyflie app (staticlib,
     /// header, Kbuild glue) and the QEMU image, into DIR.
     Firmware {
@@ -182,6 +224,22 @@ fn run(cli: Cli) -> miette::Result<()> {
             seed,
         } => compile(&file, output, gamma, init.is_some().then_some(seed)),
         Command::Inspect { blob } => inspect(&blob),
+        Command::Train {
+            file,
+            steps,
+            seed,
+            out,
+            config,
+            algo,
+        } => train(&file, steps, seed, out, config, algo),
+        Command::Eval {
+            file,
+            policy,
+            episodes,
+            seed,
+            json,
+            plot,
+        } => eval(&file, &policy, episodes, seed, json, plot),
         Command::Firmware {
             blob,
             out,
@@ -527,5 +585,208 @@ fn firmware(blob: &Path, out: &Path, dsp: bool, source: Option<PathBuf>) -> miet
         out.display(),
         if dsp { "DSP" } else { "portable" }
     );
+    Ok(())
+}
+
+struct Bar(indicatif::ProgressBar);
+
+impl dvgc::train::Progress for Bar {
+    fn iteration(&mut self, p: &dvgc::train::CurvePoint, per_node: &[f64]) {
+        self.0.set_position(p.env_steps);
+        let losses: Vec<String> = per_node.iter().map(|l| format!("{l:.3}")).collect();
+        let shown = if losses.len() > 8 {
+            format!("{} … ({} nodes)", losses[..8].join(" "), losses.len())
+        } else {
+            losses.join(" ")
+        };
+        let succ = p
+            .success_rate
+            .map(|s| format!(" | success {:.0} %", 100.0 * s))
+            .unwrap_or_default();
+        if p.success_rate.is_some() {
+            self.0.println(format!(
+                "{:>12} steps: success {:.1} %, crash rate {:.3}, value loss {:.4}",
+                p.env_steps,
+                100.0 * p.success_rate.unwrap_or(0.0),
+                p.crash_rate,
+                p.value_loss
+            ));
+        }
+        self.0.set_message(format!(
+            "{:.0} steps/s{succ} | loss/node {shown}",
+            p.env_steps as f64 / p.wall_s.max(1e-9)
+        ));
+    }
+}
+
+fn train(
+    file: &Path,
+    steps: Option<u64>,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    config: Option<PathBuf>,
+    algo: Option<String>,
+) -> miette::Result<()> {
+    use dvgc::train::{Algo, Config};
+    let source = read_source(file)?;
+    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+    let mut cfg = match &config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .into_diagnostic()
+                .wrap_err_with(|| format!("cannot read config `{}`", p.display()))?;
+            Config::from_toml(&text)
+                .into_diagnostic()
+                .wrap_err_with(|| format!("in `{}`", p.display()))?
+        }
+        None => Config::default(),
+    };
+    if let Some(s) = steps {
+        cfg.steps = s;
+    }
+    if let Some(s) = seed {
+        cfg.seed = s;
+    }
+    if let Some(a) = algo {
+        cfg.algo = if a == "ppo" { Algo::Ppo } else { Algo::Vdppo };
+    }
+    cfg.check().into_diagnostic()?;
+    let algo_name = match cfg.algo {
+        Algo::Vdppo => "vdppo",
+        Algo::Ppo => "ppo",
+    };
+    let stem = file
+        .file_stem()
+        .map_or("spec".into(), |s| s.to_string_lossy().into_owned());
+    let dir = out.unwrap_or_else(|| {
+        PathBuf::from("out").join(format!("{stem}-{algo_name}-s{}", cfg.seed))
+    });
+    std::fs::create_dir_all(&dir)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot create `{}`", dir.display()))?;
+    eprintln!(
+        "training {algo_name} on `{}`: {} nodes, {} env steps, {} envs × {} steps per iteration, {} threads",
+        file.display(),
+        dvg.nodes.len(),
+        cfg.steps,
+        cfg.envs,
+        cfg.rollout,
+        cfg.threads
+    );
+    let pb = indicatif::ProgressBar::new(cfg.steps);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let mut bar = Bar(pb);
+    let trained = dvgc::train::train(&spec, &dvg, &cfg, &mut bar).into_diagnostic()?;
+    bar.0.finish_and_clear();
+    let write = |name: &str, text: &str| -> miette::Result<PathBuf> {
+        let p = dir.join(name);
+        std::fs::write(&p, text)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot write `{}`", p.display()))?;
+        Ok(p)
+    };
+    let ck = write("checkpoint.json", &trained.checkpoint.to_json())?;
+    write(
+        "curve.json",
+        &serde_json::to_string_pretty(&trained.curve).into_diagnostic()?,
+    )?;
+    dvgc::train::plot::curve(&dir.join("curve.png"), &stem, &trained.curve).into_diagnostic()?;
+    let report = dvgc::train::eval::evaluate(
+        &spec,
+        &dvg,
+        &trained.checkpoint,
+        256,
+        dvgc::train::eval::EVAL_SEED,
+        cfg.threads,
+    )
+    .into_diagnostic()?;
+    write("eval.json", &serde_json::to_string_pretty(&report).into_diagnostic()?)?;
+    dvgc::train::plot::histogram(&dir.join("robustness.png"), &stem, &report).into_diagnostic()?;
+    println!(
+        "trained {} env steps in {:.1} s ({:.0} steps/s); success {:.1} % on 256 initial conditions",
+        trained.checkpoint.env_steps,
+        trained.wall_s,
+        trained.env_steps_per_s,
+        100.0 * report.success_rate
+    );
+    println!(
+        "wrote {} (and curve.json, curve.png, eval.json, robustness.png)",
+        ck.display()
+    );
+    Ok(())
+}
+
+fn read_checkpoint(
+    path: &Path,
+    spec: &dvgc::Spec,
+    dvg: &dvgc::Dvg,
+) -> miette::Result<dvgc::train::Checkpoint> {
+    let text = std::fs::read_to_string(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read checkpoint `{}`", path.display()))?;
+    dvgc::train::Checkpoint::from_json(&text, spec, dvg)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("`{}`", path.display()))
+}
+
+fn eval(
+    file: &Path,
+    policy: &Path,
+    episodes: usize,
+    seed: u64,
+    json: bool,
+    plot: Option<PathBuf>,
+) -> miette::Result<()> {
+    if episodes == 0 {
+        return Err(miette::miette!(
+            help = "pass e.g. `--episodes 256`",
+            "`--episodes` must be at least 1"
+        ));
+    }
+    let source = read_source(file)?;
+    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+    let ck = read_checkpoint(policy, &spec, &dvg)?;
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let r = dvgc::train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
+        .into_diagnostic()?;
+    if let Some(p) = &plot {
+        dvgc::train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r).into_diagnostic()?);
+        return Ok(());
+    }
+    println!(
+        "{:?} policy trained for {} env steps; {} initial conditions (seed {seed}), horizon {}",
+        r.algo, r.trained_env_steps, r.episodes, r.horizon
+    );
+    println!(
+        "success rate {:.1} %   mean robustness {:.3}   terminated {}   mean length {:.1}",
+        100.0 * r.success_rate,
+        r.mean_robustness,
+        r.terminated,
+        r.mean_length
+    );
+    println!("satisfaction per conjunct:");
+    for c in &r.conjuncts {
+        println!("  {:>6.1} %  {}", 100.0 * c.satisfaction_rate, c.formula);
+    }
+    println!("robustness histogram:");
+    let top = r.histogram.iter().map(|b| b.count).max().unwrap_or(1).max(1);
+    for b in &r.histogram {
+        println!(
+            "  [{:+.1}, {:+.1})  {:>4}  {}",
+            b.lo,
+            b.hi,
+            b.count,
+            "#".repeat(b.count * 40 / top)
+        );
+    }
     Ok(())
 }

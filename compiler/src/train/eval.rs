@@ -1,0 +1,288 @@
+//! Evaluation of a trained policy (DESIGN §11, ENVIRONMENTS.md "Evaluation
+//! as the authors do it"): initial conditions from a fixed seed, safe at
+//! t = 0; VDPPO policies run through the runtime's executive (node
+//! switching) on the float networks, PPO policies act directly; each trace
+//! stops at its first terminating event or the evaluation horizon and is
+//! scored by the finite-trace robustness of the spec — computed from the
+//! normalised formula, not from the DVG — and of each top-level conjunct.
+
+use std::cell::RefCell;
+
+use dvg_runtime::executive::{Executive, Oracle};
+use dvg_sim::double_int::{step_agents, ACTIONS_PER_AGENT, EVAL_HORIZON};
+use serde::Serialize;
+
+use super::mlp::Mlp;
+use super::task::Task;
+use super::{Algo, Checkpoint, TrainError};
+use crate::blob::props::{formula_program, StateLayout};
+use crate::dvg::Dvg;
+use crate::logic::robustness::{on_lasso, Lasso};
+use crate::spec::Spec;
+
+/// Seed of the evaluation's initial conditions.
+pub const EVAL_SEED: u64 = 0xE7A1_5EED;
+
+/// Satisfaction of one top-level conjunct.
+#[derive(Clone, Debug, Serialize)]
+pub struct Conjunct {
+    pub formula: String,
+    pub satisfaction_rate: f64,
+}
+
+/// One bin of the robustness histogram, `[lo, hi)`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Bin {
+    pub lo: f64,
+    pub hi: f64,
+    pub count: usize,
+}
+
+/// The evaluation of a checkpoint.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalReport {
+    pub algo: Algo,
+    pub trained_env_steps: u64,
+    pub episodes: usize,
+    pub horizon: usize,
+    pub seed: u64,
+    pub success_rate: f64,
+    pub mean_robustness: f64,
+    /// Episodes that ended in a terminating event.
+    pub terminated: usize,
+    pub mean_length: f64,
+    pub conjuncts: Vec<Conjunct>,
+    pub histogram: Vec<Bin>,
+    /// Per episode, the spec's robustness.
+    pub robustness: Vec<f64>,
+}
+
+/// The executive's view of the float networks at one state.
+struct FloatOracle<'a> {
+    actor: &'a Mlp,
+    critic: &'a Mlp,
+    programs: &'a [Vec<u8>],
+    state: &'a [f32],
+    nodes: usize,
+    agents: usize,
+    memo: RefCell<Vec<Option<f32>>>,
+}
+
+impl FloatOracle<'_> {
+    fn input(&self, node: u16) -> Vec<f32> {
+        let mut x = self.state.to_vec();
+        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == usize::from(node)))));
+        x
+    }
+}
+
+impl Oracle for FloatOracle<'_> {
+    type State = ();
+    type Value = f32;
+
+    fn constant(&self, c: f32) -> f32 {
+        c
+    }
+
+    fn prop(&self, prop: u16, _: &()) -> f32 {
+        self.programs
+            .get(usize::from(prop))
+            .map_or(-1.0, |p| dvg_runtime::vm::run(p, self.state))
+    }
+
+    fn value(&self, node: u16, _: &()) -> f32 {
+        let k = usize::from(node);
+        if let Some(Some(v)) = self.memo.borrow().get(k) {
+            return *v;
+        }
+        let v = self.critic.forward(&self.input(node), 1).output()[0].clamp(-1.0, 1.0);
+        if let Some(slot) = self.memo.borrow_mut().get_mut(k) {
+            *slot = Some(v);
+        }
+        v
+    }
+
+    fn actions(&self) -> u16 {
+        (ACTIONS_PER_AGENT as u16).pow(self.agents as u32)
+    }
+
+    fn successor(&self, _: &(), _: u16) -> Option<()> {
+        None
+    }
+
+    fn policy(&self, node: u16, _: &()) -> u16 {
+        let z = self.actor.forward(&self.input(node), 1);
+        joint_argmax(z.output(), self.agents) as u16
+    }
+}
+
+/// Per-agent argmax of logits, as a joint index `Σ a_k · 9^k`.
+fn joint_argmax(z: &[f32], agents: usize) -> usize {
+    let mut joint = 0;
+    for i in (0..agents).rev() {
+        let chunk = &z[i * ACTIONS_PER_AGENT..][..ACTIONS_PER_AGENT];
+        let best = (0..ACTIONS_PER_AGENT).fold(0, |b, k| if chunk[k] > chunk[b] { k } else { b });
+        joint = joint * ACTIONS_PER_AGENT + best;
+    }
+    joint
+}
+
+/// One evaluation episode: the propositions' values along the trace.
+fn episode(
+    task: &Task,
+    ck: &Checkpoint,
+    graph: &dvg_runtime::graph::Graph,
+    programs: &[Vec<u8>],
+    start: &dvg_sim::double_int::Batch,
+    e: usize,
+) -> (Vec<f32>, usize, bool) {
+    let n = task.agents;
+    let mut b = dvg_sim::double_int::Batch {
+        envs: 1,
+        px: start.px[e * n..][..n].to_vec(),
+        py: start.py[e * n..][..n].to_vec(),
+        vx: start.vx[e * n..][..n].to_vec(),
+        vy: start.vy[e * n..][..n].to_vec(),
+    };
+    let mut exec = Executive::new(graph);
+    let mut sig = vec![0.0f32; task.dim];
+    let mut trace = Vec::new();
+    let mut actions = vec![4u8; n];
+    for t in 0..=EVAL_HORIZON {
+        task.env.signals(&b, 0, &mut sig);
+        trace.extend(task.aps.iter().map(|p| dvg_runtime::vm::run(p, &sig)));
+        if task.env.terminated(&b, 0) {
+            return (trace, t + 1, true);
+        }
+        if t == EVAL_HORIZON {
+            break;
+        }
+        let joint = match ck.algo {
+            Algo::Vdppo => {
+                let oracle = FloatOracle {
+                    actor: &ck.actor,
+                    critic: &ck.critic,
+                    programs,
+                    state: &sig,
+                    nodes: ck.nodes,
+                    agents: n,
+                    memo: RefCell::new(vec![None; ck.nodes]),
+                };
+                match exec.step(graph, &oracle, &()) {
+                    Ok(d) if d.node.is_some() => Some(usize::from(d.action)),
+                    _ => None,
+                }
+            }
+            Algo::Ppo => Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n)),
+        };
+        let mut j = joint.unwrap_or(0);
+        for a in actions.iter_mut() {
+            // Done (or a fault): hover.
+            *a = if joint.is_some() {
+                (j % ACTIONS_PER_AGENT) as u8
+            } else {
+                4
+            };
+            j /= ACTIONS_PER_AGENT;
+        }
+        let (px, py, vx, vy) = (&mut b.px, &mut b.py, &mut b.vx, &mut b.vy);
+        step_agents(px, py, vx, vy, &actions);
+    }
+    (trace, EVAL_HORIZON + 1, false)
+}
+
+/// Evaluates a checkpoint on `episodes` initial conditions.
+pub fn evaluate(
+    spec: &Spec,
+    dvg: &Dvg,
+    ck: &Checkpoint,
+    episodes: usize,
+    seed: u64,
+    threads: usize,
+) -> Result<EvalReport, TrainError> {
+    let task = Task::new(spec, dvg)?;
+    let flat = dvg
+        .lower()
+        .ok_or_else(|| TrainError::Checkpoint("the DVG is too large for the runtime".into()))?;
+    let layout = StateLayout::of(&spec.env.schema);
+    let programs: Vec<Vec<u8>> = flat
+        .props
+        .iter()
+        .map(|&f| formula_program(&dvg.arena, f, &spec.aps, &layout))
+        .collect::<Result<_, _>>()
+        .map_err(|e| TrainError::Proposition(e.to_string()))?;
+    let bytes = flat.bytes();
+    let graph = bytes
+        .graph(flat.root, flat.props.len() as u16)
+        .map_err(|e| TrainError::Checkpoint(format!("graph: {e:?}")))?;
+    let start = task.env.initial(episodes, seed);
+    let per = episodes.div_ceil(threads.max(1)).max(1);
+    let results: Vec<(Vec<f32>, usize, bool)> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..episodes)
+            .step_by(per)
+            .map(|a| {
+                let (task, graph, programs, start) = (&task, &graph, &programs, &start);
+                s.spawn(move || {
+                    (a..(a + per).min(episodes))
+                        .map(|e| episode(task, ck, graph, programs, start, e))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_default())
+            .collect()
+    });
+    let conjuncts = dvg.arena.conjuncts(dvg.formula);
+    let m = task.aps.len();
+    let mut robustness = Vec::with_capacity(episodes);
+    let mut sat = vec![0usize; conjuncts.len()];
+    for (trace, len, _) in &results {
+        let ap = |t: usize, a: u32| f64::from(trace[t * m + a as usize]);
+        let lasso = Lasso {
+            len: *len,
+            loop_start: len - 1,
+            ap: &ap,
+        };
+        robustness.push(on_lasso(&dvg.arena, dvg.formula, &lasso)[0]);
+        for (k, &c) in conjuncts.iter().enumerate() {
+            if on_lasso(&dvg.arena, c, &lasso)[0] > 0.0 {
+                sat[k] += 1;
+            }
+        }
+    }
+    let n = results.len().max(1) as f64;
+    let histogram = (0..20)
+        .map(|k| {
+            let lo = -1.0 + 0.1 * k as f64;
+            let hi = lo + 0.1;
+            let count = robustness
+                .iter()
+                .filter(|&&r| r >= lo && (r < hi || (k == 19 && r <= 1.0)))
+                .count();
+            Bin { lo, hi, count }
+        })
+        .collect();
+    Ok(EvalReport {
+        algo: ck.algo,
+        trained_env_steps: ck.env_steps,
+        episodes: results.len(),
+        horizon: EVAL_HORIZON,
+        seed,
+        success_rate: robustness.iter().filter(|&&r| r > 0.0).count() as f64 / n,
+        mean_robustness: robustness.iter().sum::<f64>() / n,
+        terminated: results.iter().filter(|r| r.2).count(),
+        mean_length: results.iter().map(|r| r.1 as f64).sum::<f64>() / n,
+        conjuncts: conjuncts
+            .iter()
+            .zip(&sat)
+            .map(|(&c, &s)| Conjunct {
+                formula: dvg.arena.print(c),
+                satisfaction_rate: s as f64 / n,
+            })
+            .collect(),
+        histogram,
+        robustness,
+    })
+}

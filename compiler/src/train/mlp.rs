@@ -1,0 +1,347 @@
+//! The training network: a tanh MLP with flat parameters, batched forward
+//! and backward over `matrixmultiply`'s sgemm, AdamW and global-norm
+//! clipping, split across threads by rows.
+//!
+//! Why hand-written over a GEMM crate and not candle: on this machine
+//! (2 cores, AVX2) one training step of a 32→128→128→4 tanh MLP on 4096
+//! rows (forward + backward + AdamW) took 61 ms with candle 0.11 and 33 ms
+//! with a small sgemm MLP, 13 ms once `f32::tanh` (≈ 20 ns an element, the
+//! largest cost) is replaced by a rational approximation (DESIGN §6); our
+//! own measurement of the real step is `cargo run --release -p dvg-bench
+//! --bin train_step` (bench/results/train_step.json, exact vs rational
+//! tanh, one and two threads). The approximation [`tanh`] is within
+//! 2·10⁻⁷ of `f32::tanh` everywhere (tested), so the trained network's
+//! forward pass equals the compiler's float reference
+//! ([`crate::quant::FloatMlp`], which the blob is quantised from) within
+//! [`FORWARD_TOLERANCE`] per output.
+
+use dvg_runtime::mlp::Activation;
+use serde::{Deserialize, Serialize};
+
+use crate::quant::{FloatLayer, FloatMlp, SplitMix64};
+
+/// Largest difference between [`Mlp::forward`] and the float reference on
+/// the same parameters, per output, for inputs of magnitude ≤ 10 and
+/// 2 × 128 hidden units (tested in `tests/train.rs`).
+pub const FORWARD_TOLERANCE: f32 = 1e-4;
+
+/// A rational approximation of tanh (a [13/6] minimax fit, clamped where
+/// it reaches ±1 in f32): vectorises, unlike `f32::tanh`.
+#[inline]
+pub fn tanh(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    let x = x.clamp(-CLAMP, CLAMP);
+    let x2 = x * x;
+    let mut p = -2.760_768_5e-16_f32;
+    p = p * x2 + 2.000_188e-13;
+    p = p * x2 - 8.604_672e-11;
+    p = p * x2 + 5.122_297e-8;
+    p = p * x2 + 1.485_722_4e-5;
+    p = p * x2 + 6.372_619_3e-4;
+    p = p * x2 + 4.893_524_6e-3;
+    p *= x;
+    let mut q = 1.198_258_4e-6_f32;
+    q = q * x2 + 1.185_347_1e-4;
+    q = q * x2 + 2.268_434_6e-3;
+    q = q * x2 + 4.893_525e-3;
+    p / q
+}
+
+/// An MLP `sizes[0] → … → sizes[last]`, tanh hidden layers, linear output.
+/// Parameters are flat: per layer the weights (`outputs × inputs`,
+/// row-major, as [`FloatMlp`]) then the biases.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Mlp {
+    pub sizes: Vec<usize>,
+    pub params: Vec<f32>,
+}
+
+/// Activations of one forward pass, kept for the backward pass: `acts[0]`
+/// the input, `acts[k]` the output of layer `k` (post-activation).
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    pub rows: usize,
+    pub acts: Vec<Vec<f32>>,
+}
+
+impl Tape {
+    /// The network's outputs (`rows × outputs`).
+    pub fn output(&self) -> &[f32] {
+        self.acts.last().map_or(&[], |a| a.as_slice())
+    }
+}
+
+fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: (&[f32], isize, isize),
+    b: (&[f32], isize, isize),
+    beta: f32,
+    c: (&mut [f32], isize),
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    // Bounds: the callers pass row-major buffers of exactly these shapes.
+    debug_assert!(c.0.len() >= m * n);
+    // SAFETY: `a` is m×k, `b` k×n and `c` m×n with the given strides, all
+    // inside their slices (checked by the callers' shapes).
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.0.as_ptr(),
+            a.1,
+            a.2,
+            b.0.as_ptr(),
+            b.1,
+            b.2,
+            beta,
+            c.0.as_mut_ptr(),
+            c.1,
+            1,
+        );
+    }
+}
+
+impl Mlp {
+    /// Orthogonal-free, uniform ±√(6/(in+out)) (Glorot) initialisation,
+    /// zero biases; the last layer scaled by `out_gain` (small for actors,
+    /// so initial policies are near uniform).
+    pub fn new(sizes: &[usize], out_gain: f32, seed: u64) -> Self {
+        let mut rng = SplitMix64(seed);
+        let mut params = Vec::new();
+        for (k, w) in sizes.windows(2).enumerate() {
+            let (i, o) = (w[0], w[1]);
+            let mut limit = (6.0 / (i + o) as f32).sqrt();
+            if k + 2 == sizes.len() {
+                limit *= out_gain;
+            }
+            params.extend((0..i * o).map(|_| rng.symmetric() * limit));
+            params.extend(std::iter::repeat_n(0.0, o));
+        }
+        Mlp {
+            sizes: sizes.to_vec(),
+            params,
+        }
+    }
+
+    pub fn inputs(&self) -> usize {
+        self.sizes[0]
+    }
+
+    pub fn outputs(&self) -> usize {
+        *self.sizes.last().unwrap_or(&0)
+    }
+
+    fn layers(&self) -> usize {
+        self.sizes.len() - 1
+    }
+
+    /// Offset of layer `k`'s weights in [`Mlp::params`].
+    fn offset(&self, k: usize) -> usize {
+        self.sizes
+            .windows(2)
+            .take(k)
+            .map(|w| w[0] * w[1] + w[1])
+            .sum()
+    }
+
+    /// Forward pass over `rows` inputs (`x`: rows × inputs), single thread.
+    pub fn forward(&self, x: &[f32], rows: usize) -> Tape {
+        let mut acts = Vec::with_capacity(self.sizes.len());
+        acts.push(x.to_vec());
+        for k in 0..self.layers() {
+            let (i, o) = (self.sizes[k], self.sizes[k + 1]);
+            let off = self.offset(k);
+            let (w, b) = (&self.params[off..off + i * o], &self.params[off + i * o..off + i * o + o]);
+            let mut y = vec![0.0f32; rows * o];
+            for r in y.chunks_exact_mut(o) {
+                r.copy_from_slice(b);
+            }
+            let input = &acts[k];
+            // y (rows×o) += x (rows×i) · Wᵀ (i×o).
+            gemm(
+                rows,
+                i,
+                o,
+                (input, i as isize, 1),
+                (w, 1, i as isize),
+                1.0,
+                (&mut y, o as isize),
+            );
+            if k + 1 < self.layers() {
+                y.iter_mut().for_each(|v| *v = tanh(*v));
+            }
+            acts.push(y);
+        }
+        Tape { rows, acts }
+    }
+
+    /// Forward pass split by rows over `threads` threads.
+    pub fn forward_par(&self, x: &[f32], rows: usize, threads: usize) -> Vec<f32> {
+        let chunk_rows = rows.div_ceil(threads.max(1)).max(1);
+        let i = self.inputs();
+        let parts: Vec<Vec<f32>> = std::thread::scope(|s| {
+            let handles: Vec<_> = x
+                .chunks(chunk_rows * i)
+                .map(|xs| s.spawn(move || self.forward(xs, xs.len() / i).acts.pop().unwrap_or_default()))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap_or_default()).collect()
+        });
+        parts.concat()
+    }
+
+    /// Gradient of `Σ_rows dL/dy · y` with respect to the parameters,
+    /// given the tape of a forward pass and `dy` (rows × outputs).
+    pub fn backward(&self, tape: &Tape, dy: &[f32]) -> Vec<f32> {
+        let mut grad = vec![0.0f32; self.params.len()];
+        let rows = tape.rows;
+        let mut delta = dy.to_vec();
+        for k in (0..self.layers()).rev() {
+            let (i, o) = (self.sizes[k], self.sizes[k + 1]);
+            let off = self.offset(k);
+            let input = &tape.acts[k];
+            // dW (o×i) = δᵀ (o×rows) · x (rows×i); db = Σ_rows δ.
+            let (gw, gb) = grad[off..off + i * o + o].split_at_mut(i * o);
+            gemm(
+                o,
+                rows,
+                i,
+                (&delta, 1, o as isize),
+                (input, i as isize, 1),
+                0.0,
+                (gw, i as isize),
+            );
+            for r in delta.chunks_exact(o) {
+                for (g, d) in gb.iter_mut().zip(r) {
+                    *g += d;
+                }
+            }
+            if k == 0 {
+                break;
+            }
+            // δ_prev (rows×i) = δ (rows×o) · W (o×i), times tanh'.
+            let w = &self.params[off..off + i * o];
+            let mut prev = vec![0.0f32; rows * i];
+            gemm(
+                rows,
+                o,
+                i,
+                (&delta, o as isize, 1),
+                (w, i as isize, 1),
+                0.0,
+                (&mut prev, i as isize),
+            );
+            for (p, h) in prev.iter_mut().zip(input) {
+                *p *= 1.0 - h * h;
+            }
+            delta = prev;
+        }
+        grad
+    }
+
+    /// The same network as the compiler's float reference.
+    pub fn to_float(&self) -> FloatMlp {
+        let layers = (0..self.layers())
+            .map(|k| {
+                let (i, o) = (self.sizes[k], self.sizes[k + 1]);
+                let off = self.offset(k);
+                FloatLayer {
+                    inputs: i,
+                    outputs: o,
+                    weights: self.params[off..off + i * o].to_vec(),
+                    bias: self.params[off + i * o..off + i * o + o].to_vec(),
+                    activation: if k + 1 < self.layers() {
+                        Activation::Tanh
+                    } else {
+                        Activation::Linear
+                    },
+                }
+            })
+            .collect();
+        FloatMlp { layers }
+    }
+}
+
+/// Runs `f(rows_start, rows_end)` on `threads` threads over `rows` rows and
+/// sums the gradients they return.
+pub fn par_grad(
+    rows: usize,
+    threads: usize,
+    f: impl Fn(usize, usize) -> (Vec<f32>, f64) + Sync,
+) -> (Vec<f32>, f64) {
+    let chunk = rows.div_ceil(threads.max(1)).max(1);
+    let parts: Vec<(Vec<f32>, f64)> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..rows)
+            .step_by(chunk)
+            .map(|a| {
+                let f = &f;
+                s.spawn(move || f(a, (a + chunk).min(rows)))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_default())
+            .collect()
+    });
+    let mut it = parts.into_iter();
+    let (mut g, mut loss) = it.next().unwrap_or_default();
+    for (p, l) in it {
+        for (a, b) in g.iter_mut().zip(p) {
+            *a += b;
+        }
+        loss += l;
+    }
+    (g, loss)
+}
+
+/// AdamW with the authors' defaults (β 0.9/0.999, ε 1e-5, decay 1e-4 —
+/// optax's `adamw`), after clipping the gradient's global norm.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AdamW {
+    pub lr: f32,
+    pub max_grad_norm: f32,
+    pub weight_decay: f32,
+    m: Vec<f32>,
+    v: Vec<f32>,
+    t: i32,
+}
+
+impl AdamW {
+    pub fn new(params: usize, lr: f32, max_grad_norm: f32) -> Self {
+        AdamW {
+            lr,
+            max_grad_norm,
+            weight_decay: 1e-4,
+            m: vec![0.0; params],
+            v: vec![0.0; params],
+            t: 0,
+        }
+    }
+
+    /// One update; returns the gradient norm before clipping.
+    pub fn step(&mut self, params: &mut [f32], grad: &[f32]) -> f32 {
+        let norm = grad.iter().map(|g| g * g).sum::<f32>().sqrt();
+        let scale = if norm > self.max_grad_norm && norm > 0.0 {
+            self.max_grad_norm / norm
+        } else {
+            1.0
+        };
+        self.t += 1;
+        let (b1, b2, eps) = (0.9f32, 0.999f32, 1e-5f32);
+        let c1 = 1.0 - b1.powi(self.t);
+        let c2 = 1.0 - b2.powi(self.t);
+        for k in 0..params.len() {
+            let g = grad[k] * scale;
+            self.m[k] = b1 * self.m[k] + (1.0 - b1) * g;
+            self.v[k] = b2 * self.v[k] + (1.0 - b2) * g * g;
+            let update = (self.m[k] / c1) / ((self.v[k] / c2).sqrt() + eps);
+            params[k] -= self.lr * (update + self.weight_decay * params[k]);
+        }
+        norm
+    }
+}

@@ -1,0 +1,270 @@
+//! Training on the continuous simulators: VDPPO (DESIGN §6) and the PPO
+//! baseline, their configuration, checkpoints and training curves.
+//! [`eval`] runs a checkpoint through the runtime's executive.
+
+pub mod eval;
+pub mod mlp;
+pub mod plot;
+pub mod ppo;
+pub mod task;
+
+use serde::{Deserialize, Serialize};
+
+use crate::dvg::Dvg;
+use crate::spec::Spec;
+use mlp::Mlp;
+use task::Task;
+
+/// Why training could not start or go on.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("environment `{0}` has no simulator yet; training runs on `double_int`")]
+    NoSimulator(String),
+    #[error("the spec's state layout has {0} numbers but the simulator writes {1}")]
+    Layout(usize, usize),
+    #[error("{0}")]
+    Proposition(String),
+    #[error("config: {0}")]
+    Config(String),
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+}
+
+/// Which learner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// One actor and critic over all DVG nodes, Bellman targets per node.
+    Vdppo,
+    /// One policy without decomposition, the spec's robustness as reward.
+    Ppo,
+}
+
+/// Training settings; defaults are the authors' (DESIGN §6), a TOML file
+/// may override any of them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    pub algo: Algo,
+    pub seed: u64,
+    /// Environment steps to train for.
+    pub steps: u64,
+    pub envs: usize,
+    /// Steps per environment per iteration.
+    pub rollout: usize,
+    pub epochs: usize,
+    pub minibatches: usize,
+    pub actor_lr: f32,
+    pub critic_lr: f32,
+    pub gamma: f32,
+    pub lambda: f32,
+    pub clip: f32,
+    pub entropy: f32,
+    pub max_grad_norm: f32,
+    pub hidden: Vec<usize>,
+    pub threads: usize,
+    /// Evaluate every this many environment steps (0: only at the end).
+    pub eval_every: u64,
+    /// Initial conditions of the periodic evaluations.
+    pub eval_episodes: usize,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            algo: Algo::Vdppo,
+            seed: 0,
+            steps: 20_000_000,
+            envs: 4096,
+            rollout: 30,
+            epochs: 2,
+            minibatches: 4,
+            actor_lr: 8e-4,
+            critic_lr: 1e-3,
+            gamma: 0.99,
+            lambda: 0.95,
+            clip: 0.1,
+            entropy: 1.5e-2,
+            max_grad_norm: 0.5,
+            hidden: vec![128, 128],
+            threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            eval_every: 2_000_000,
+            eval_episodes: 64,
+        }
+    }
+}
+
+impl Config {
+    pub fn from_toml(text: &str) -> Result<Self, TrainError> {
+        let c: Config = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
+        c.check()?;
+        Ok(c)
+    }
+
+    pub fn check(&self) -> Result<(), TrainError> {
+        let bad = |m: &str| Err(TrainError::Config(m.into()));
+        if self.envs == 0 || self.rollout == 0 || self.epochs == 0 || self.minibatches == 0 {
+            return bad("envs, rollout, epochs and minibatches must be at least 1");
+        }
+        if self.hidden.is_empty() || self.hidden.iter().any(|&h| h == 0 || h > 256) {
+            return bad("hidden layers must be 1 to 256 wide (the runtime's limit), at least one");
+        }
+        if self.hidden.len() > 3 {
+            return bad("at most 3 hidden layers (the runtime runs 4 layers)");
+        }
+        if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.lambda) {
+            return bad("gamma and lambda must be in [0, 1]");
+        }
+        if self.threads == 0 {
+            return bad("threads must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// A trained policy: the networks and what they were trained on.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: String,
+    pub algo: Algo,
+    /// `dvgc::blob::spec_hash` of the spec text.
+    pub spec_hash: u64,
+    pub nodes: usize,
+    pub state_dim: usize,
+    pub env_steps: u64,
+    pub config: Config,
+    pub actor: Mlp,
+    pub critic: Mlp,
+}
+
+pub const CHECKPOINT_FORMAT: &str = "dvg-checkpoint-1";
+
+impl Checkpoint {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).unwrap_or_default()
+    }
+
+    /// Reads a checkpoint and checks it fits the spec.
+    pub fn from_json(text: &str, spec: &Spec, dvg: &Dvg) -> Result<Self, TrainError> {
+        let c: Checkpoint =
+            serde_json::from_str(text).map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+        if c.format != CHECKPOINT_FORMAT {
+            return Err(TrainError::Checkpoint(format!(
+                "format `{}`, this dvgc reads `{CHECKPOINT_FORMAT}`",
+                c.format
+            )));
+        }
+        if c.spec_hash != crate::blob::spec_hash(&spec.source.text) {
+            return Err(TrainError::Checkpoint(
+                "it was trained on a different spec (the spec's hash differs); train again or pass the spec it was trained on".into(),
+            ));
+        }
+        let nodes = match c.algo {
+            Algo::Vdppo => dvg.nodes.len(),
+            Algo::Ppo => 0,
+        };
+        let fits = |m: &Mlp, outs: usize| {
+            m.sizes.len() >= 2
+                && m.sizes[0] == c.state_dim + nodes
+                && m.outputs() == outs
+                && m.params.len()
+                    == m.sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
+        };
+        let task = Task::new(spec, dvg)?;
+        if c.state_dim != task.dim || !fits(&c.actor, task.actor_outputs()) || !fits(&c.critic, 1)
+        {
+            return Err(TrainError::Checkpoint(
+                "its networks do not fit this spec's state, nodes or actions".into(),
+            ));
+        }
+        Ok(c)
+    }
+}
+
+/// One point of the training curve.
+#[derive(Clone, Debug, Serialize)]
+pub struct CurvePoint {
+    pub env_steps: u64,
+    pub wall_s: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub crash_rate: f64,
+    /// Success rate of the periodic evaluation, when one ran.
+    pub success_rate: Option<f64>,
+}
+
+/// The result of a training run.
+pub struct Trained {
+    pub checkpoint: Checkpoint,
+    pub curve: Vec<CurvePoint>,
+    pub wall_s: f64,
+    pub env_steps_per_s: f64,
+}
+
+/// What the trainer reports as it goes.
+pub trait Progress {
+    fn iteration(&mut self, point: &CurvePoint, per_node_loss: &[f64]);
+}
+
+impl Progress for () {
+    fn iteration(&mut self, _: &CurvePoint, _: &[f64]) {}
+}
+
+/// Trains a policy for the spec.
+pub fn train(
+    spec: &Spec,
+    dvg: &Dvg,
+    cfg: &Config,
+    progress: &mut dyn Progress,
+) -> Result<Trained, TrainError> {
+    cfg.check()?;
+    let task = Task::new(spec, dvg)?;
+    let mut learner = ppo::Learner::new(&task, cfg);
+    let start = std::time::Instant::now();
+    let mut curve = Vec::new();
+    let mut next_eval = if cfg.eval_every == 0 {
+        u64::MAX
+    } else {
+        cfg.eval_every
+    };
+    while learner.env_steps < cfg.steps {
+        let s = learner.iterate(&task, &dvg.arena, dvg.formula, cfg);
+        let mut point = CurvePoint {
+            env_steps: learner.env_steps,
+            wall_s: start.elapsed().as_secs_f64(),
+            value_loss: s.value_loss.iter().sum::<f64>() / s.value_loss.len().max(1) as f64,
+            entropy: s.entropy,
+            crash_rate: s.crashes as f64 / s.episodes.max(1) as f64,
+            success_rate: None,
+        };
+        if learner.env_steps >= next_eval && learner.env_steps < cfg.steps {
+            next_eval += cfg.eval_every;
+            let ck = checkpoint(spec, dvg, cfg, &task, &learner);
+            let r = eval::evaluate(spec, dvg, &ck, cfg.eval_episodes, eval::EVAL_SEED, cfg.threads)?;
+            point.success_rate = Some(r.success_rate);
+        }
+        progress.iteration(&point, &s.value_loss);
+        curve.push(point);
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    Ok(Trained {
+        checkpoint: checkpoint(spec, dvg, cfg, &task, &learner),
+        curve,
+        wall_s,
+        env_steps_per_s: learner.env_steps as f64 / wall_s.max(1e-9),
+    })
+}
+
+fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learner) -> Checkpoint {
+    Checkpoint {
+        format: CHECKPOINT_FORMAT.into(),
+        algo: cfg.algo,
+        spec_hash: crate::blob::spec_hash(&spec.source.text),
+        nodes: dvg.nodes.len(),
+        state_dim: task.dim,
+        env_steps: l.env_steps,
+        config: cfg.clone(),
+        actor: l.actor.clone(),
+        critic: l.critic.clone(),
+    }
+}

@@ -1,0 +1,119 @@
+//! Pictures of training: the curve (evaluation success rate and mean value
+//! loss against environment steps) and an evaluation's robustness
+//! histogram, as PNG with the embedded font.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::eval::EvalReport;
+use super::CurvePoint;
+use crate::solve::plot::PlotError;
+
+const FONT: &str = "sans-serif";
+
+fn err(path: &Path, e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(path.to_path_buf(), e.to_string())
+}
+
+/// Writes the training curve to `path`.
+pub fn curve(path: &Path, title: &str, points: &[CurvePoint]) -> Result<(), PlotError> {
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let (top, bottom) = root.split_vertically(350);
+    let max_steps = points.last().map_or(1, |p| p.env_steps.max(1)) as f64 / 1e6;
+    let mut c = ChartBuilder::on(&top)
+        .caption(format!("{title}: success rate"), (FONT, 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..max_steps, 0.0..1.0)
+        .map_err(|e| err(path, e))?;
+    c.configure_mesh()
+        .x_desc("environment steps (millions)")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    let succ: Vec<(f64, f64)> = points
+        .iter()
+        .filter_map(|p| p.success_rate.map(|s| (p.env_steps as f64 / 1e6, s)))
+        .collect();
+    c.draw_series(LineSeries::new(succ.clone(), BLUE.stroke_width(2)))
+        .map_err(|e| err(path, e))?;
+    c.draw_series(succ.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))
+        .map_err(|e| err(path, e))?;
+    let max_loss = points
+        .iter()
+        .map(|p| p.value_loss)
+        .fold(1e-6, f64::max)
+        .min(10.0);
+    let mut c = ChartBuilder::on(&bottom)
+        .caption("mean value loss and crash rate", (FONT, 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..max_steps, 0.0..max_loss.max(0.01) * 1.05)
+        .map_err(|e| err(path, e))?;
+    c.configure_mesh()
+        .x_desc("environment steps (millions)")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    c.draw_series(LineSeries::new(
+        points
+            .iter()
+            .map(|p| (p.env_steps as f64 / 1e6, p.value_loss.min(max_loss))),
+        RED.stroke_width(2),
+    ))
+    .map_err(|e| err(path, e))?
+    .label("value loss")
+    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+    c.draw_series(LineSeries::new(
+        points
+            .iter()
+            .map(|p| (p.env_steps as f64 / 1e6, p.crash_rate * max_loss)),
+        BLACK.stroke_width(1),
+    ))
+    .map_err(|e| err(path, e))?
+    .label("crash rate (scaled to the axis)")
+    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+    c.configure_series_labels()
+        .label_font((FONT, 14))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
+/// Writes the robustness histogram of an evaluation to `path`.
+pub fn histogram(path: &Path, title: &str, r: &EvalReport) -> Result<(), PlotError> {
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let root = BitMapBackend::new(path, (800, 450)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let top = r.histogram.iter().map(|b| b.count).max().unwrap_or(1).max(1);
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!("{title}: robustness, success {:.1} %", 100.0 * r.success_rate),
+            (FONT, 22),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d(-1.0..1.0, 0..top + 1)
+        .map_err(|e| err(path, e))?;
+    c.configure_mesh()
+        .x_desc("finite-trace robustness of the spec")
+        .y_desc("episodes")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    c.draw_series(r.histogram.iter().map(|b| {
+        let colour = if b.lo >= 0.0 { BLUE } else { RED };
+        Rectangle::new([(b.lo, 0), (b.hi, b.count)], colour.mix(0.7).filled())
+    }))
+    .map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}

@@ -1,0 +1,231 @@
+//! A spec made trainable: its simulator, the state vector the runtime
+//! reads (the simulator's signals in the schema's order), the proposition
+//! programs of the runtime's VM, and each DVG node's Bellman ingredients
+//! with node references resolved to indices.
+
+use dvg_sim::double_int::DoubleInt;
+
+use crate::blob::props::{ap_program, formula_program, StateLayout};
+use crate::dvg::{Dvg, NodeKind, VExpr};
+use crate::logic::{Fid, Node};
+use crate::spec::{EnvKind, Spec};
+
+use super::TrainError;
+
+/// A node expression with propositions and nodes as indices.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TExpr {
+    Const(f32),
+    /// Index into [`Task::props`].
+    Prop(usize),
+    /// A node's Value.
+    Value(usize),
+    /// The expression one step later along the trajectory.
+    Next(Box<TExpr>),
+    Min(Vec<TExpr>),
+    Max(Vec<TExpr>),
+}
+
+/// What an expression reads at a point of a trajectory: `shift` steps
+/// after the point (0 = now).
+pub trait Reader {
+    fn prop(&self, p: usize, shift: usize) -> f32;
+    fn value(&self, node: usize, shift: usize) -> f32;
+}
+
+impl TExpr {
+    pub fn eval(&self, r: &dyn Reader, shift: usize) -> f32 {
+        match self {
+            TExpr::Const(c) => *c,
+            TExpr::Prop(p) => r.prop(*p, shift),
+            TExpr::Value(n) => r.value(*n, shift),
+            TExpr::Next(e) => e.eval(r, shift + 1),
+            TExpr::Min(es) => es
+                .iter()
+                .map(|e| e.eval(r, shift))
+                .fold(f32::INFINITY, f32::min),
+            TExpr::Max(es) => es
+                .iter()
+                .map(|e| e.eval(r, shift))
+                .fold(f32::NEG_INFINITY, f32::max),
+        }
+    }
+
+    fn values(&self, out: &mut Vec<usize>) {
+        match self {
+            TExpr::Const(_) | TExpr::Prop(_) => {}
+            TExpr::Value(n) => {
+                if !out.contains(n) {
+                    out.push(*n)
+                }
+            }
+            TExpr::Next(e) => e.values(out),
+            TExpr::Min(es) | TExpr::Max(es) => es.iter().for_each(|e| e.values(out)),
+        }
+    }
+}
+
+/// One node's Bellman equation.
+#[derive(Clone, Debug)]
+pub struct TaskNode {
+    pub kind: NodeKind,
+    /// `r` (loop members: their propositional target `r_i ∧ q`).
+    pub reach: Option<TExpr>,
+    pub avoid: TExpr,
+    /// Loop members: the next member, whose Value the loop target reads.
+    pub loop_next: Option<usize>,
+    /// Nodes whose Values the targets read (children, the next member).
+    pub deps: Vec<usize>,
+}
+
+/// A trainable task.
+#[derive(Clone, Debug)]
+pub struct Task {
+    pub env: DoubleInt,
+    /// Width of the state vector.
+    pub dim: usize,
+    pub agents: usize,
+    pub nodes: Vec<TaskNode>,
+    pub root: usize,
+    /// VM programs of the propositional formulas the nodes read.
+    pub props: Vec<Vec<u8>>,
+    /// VM programs of the declared propositions (for robustness).
+    pub aps: Vec<Vec<u8>>,
+}
+
+impl Task {
+    pub fn new(spec: &Spec, dvg: &Dvg) -> Result<Self, TrainError> {
+        let env = match &spec.env.kind {
+            EnvKind::DoubleInt { agents, targets } => DoubleInt::new(*agents, *targets),
+            _ => return Err(TrainError::NoSimulator(spec.env.name.clone())),
+        };
+        let layout = StateLayout::of(&spec.env.schema);
+        if layout.dim != env.signal_dim() {
+            return Err(TrainError::Layout(layout.dim, env.signal_dim()));
+        }
+        let aps = spec
+            .aps
+            .iter()
+            .map(|a| ap_program(a, &layout).map_err(|e| TrainError::Proposition(e.to_string())))
+            .collect::<Result<_, _>>()?;
+        let mut b = Builder {
+            dvg,
+            spec,
+            layout: &layout,
+            fids: Vec::new(),
+            props: Vec::new(),
+        };
+        let mut nodes = Vec::with_capacity(dvg.nodes.len());
+        for n in &dvg.nodes {
+            let avoid = b.expr(&n.avoid)?;
+            let reach = match (n.kind, &n.loop_target, &n.reach) {
+                (NodeKind::ReachAvoidLoop, Some(t), _) => Some(b.expr(t)?),
+                (_, _, Some(r)) => Some(b.expr(r)?),
+                _ => None,
+            };
+            let loop_next = n.loop_group.and_then(|g| {
+                let members = &dvg.loops[g];
+                let k = members.iter().position(|m| *m == n.id)?;
+                Some(members[(k + 1) % members.len()].index())
+            });
+            let mut deps = Vec::new();
+            avoid.values(&mut deps);
+            if let Some(r) = &reach {
+                r.values(&mut deps);
+            }
+            if let Some(m) = loop_next {
+                if !deps.contains(&m) {
+                    deps.push(m);
+                }
+            }
+            nodes.push(TaskNode {
+                kind: n.kind,
+                reach,
+                avoid,
+                loop_next,
+                deps,
+            });
+        }
+        Ok(Task {
+            dim: layout.dim,
+            agents: env.agents,
+            env,
+            nodes,
+            root: dvg.root.index(),
+            props: b.props,
+            aps,
+        })
+    }
+
+    /// Per-agent logits of the actor.
+    pub fn actor_outputs(&self) -> usize {
+        self.agents * dvg_sim::double_int::ACTIONS_PER_AGENT
+    }
+
+    /// A node's finite-trace Value at the last state of a trace (after a
+    /// terminating event): Avoid `q`, Reach-Avoid `r`, loop `min(r, q)`,
+    /// with the nodes read at that state by the same rule (children come
+    /// first in `nodes`, loop partners are taken as their own last value).
+    pub fn terminal_values(&self, prop: &dyn Fn(usize) -> f32) -> Vec<f32> {
+        struct Last<'a> {
+            prop: &'a dyn Fn(usize) -> f32,
+            done: &'a [f32],
+        }
+        impl Reader for Last<'_> {
+            fn prop(&self, p: usize, _: usize) -> f32 {
+                (self.prop)(p)
+            }
+            fn value(&self, n: usize, _: usize) -> f32 {
+                self.done.get(n).copied().unwrap_or(-1.0)
+            }
+        }
+        let mut out: Vec<f32> = Vec::with_capacity(self.nodes.len());
+        for n in &self.nodes {
+            let r = Last { prop, done: &out };
+            let q = n.avoid.eval(&r, 0);
+            let v = match (n.kind, &n.reach) {
+                (NodeKind::Avoid, _) | (_, None) => q,
+                (NodeKind::ReachAvoid, Some(e)) => e.eval(&r, 0),
+                (NodeKind::ReachAvoidLoop, Some(e)) => e.eval(&r, 0).min(q),
+            };
+            out.push(v);
+        }
+        out
+    }
+}
+
+struct Builder<'a> {
+    dvg: &'a Dvg,
+    spec: &'a Spec,
+    layout: &'a StateLayout,
+    fids: Vec<Fid>,
+    props: Vec<Vec<u8>>,
+}
+
+impl Builder<'_> {
+    fn expr(&mut self, e: &VExpr) -> Result<TExpr, TrainError> {
+        Ok(match e {
+            VExpr::Const(c) => TExpr::Const(*c as f32),
+            VExpr::Prop(f) => {
+                if matches!(self.dvg.arena.node(*f), Node::True) {
+                    return Ok(TExpr::Const(1.0));
+                }
+                let k = match self.fids.iter().position(|g| g == f) {
+                    Some(k) => k,
+                    None => {
+                        let code = formula_program(&self.dvg.arena, *f, &self.spec.aps, self.layout)
+                            .map_err(|e| TrainError::Proposition(e.to_string()))?;
+                        self.fids.push(*f);
+                        self.props.push(code);
+                        self.props.len() - 1
+                    }
+                };
+                TExpr::Prop(k)
+            }
+            VExpr::Value(n) => TExpr::Value(n.index()),
+            VExpr::Next(inner) => TExpr::Next(Box::new(self.expr(inner)?)),
+            VExpr::Min(es) => TExpr::Min(es.iter().map(|x| self.expr(x)).collect::<Result<_, _>>()?),
+            VExpr::Max(es) => TExpr::Max(es.iter().map(|x| self.expr(x)).collect::<Result<_, _>>()?),
+        })
+    }
+}

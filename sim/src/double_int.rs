@@ -1,0 +1,390 @@
+//! The authors' double-integrator environment (ENVIRONMENTS.md, "Common
+//! agent dynamics" and "DoubleInt"): N agents with velocity-tracking
+//! double-integrator dynamics in `[-5, 5]²`, ten targets, five box
+//! obstacles, sparse ±1 predicates and dense target predicates.
+//!
+//! A batch is a struct of arrays (`px`, `py`, `vx`, `vy`, indexed
+//! `env · agents + agent`), stepped on several threads; every environment
+//! has its own random stream, so results do not depend on the split.
+
+use crate::rng::SplitMix64;
+
+/// Half the side of the arena.
+pub const ARENA: f32 = 5.0;
+/// Integration step (seconds).
+pub const DT: f32 = 0.2;
+/// Agent radius (the out-of-bounds margin and the obstacle inflation).
+pub const RADIUS: f32 = 0.2;
+/// `acc_max`, `vel_max` of DoubleInt agents.
+pub const ACC_MAX: f32 = 2.0;
+pub const VEL_MAX: f32 = 1.0;
+/// A target holds within this distance of its centre.
+pub const TARGET_REACH: f32 = 0.3;
+/// Two agents closer than this collide.
+pub const COLLIDE: f32 = 0.4;
+/// Steps per training episode.
+pub const TRAIN_HORIZON: usize = 100;
+/// Steps per evaluation episode. ENVIRONMENTS.md gives none for DoubleInt;
+/// a chain of 8 targets is ≈ 40 units of path (200 steps at full speed),
+/// so we use Herding's 512.
+pub const EVAL_HORIZON: usize = 512;
+/// Discrete commands per agent: `(ax, ay) ∈ {-1, 0, 1}²`, index
+/// `(ay + 1) · 3 + (ax + 1)`; index 4 is `(0, 0)`.
+pub const ACTIONS_PER_AGENT: usize = 9;
+
+/// The authors' ten target centres, in order.
+pub const TARGETS: [[f32; 2]; 10] = [
+    [-2.0, 0.0],
+    [3.0, 1.0],
+    [1.5, -2.0],
+    [-4.0, -4.0],
+    [0.0, 3.0],
+    [-2.6, 4.0],
+    [-4.0, 2.0],
+    [0.2, -4.2],
+    [3.5, -0.5],
+    [3.1, 4.0],
+];
+
+/// An obstacle: a box in the L∞ sense around `centre`, size `r`,
+/// x-stretch `lw`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Obstacle {
+    pub centre: [f32; 2],
+    pub r: f32,
+    pub lw: f32,
+}
+
+impl Obstacle {
+    /// `max(|dx|/(r·lw), |dy|/r) − (r − 0.2)`: negative inside.
+    pub fn margin(&self, x: f32, y: f32) -> f32 {
+        let dx = (x - self.centre[0]).abs() / (self.r * self.lw);
+        let dy = (y - self.centre[1]).abs() / self.r;
+        dx.max(dy) - (self.r - RADIUS)
+    }
+}
+
+pub const OBSTACLES: [Obstacle; 5] = [
+    Obstacle {
+        centre: [-2.5, 2.2],
+        r: 1.0,
+        lw: 1.0,
+    },
+    Obstacle {
+        centre: [-1.0, -3.0],
+        r: 0.9,
+        lw: 3.5,
+    },
+    Obstacle {
+        centre: [0.8, -0.8],
+        r: 0.9,
+        lw: 3.0,
+    },
+    Obstacle {
+        centre: [0.3, 0.1],
+        r: 0.8,
+        lw: 0.9,
+    },
+    Obstacle {
+        centre: [2.75, 2.5],
+        r: 1.0,
+        lw: 0.7,
+    },
+];
+
+/// The obstacle margin of a point: the smallest over obstacles.
+pub fn obstacle_margin(x: f32, y: f32) -> f32 {
+    OBSTACLES
+        .iter()
+        .map(|o| o.margin(x, y))
+        .fold(f32::INFINITY, f32::min)
+}
+
+/// Target centres: the authors' ten, then further ones drawn from a fixed
+/// stream, outside obstacles (margin 0.5) and inside ±4.5.
+pub fn target_centres(n: usize) -> Vec<[f32; 2]> {
+    let mut out: Vec<[f32; 2]> = TARGETS.iter().copied().take(n).collect();
+    let mut rng = SplitMix64(0x7A26_E75C);
+    while out.len() < n {
+        let (x, y) = (rng.symmetric() * 4.5, rng.symmetric() * 4.5);
+        if obstacle_margin(x, y) >= 0.5 {
+            out.push([x, y]);
+        }
+    }
+    out
+}
+
+/// The dense target predicate at distance `d` from the centre.
+pub fn dense_target(d: f32) -> f32 {
+    if d < TARGET_REACH {
+        1.0
+    } else {
+        (-0.1 - 0.9 * (d - TARGET_REACH) / 9.5).clamp(-1.0, 1.0)
+    }
+}
+
+fn sparse(holds: bool) -> f32 {
+    if holds {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// The velocity command of a per-agent action index.
+pub fn command(action: u8) -> [f32; 2] {
+    let a = action.min(8);
+    [f32::from(a % 3) - 1.0, f32::from(a / 3) - 1.0]
+}
+
+/// One environment family: its agents and targets.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DoubleInt {
+    pub agents: usize,
+    pub centres: Vec<[f32; 2]>,
+}
+
+/// A batch of environments, struct of arrays.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Batch {
+    pub envs: usize,
+    pub px: Vec<f32>,
+    pub py: Vec<f32>,
+    pub vx: Vec<f32>,
+    pub vy: Vec<f32>,
+}
+
+impl Batch {
+    /// The state of environment `e` as the runtime's raw layout
+    /// (`[px, py, vx, vy]` per agent).
+    pub fn state(&self, e: usize, agents: usize) -> Vec<f32> {
+        (0..agents)
+            .flat_map(|i| {
+                let k = e * agents + i;
+                [self.px[k], self.py[k], self.vx[k], self.vy[k]]
+            })
+            .collect()
+    }
+}
+
+impl DoubleInt {
+    pub fn new(agents: usize, targets: usize) -> Self {
+        DoubleInt {
+            agents,
+            centres: target_centres(targets),
+        }
+    }
+
+    /// Signal names and widths, in the order [`DoubleInt::signals`]
+    /// writes them (the spec schema's order).
+    pub fn signal_layout(agents: usize, targets: usize) -> Vec<(String, usize)> {
+        let mut s = Vec::new();
+        for i in 0..agents {
+            s.push((format!("agent{i}.pos"), 2));
+            s.push((format!("agent{i}.vel"), 2));
+            s.push((format!("agent{i}.obstacle_distance"), 1));
+            for k in i + 1..agents {
+                s.push((format!("agent{i}.distance_to_agent{k}"), 1));
+            }
+        }
+        for j in 0..targets {
+            s.push((format!("target{j}.center"), 2));
+            s.push((format!("target{j}"), 1));
+            s.push((format!("target{j}_dense"), 1));
+        }
+        for p in ["obstacles", "oob", "collide"] {
+            s.push((p.to_string(), 1));
+        }
+        s
+    }
+
+    /// Width of the signal vector.
+    pub fn signal_dim(&self) -> usize {
+        Self::signal_layout(self.agents, self.centres.len())
+            .iter()
+            .map(|s| s.1)
+            .sum()
+    }
+
+    /// Writes every signal of environment `e` into `out` (length
+    /// [`DoubleInt::signal_dim`]).
+    pub fn signals(&self, b: &Batch, e: usize, out: &mut [f32]) {
+        let n = self.agents;
+        let at = |i: usize| e * n + i;
+        let mut w = 0;
+        let mut push = |v: f32| {
+            out[w] = v;
+            w += 1;
+        };
+        let mut any_obstacle = false;
+        let mut any_oob = false;
+        let mut any_collide = false;
+        for i in 0..n {
+            let (x, y) = (b.px[at(i)], b.py[at(i)]);
+            push(x);
+            push(y);
+            push(b.vx[at(i)]);
+            push(b.vy[at(i)]);
+            let m = obstacle_margin(x, y);
+            any_obstacle |= m < 0.0;
+            any_oob |= x.abs() > ARENA - RADIUS || y.abs() > ARENA - RADIUS;
+            push(m);
+            for k in i + 1..n {
+                let d = (x - b.px[at(k)]).hypot(y - b.py[at(k)]);
+                any_collide |= d < COLLIDE;
+                push(d);
+            }
+        }
+        for c in &self.centres {
+            let d = (0..n)
+                .map(|i| (b.px[at(i)] - c[0]).hypot(b.py[at(i)] - c[1]))
+                .fold(f32::INFINITY, f32::min);
+            push(c[0]);
+            push(c[1]);
+            push(sparse(d < TARGET_REACH));
+            push(dense_target(d));
+        }
+        push(sparse(any_obstacle));
+        push(sparse(any_oob));
+        push(sparse(any_collide));
+    }
+
+    /// Whether environment `e` has ended: an agent in an obstacle, out of
+    /// bounds, or (with several agents) two agents colliding.
+    pub fn terminated(&self, b: &Batch, e: usize) -> bool {
+        let n = self.agents;
+        (0..n).any(|i| {
+            let (x, y) = (b.px[e * n + i], b.py[e * n + i]);
+            obstacle_margin(x, y) < 0.0
+                || x.abs() > ARENA - RADIUS
+                || y.abs() > ARENA - RADIUS
+                || (i + 1..n).any(|k| (x - b.px[e * n + k]).hypot(y - b.py[e * n + k]) < COLLIDE)
+        })
+    }
+
+    /// A batch of `envs` initial states, environment `e` from its own
+    /// stream of `seed`.
+    pub fn initial(&self, envs: usize, seed: u64) -> Batch {
+        let n = self.agents * envs;
+        let mut b = Batch {
+            envs,
+            px: vec![0.0; n],
+            py: vec![0.0; n],
+            vx: vec![0.0; n],
+            vy: vec![0.0; n],
+        };
+        for e in 0..envs {
+            let mut rng = SplitMix64::stream(seed, e as u64);
+            self.reset(&mut b, e, &mut rng);
+        }
+        b
+    }
+
+    /// Draws environment `e` anew: agents uniform in ±4.7 at obstacle
+    /// margin ≥ 0.5 and not colliding, velocities uniform in ±vel_max.
+    pub fn reset(&self, b: &mut Batch, e: usize, rng: &mut SplitMix64) {
+        let n = self.agents;
+        for i in 0..n {
+            loop {
+                let (x, y) = (rng.symmetric() * 4.7, rng.symmetric() * 4.7);
+                let clear = obstacle_margin(x, y) >= 0.5
+                    && (0..i).all(|k| (x - b.px[e * n + k]).hypot(y - b.py[e * n + k]) >= COLLIDE);
+                if clear {
+                    b.px[e * n + i] = x;
+                    b.py[e * n + i] = y;
+                    break;
+                }
+            }
+            b.vx[e * n + i] = rng.symmetric() * VEL_MAX;
+            b.vy[e * n + i] = rng.symmetric() * VEL_MAX;
+        }
+    }
+
+    /// One step of every environment under per-agent actions
+    /// (`actions[env · agents + agent]`), on `threads` threads.
+    pub fn step(&self, b: &mut Batch, actions: &[u8], threads: usize) {
+        let chunk = b.px.len().div_ceil(threads.max(1)).max(1);
+        std::thread::scope(|s| {
+            for ((((px, py), vx), vy), a) in b
+                .px
+                .chunks_mut(chunk)
+                .zip(b.py.chunks_mut(chunk))
+                .zip(b.vx.chunks_mut(chunk))
+                .zip(b.vy.chunks_mut(chunk))
+                .zip(actions.chunks(chunk))
+            {
+                s.spawn(move || step_agents(px, py, vx, vy, a));
+            }
+        });
+    }
+}
+
+/// The velocity-tracking double integrator of ENVIRONMENTS.md, per axis:
+/// `acc = clip(kp (cmd − v), ±acc_max)`, `p' = p + v dt + ½ acc dt²`,
+/// `v' = clip(v + acc dt, ±vel_max)`, `cmd = a · acc_max`.
+pub fn step_agents(px: &mut [f32], py: &mut [f32], vx: &mut [f32], vy: &mut [f32], a: &[u8]) {
+    let kp = 0.5 * ACC_MAX / VEL_MAX;
+    let axis = |p: &mut f32, v: &mut f32, cmd: f32| {
+        let acc = (kp * (cmd * ACC_MAX - *v)).clamp(-ACC_MAX, ACC_MAX);
+        *p += *v * DT + 0.5 * acc * DT * DT;
+        *v = (*v + acc * DT).clamp(-VEL_MAX, VEL_MAX);
+    };
+    for k in 0..px.len().min(a.len()) {
+        let c = command(a[k]);
+        axis(&mut px[k], &mut vx[k], c[0]);
+        axis(&mut py[k], &mut vy[k], c[1]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dynamics_match_hand_computation() {
+        // v = 0, command +1 on x: acc = clip(1 · (2 − 0), ±2) = 2;
+        // p' = 0 + 0 + ½ · 2 · 0.04 = 0.04; v' = 0.4.
+        let (mut px, mut py, mut vx, mut vy) = ([0.0f32], [0.0f32], [0.0f32], [0.5f32]);
+        step_agents(&mut px, &mut py, &mut vx, &mut vy, &[5]);
+        assert!((px[0] - 0.04).abs() < 1e-6 && (vx[0] - 0.4).abs() < 1e-6);
+        // y: cmd 0, v = 0.5: acc = −0.5; p' = 0.1 − 0.01 = 0.09; v' = 0.4.
+        assert!((py[0] - 0.09).abs() < 1e-6 && (vy[0] - 0.4).abs() < 1e-6);
+        // Velocity saturates at vel_max.
+        let (mut px, mut py, mut vx, mut vy) = ([0.0f32], [0.0f32], [0.9f32], [0.0f32]);
+        step_agents(&mut px, &mut py, &mut vx, &mut vy, &[5]);
+        assert_eq!(vx[0], 1.0);
+    }
+
+    #[test]
+    fn obstacles_and_targets() {
+        // The centre of every obstacle is inside it, far corners are not.
+        for o in OBSTACLES {
+            assert!(o.margin(o.centre[0], o.centre[1]) < 0.0);
+        }
+        assert!(obstacle_margin(4.5, -4.5) > 0.0);
+        assert_eq!(target_centres(10), TARGETS.to_vec());
+        let more = target_centres(20);
+        assert!(more[10..].iter().all(|c| obstacle_margin(c[0], c[1]) >= 0.5));
+        assert_eq!(dense_target(0.1), 1.0);
+        assert!((dense_target(0.3 + 9.5) + 1.0).abs() < 1e-6);
+        assert!((dense_target(0.3) + 0.1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn initial_states_are_safe_and_steps_deterministic() {
+        let env = DoubleInt::new(2, 4);
+        let b0 = env.initial(300, 7);
+        for e in 0..300 {
+            assert!(!env.terminated(&b0, e));
+        }
+        let actions: Vec<u8> = (0..600).map(|k| (k * 7 % 9) as u8).collect();
+        let (mut one, mut two) = (b0.clone(), b0.clone());
+        env.step(&mut one, &actions, 1);
+        env.step(&mut two, &actions, 3);
+        assert_eq!(one, two);
+        let mut sig = vec![0.0; env.signal_dim()];
+        env.signals(&one, 0, &mut sig);
+        assert_eq!(sig.len(), 2 * 5 + 1 + 4 * 4 + 3);
+        assert_eq!(&sig[..4], &one.state(0, 2)[..4]);
+    }
+}
