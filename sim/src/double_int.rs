@@ -198,6 +198,29 @@ impl DoubleInt {
         s
     }
 
+    /// A scale per signal number that brings it to about ±1 (positions,
+    /// distances and obstacle margins over the arena's half-width), for
+    /// the networks' inputs.
+    pub fn signal_scales(&self) -> Vec<f32> {
+        Self::signal_layout(self.agents, self.centres.len())
+            .iter()
+            .flat_map(|(name, width)| {
+                let s = if name.ends_with(".vel") {
+                    1.0 / VEL_MAX
+                } else if name.ends_with(".pos")
+                    || name.ends_with(".center")
+                    || name.ends_with("obstacle_distance")
+                    || name.contains(".distance_to_agent")
+                {
+                    1.0 / ARENA
+                } else {
+                    1.0
+                };
+                std::iter::repeat_n(s, *width)
+            })
+            .collect()
+    }
+
     /// Width of the signal vector.
     pub fn signal_dim(&self) -> usize {
         Self::signal_layout(self.agents, self.centres.len())

@@ -10,7 +10,7 @@
 //! own measurement of the real step is `cargo run --release -p dvg-bench
 //! --bin train_step` (bench/results/train_step.json, exact vs rational
 //! tanh, one and two threads). The approximation [`tanh`] is within
-//! 2·10⁻⁷ of `f32::tanh` everywhere (tested), so the trained network's
+//! 5·10⁻⁷ of `f32::tanh` everywhere (a few ulp near ±1; tested), so the trained network's
 //! forward pass equals the compiler's float reference
 //! ([`crate::quant::FloatMlp`], which the blob is quantised from) within
 //! [`FORWARD_TOLERANCE`] per output.
@@ -242,6 +242,20 @@ impl Mlp {
             delta = prev;
         }
         grad
+    }
+
+    /// The network that takes unscaled inputs: the first layer's weight
+    /// of input `k` multiplied by `scales[k]` (inputs past `scales` keep
+    /// theirs).
+    pub fn fold_input_scales(&self, scales: &[f32]) -> Mlp {
+        let mut m = self.clone();
+        let (i, o) = (self.sizes[0], self.sizes[1]);
+        for row in m.params[..i * o].chunks_exact_mut(i) {
+            for (w, s) in row.iter_mut().zip(scales) {
+                *w *= s;
+            }
+        }
+        m
     }
 
     /// The same network as the compiler's float reference.

@@ -133,6 +133,7 @@ pub struct Checkpoint {
     pub state_dim: usize,
     pub env_steps: u64,
     pub config: Config,
+    /// Networks on the unscaled state vector (input scales folded in).
     pub actor: Mlp,
     pub critic: Mlp,
 }
@@ -264,7 +265,7 @@ fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learne
         state_dim: task.dim,
         env_steps: l.env_steps,
         config: cfg.clone(),
-        actor: l.actor.clone(),
-        critic: l.critic.clone(),
+        actor: l.actor.fold_input_scales(&task.scales),
+        critic: l.critic.fold_input_scales(&task.scales),
     }
 }

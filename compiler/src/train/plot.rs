@@ -117,3 +117,69 @@ pub fn histogram(path: &Path, title: &str, r: &EvalReport) -> Result<(), PlotErr
     root.present().map_err(|e| err(path, e))?;
     Ok(())
 }
+
+/// The paper's ablation figure from recorded benchmark runs (JSON objects
+/// with `family`, `n`, `algo`, `success_rate`): success against N for
+/// breadth and depth, VDPPO blue and PPO red, a dot per seed and a line
+/// through the means.
+pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError> {
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let root = BitMapBackend::new(path, (1100, 450)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let (left, right) = root.split_horizontally(550);
+    for (area, family) in [(left, "breadth"), (right, "depth")] {
+        let of = |algo: &str| -> Vec<(f64, f64)> {
+            runs.iter()
+                .filter(|r| r["family"] == family && r["algo"] == algo)
+                .filter_map(|r| Some((r["n"].as_f64()?, r["success_rate"].as_f64()?)))
+                .collect()
+        };
+        let max_n = runs
+            .iter()
+            .filter(|r| r["family"] == family)
+            .filter_map(|r| r["n"].as_f64())
+            .fold(1.0, f64::max);
+        let mut c = ChartBuilder::on(&area)
+            .caption(format!("{family}: success at the same step budget"), (FONT, 20))
+            .margin(12)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(0.5..max_n + 0.5, 0.0..1.05)
+            .map_err(|e| err(path, e))?;
+        c.configure_mesh()
+            .x_desc("N")
+            .y_desc("success rate")
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(|e| err(path, e))?;
+        for (algo, colour) in [("vdppo", BLUE), ("ppo", RED)] {
+            let pts = of(algo);
+            if pts.is_empty() {
+                continue;
+            }
+            let mut ns: Vec<f64> = pts.iter().map(|p| p.0).collect();
+            ns.sort_by(f64::total_cmp);
+            ns.dedup();
+            let means: Vec<(f64, f64)> = ns
+                .iter()
+                .map(|&n| {
+                    let v: Vec<f64> = pts.iter().filter(|p| p.0 == n).map(|p| p.1).collect();
+                    (n, v.iter().sum::<f64>() / v.len() as f64)
+                })
+                .collect();
+            c.draw_series(LineSeries::new(means, colour.stroke_width(2)))
+                .map_err(|e| err(path, e))?
+                .label(algo.to_uppercase())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
+            c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+                .map_err(|e| err(path, e))?;
+        }
+        c.configure_series_labels()
+            .label_font((FONT, 14))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| err(path, e))?;
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}

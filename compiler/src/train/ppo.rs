@@ -127,10 +127,13 @@ fn one_hot_inputs(task: &Task, algo: Algo) -> usize {
         }
 }
 
-/// Writes the network input of a state row for a node.
-fn write_input(out: &mut [f32], sig: &[f32], node: Option<usize>) {
+/// Writes the network input of a state row for a node: the state scaled
+/// by [`Task::scales`], then the node's one-hot.
+fn write_input(out: &mut [f32], sig: &[f32], scales: &[f32], node: Option<usize>) {
     let (s, hot) = out.split_at_mut(sig.len());
-    s.copy_from_slice(sig);
+    for ((o, x), k) in s.iter_mut().zip(sig).zip(scales) {
+        *o = x * k;
+    }
     hot.fill(0.0);
     if let Some(n) = node {
         hot[n] = 1.0;
@@ -221,7 +224,7 @@ impl Learner {
             }
             for e in 0..envs {
                 let row = &sig[(e * (steps + 1) + t) * dim..][..dim];
-                write_input(&mut obs[e * inputs..][..inputs], row, node_of(e));
+                write_input(&mut obs[e * inputs..][..inputs], row, &task.scales, node_of(e));
             }
             let logits = self.actor.forward_par(&obs, envs, cfg.threads);
             let out = task.actor_outputs();
@@ -317,7 +320,7 @@ impl Learner {
                 }
             }
         }
-        let values = self.critic_values(&queries, &row_sig, inputs, vdppo, cfg.threads);
+        let values = self.critic_values(&queries, &row_sig, &task.scales, inputs, vdppo, cfg.threads);
 
         // Proposition values at every row.
         let nprops = task.props.len();
@@ -445,7 +448,12 @@ impl Learner {
             for chunk in order.chunks(mb) {
                 let input_of = |i: usize, out: &mut [f32]| {
                     let (e, t) = (i / steps, i % steps);
-                    write_input(out, &sig[(e * (steps + 1) + t) * dim..][..dim], node_of(e));
+                    write_input(
+                        out,
+                        &sig[(e * (steps + 1) + t) * dim..][..dim],
+                        &task.scales,
+                        node_of(e),
+                    );
                 };
                 let n = chunk.len() as f32;
                 let out = task.actor_outputs();
@@ -523,6 +531,7 @@ impl Learner {
         &self,
         queries: &[(usize, usize)],
         row_sig: &dyn Fn(usize) -> &'s [f32],
+        scales: &[f32],
         inputs: usize,
         vdppo: bool,
         threads: usize,
@@ -531,7 +540,12 @@ impl Learner {
         for chunk in queries.chunks(16384) {
             let mut x = vec![0.0f32; chunk.len() * inputs];
             for (j, &(row, node)) in chunk.iter().enumerate() {
-                write_input(&mut x[j * inputs..][..inputs], row_sig(row), vdppo.then_some(node));
+                write_input(
+                    &mut x[j * inputs..][..inputs],
+                    row_sig(row),
+                    scales,
+                    vdppo.then_some(node),
+                );
             }
             let v = self.critic.forward_par(&x, chunk.len(), threads);
             out.extend(v.iter().map(|v| v.clamp(-1.0, 1.0)));

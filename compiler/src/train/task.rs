@@ -84,6 +84,9 @@ pub struct Task {
     pub env: DoubleInt,
     /// Width of the state vector.
     pub dim: usize,
+    /// Per state number, the factor the networks' inputs are scaled by
+    /// (folded into the first layer of exported networks).
+    pub scales: Vec<f32>,
     pub agents: usize,
     pub nodes: Vec<TaskNode>,
     pub root: usize,
@@ -148,6 +151,7 @@ impl Task {
         }
         Ok(Task {
             dim: layout.dim,
+            scales: env.signal_scales(),
             agents: env.agents,
             env,
             nodes,

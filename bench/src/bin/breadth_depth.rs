@@ -1,0 +1,199 @@
+//! VDPPO against the PPO baseline on the paper's ablation specs: breadth
+//! N (N goals in any order) and depth N (a chain of N goals) on the
+//! double integrator, each run with the same budget of environment steps.
+//! Runs append to bench/results/breadth_depth.json (so a sweep can be
+//! spread over sessions) and the plot bench/results/breadth_depth.png is
+//! redrawn from all recorded runs.
+//!
+//! `cargo run --release -p dvg-bench --bin breadth_depth -- [--plan] |
+//!  [--family breadth|depth --n N --algo vdppo|ppo --seed S] [--steps S]
+//!  [--config FILE.toml]`
+//!
+//! `--plan` runs the plan (breadth 1..5, depth 1, 2, 4, 8, both
+//! algorithms, 3 seeds at breadth 4 and depth 8), skipping runs already
+//! recorded with the same budget; stop it any time.
+
+use std::path::PathBuf;
+
+use dvgc::gen::{self, Family};
+use dvgc::train::{self, Algo, Config};
+use serde_json::{json, Value};
+
+struct Run {
+    family: Family,
+    n: usize,
+    algo: Algo,
+    seed: u64,
+}
+
+fn name(f: Family) -> &'static str {
+    match f {
+        Family::Breadth => "breadth",
+        Family::Depth => "depth",
+    }
+}
+
+fn algo_name(a: Algo) -> &'static str {
+    match a {
+        Algo::Vdppo => "vdppo",
+        Algo::Ppo => "ppo",
+    }
+}
+
+fn plan() -> Vec<Run> {
+    let mut runs = Vec::new();
+    let cases: Vec<(Family, usize)> = (1..=5)
+        .map(|n| (Family::Breadth, n))
+        .chain([1, 2, 4, 8].map(|n| (Family::Depth, n)))
+        .collect();
+    // One seed everywhere first (both algorithms), then the extra seeds.
+    for seed in 0..3 {
+        for &(family, n) in &cases {
+            let extra = (family == Family::Breadth && n == 4) || (family == Family::Depth && n == 8);
+            if seed > 0 && !extra {
+                continue;
+            }
+            for algo in [Algo::Vdppo, Algo::Ppo] {
+                runs.push(Run {
+                    family,
+                    n,
+                    algo,
+                    seed,
+                });
+            }
+        }
+    }
+    runs
+}
+
+fn load(path: &PathBuf) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .and_then(|v| v.get("runs").and_then(|r| r.as_array().cloned()))
+        .unwrap_or_default()
+}
+
+fn recorded(runs: &[Value], r: &Run, budget: u64) -> bool {
+    runs.iter().any(|v| {
+        v["family"] == name(r.family)
+            && v["n"] == r.n
+            && v["algo"] == algo_name(r.algo)
+            && v["seed"] == r.seed
+            && v["budget_env_steps"] == budget
+    })
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let get = |k: &str| {
+        args.iter()
+            .position(|a| a == k)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
+    let budget: u64 = get("--steps").map_or(20_000_000, |s| s.parse().expect("--steps N"));
+    let config_path = get("--config").map(PathBuf::from).unwrap_or_else(|| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
+    });
+    let config_text = std::fs::read_to_string(&config_path).expect("read the config");
+    let base = Config::from_toml(&config_text).expect("a valid config");
+    let runs = if args.iter().any(|a| a == "--plan") {
+        plan()
+    } else {
+        let family = match get("--family").as_deref() {
+            Some("depth") => Family::Depth,
+            _ => Family::Breadth,
+        };
+        vec![Run {
+            family,
+            n: get("--n").map_or(1, |s| s.parse().expect("--n N")),
+            algo: if get("--algo").as_deref() == Some("ppo") {
+                Algo::Ppo
+            } else {
+                Algo::Vdppo
+            },
+            seed: get("--seed").map_or(0, |s| s.parse().expect("--seed S")),
+        }]
+    };
+    let path = dvg_bench::results_path("breadth_depth");
+    for r in runs {
+        let mut all = load(&path);
+        if recorded(&all, &r, budget) {
+            eprintln!("skip {} {} {} seed {} (recorded)", name(r.family), r.n, algo_name(r.algo), r.seed);
+            continue;
+        }
+        let text = gen::spec_text(r.family, r.n).expect("spec");
+        let source = dvgc::Source::new(format!("{} {}", name(r.family), r.n), text);
+        let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
+        let cfg = Config {
+            algo: r.algo,
+            seed: r.seed,
+            steps: budget,
+            ..base.clone()
+        };
+        eprintln!(
+            "{} {} ({} nodes) {} seed {}: {} env steps",
+            name(r.family),
+            r.n,
+            dvg.nodes.len(),
+            algo_name(r.algo),
+            r.seed,
+            budget
+        );
+        let trained = train::train(&spec, &dvg, &cfg, &mut ()).expect("training");
+        let report = train::eval::evaluate(
+            &spec,
+            &dvg,
+            &trained.checkpoint,
+            256,
+            train::eval::EVAL_SEED,
+            cfg.threads,
+        )
+        .expect("evaluation");
+        eprintln!(
+            "  success {:.1} %, {:.0} s, {:.0} env steps/s",
+            100.0 * report.success_rate,
+            trained.wall_s,
+            trained.env_steps_per_s
+        );
+        all.push(json!({
+            "family": name(r.family),
+            "n": r.n,
+            "algo": algo_name(r.algo),
+            "seed": r.seed,
+            "nodes": dvg.nodes.len(),
+            "budget_env_steps": budget,
+            "env_steps": trained.checkpoint.env_steps,
+            "wall_s": trained.wall_s,
+            "env_steps_per_s": trained.env_steps_per_s,
+            "threads": cfg.threads,
+            "success_rate": report.success_rate,
+            "mean_robustness": report.mean_robustness,
+            "conjuncts": report.conjuncts,
+            "eval_episodes": report.episodes,
+            "eval_horizon": report.horizon,
+            "config": cfg,
+        }));
+        dvg_bench::write_results(
+            "breadth_depth",
+            &json!({
+                "benchmark": "breadth_depth",
+                "what": "VDPPO vs PPO (robustness reward), same env-step budget, success over 256 initial conditions (finite-trace robustness > 0)",
+                "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan",
+                "runs": all,
+            }),
+        );
+        plot(&load(&path));
+    }
+    plot(&load(&path));
+}
+
+fn plot(runs: &[Value]) {
+    let out = dvg_bench::results_path("breadth_depth").with_extension("png");
+    if let Err(e) = dvgc::train::plot::ablation(&out, runs) {
+        eprintln!("plot: {e}");
+    } else {
+        eprintln!("wrote {}", out.display());
+    }
+}

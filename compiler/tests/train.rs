@@ -1,0 +1,201 @@
+//! Training pieces against independent ground truth: Bellman λ-returns
+//! against sequences computed by hand, the MLP's gradient against finite
+//! differences, its forward pass against the compiler's float reference,
+//! the tanh approximation against `f32::tanh`, the simulator's signals
+//! against the spec's evaluator, and a small training run that must learn.
+
+use dvgc::dvg::NodeKind;
+use dvgc::train::mlp::{tanh, AdamW, Mlp, FORWARD_TOLERANCE};
+use dvgc::train::ppo::{bellman_targets, reward_targets, End, Sequence};
+
+fn close(a: &[f32], b: &[f32], tol: f32) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
+}
+
+#[test]
+fn avoid_targets_by_hand() {
+    // γ = 0.5, λ = 0.5, three steps, no end; v = critic at x_0..x_3.
+    let (g, l) = (0.5f32, 0.5f32);
+    let q = [0.8, -0.2, 0.6];
+    let v = [0.1, 0.3, 0.5, 0.7];
+    let ends = [End::No; 3];
+    let got = bellman_targets(
+        &Sequence {
+            kind: NodeKind::Avoid,
+            r: &[0.0; 3],
+            q: &q,
+            v: &v,
+            vnext: &[0.0; 3],
+            end: &ends,
+            last: &[0.0; 3],
+        },
+        g,
+        l,
+    );
+    // t=2: y = v3 = 0.7; G2 = 0.5·0.6 + 0.5·min(0.6, 0.7) = 0.6.
+    // t=1: y = 0.5·v2 + 0.5·G2 = 0.55; G1 = 0.5·(−0.2) + 0.5·min(−0.2, 0.55) = −0.2.
+    // t=0: y = 0.5·v1 + 0.5·G1 = 0.05; G0 = 0.5·0.8 + 0.5·min(0.8, 0.05) = 0.425.
+    assert!(close(&got, &[0.425, -0.2, 0.6], 1e-6), "{got:?}");
+}
+
+#[test]
+fn reach_avoid_targets_by_hand_with_done_and_truncation() {
+    let (g, l) = (0.9f32, 0.8f32);
+    let r = [-0.5, 0.2, -0.9, -0.3];
+    let q = [0.4, 0.9, 0.1, 1.0];
+    let v = [0.0, 0.5, -0.2, 0.3, 0.6];
+    // Transition 1 ends in a crash (terminal Value −1 after it); transition
+    // 3 is truncated (critic 0.25 at the final state).
+    let ends = [End::No, End::Done, End::No, End::Truncated];
+    let last = [0.0, -1.0, 0.0, 0.25];
+    let got = bellman_targets(
+        &Sequence {
+            kind: NodeKind::ReachAvoid,
+            r: &r,
+            q: &q,
+            v: &v,
+            vnext: &[0.0; 4],
+            end: &ends,
+            last: &last,
+        },
+        g,
+        l,
+    );
+    let ra = |r: f32, q: f32, y: f32| (1.0 - g) * r + g * r.max(q.min(y));
+    let g3 = ra(-0.3, 1.0, 0.25);
+    let g2 = ra(-0.9, 0.1, (1.0 - l) * 0.3 + l * g3);
+    let g1 = ra(0.2, 0.9, -1.0);
+    let g0 = ra(-0.5, 0.4, (1.0 - l) * 0.5 + l * g1);
+    // By hand: g3 = −0.03 + 0.9·max(−0.3, 0.25) = 0.195;
+    // g2 = −0.09 + 0.9·max(−0.9, min(0.1, 0.216)) = −0.0;
+    // g1 = 0.02 + 0.9·max(0.2, −1) = 0.2; g0 = −0.05 + 0.9·0.26 = 0.184.
+    assert!(close(&[g0, g1, g2, g3], &[0.184, 0.2, 0.0, 0.195], 1e-6));
+    assert!(close(&got, &[g0, g1, g2, g3], 1e-6), "{got:?}");
+}
+
+#[test]
+fn loop_targets_by_hand() {
+    let (g, l) = (0.9f32, 1.0f32);
+    let r = [1.0, -1.0];
+    let q = [0.5, 0.7];
+    let vnext = [0.3, 0.8];
+    let v = [0.0, 0.0, 0.4];
+    let ends = [End::No, End::No];
+    let got = bellman_targets(
+        &Sequence {
+            kind: NodeKind::ReachAvoidLoop,
+            r: &r,
+            q: &q,
+            v: &v,
+            vnext: &vnext,
+            end: &ends,
+            last: &[0.0; 2],
+        },
+        g,
+        l,
+    );
+    // t=1: y = 0.4; G1 = 0.1·min(−1, 0.7) + 0.9·min(0.7, max(min(−1, 0.8), 0.4)) = −0.1 + 0.36 = 0.26.
+    // t=0 (λ = 1): y = G1 = 0.26; G0 = 0.1·0.5 + 0.9·min(0.5, max(min(1, 0.3), 0.26)) = 0.05 + 0.27 = 0.32.
+    assert!(close(&got, &[0.32, 0.26], 1e-6), "{got:?}");
+}
+
+#[test]
+fn reward_targets_by_hand() {
+    let got = reward_targets(
+        &[0.1, 0.0, 0.5],
+        &[0.0, 0.2, 0.4, 0.9],
+        &[End::No, End::Done, End::No],
+        &[0.0, 0.0, 0.0],
+        0.5,
+        0.5,
+    );
+    // t=2: 0.5 + 0.5·0.9 = 0.95; t=1 (done): 0.0 + 0 = 0.0;
+    // t=0: 0.1 + 0.5·(0.5·0.2 + 0.5·0.0) = 0.15.
+    assert!(close(&got, &[0.15, 0.0, 0.95], 1e-6), "{got:?}");
+}
+
+#[test]
+fn tanh_approximation_is_within_5e7() {
+    let mut worst = 0.0f32;
+    for k in -200_000..=200_000 {
+        let x = k as f32 * 5e-5;
+        worst = worst.max((tanh(x) - x.tanh()).abs());
+    }
+    for x in [-1e9f32, -20.0, 20.0, 1e9] {
+        worst = worst.max((tanh(x) - x.tanh()).abs());
+    }
+    assert!(worst < 5e-7, "worst error {worst}");
+}
+
+#[test]
+fn gradient_matches_finite_differences() {
+    let net = Mlp::new(&[5, 7, 6, 3], 1.0, 3);
+    let rows = 4;
+    let x: Vec<f32> = (0..rows * 5).map(|k| ((k * 37 % 11) as f32 - 5.0) * 0.3).collect();
+    let c: Vec<f32> = (0..rows * 3).map(|k| ((k * 13 % 7) as f32 - 3.0) * 0.5).collect();
+    // L = Σ c ⊙ y, so dL/dy = c.
+    let loss = |m: &Mlp| -> f64 {
+        let t = m.forward(&x, rows);
+        t.output()
+            .iter()
+            .zip(&c)
+            .map(|(y, c)| f64::from(*y) * f64::from(*c))
+            .sum()
+    };
+    let grad = net.backward(&net.forward(&x, rows), &c);
+    let eps = 1e-2f32;
+    let mut checked = 0;
+    for p in (0..net.params.len()).step_by(2) {
+        let mut plus = net.clone();
+        plus.params[p] += eps;
+        let mut minus = net.clone();
+        minus.params[p] -= eps;
+        let fd = (loss(&plus) - loss(&minus)) / (2.0 * f64::from(eps));
+        let g = f64::from(grad[p]);
+        assert!(
+            (fd - g).abs() <= 2e-3 + 1e-2 * fd.abs(),
+            "parameter {p}: backward {g}, finite difference {fd}"
+        );
+        checked += 1;
+    }
+    assert!(checked > 50);
+    // A planted error in the backward pass is caught by the same check.
+    let mut wrong = grad.clone();
+    wrong[0] += 0.05;
+    let mut plus = net.clone();
+    plus.params[0] += eps;
+    let mut minus = net.clone();
+    minus.params[0] -= eps;
+    let fd = (loss(&plus) - loss(&minus)) / (2.0 * f64::from(eps));
+    assert!((fd - f64::from(wrong[0])).abs() > 2e-3 + 1e-2 * fd.abs());
+}
+
+#[test]
+fn forward_matches_the_float_reference() {
+    let net = Mlp::new(&[40, 128, 128, 18], 1.0, 11);
+    let rows = 64;
+    let x: Vec<f32> = (0..rows * 40)
+        .map(|k| ((k * 7919 % 2001) as f32 / 100.0) - 10.0)
+        .collect();
+    let ours = net.forward_par(&x, rows, 2);
+    let reference = net.to_float();
+    let mut worst = 0.0f32;
+    for r in 0..rows {
+        let y = reference.forward(&x[r * 40..][..40]);
+        for (a, b) in y.iter().zip(&ours[r * 18..][..18]) {
+            worst = worst.max((a - b).abs());
+        }
+    }
+    assert!(worst <= FORWARD_TOLERANCE, "worst difference {worst}");
+}
+
+#[test]
+fn adamw_minimises_a_quadratic() {
+    let mut p = vec![3.0f32, -2.0];
+    let mut opt = AdamW::new(2, 0.05, 10.0);
+    for _ in 0..2000 {
+        let g: Vec<f32> = p.iter().map(|x| 2.0 * (x - 1.0)).collect();
+        opt.step(&mut p, &g);
+    }
+    assert!(p.iter().all(|x| (x - 1.0).abs() < 0.01), "{p:?}");
+}
