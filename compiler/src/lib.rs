@@ -8,8 +8,8 @@ pub mod gen;
 pub mod logic;
 pub mod quant;
 pub mod solve;
-pub mod train;
 pub mod spec;
+pub mod train;
 pub mod valtr;
 
 pub use dvg::{Dvg, NodeId, NodeKind};

@@ -32,7 +32,11 @@ enum Command {
         /// Discount factor of the Values (grid specs).
         #[arg(long, default_value_t = 1.0)]
         gamma: f64,
-        /// Networks for non-grid specs: `random` (until training exists).
+        /// A trained VDPPO checkpoint for a continuous spec (`dvgc train`).
+        #[arg(long, conflicts_with = "init")]
+        policy: Option<PathBuf>,
+        /// Seeded random networks for a continuous spec (`random`), to
+        /// exercise the pipeline without training.
         #[arg(long, value_parser = ["random"])]
         init: Option<String>,
         /// Seed of `--init random`.
@@ -80,6 +84,10 @@ enum Command {
         /// Also draw the robustness histogram to this PNG.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Run the quantised int8 blob through the runtime (as it flies)
+        /// instead of the float networks.
+        #[arg(long)]
+        int8: bool,
     },
     /// Build the deployable firmware for a blob: the Crazyflie app (staticlib,
     /// header, Kbuild glue) and the QEMU image, into DIR.
@@ -220,9 +228,10 @@ fn run(cli: Cli) -> miette::Result<()> {
             file,
             output,
             gamma,
+            policy,
             init,
             seed,
-        } => compile(&file, output, gamma, init.is_some().then_some(seed)),
+        } => compile(&file, output, gamma, policy, init.is_some().then_some(seed)),
         Command::Inspect { blob } => inspect(&blob),
         Command::Train {
             file,
@@ -239,7 +248,8 @@ fn run(cli: Cli) -> miette::Result<()> {
             seed,
             json,
             plot,
-        } => eval(&file, &policy, episodes, seed, json, plot),
+            int8,
+        } => eval(&file, &policy, episodes, seed, json, plot, int8),
         Command::Firmware {
             blob,
             out,
@@ -405,14 +415,42 @@ fn compile(
     file: &Path,
     output: Option<PathBuf>,
     gamma: f64,
+    checkpoint: Option<PathBuf>,
     random_seed: Option<u64>,
 ) -> miette::Result<()> {
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
-    if !matches!(spec.env.kind, dvgc::spec::EnvKind::Grid(_)) {
+    let continuous = !matches!(spec.env.kind, dvgc::spec::EnvKind::Grid(_));
+    if let (true, Some(path)) = (continuous, &checkpoint) {
+        let ck = read_checkpoint(path, &spec, &dvg)?;
+        let policy = dvgc::train::export(&spec, &dvg, &ck)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("`{}`", path.display()))?;
+        let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).into_diagnostic()?;
+        let out = output.unwrap_or_else(|| default_blob_path(file));
+        write_blob(&out, &blob)?;
+        println!(
+            "wrote {} ({} bytes): {} nodes, networks from `{}` ({} env steps of training), {} parameters",
+            out.display(),
+            blob.len(),
+            dvg.nodes.len(),
+            path.display(),
+            ck.env_steps,
+            policy.actor.parameters() + policy.critic.parameters()
+        );
+        return Ok(());
+    }
+    if !continuous && checkpoint.is_some() {
+        return Err(miette::miette!(
+            help = "grid specs are solved exactly by dynamic programming; drop `--policy`",
+            "`{}` is a grid spec: it takes no trained policy",
+            file.display()
+        ));
+    }
+    if continuous {
         let Some(seed) = random_seed else {
             return Err(miette::miette!(
-                help = "pass `--init random --seed S` to exercise the pipeline with seeded networks; trained policies (`--policy CHECKPOINT`) come with training",
+                help = "train one with `dvgc train FILE` and pass `--policy DIR/checkpoint.json`, or `--init random --seed S` to exercise the pipeline with seeded networks",
                 "`{}` uses `env {}`: compiling it needs networks",
                 file.display(),
                 spec.env.name
@@ -658,9 +696,8 @@ fn train(
     let stem = file
         .file_stem()
         .map_or("spec".into(), |s| s.to_string_lossy().into_owned());
-    let dir = out.unwrap_or_else(|| {
-        PathBuf::from("out").join(format!("{stem}-{algo_name}-s{}", cfg.seed))
-    });
+    let dir = out
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("{stem}-{algo_name}-s{}", cfg.seed)));
     std::fs::create_dir_all(&dir)
         .into_diagnostic()
         .wrap_err_with(|| format!("cannot create `{}`", dir.display()))?;
@@ -706,7 +743,10 @@ fn train(
         cfg.threads,
     )
     .into_diagnostic()?;
-    write("eval.json", &serde_json::to_string_pretty(&report).into_diagnostic()?)?;
+    write(
+        "eval.json",
+        &serde_json::to_string_pretty(&report).into_diagnostic()?,
+    )?;
     dvgc::train::plot::histogram(&dir.join("robustness.png"), &stem, &report).into_diagnostic()?;
     println!(
         "trained {} env steps in {:.1} s ({:.0} steps/s); success {:.1} % on 256 initial conditions",
@@ -742,6 +782,7 @@ fn eval(
     seed: u64,
     json: bool,
     plot: Option<PathBuf>,
+    int8: bool,
 ) -> miette::Result<()> {
     if episodes == 0 {
         return Err(miette::miette!(
@@ -753,8 +794,12 @@ fn eval(
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
     let ck = read_checkpoint(policy, &spec, &dvg)?;
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let r = dvgc::train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
-        .into_diagnostic()?;
+    let r = if int8 {
+        dvgc::train::eval::evaluate_int8(&spec, &dvg, &ck, episodes, seed, threads)
+    } else {
+        dvgc::train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
+    }
+    .into_diagnostic()?;
     if let Some(p) = &plot {
         dvgc::train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
     }
@@ -763,8 +808,12 @@ fn eval(
         return Ok(());
     }
     println!(
-        "{:?} policy trained for {} env steps; {} initial conditions (seed {seed}), horizon {}",
-        r.algo, r.trained_env_steps, r.episodes, r.horizon
+        "{:?} policy trained for {} env steps ({}); {} initial conditions (seed {seed}), horizon {}",
+        r.algo,
+        r.trained_env_steps,
+        if int8 { "int8 blob through the runtime" } else { "float networks through the executive" },
+        r.episodes,
+        r.horizon
     );
     println!(
         "success rate {:.1} %   mean robustness {:.3}   terminated {}   mean length {:.1}",
@@ -778,7 +827,13 @@ fn eval(
         println!("  {:>6.1} %  {}", 100.0 * c.satisfaction_rate, c.formula);
     }
     println!("robustness histogram:");
-    let top = r.histogram.iter().map(|b| b.count).max().unwrap_or(1).max(1);
+    let top = r
+        .histogram
+        .iter()
+        .map(|b| b.count)
+        .max()
+        .unwrap_or(1)
+        .max(1);
     for b in &r.histogram {
         println!(
             "  [{:+.1}, {:+.1})  {:>4}  {}",

@@ -131,8 +131,12 @@ fn tanh_approximation_is_within_5e7() {
 fn gradient_matches_finite_differences() {
     let net = Mlp::new(&[5, 7, 6, 3], 1.0, 3);
     let rows = 4;
-    let x: Vec<f32> = (0..rows * 5).map(|k| ((k * 37 % 11) as f32 - 5.0) * 0.3).collect();
-    let c: Vec<f32> = (0..rows * 3).map(|k| ((k * 13 % 7) as f32 - 3.0) * 0.5).collect();
+    let x: Vec<f32> = (0..rows * 5)
+        .map(|k| ((k * 37 % 11) as f32 - 5.0) * 0.3)
+        .collect();
+    let c: Vec<f32> = (0..rows * 3)
+        .map(|k| ((k * 13 % 7) as f32 - 3.0) * 0.5)
+        .collect();
     // L = Σ c ⊙ y, so dL/dy = c.
     let loss = |m: &Mlp| -> f64 {
         let t = m.forward(&x, rows);
@@ -198,4 +202,85 @@ fn adamw_minimises_a_quadratic() {
         opt.step(&mut p, &g);
     }
     assert!(p.iter().all(|x| (x - 1.0).abs() < 0.01), "{p:?}");
+}
+
+#[test]
+fn folded_input_scales_equal_scaled_inputs() {
+    let net = Mlp::new(&[6, 16, 16, 3], 1.0, 5);
+    let scales = [0.2f32, 0.2, 1.0, 1.0, 0.5];
+    let folded = net.fold_input_scales(&scales);
+    let x = [3.0f32, -4.0, 0.5, -0.7, 2.0, 1.0];
+    let mut scaled = x;
+    for (v, s) in scaled.iter_mut().zip(&scales) {
+        *v *= s;
+    }
+    let a = folded.forward(&x, 1);
+    let b = net.forward(&scaled, 1);
+    assert!(close(a.output(), b.output(), 1e-5));
+    assert!(!close(net.forward(&x, 1).output(), b.output(), 1e-3));
+}
+
+/// One target on the double integrator, a small network and batch: the
+/// trained policy, composed by the executive, must reach the target
+/// without crashing from > 80 % of 256 initial conditions; the untrained
+/// one must not; the checkpoint must survive JSON and its int8 blob must
+/// fly about as well through the runtime.
+#[test]
+fn tiny_training_run_learns_one_target() {
+    use dvgc::gen::{spec_text, Family};
+    use dvgc::train::eval::{evaluate, evaluate_int8, EVAL_SEED};
+    use dvgc::train::{train, Checkpoint, Config};
+    let text = spec_text(Family::Breadth, 1).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 1", text)).unwrap();
+    let cfg = Config {
+        seed: 1,
+        steps: 2_000_000,
+        envs: 256,
+        epochs: 8,
+        minibatches: 8,
+        entropy: 0.003,
+        hidden: vec![64, 64],
+        threads: 2,
+        eval_every: 0,
+        ..Config::default()
+    };
+    let untrained = train(
+        &spec,
+        &dvg,
+        &Config {
+            steps: 0,
+            ..cfg.clone()
+        },
+        &mut (),
+    )
+    .unwrap();
+    let before = evaluate(&spec, &dvg, &untrained.checkpoint, 256, EVAL_SEED, 2).unwrap();
+    let trained = train(&spec, &dvg, &cfg, &mut ()).unwrap();
+    let after = evaluate(&spec, &dvg, &trained.checkpoint, 256, EVAL_SEED, 2).unwrap();
+    println!(
+        "untrained {:.1} %, trained {:.1} % after {} env steps ({:.0} steps/s)",
+        100.0 * before.success_rate,
+        100.0 * after.success_rate,
+        trained.checkpoint.env_steps,
+        trained.env_steps_per_s
+    );
+    assert!(
+        before.success_rate < 0.3,
+        "untrained {}",
+        before.success_rate
+    );
+    assert!(after.success_rate > 0.8, "trained {}", after.success_rate);
+    let back = Checkpoint::from_json(&trained.checkpoint.to_json(), &spec, &dvg).unwrap();
+    assert_eq!(back.actor, trained.checkpoint.actor);
+    assert_eq!(back.critic, trained.checkpoint.critic);
+    let int8 = evaluate_int8(&spec, &dvg, &back, 256, EVAL_SEED, 2).unwrap();
+    println!(
+        "int8 blob through the runtime: {:.1} %",
+        100.0 * int8.success_rate
+    );
+    assert!(int8.success_rate > 0.75, "int8 {}", int8.success_rate);
+    // A checkpoint of another spec is refused.
+    let other = spec_text(Family::Breadth, 2).unwrap();
+    let (spec2, dvg2) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", other)).unwrap();
+    assert!(Checkpoint::from_json(&trained.checkpoint.to_json(), &spec2, &dvg2).is_err());
 }

@@ -179,6 +179,13 @@ impl<'a> Runtime<'a> {
                 );
                 let graph = self.blob.graph;
                 match self.exec.step(&graph, &oracle, &()) {
+                    // Done (every obligation met): the safe action (hover),
+                    // not joint action 0.
+                    Ok(d) if d.node.is_none() => Ok(Step {
+                        actions: [p.safe_action; MAX_AGENTS],
+                        agents: p.agents,
+                        node: None,
+                    }),
                     Ok(d) => {
                         let mut actions = [p.safe_action; MAX_AGENTS];
                         let mut joint = usize::from(d.action);

@@ -328,13 +328,12 @@ impl DoubleInt {
     pub fn step(&self, b: &mut Batch, actions: &[u8], threads: usize) {
         let chunk = b.px.len().div_ceil(threads.max(1)).max(1);
         std::thread::scope(|s| {
-            for ((((px, py), vx), vy), a) in b
-                .px
-                .chunks_mut(chunk)
-                .zip(b.py.chunks_mut(chunk))
-                .zip(b.vx.chunks_mut(chunk))
-                .zip(b.vy.chunks_mut(chunk))
-                .zip(actions.chunks(chunk))
+            for ((((px, py), vx), vy), a) in
+                b.px.chunks_mut(chunk)
+                    .zip(b.py.chunks_mut(chunk))
+                    .zip(b.vx.chunks_mut(chunk))
+                    .zip(b.vy.chunks_mut(chunk))
+                    .zip(actions.chunks(chunk))
             {
                 s.spawn(move || step_agents(px, py, vx, vy, a));
             }
@@ -387,7 +386,9 @@ mod tests {
         assert!(obstacle_margin(4.5, -4.5) > 0.0);
         assert_eq!(target_centres(10), TARGETS.to_vec());
         let more = target_centres(20);
-        assert!(more[10..].iter().all(|c| obstacle_margin(c[0], c[1]) >= 0.5));
+        assert!(more[10..]
+            .iter()
+            .all(|c| obstacle_margin(c[0], c[1]) >= 0.5));
         assert_eq!(dense_target(0.1), 1.0);
         assert!((dense_target(0.3 + 9.5) + 1.0).abs() < 1e-6);
         assert!((dense_target(0.3) + 0.1).abs() < 1e-6);

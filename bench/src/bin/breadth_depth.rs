@@ -49,7 +49,8 @@ fn plan() -> Vec<Run> {
     // One seed everywhere first (both algorithms), then the extra seeds.
     for seed in 0..3 {
         for &(family, n) in &cases {
-            let extra = (family == Family::Breadth && n == 4) || (family == Family::Depth && n == 8);
+            let extra =
+                (family == Family::Breadth && n == 4) || (family == Family::Depth && n == 8);
             if seed > 0 && !extra {
                 continue;
             }
@@ -120,7 +121,13 @@ fn main() {
     for r in runs {
         let mut all = load(&path);
         if recorded(&all, &r, budget) {
-            eprintln!("skip {} {} {} seed {} (recorded)", name(r.family), r.n, algo_name(r.algo), r.seed);
+            eprintln!(
+                "skip {} {} {} seed {} (recorded)",
+                name(r.family),
+                r.n,
+                algo_name(r.algo),
+                r.seed
+            );
             continue;
         }
         let text = gen::spec_text(r.family, r.n).expect("spec");

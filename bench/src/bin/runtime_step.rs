@@ -12,7 +12,7 @@ use std::process::Command;
 
 use dvg_runtime::executive::{Executive, Oracle};
 use dvg_runtime::Runtime;
-use dvgc::blob::networks::{network_blob, random_policy, RandomPolicy};
+use dvgc::blob::networks::{network_blob, random_policy, NetPolicy};
 use dvgc::quant::{FloatMlp, SplitMix64};
 use dvgc::Source;
 use serde_json::json;
@@ -72,7 +72,7 @@ impl Oracle for FloatOracle<'_> {
     }
 }
 
-fn setup() -> (dvgc::Spec, dvgc::Dvg, RandomPolicy, Vec<u8>) {
+fn setup() -> (dvgc::Spec, dvgc::Dvg, NetPolicy, Vec<u8>) {
     let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("bench.tl", SPEC)).expect("bench spec");
     let policy = random_policy(&spec, &dvg, 42).expect("policy");
     let blob = network_blob(&spec, &dvg, &policy).expect("blob");

@@ -48,8 +48,8 @@ pub fn layer_bytes(q: &QuantMlp) -> Vec<u8> {
     out
 }
 
-/// The actor, critic and their quantisation for a task, from a seed.
-pub struct RandomPolicy {
+/// The actor, critic and their quantisation for a task.
+pub struct NetPolicy {
     pub actor: FloatMlp,
     pub critic: FloatMlp,
     pub actor_q: QuantMlp,
@@ -59,7 +59,7 @@ pub struct RandomPolicy {
 
 /// Random networks for a spec (2 × 128 tanh), calibrated on random states
 /// in ±5 (the arena) with random node one-hots.
-pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<RandomPolicy, BlobWriteError> {
+pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, BlobWriteError> {
     let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
     let layout = StateLayout::of(&spec.env.schema);
     let nodes = dvg.nodes.len();
@@ -97,7 +97,31 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<RandomPolicy, 
         .collect();
     let actor_q = quantize(&actor, &calibration);
     let critic_q = quantize(&critic, &calibration);
-    Ok(RandomPolicy {
+    Ok(NetPolicy {
+        actor,
+        critic,
+        actor_q,
+        critic_q,
+        layout,
+    })
+}
+
+/// Trained float networks (inputs: the state vector, then the node's
+/// one-hot) quantised with calibration inputs.
+pub fn trained_policy(
+    spec: &Spec,
+    actor: FloatMlp,
+    critic: FloatMlp,
+    calibration: &[Vec<f32>],
+) -> Result<NetPolicy, BlobWriteError> {
+    let layout = StateLayout::of(&spec.env.schema);
+    let inputs = actor.layers.first().map_or(0, |l| l.inputs);
+    if inputs > dvg_runtime::networks::MAX_WIDTH {
+        return Err(BlobWriteError::TooWide(inputs));
+    }
+    let actor_q = quantize(&actor, calibration);
+    let critic_q = quantize(&critic, calibration);
+    Ok(NetPolicy {
         actor,
         critic,
         actor_q,
@@ -107,11 +131,7 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<RandomPolicy, 
 }
 
 /// The blob of a continuous task with the given networks.
-pub fn network_blob(
-    spec: &Spec,
-    dvg: &Dvg,
-    policy: &RandomPolicy,
-) -> Result<Vec<u8>, BlobWriteError> {
+pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8>, BlobWriteError> {
     let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
     let joint = u32::from(ACTIONS_PER_AGENT).pow(u32::from(agents));
     if joint > u32::from(u16::MAX) {

@@ -128,9 +128,11 @@ fn joint_argmax(z: &[f32], agents: usize) -> usize {
 }
 
 /// One evaluation episode: the propositions' values along the trace.
+#[allow(clippy::too_many_arguments)]
 fn episode(
     task: &Task,
     ck: &Checkpoint,
+    blob: Option<&[u8]>,
     graph: &dvg_runtime::graph::Graph,
     programs: &[Vec<u8>],
     start: &dvg_sim::double_int::Batch,
@@ -145,6 +147,7 @@ fn episode(
         vy: start.vy[e * n..][..n].to_vec(),
     };
     let mut exec = Executive::new(graph);
+    let mut runtime = blob.and_then(|b| dvg_runtime::Runtime::new(b).ok());
     let mut sig = vec![0.0f32; task.dim];
     let mut trace = Vec::new();
     let mut actions = vec![4u8; n];
@@ -157,8 +160,20 @@ fn episode(
         if t == EVAL_HORIZON {
             break;
         }
-        let joint = match ck.algo {
-            Algo::Vdppo => {
+        let joint = match (ck.algo, runtime.as_mut()) {
+            (_, Some(rt)) => {
+                let step = match rt.step(&sig) {
+                    Ok(s) => s,
+                    Err(f) => f.safe,
+                };
+                let acts = step.agent_actions();
+                step.node.map(|_| {
+                    acts.iter()
+                        .rev()
+                        .fold(0usize, |j, &a| j * ACTIONS_PER_AGENT + usize::from(a))
+                })
+            }
+            (Algo::Vdppo, None) => {
                 let oracle = FloatOracle {
                     actor: &ck.actor,
                     critic: &ck.critic,
@@ -173,7 +188,7 @@ fn episode(
                     _ => None,
                 }
             }
-            Algo::Ppo => Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n)),
+            (Algo::Ppo, None) => Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n)),
         };
         let mut j = joint.unwrap_or(0);
         for a in actions.iter_mut() {
@@ -196,6 +211,34 @@ pub fn evaluate(
     spec: &Spec,
     dvg: &Dvg,
     ck: &Checkpoint,
+    episodes: usize,
+    seed: u64,
+    threads: usize,
+) -> Result<EvalReport, TrainError> {
+    evaluate_with(spec, dvg, ck, None, episodes, seed, threads)
+}
+
+/// Evaluates a checkpoint's int8 blob (quantised as `dvgc compile
+/// --policy` does) through `dvg_runtime::Runtime`, as it flies.
+pub fn evaluate_int8(
+    spec: &Spec,
+    dvg: &Dvg,
+    ck: &Checkpoint,
+    episodes: usize,
+    seed: u64,
+    threads: usize,
+) -> Result<EvalReport, TrainError> {
+    let policy = super::export(spec, dvg, ck)?;
+    let blob = crate::blob::networks::network_blob(spec, dvg, &policy)
+        .map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    evaluate_with(spec, dvg, ck, Some(&blob), episodes, seed, threads)
+}
+
+fn evaluate_with(
+    spec: &Spec,
+    dvg: &Dvg,
+    ck: &Checkpoint,
+    blob: Option<&[u8]>,
     episodes: usize,
     seed: u64,
     threads: usize,
@@ -224,7 +267,7 @@ pub fn evaluate(
                 let (task, graph, programs, start) = (&task, &graph, &programs, &start);
                 s.spawn(move || {
                     (a..(a + per).min(episodes))
-                        .map(|e| episode(task, ck, graph, programs, start, e))
+                        .map(|e| episode(task, ck, blob, graph, programs, start, e))
                         .collect::<Vec<_>>()
                 })
             })

@@ -157,7 +157,10 @@ impl Mlp {
         for k in 0..self.layers() {
             let (i, o) = (self.sizes[k], self.sizes[k + 1]);
             let off = self.offset(k);
-            let (w, b) = (&self.params[off..off + i * o], &self.params[off + i * o..off + i * o + o]);
+            let (w, b) = (
+                &self.params[off..off + i * o],
+                &self.params[off + i * o..off + i * o + o],
+            );
             let mut y = vec![0.0f32; rows * o];
             for r in y.chunks_exact_mut(o) {
                 r.copy_from_slice(b);
@@ -188,9 +191,19 @@ impl Mlp {
         let parts: Vec<Vec<f32>> = std::thread::scope(|s| {
             let handles: Vec<_> = x
                 .chunks(chunk_rows * i)
-                .map(|xs| s.spawn(move || self.forward(xs, xs.len() / i).acts.pop().unwrap_or_default()))
+                .map(|xs| {
+                    s.spawn(move || {
+                        self.forward(xs, xs.len() / i)
+                            .acts
+                            .pop()
+                            .unwrap_or_default()
+                    })
+                })
                 .collect();
-            handles.into_iter().map(|h| h.join().unwrap_or_default()).collect()
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_default())
+                .collect()
         });
         parts.concat()
     }

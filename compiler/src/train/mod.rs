@@ -169,11 +169,13 @@ impl Checkpoint {
                 && m.sizes[0] == c.state_dim + nodes
                 && m.outputs() == outs
                 && m.params.len()
-                    == m.sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
+                    == m.sizes
+                        .windows(2)
+                        .map(|w| w[0] * w[1] + w[1])
+                        .sum::<usize>()
         };
         let task = Task::new(spec, dvg)?;
-        if c.state_dim != task.dim || !fits(&c.actor, task.actor_outputs()) || !fits(&c.critic, 1)
-        {
+        if c.state_dim != task.dim || !fits(&c.actor, task.actor_outputs()) || !fits(&c.critic, 1) {
             return Err(TrainError::Checkpoint(
                 "its networks do not fit this spec's state, nodes or actions".into(),
             ));
@@ -241,7 +243,14 @@ pub fn train(
         if learner.env_steps >= next_eval && learner.env_steps < cfg.steps {
             next_eval += cfg.eval_every;
             let ck = checkpoint(spec, dvg, cfg, &task, &learner);
-            let r = eval::evaluate(spec, dvg, &ck, cfg.eval_episodes, eval::EVAL_SEED, cfg.threads)?;
+            let r = eval::evaluate(
+                spec,
+                dvg,
+                &ck,
+                cfg.eval_episodes,
+                eval::EVAL_SEED,
+                cfg.threads,
+            )?;
             point.success_rate = Some(r.success_rate);
         }
         progress.iteration(&point, &s.value_loss);
@@ -268,4 +277,38 @@ fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learne
         actor: l.actor.fold_input_scales(&task.scales),
         critic: l.critic.fold_input_scales(&task.scales),
     }
+}
+
+/// The quantised networks of a VDPPO checkpoint for the blob, calibrated
+/// on the simulator's initial-state distribution with random node
+/// one-hots.
+pub fn export(
+    spec: &Spec,
+    dvg: &Dvg,
+    ck: &Checkpoint,
+) -> Result<crate::blob::networks::NetPolicy, TrainError> {
+    if ck.algo != Algo::Vdppo {
+        return Err(TrainError::Checkpoint(
+            "a PPO baseline policy has no node inputs, so the runtime cannot compose it over the DVG; compile a VDPPO checkpoint".into(),
+        ));
+    }
+    let task = Task::new(spec, dvg)?;
+    let count = 1024;
+    let batch = task.env.initial(count, 0xCA11_B8A7);
+    let mut rng = dvg_sim::rng::SplitMix64(0xCA11);
+    let calibration: Vec<Vec<f32>> = (0..count)
+        .map(|e| {
+            let mut x = vec![0.0f32; task.dim + ck.nodes];
+            task.env.signals(&batch, e, &mut x[..task.dim]);
+            x[task.dim + rng.below(ck.nodes.max(1))] = 1.0;
+            x
+        })
+        .collect();
+    crate::blob::networks::trained_policy(
+        spec,
+        ck.actor.to_float(),
+        ck.critic.to_float(),
+        &calibration,
+    )
+    .map_err(|e| TrainError::Checkpoint(e.to_string()))
 }

@@ -92,10 +92,19 @@ pub fn histogram(path: &Path, title: &str, r: &EvalReport) -> Result<(), PlotErr
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
     let root = BitMapBackend::new(path, (800, 450)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let top = r.histogram.iter().map(|b| b.count).max().unwrap_or(1).max(1);
+    let top = r
+        .histogram
+        .iter()
+        .map(|b| b.count)
+        .max()
+        .unwrap_or(1)
+        .max(1);
     let mut c = ChartBuilder::on(&root)
         .caption(
-            format!("{title}: robustness, success {:.1} %", 100.0 * r.success_rate),
+            format!(
+                "{title}: robustness, success {:.1} %",
+                100.0 * r.success_rate
+            ),
             (FONT, 22),
         )
         .margin(10)
@@ -140,7 +149,10 @@ pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError
             .filter_map(|r| r["n"].as_f64())
             .fold(1.0, f64::max);
         let mut c = ChartBuilder::on(&area)
-            .caption(format!("{family}: success at the same step budget"), (FONT, 20))
+            .caption(
+                format!("{family}: success at the same step budget"),
+                (FONT, 20),
+            )
             .margin(12)
             .x_label_area_size(35)
             .y_label_area_size(45)

@@ -224,7 +224,12 @@ impl Learner {
             }
             for e in 0..envs {
                 let row = &sig[(e * (steps + 1) + t) * dim..][..dim];
-                write_input(&mut obs[e * inputs..][..inputs], row, &task.scales, node_of(e));
+                write_input(
+                    &mut obs[e * inputs..][..inputs],
+                    row,
+                    &task.scales,
+                    node_of(e),
+                );
             }
             let logits = self.actor.forward_par(&obs, envs, cfg.threads);
             let out = task.actor_outputs();
@@ -262,7 +267,8 @@ impl Learner {
                     task.env.signals(&self.batch, e, &mut row);
                     if self.history[e].is_empty() {
                         let first = &sig[(e * (steps + 1) + t) * dim..][..dim];
-                        let rho = prefix_robustness(task, arena, formula, &mut self.history[e], first);
+                        let rho =
+                            prefix_robustness(task, arena, formula, &mut self.history[e], first);
                         self.prefix_rho[e] = rho;
                     }
                     let rho = prefix_robustness(task, arena, formula, &mut self.history[e], &row);
@@ -273,7 +279,8 @@ impl Learner {
                     end[k] = if done { End::Done } else { End::Truncated };
                     stats.episodes += 1;
                     stats.crashes += usize::from(done);
-                    task.env.signals(&self.batch, e, &mut final_sig[k * dim..][..dim]);
+                    task.env
+                        .signals(&self.batch, e, &mut final_sig[k * dim..][..dim]);
                     task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
                     self.age[e] = 0;
                     self.history[e].clear();
@@ -320,7 +327,8 @@ impl Learner {
                 }
             }
         }
-        let values = self.critic_values(&queries, &row_sig, &task.scales, inputs, vdppo, cfg.threads);
+        let values =
+            self.critic_values(&queries, &row_sig, &task.scales, inputs, vdppo, cfg.threads);
 
         // Proposition values at every row.
         let nprops = task.props.len();
@@ -407,7 +415,14 @@ impl Learner {
                         _ => 0.0,
                     })
                     .collect();
-                reward_targets(&reward[e * steps..][..steps], &v, ends, &last, cfg.gamma, cfg.lambda)
+                reward_targets(
+                    &reward[e * steps..][..steps],
+                    &v,
+                    ends,
+                    &last,
+                    cfg.gamma,
+                    cfg.lambda,
+                )
             };
             let ln = node_of(e).unwrap_or(0);
             for t in 0..steps {

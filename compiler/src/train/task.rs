@@ -217,8 +217,9 @@ impl Builder<'_> {
                 let k = match self.fids.iter().position(|g| g == f) {
                     Some(k) => k,
                     None => {
-                        let code = formula_program(&self.dvg.arena, *f, &self.spec.aps, self.layout)
-                            .map_err(|e| TrainError::Proposition(e.to_string()))?;
+                        let code =
+                            formula_program(&self.dvg.arena, *f, &self.spec.aps, self.layout)
+                                .map_err(|e| TrainError::Proposition(e.to_string()))?;
                         self.fids.push(*f);
                         self.props.push(code);
                         self.props.len() - 1
@@ -228,8 +229,12 @@ impl Builder<'_> {
             }
             VExpr::Value(n) => TExpr::Value(n.index()),
             VExpr::Next(inner) => TExpr::Next(Box::new(self.expr(inner)?)),
-            VExpr::Min(es) => TExpr::Min(es.iter().map(|x| self.expr(x)).collect::<Result<_, _>>()?),
-            VExpr::Max(es) => TExpr::Max(es.iter().map(|x| self.expr(x)).collect::<Result<_, _>>()?),
+            VExpr::Min(es) => {
+                TExpr::Min(es.iter().map(|x| self.expr(x)).collect::<Result<_, _>>()?)
+            }
+            VExpr::Max(es) => {
+                TExpr::Max(es.iter().map(|x| self.expr(x)).collect::<Result<_, _>>()?)
+            }
         })
     }
 }
