@@ -284,3 +284,113 @@ fn firmware_builds_the_deployable_artifacts() {
     assert!(!ok, "a spec is not a blob");
     assert!(err.contains("not a valid blob"), "{err}");
 }
+
+#[test]
+fn train_eval_and_compile_a_policy_end_to_end() {
+    let dir = std::env::temp_dir().join(format!("dvgc-train-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("b1.tl");
+    let (ok, _, err) = dvgc(&["gen", "breadth", "1", "-o", spec.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "envs = 64\nhidden = [16, 16]\neval_every = 0\nthreads = 2\n",
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let (ok, stdout, err) = dvgc(&[
+        "train",
+        spec.to_str().unwrap(),
+        "--steps",
+        "6000",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(stdout.contains("success"), "{stdout}");
+    for f in [
+        "checkpoint.json",
+        "curve.json",
+        "curve.png",
+        "eval.json",
+        "robustness.png",
+    ] {
+        let meta = std::fs::metadata(out.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
+        assert!(meta.len() > 0, "{f} empty");
+    }
+    let ck = out.join("checkpoint.json");
+    let (ok, stdout, err) = dvgc(&[
+        "eval",
+        spec.to_str().unwrap(),
+        "--policy",
+        ck.to_str().unwrap(),
+        "--episodes",
+        "8",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let rate = j["success_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&rate));
+    assert_eq!(j["episodes"], 8);
+    assert_eq!(j["robustness"].as_array().unwrap().len(), 8);
+    let blob = dir.join("b1.dvgb");
+    let (ok, _, err) = dvgc(&[
+        "compile",
+        spec.to_str().unwrap(),
+        "--policy",
+        ck.to_str().unwrap(),
+        "-o",
+        blob.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, stdout, err) = dvgc(&["inspect", blob.to_str().unwrap()]);
+    assert!(ok && stdout.contains("oracle: networks"), "{stdout}{err}");
+    // The checkpoint does not fit another spec; a grid spec takes none.
+    let (ok, _, err) = dvgc(&[
+        "compile",
+        "specs/herding.tl",
+        "--policy",
+        ck.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("different spec"), "{err}");
+    let (ok, _, err) = dvgc(&[
+        "compile",
+        "specs/two_goals.tl",
+        "--policy",
+        ck.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("grid spec"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn train_rejects_bad_settings_and_envs_without_a_simulator() {
+    let dir = std::env::temp_dir().join(format!("dvgc-train-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("bad.toml");
+    std::fs::write(&cfg, "envz = 4\n").unwrap();
+    let (ok, _, err) = dvgc(&[
+        "train",
+        "specs/herding.tl",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("envz"), "{err}");
+    std::fs::write(&cfg, "hidden = [512]\n").unwrap();
+    let (ok, _, err) = dvgc(&[
+        "train",
+        "specs/herding.tl",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("256"), "{err}");
+    let (ok, _, err) = dvgc(&["train", "specs/herding.tl", "--steps", "10"]);
+    assert!(!ok && err.contains("no simulator"), "{err}");
+    let (ok, _, err) = dvgc(&["eval", "specs/herding.tl", "--policy", "/nonexistent.json"]);
+    assert!(!ok && err.contains("cannot read checkpoint"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

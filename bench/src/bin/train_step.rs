@@ -1,0 +1,114 @@
+//! What a training step costs: env-steps/s of whole VDPPO iterations
+//! (rollout, targets, PPO epochs) at the authors' settings and at the
+//! 20 M-budget settings, for breadth 1 and breadth 4; one forward +
+//! backward + AdamW step of a 2 × 128 tanh MLP on 4096 rows on one and on
+//! all threads; and the tanh that dominates it (`f32::tanh` against the
+//! rational approximation). Writes bench/results/train_step.json.
+//!
+//! `cargo run --release -p dvg-bench --bin train_step`
+
+use dvgc::gen::{spec_text, Family};
+use dvgc::train::mlp::{par_grad, tanh, AdamW, Mlp};
+use dvgc::train::{train, Config};
+use serde_json::json;
+
+fn iterations(n: usize, cfg: &Config) -> serde_json::Value {
+    let text = spec_text(Family::Breadth, n).expect("spec");
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("bench", text)).expect("compiles");
+    // Three iterations' worth of steps (the first warms the caches).
+    let per_iter = (cfg.envs * cfg.rollout) as u64;
+    let cfg = Config {
+        steps: 3 * per_iter,
+        eval_every: 0,
+        ..cfg.clone()
+    };
+    let t = train(&spec, &dvg, &cfg, &mut ()).expect("training");
+    let last: Vec<f64> = t
+        .curve
+        .windows(2)
+        .map(|w| w[1].wall_s - w[0].wall_s)
+        .collect();
+    let secs = last.iter().sum::<f64>() / last.len().max(1) as f64;
+    let r = json!({
+        "spec": format!("breadth {n}"),
+        "nodes": dvg.nodes.len(),
+        "envs": cfg.envs,
+        "rollout": cfg.rollout,
+        "epochs": cfg.epochs,
+        "minibatches": cfg.minibatches,
+        "threads": cfg.threads,
+        "seconds_per_iteration": secs,
+        "env_steps_per_s": per_iter as f64 / secs,
+    });
+    eprintln!("{r}");
+    r
+}
+
+fn mlp_step(threads: usize) -> f64 {
+    let rows = 4096;
+    let mut net = Mlp::new(&[64, 128, 128, 9], 1.0, 1);
+    let mut opt = AdamW::new(net.params.len(), 1e-3, 0.5);
+    let x: Vec<f32> = (0..rows * 64)
+        .map(|k| ((k * 7919) % 200) as f32 / 100.0 - 1.0)
+        .collect();
+    let (median, _) = dvg_bench::time(7, || {
+        let (g, _) = par_grad(rows, threads, |a, b| {
+            let t = net.forward(&x[a * 64..b * 64], b - a);
+            let dy = t.output().to_vec();
+            (net.backward(&t, &dy), 0.0)
+        });
+        opt.step(&mut net.params, &g);
+    });
+    median
+}
+
+fn tanh_ns(f: fn(f32) -> f32) -> f64 {
+    let xs: Vec<f32> = (0..1 << 20)
+        .map(|k| (k as f32 / (1 << 19) as f32 - 1.0) * 4.0)
+        .collect();
+    let mut out = vec![0.0f32; xs.len()];
+    let (median, _) = dvg_bench::time(9, || {
+        for (o, &x) in out.iter_mut().zip(&xs) {
+            *o = f(x);
+        }
+        out[17]
+    });
+    median * 1e9 / xs.len() as f64
+}
+
+fn main() {
+    let all = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let authors = Config::default();
+    let budget_text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml"),
+    )
+    .expect("budget config");
+    let budget = Config::from_toml(&budget_text).expect("valid config");
+    let its = vec![
+        iterations(1, &authors),
+        iterations(4, &authors),
+        iterations(1, &budget),
+        iterations(4, &budget),
+    ];
+    let one = mlp_step(1);
+    let many = mlp_step(all);
+    let std_tanh = tanh_ns(f32::tanh);
+    let our_tanh = tanh_ns(tanh);
+    let doc = json!({
+        "benchmark": "train_step",
+        "command": "cargo run --release -p dvg-bench --bin train_step",
+        "iterations": its,
+        "mlp_step_4096x64_128_128_9": {
+            "seconds_1_thread": one,
+            "seconds_all_threads": many,
+            "threads": all,
+            "speedup": one / many,
+        },
+        "tanh_ns_per_element": {
+            "f32_tanh": std_tanh,
+            "rational": our_tanh,
+            "ratio": std_tanh / our_tanh,
+        },
+    });
+    dvg_bench::write_results("train_step", &doc);
+}
