@@ -626,9 +626,16 @@ fn firmware(blob: &Path, out: &Path, dsp: bool, source: Option<PathBuf>) -> miet
     Ok(())
 }
 
-struct Bar(indicatif::ProgressBar);
+struct Bar(indicatif::ProgressBar, PathBuf);
 
 impl dvgc::train::Progress for Bar {
+    fn checkpoint(&mut self, ck: &dvgc::train::Checkpoint) {
+        let p = self.1.join(format!("checkpoint_{:010}.json", ck.env_steps));
+        if let Err(e) = std::fs::write(&p, ck.to_json()) {
+            self.0.println(format!("cannot write `{}`: {e}", p.display()));
+        }
+    }
+
     fn iteration(&mut self, p: &dvgc::train::CurvePoint, per_node: &[f64]) {
         self.0.set_position(p.env_steps);
         let losses: Vec<String> = per_node.iter().map(|l| format!("{l:.3}")).collect();
@@ -718,7 +725,7 @@ fn train(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
-    let mut bar = Bar(pb);
+    let mut bar = Bar(pb, dir.clone());
     let trained = dvgc::train::train(&spec, &dvg, &cfg, &mut bar).into_diagnostic()?;
     bar.0.finish_and_clear();
     let write = |name: &str, text: &str| -> miette::Result<PathBuf> {

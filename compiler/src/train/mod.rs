@@ -207,6 +207,8 @@ pub struct Trained {
 /// What the trainer reports as it goes.
 pub trait Progress {
     fn iteration(&mut self, point: &CurvePoint, per_node_loss: &[f64]);
+    /// A checkpoint taken at a periodic evaluation.
+    fn checkpoint(&mut self, _: &Checkpoint) {}
 }
 
 impl Progress for () {
