@@ -19,6 +19,25 @@ use dvgc::gen::{self, Family};
 use dvgc::train::{self, Algo, Config};
 use serde_json::{json, Value};
 
+/// Prints a line every 2 M environment steps.
+struct Every(u64);
+
+impl train::Progress for Every {
+    fn iteration(&mut self, p: &train::CurvePoint, _: &[f64]) {
+        if p.env_steps >= self.0 {
+            self.0 += 2_000_000;
+            eprintln!(
+                "  {:>9} steps, {:.0} s, {:.0} steps/s, value loss {:.4}, crash rate {:.3}",
+                p.env_steps,
+                p.wall_s,
+                p.env_steps as f64 / p.wall_s.max(1e-9),
+                p.value_loss,
+                p.crash_rate
+            );
+        }
+    }
+}
+
 struct Run {
     family: Family,
     n: usize,
@@ -148,7 +167,7 @@ fn main() {
             r.seed,
             budget
         );
-        let trained = train::train(&spec, &dvg, &cfg, &mut ()).expect("training");
+        let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
         let report = train::eval::evaluate(
             &spec,
             &dvg,
