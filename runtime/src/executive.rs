@@ -138,8 +138,8 @@ impl Executive {
             };
             let rec = g.node(n).ok_or(Fault::BadGraph)?;
             if rec.kind != Kind::Avoid && rec.reach != NO_EXPR {
-                let reach = eval(g, o, rec.reach, x, 0, budget)?;
-                if reach >= o.value(n, x) {
+                let value = o.value(n, x);
+                if at_least(g, o, rec.reach, x, value, 0, budget)? {
                     match resolve(g, o, rec.reach, x, 0, budget)? {
                         Target::Node(c) if c != n => {
                             self.mode = Mode::Node(c);
@@ -209,6 +209,50 @@ pub fn eval<O: Oracle>(
             }
             acc.ok_or(Fault::BadGraph)
         }
+    }
+}
+
+/// Whether `eval(e) >= threshold`, exactly, without evaluating what
+/// cannot change the answer: a minimum with a propositional argument below
+/// the threshold is below it whatever its Values (so the trigger test
+/// usually costs no critic pass), and a maximum none of whose arguments
+/// reaches the threshold does not reach it. Anything else is evaluated in
+/// full, so the decision is the one [`eval`] gives, NaN included: a
+/// minimum's fold keeps a value below the threshold once seen (or a
+/// leading NaN), and a maximum's fold is one of its arguments.
+pub fn at_least<O: Oracle>(
+    g: &Graph,
+    o: &O,
+    e: u16,
+    x: &O::State,
+    threshold: O::Value,
+    depth: u8,
+    budget: &mut u32,
+) -> Result<bool, Fault> {
+    let d = deeper(depth, budget)?;
+    match g.op(e).ok_or(Fault::BadGraph)? {
+        Op::Min { first, len } => {
+            for k in 0..len {
+                let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
+                if matches!(g.op(c), Some(Op::Const(_) | Op::Prop(_))) {
+                    let v = eval(g, o, c, x, d, budget)?;
+                    if v < threshold {
+                        return Ok(false);
+                    }
+                }
+            }
+            Ok(eval(g, o, e, x, depth, budget)? >= threshold)
+        }
+        Op::Max { first, len } => {
+            for k in 0..len {
+                let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
+                if at_least(g, o, c, x, threshold, d, budget)? {
+                    return Ok(eval(g, o, e, x, depth, budget)? >= threshold);
+                }
+            }
+            Ok(false)
+        }
+        _ => Ok(eval(g, o, e, x, depth, budget)? >= threshold),
     }
 }
 

@@ -206,3 +206,74 @@ fn nested_next_is_bounded_by_the_step_budget() {
     let mut exec = Executive::new(&g);
     assert_eq!(exec.step(&g, &oracle, &0), Err(Fault::OverBudget));
 }
+
+/// NaN among the values (a NaN proposition or Value must not change the
+/// trigger decision's exactness).
+fn value_or_nan() -> impl Strategy<Value = f32> {
+    prop_oneof![8 => -1.0f32..1.0, 1 => Just(f32::NAN), 1 => Just(0.25f32)]
+}
+
+/// A valid graph built from raw draws: every operation refers only to
+/// earlier ones (props < 4, Values < 3 nodes).
+fn valid_graph(raw: &[(u8, u16, u16)]) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
+    let mut ops = Vec::new();
+    let mut args: Vec<u16> = Vec::new();
+    for (i, &(kind, a, b)) in raw.iter().enumerate() {
+        let i = i as u16;
+        let op = match (kind % 6, i) {
+            (0, _) => Op::Const(f32::from(a % 9) * 0.25 - 1.0),
+            (1, _) | (3..=5, 0) => Op::Prop(a % 4),
+            (2, _) => Op::Value(a % 3),
+            (3, _) => Op::Next(a % i),
+            (k, _) => {
+                let first = args.len() as u16;
+                let len = 1 + b % 4;
+                args.extend((0..len).map(|j| (a.wrapping_add(j * 7)) % i));
+                if k == 4 {
+                    Op::Min { first, len }
+                } else {
+                    Op::Max { first, len }
+                }
+            }
+        };
+        ops.push(op);
+    }
+    let n = ops.len() as u16;
+    let nodes: Vec<NodeRec> = (0..3)
+        .map(|k| NodeRec {
+            kind: Kind::ReachAvoid,
+            reach: (k * 5 + 1) % n,
+            avoid: (k * 3) % n,
+        })
+        .collect();
+    (
+        nodes.iter().flat_map(|n| n.encode()).collect(),
+        ops.iter().flat_map(|o| o.encode()).collect(),
+        args.iter().flat_map(|a| a.to_le_bytes()).collect(),
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 5000, ..ProptestConfig::default() })]
+
+    /// The trigger test's short-circuiting comparison is exactly
+    /// `eval(e) >= threshold` on every expression of valid graphs, with
+    /// NaN and ties among the values.
+    #[test]
+    fn at_least_equals_the_full_comparison(
+        raw in prop::collection::vec((0u8..6, 0u16..64, 0u16..8), 1..20),
+        values in prop::collection::vec(value_or_nan(), 1..16),
+        start in 0u8..6,
+        threshold in prop_oneof![-1.0f32..1.0, Just(0.25f32), Just(0.0f32), Just(f32::NAN)],
+    ) {
+        use dvg_runtime::executive::{at_least, eval};
+        let (nb, ob, ab) = valid_graph(&raw);
+        let g = Graph::new(&nb, &ob, &ab, 0, 4).unwrap();
+        let oracle = Ring { values };
+        for e in 0..raw.len() as u16 {
+            let full = eval(&g, &oracle, e, &start, 0, &mut 100_000u32).unwrap();
+            let short = at_least(&g, &oracle, e, &start, threshold, 0, &mut 100_000u32).unwrap();
+            prop_assert_eq!(full >= threshold, short, "expr {}", e);
+        }
+    }
+}
