@@ -46,3 +46,31 @@ pub fn write_results(name: &str, doc: &serde_json::Value) {
     .expect("write results");
     eprintln!("wrote {}", path.display());
 }
+
+/// States a Herding-sized policy meets in flight: the signal vectors of
+/// [`HERDING_SIZED_SPEC`]'s double integrator (2 agents, 4 targets) along
+/// one trajectory of random commands, restarted when it terminates. Unlike
+/// uniform random numbers per signal, positions, distances and predicates
+/// agree with each other, so node switches happen as often as in flight.
+pub fn trajectory_states(n: usize, seed: u64) -> Vec<Vec<f32>> {
+    use dvgc::quant::SplitMix64;
+    let env = dvg_sim::double_int::DoubleInt::new(2, 4);
+    let mut b = env.initial(1, seed);
+    let mut rng = SplitMix64(seed ^ 0x57A7E5);
+    let mut out = Vec::with_capacity(n);
+    let mut action = [4u8; 2];
+    for _ in 0..n {
+        let mut sig = vec![0.0f32; env.signal_dim()];
+        env.signals(&b, 0, &mut sig);
+        out.push(sig);
+        // Hold a command for a few steps, as a pilot would.
+        if rng.below(4) == 0 {
+            action = [rng.below(9) as u8, rng.below(9) as u8];
+        }
+        env.step(&mut b, &action, 1);
+        if env.terminated(&b, 0) {
+            b = env.initial(1, rng.next_u64());
+        }
+    }
+    out
+}

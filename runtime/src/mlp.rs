@@ -64,18 +64,18 @@ pub fn rounding_doubling_high_mul(a: i32, b: i32) -> i32 {
     i32::try_from(q).unwrap_or(if q > 0 { i32::MAX } else { i32::MIN })
 }
 
-/// gemmlowp's `RoundingDivideByPOT` (round half away from zero).
+/// gemmlowp's `RoundingDivideByPOT` (round half away from zero), in 32-bit
+/// arithmetic (the M4 has no 64-bit ALU): the remainder `x & mask` is
+/// non-negative, so comparing it unsigned is gemmlowp's signed compare.
 pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
     if exponent == 0 {
         return x;
     }
     let e = exponent.min(31);
-    let mask = (1i64 << e).wrapping_sub(1);
-    let x64 = i64::from(x);
-    let remainder = x64 & mask;
-    let threshold = (mask >> 1).wrapping_add(i64::from(x < 0));
-    let q = (x64 >> e).wrapping_add(i64::from(remainder > threshold));
-    i32::try_from(q).unwrap_or(0)
+    let mask = (1u32 << e).wrapping_sub(1);
+    let remainder = (x as u32) & mask;
+    let threshold = (mask >> 1).wrapping_add(u32::from(x < 0));
+    (x >> e).wrapping_add(i32::from(remainder > threshold))
 }
 
 /// `acc · multiplier · 2^(shift − 31)`, rounded, as TFLite's
@@ -113,49 +113,97 @@ impl QLayer<'_> {
             return Err(MlpError::Shape(0));
         }
         let zero = i32::from(self.out_zero);
-        let rows = self.weights.chunks_exact(n_in);
+        let prep = Prepared::new(x);
         let params = self
             .bias
             .chunks_exact(4)
             .zip(self.multiplier.chunks_exact(4))
-            .zip(self.shift);
-        for ((y, row), ((b, m), &shift)) in out.iter_mut().zip(rows).zip(params) {
-            let acc = dot(row, x).wrapping_add(le_i32(b));
-            let q = requantize(acc, le_i32(m), shift as i8).saturating_add(zero);
-            *y = match self.activation {
-                Activation::Linear => q.clamp(-128, 127) as i8,
-                Activation::Relu => q.clamp(zero, 127) as i8,
-                Activation::Tanh => self.interpolate(q),
-            };
+            .zip(self.shift.iter());
+        let layer = Rows {
+            weights: self.weights,
+            n: n_in,
+            x,
+            prep: &prep,
+        };
+        // One loop per activation, so the per-output work inlines.
+        match self.activation {
+            Activation::Linear => layer.finish(params, out, zero, |q| q.clamp(-128, 127) as i8),
+            Activation::Relu => layer.finish(params, out, zero, |q| q.clamp(zero, 127) as i8),
+            Activation::Tanh => {
+                let table: &[u8; 256] = self.table.try_into().map_err(|_| MlpError::Shape(0))?;
+                layer.finish(params, out, zero, |q| interpolate(table, q))
+            }
         }
         Ok(())
     }
 }
 
-/// A 4-byte little-endian int32 (`chunks_exact(4)` guarantees the length).
-#[inline(always)]
-fn le_i32(b: &[u8]) -> i32 {
-    match b {
-        [a, b, c, d] => i32::from_le_bytes([*a, *b, *c, *d]),
-        _ => 0,
+/// A layer's weights against one input, for [`Rows::finish`].
+struct Rows<'a> {
+    weights: &'a [u8],
+    n: usize,
+    x: &'a [i8],
+    prep: &'a Prepared,
+}
+
+impl Rows<'_> {
+    /// `out[o] = act(zero + requant(Σ w[o,i] x[i] + bias[o]))`, two rows
+    /// at a time.
+    #[inline(always)]
+    fn finish<'p>(
+        &self,
+        mut params: impl Iterator<Item = ((&'p [u8], &'p [u8]), &'p u8)>,
+        out: &mut [i8],
+        zero: i32,
+        act: impl Fn(i32) -> i8,
+    ) {
+        let mut one = |acc: i32, y: &mut i8| {
+            if let Some(((b, m), &shift)) = params.next() {
+                let q = requantize(acc.wrapping_add(le4(b)), le4(m), shift as i8);
+                *y = act(q.saturating_add(zero));
+            }
+        };
+        let n = self.n;
+        let mut outs = out.chunks_exact_mut(2);
+        let mut pairs = self.weights.chunks_exact(n.saturating_mul(2).max(1));
+        for (pair, ys) in (&mut pairs).zip(&mut outs) {
+            let (w0, w1) = pair.split_at(n);
+            let (a, b) = dot2(w0, w1, self.x, self.prep);
+            if let [y0, y1] = ys {
+                one(a, y0);
+                one(b, y1);
+            }
+        }
+        if let (Some(y), Some(row)) = (outs.into_remainder().first_mut(), pairs.remainder().get(..n)) {
+            one(dot(row, self.x), y);
+        }
     }
 }
 
-impl QLayer<'_> {
-    /// The table at a code with 8 fraction bits (`q = 256 · code + frac`).
-    fn interpolate(&self, q: i32) -> i8 {
-        let q = q.clamp(-128 * 256, 127 * 256);
-        let idx = usize::try_from((q >> 8).saturating_add(128)).unwrap_or(0);
-        let frac = q & 0xFF;
-        let at = |i: usize| self.table.get(i).map_or(0, |&t| i32::from(t as i8));
-        let (lo, hi) = (at(idx), at(idx.saturating_add(1).min(255)));
-        let mixed = lo
-            .wrapping_mul(256i32.wrapping_sub(frac))
-            .wrapping_add(hi.wrapping_mul(frac))
-            .wrapping_add(128);
-        (mixed >> 8).clamp(-128, 127) as i8
-    }
+/// A little-endian int32 from a 4-byte chunk.
+#[inline(always)]
+fn le4(b: &[u8]) -> i32 {
+    <[u8; 4]>::try_from(b).map_or(0, i32::from_le_bytes)
+}
 
+/// The tanh table at a code with 8 fraction bits (`q = 256 · code + frac`),
+/// linearly interpolated.
+#[inline(always)]
+fn interpolate(table: &[u8; 256], q: i32) -> i8 {
+    let q = q.clamp(-128 * 256, 127 * 256);
+    // In 0..=255 after the clamp.
+    let idx = (q >> 8).wrapping_add(128) as u8;
+    let frac = q & 0xFF;
+    let at = |i: u8| table.get(usize::from(i)).map_or(0, |&t| i32::from(t as i8));
+    let (lo, hi) = (at(idx), at(idx.saturating_add(1)));
+    let mixed = lo
+        .wrapping_mul(256i32.wrapping_sub(frac))
+        .wrapping_add(hi.wrapping_mul(frac))
+        .wrapping_add(128);
+    (mixed >> 8).clamp(-128, 127) as i8
+}
+
+impl QLayer<'_> {
     /// A linear layer with int32 outputs (no int8 clamp): the compiler
     /// scales its multipliers for an output step 2¹⁶ times finer, which
     /// keeps logits and Values free of the last rounding.
@@ -164,18 +212,20 @@ impl QLayer<'_> {
         let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
             return Err(MlpError::Shape(0));
         };
-        for (o, y) in out.iter_mut().enumerate() {
-            let row = o
-                .checked_mul(n_in)
-                .and_then(|s| self.weights.get(s..s.checked_add(n_in)?));
-            let Some(row) = row else {
-                return Err(MlpError::Shape(0));
-            };
-            let acc = dot(row, x).wrapping_add(le::i32_item(self.bias, o).unwrap_or(0));
+        if self.weights.len() != n_in.saturating_mul(n_out) || n_in == 0 {
+            return Err(MlpError::Shape(0));
+        }
+        let prep = Prepared::new(x);
+        let zero = i32::from(self.out_zero);
+        let mut emit = |o: usize, d: i32| {
+            let acc = d.wrapping_add(le::i32_item(self.bias, o).unwrap_or(0));
             let m = le::i32_item(self.multiplier, o).unwrap_or(0);
             let shift = self.shift.get(o).map_or(0, |&s| s as i8);
-            *y = requantize(acc, m, shift).saturating_add(i32::from(self.out_zero));
-        }
+            if let Some(y) = out.get_mut(o) {
+                *y = requantize(acc, m, shift).saturating_add(zero);
+            }
+        };
+        rows_dot(self.weights, n_in, n_out, x, &prep, &mut emit);
         Ok(())
     }
 }
@@ -255,6 +305,160 @@ fn dot(w: &[u8], x: &[i8]) -> i32 {
         acc = acc.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)));
     }
     acc
+}
+
+/// `emit(o, Σ_i w[o, i] · x[i])` for every row `o` of a row-major
+/// `rows × n` weight table, two rows at a time (they share the input's
+/// loads and, with the DSP kernel, its widening).
+fn rows_dot(
+    weights: &[u8],
+    n: usize,
+    rows: usize,
+    x: &[i8],
+    prep: &Prepared,
+    emit: &mut impl FnMut(usize, i32),
+) {
+    let mut pairs = weights.chunks_exact(n.saturating_mul(2).max(1));
+    let mut o = 0usize;
+    for pair in &mut pairs {
+        if o.saturating_add(1) >= rows {
+            break;
+        }
+        let (w0, w1) = pair.split_at(n);
+        let (a, b) = dot2(w0, w1, x, prep);
+        emit(o, a);
+        emit(o.saturating_add(1), b);
+        o = o.saturating_add(2);
+    }
+    if o < rows {
+        if let Some(row) = o
+            .checked_mul(n)
+            .and_then(|s| weights.get(s..s.checked_add(n)?))
+        {
+            emit(o, dot(row, x));
+        }
+    }
+}
+
+/// What a layer precomputes from its input for the dot products: nothing
+/// for the portable kernel.
+#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
+struct Prepared;
+
+#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
+impl Prepared {
+    fn new(_: &[i8]) -> Self {
+        Prepared
+    }
+}
+
+#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
+fn dot2(w0: &[u8], w1: &[u8], x: &[i8], _: &Prepared) -> (i32, i32) {
+    (dot(w0, x), dot(w1, x))
+}
+
+/// Widest input the DSP kernel widens in one go.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const WIDE_INPUTS: usize = 256;
+
+/// The input widened once per layer into SMLAD's int16 pairs: for inputs
+/// `4k..4k+4`, word `2k` holds `(x₀, x₂)` and word `2k+1` `(x₁, x₃)` —
+/// the order SXTB16 and SXTB16-ROR-8 give the weights.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+struct Prepared {
+    words: [u32; WIDE_INPUTS / 2],
+    quads: usize,
+}
+
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+impl Prepared {
+    fn new(x: &[i8]) -> Self {
+        let mut p = Prepared {
+            words: [0; WIDE_INPUTS / 2],
+            quads: 0,
+        };
+        for (pair, q) in p.words.chunks_exact_mut(2).zip(x.chunks_exact(4)) {
+            let Some(q) = q.first_chunk::<4>() else {
+                break;
+            };
+            let v = u32::from_le_bytes(q.map(|b| b as u8));
+            let (even, odd): (u32, u32);
+            // SAFETY: register arithmetic only.
+            unsafe {
+                core::arch::asm!(
+                    "sxtb16 {e}, {v}",
+                    "sxtb16 {o}, {v}, ror #8",
+                    v = in(reg) v,
+                    e = out(reg) even,
+                    o = out(reg) odd,
+                    options(pure, nomem, nostack),
+                );
+            }
+            if let [a, b] = pair {
+                *a = even;
+                *b = odd;
+            }
+            p.quads = p.quads.saturating_add(1);
+        }
+        p
+    }
+}
+
+/// Two rows against the widened input: per 4 inputs one LDRD of the
+/// widened pairs, one LDR per row, two SXTB16 and two SMLAD per row.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
+    let quads = prep
+        .quads
+        .min(w0.len() / 4)
+        .min(w1.len() / 4)
+        .min(prep.words.len() / 2);
+    let (mut a0, mut a1) = (0i32, 0i32);
+    if quads > 0 {
+        // SAFETY: the loop reads `quads` words from each row (both are at
+        // least `4·quads` bytes long; unaligned LDR is allowed on the M4)
+        // and `2·quads` words from the word-aligned widened input; it
+        // writes only its register operands.
+        unsafe {
+            core::arch::asm!(
+                "2:",
+                "ldrd {xe}, {xo}, [{xp}], #8",
+                "ldr {w}, [{p0}], #4",
+                "sxtb16 {t}, {w}",
+                "smlad {a0}, {t}, {xe}, {a0}",
+                "sxtb16 {t}, {w}, ror #8",
+                "smlad {a0}, {t}, {xo}, {a0}",
+                "ldr {w}, [{p1}], #4",
+                "sxtb16 {t}, {w}",
+                "smlad {a1}, {t}, {xe}, {a1}",
+                "sxtb16 {t}, {w}, ror #8",
+                "smlad {a1}, {t}, {xo}, {a1}",
+                "subs {n}, {n}, #1",
+                "bne 2b",
+                xp = inout(reg) prep.words.as_ptr() => _,
+                p0 = inout(reg) w0.as_ptr() => _,
+                p1 = inout(reg) w1.as_ptr() => _,
+                n = inout(reg) quads => _,
+                xe = out(reg) _,
+                xo = out(reg) _,
+                w = out(reg) _,
+                t = out(reg) _,
+                a0 = inout(reg) a0,
+                a1 = inout(reg) a1,
+                options(nostack, readonly),
+            );
+        }
+    }
+    let done = quads.saturating_mul(4);
+    let tail = |w: &[u8], acc: i32| {
+        w.iter()
+            .zip(x)
+            .skip(done)
+            .fold(acc, |a, (&w, &x)| {
+                a.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)))
+            })
+    };
+    (tail(w0, a0), tail(w1, a1))
 }
 
 /// Runs the layers in turn on `input`, ping-ponging between two scratch

@@ -278,6 +278,12 @@ impl Oracle for NetOracle<'_, '_> {
         None
     }
 
+    /// Learned Values: switch only where the reach expression is also
+    /// non-negative (see [`Oracle::trigger_floor`]).
+    fn trigger_floor(&self) -> Option<f32> {
+        Some(0.0)
+    }
+
     /// Per-agent argmax of the actor's logits, as one joint index
     /// (`Σ a_k · A^k`).
     fn policy(&self, node: u16, _: &()) -> u16 {

@@ -277,3 +277,33 @@ proptest! {
         }
     }
 }
+
+/// gemmlowp's `RoundingDivideByPOT` in 64-bit arithmetic, as first written.
+fn rounding_divide_by_pot_i64(x: i32, exponent: u32) -> i32 {
+    if exponent == 0 {
+        return x;
+    }
+    let e = exponent.min(31);
+    let mask = (1i64 << e) - 1;
+    let x64 = i64::from(x);
+    let remainder = x64 & mask;
+    let threshold = (mask >> 1) + i64::from(x < 0);
+    ((x64 >> e) + i64::from(remainder > threshold)) as i32
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 20000, ..ProptestConfig::default() })]
+
+    /// The 32-bit rounding shift equals the 64-bit formulation everywhere,
+    /// including the extremes.
+    #[test]
+    fn rounding_shift_in_32_bits_is_exact(
+        x in prop_oneof![any::<i32>(), Just(i32::MIN), Just(i32::MAX), Just(-1i32), -64i32..64],
+        e in 0u32..40,
+    ) {
+        prop_assert_eq!(
+            dvg_runtime::mlp::rounding_divide_by_pot(x, e),
+            rounding_divide_by_pot_i64(x, e)
+        );
+    }
+}

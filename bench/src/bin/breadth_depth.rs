@@ -168,6 +168,13 @@ fn main() {
             budget
         );
         let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
+        // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
+        let ck_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../out/bench")
+            .join(format!("{}{}-{}-s{}", name(r.family), r.n, algo_name(r.algo), r.seed));
+        if std::fs::create_dir_all(&ck_dir).is_ok() {
+            let _ = std::fs::write(ck_dir.join("checkpoint.json"), trained.checkpoint.to_json());
+        }
         let report = train::eval::evaluate(
             &spec,
             &dvg,

@@ -88,32 +88,42 @@ fn main() {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let blob_path = dir.join("policy.dvgb");
     std::fs::write(&blob_path, &blob).expect("blob");
-    let mut rng = SplitMix64(9);
-    let states: Vec<u8> = (0..STEPS * policy.layout.dim)
-        .flat_map(|_| (rng.symmetric() * 4.0).to_le_bytes())
-        .collect();
-    std::fs::write(dir.join("states.bin"), &states).expect("states");
     let mut rows = Vec::new();
-    for dsp in [false, true] {
-        let image = build(&blob_path, dsp);
-        let ticks = run(&image, &dir);
-        let per_instruction = f64::from(ticks[0]) / CALIBRATION_INSTRUCTIONS;
-        let mut steps: Vec<f64> = ticks[1..]
-            .iter()
-            .map(|&t| f64::from(t) / per_instruction)
-            .collect();
-        steps.sort_by(f64::total_cmp);
-        let median = steps[steps.len() / 2];
-        let mean = steps.iter().sum::<f64>() / steps.len() as f64;
-        let max = steps.last().copied().unwrap_or(0.0);
-        let kernel = if dsp { "dsp" } else { "portable" };
-        eprintln!("{kernel:>8}: median {median:>9.0}  mean {mean:>9.0}  max {max:>9.0} instructions/step ({} steps)", steps.len());
-        rows.push(json!({ "kernel": kernel, "steps": steps.len(), "median_instructions": median, "mean_instructions": mean, "max_instructions": max, "ticks_per_instruction": per_instruction }));
+    for kind in ["trajectory", "random"] {
+        let states: Vec<u8> = if kind == "trajectory" {
+            dvg_bench::trajectory_states(STEPS, 9)
+                .into_iter()
+                .flatten()
+                .flat_map(f32::to_le_bytes)
+                .collect()
+        } else {
+            let mut rng = SplitMix64(9);
+            (0..STEPS * policy.layout.dim)
+                .flat_map(|_| (rng.symmetric() * 4.0).to_le_bytes())
+                .collect()
+        };
+        std::fs::write(dir.join("states.bin"), &states).expect("states");
+        for dsp in [false, true] {
+            let image = build(&blob_path, dsp);
+            let ticks = run(&image, &dir);
+            let per_instruction = f64::from(ticks[0]) / CALIBRATION_INSTRUCTIONS;
+            let mut steps: Vec<f64> = ticks[1..]
+                .iter()
+                .map(|&t| f64::from(t) / per_instruction)
+                .collect();
+            steps.sort_by(f64::total_cmp);
+            let median = steps[steps.len() / 2];
+            let mean = steps.iter().sum::<f64>() / steps.len() as f64;
+            let max = steps.last().copied().unwrap_or(0.0);
+            let kernel = if dsp { "dsp" } else { "portable" };
+            eprintln!("{kernel:>8} {kind:>10}: median {median:>9.0}  mean {mean:>9.0}  max {max:>9.0} instructions/step ({} steps)", steps.len());
+            rows.push(json!({ "kernel": kernel, "states": kind, "steps": steps.len(), "median_instructions": median, "mean_instructions": mean, "max_instructions": max, "ticks_per_instruction": per_instruction }));
+        }
     }
     let med = |k: usize| rows[k]["median_instructions"].as_f64().unwrap_or(f64::NAN);
     let out = json!({
         "benchmark": "firmware_step",
-        "what": "instructions per Runtime::step on the STM32F405 image (qemu-system-arm -machine netduinoplus2 -icount shift=0), 30-dim state, 2x128 tanh, 2x9 actions, 8-node DVG, random states, the executive's mode carried across steps",
+        "what": "instructions per Runtime::step on the STM32F405 image (qemu-system-arm -machine netduinoplus2 -icount shift=0), 30-dim state, 2x128 tanh, 2x9 actions, 8-node DVG, the executive's mode carried across steps; states along a simulated trajectory (consistent signals; the goal's measure) and uniform random numbers per signal (rows 2-3)",
         "command": "cargo run --release -p dvg-bench --bin firmware_step",
         "dvg_nodes": dvg.nodes.len(),
         "results": rows,

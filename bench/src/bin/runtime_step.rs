@@ -79,7 +79,12 @@ fn setup() -> (dvgc::Spec, dvgc::Dvg, NetPolicy, Vec<u8>) {
     (spec, dvg, policy, blob)
 }
 
-fn states(dim: usize, n: usize) -> Vec<Vec<f32>> {
+/// `trajectory`: consistent signals along a simulated flight
+/// ([`dvg_bench::trajectory_states`]); `random`: every number uniform in ±4.
+fn states(kind: &str, dim: usize, n: usize) -> Vec<Vec<f32>> {
+    if kind == "trajectory" {
+        return dvg_bench::trajectory_states(n, 9);
+    }
     let mut rng = SplitMix64(9);
     (0..n)
         .map(|_| (0..dim).map(|_| rng.symmetric() * 4.0).collect())
@@ -89,7 +94,8 @@ fn states(dim: usize, n: usize) -> Vec<Vec<f32>> {
 /// Runs `steps` steps of one path; used directly and under callgrind.
 fn run_steps(mode: &str, steps: usize) -> u64 {
     let (spec, dvg, policy, blob) = setup();
-    let xs = states(policy.layout.dim, steps.max(1));
+    let (mode, kind) = mode.split_once(':').unwrap_or((mode, "trajectory"));
+    let xs = states(kind, policy.layout.dim, steps.max(1));
     let mut checksum = 0u64;
     match mode {
         "int8" => {
@@ -173,23 +179,33 @@ fn main() {
     let params = policy.actor.parameters() + policy.critic.parameters();
     let n = 2000;
     let mut rows = Vec::new();
-    for mode in ["int8", "float"] {
-        let (median, _) = dvg_bench::time(5, || run_steps(mode, n));
-        let (setup_only, _) = dvg_bench::time(5, || run_steps(mode, 0));
-        let ns = (median - setup_only).max(0.0) / n as f64 * 1e9;
-        let per_step_ir = match (instructions(mode, 200), instructions(mode, 0)) {
-            (Some(a), Some(b)) => Some((a.saturating_sub(b)) as f64 / 200.0),
-            _ => None,
-        };
-        eprintln!(
-            "{mode:>5}: {ns:>9.0} ns/step  {:>12} instructions/step",
-            per_step_ir.map_or("n/a".into(), |v| format!("{v:.0}"))
-        );
-        rows.push(
-            json!({ "kernel": mode, "ns_per_step": ns, "instructions_per_step": per_step_ir }),
+    let mut ratios = serde_json::Map::new();
+    for kind in ["trajectory", "random"] {
+        let mut ir = Vec::new();
+        for kernel in ["int8", "float"] {
+            let mode = format!("{kernel}:{kind}");
+            let (median, _) = dvg_bench::time(5, || run_steps(&mode, n));
+            let (setup_only, _) = dvg_bench::time(5, || run_steps(&mode, 0));
+            let ns = (median - setup_only).max(0.0) / n as f64 * 1e9;
+            let per_step_ir = match (instructions(&mode, 200), instructions(&mode, 0)) {
+                (Some(a), Some(b)) => Some((a.saturating_sub(b)) as f64 / 200.0),
+                _ => None,
+            };
+            eprintln!(
+                "{kernel:>5} {kind:>10}: {ns:>9.0} ns/step  {:>12} instructions/step",
+                per_step_ir.map_or("n/a".into(), |v| format!("{v:.0}"))
+            );
+            ir.push(per_step_ir);
+            rows.push(json!({ "kernel": kernel, "states": kind, "ns_per_step": ns, "instructions_per_step": per_step_ir }));
+        }
+        ratios.insert(
+            kind.into(),
+            match (ir[0], ir[1]) {
+                (Some(a), Some(b)) => json!(b / a),
+                _ => json!(null),
+            },
         );
     }
-    let ir = |k: usize| rows[k]["instructions_per_step"].as_f64();
     let runtime_bytes = std::mem::size_of::<Runtime>();
     // Stack during a step: one network call's input codes, two scratch rows
     // and int32 outputs, plus the step's oracle (with its Value memo).
@@ -200,12 +216,12 @@ fn main() {
         + std::mem::size_of::<dvg_runtime::networks::NetOracle<'static, 'static>>();
     let out = json!({
         "benchmark": "runtime_step",
-        "what": "one Runtime::step from the root (executive + critic per node visited + actor) of a 30-dim, 2x128, 2x9-action, 8-node policy; float = same executive with f32 networks",
+        "what": "one Runtime::step from the root (executive + critic per node visited + actor) of a 30-dim, 2x128, 2x9-action, 8-node policy; float = same executive with f32 networks; states along a simulated trajectory (consistent signals) and uniform random numbers",
         "command": "cargo run --release -p dvg-bench --bin runtime_step",
         "dvg_nodes": dvg.nodes.len(),
         "state_dim": policy.layout.dim,
         "results": rows,
-        "instruction_ratio_float_over_int8": match (ir(0), ir(1)) { (Some(a), Some(b)) => json!(b / a), _ => json!(null) },
+        "instruction_ratio_float_over_int8": ratios,
         "blob_bytes": blob.len(),
         "parameters": params,
         "blob_budget_bytes": 1.1 * params as f64 + 4096.0,

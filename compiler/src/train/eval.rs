@@ -110,6 +110,11 @@ impl Oracle for FloatOracle<'_> {
         None
     }
 
+    /// As the runtime's network oracle.
+    fn trigger_floor(&self) -> Option<f32> {
+        Some(0.0)
+    }
+
     fn policy(&self, node: u16, _: &()) -> u16 {
         let z = self.actor.forward(&self.input(node), 1);
         joint_argmax(z.output(), self.agents) as u16
