@@ -35,15 +35,15 @@ pub trait Oracle {
     fn successor(&self, x: &Self::State, action: u16) -> Option<Self::State>;
     /// The node's own optimal action at `x`.
     fn policy(&self, node: u16, x: &Self::State) -> u16;
-    /// A floor the reach expression must also attain to trigger a switch.
-    /// Exact Values need none (`None`): with them `reach ≥ V` only holds
-    /// where switching is optimal. Learned Values do: a critic that
-    /// underestimates `V` next to a dense predicate would switch before
-    /// the predicate holds, so learned oracles ask for `reach ≥ 0` too —
-    /// the paper's "switches upon predicate satisfaction". It changes
-    /// nothing where the task can still be met (`V > 0`).
-    fn trigger_floor(&self) -> Option<Self::Value> {
-        None
+    /// Whether a node switches when its reach expression is satisfied
+    /// (`reach ≥ 0`, the paper's "switches upon predicate satisfaction")
+    /// rather than when it attains the node's Value (`reach ≥ V[n]`).
+    /// The two agree on exact Values where the task can be met; learned
+    /// Values need the first: a critic a little above the reach expression
+    /// at a reached target never switches, one a little below it next to a
+    /// dense predicate switches too early. Exact oracles keep the default.
+    fn trigger_on_satisfaction(&self) -> bool {
+        false
     }
 }
 
@@ -148,10 +148,10 @@ impl Executive {
             };
             let rec = g.node(n).ok_or(Fault::BadGraph)?;
             if rec.kind != Kind::Avoid && rec.reach != NO_EXPR {
-                let value = o.value(n, x);
-                let threshold = match o.trigger_floor() {
-                    Some(floor) if floor > value => floor,
-                    _ => value,
+                let threshold = if o.trigger_on_satisfaction() {
+                    o.constant(0.0)
+                } else {
+                    o.value(n, x)
                 };
                 if at_least(g, o, rec.reach, x, threshold, 0, budget)? {
                     match resolve(g, o, rec.reach, x, 0, budget)? {

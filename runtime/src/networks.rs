@@ -278,10 +278,10 @@ impl Oracle for NetOracle<'_, '_> {
         None
     }
 
-    /// Learned Values: switch only where the reach expression is also
-    /// non-negative (see [`Oracle::trigger_floor`]).
-    fn trigger_floor(&self) -> Option<f32> {
-        Some(0.0)
+    /// Learned Values: switch upon satisfaction (see
+    /// [`Oracle::trigger_on_satisfaction`]).
+    fn trigger_on_satisfaction(&self) -> bool {
+        true
     }
 
     /// Per-agent argmax of the actor's logits, as one joint index

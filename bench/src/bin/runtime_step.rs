@@ -41,6 +41,10 @@ impl FloatOracle<'_> {
 impl Oracle for FloatOracle<'_> {
     type State = ();
     type Value = f32;
+    /// As the runtime's network oracle.
+    fn trigger_on_satisfaction(&self) -> bool {
+        true
+    }
     fn constant(&self, c: f32) -> f32 {
         c
     }

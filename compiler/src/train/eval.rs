@@ -110,9 +110,10 @@ impl Oracle for FloatOracle<'_> {
         None
     }
 
-    /// As the runtime's network oracle.
-    fn trigger_floor(&self) -> Option<f32> {
-        Some(0.0)
+    /// Learned Values: switch upon satisfaction (see
+    /// [`Oracle::trigger_on_satisfaction`]).
+    fn trigger_on_satisfaction(&self) -> bool {
+        true
     }
 
     fn policy(&self, node: u16, _: &()) -> u16 {
