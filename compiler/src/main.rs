@@ -632,7 +632,8 @@ impl dvgc::train::Progress for Bar {
     fn checkpoint(&mut self, ck: &dvgc::train::Checkpoint) {
         let p = self.1.join(format!("checkpoint_{:010}.json", ck.env_steps));
         if let Err(e) = std::fs::write(&p, ck.to_json()) {
-            self.0.println(format!("cannot write `{}`: {e}", p.display()));
+            self.0
+                .println(format!("cannot write `{}`: {e}", p.display()));
         }
     }
 

@@ -174,7 +174,10 @@ impl Rows<'_> {
                 one(b, y1);
             }
         }
-        if let (Some(y), Some(row)) = (outs.into_remainder().first_mut(), pairs.remainder().get(..n)) {
+        if let (Some(y), Some(row)) = (
+            outs.into_remainder().first_mut(),
+            pairs.remainder().get(..n),
+        ) {
             one(dot(row, self.x), y);
         }
     }
@@ -451,12 +454,9 @@ fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
     }
     let done = quads.saturating_mul(4);
     let tail = |w: &[u8], acc: i32| {
-        w.iter()
-            .zip(x)
-            .skip(done)
-            .fold(acc, |a, (&w, &x)| {
-                a.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)))
-            })
+        w.iter().zip(x).skip(done).fold(acc, |a, (&w, &x)| {
+            a.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)))
+        })
     };
     (tail(w0, a0), tail(w1, a1))
 }

@@ -171,7 +171,13 @@ fn main() {
         // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
         let ck_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../out/bench")
-            .join(format!("{}{}-{}-s{}", name(r.family), r.n, algo_name(r.algo), r.seed));
+            .join(format!(
+                "{}{}-{}-s{}",
+                name(r.family),
+                r.n,
+                algo_name(r.algo),
+                r.seed
+            ));
         if std::fs::create_dir_all(&ck_dir).is_ok() {
             let _ = std::fs::write(ck_dir.join("checkpoint.json"), trained.checkpoint.to_json());
         }
