@@ -10,71 +10,14 @@
 
 use std::process::Command;
 
-use dvg_runtime::executive::{Executive, Oracle};
+use dvg_runtime::executive::Executive;
 use dvg_runtime::Runtime;
 use dvgc::blob::networks::{network_blob, random_policy, NetPolicy};
-use dvgc::quant::{FloatMlp, SplitMix64};
+use dvgc::quant::SplitMix64;
 use dvgc::Source;
 use serde_json::json;
 
 const SPEC: &str = dvg_bench::HERDING_SIZED_SPEC;
-
-/// The float reference, remembering node Values within a step as the
-/// runtime's network oracle does.
-struct FloatOracle<'a> {
-    actor: &'a FloatMlp,
-    critic: &'a FloatMlp,
-    props: Vec<Vec<u8>>,
-    state: &'a [f32],
-    nodes: usize,
-    memo: std::cell::RefCell<Vec<Option<f32>>>,
-}
-
-impl FloatOracle<'_> {
-    fn input(&self, node: u16) -> Vec<f32> {
-        let mut x = self.state.to_vec();
-        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == usize::from(node)))));
-        x
-    }
-}
-
-impl Oracle for FloatOracle<'_> {
-    type State = ();
-    type Value = f32;
-    /// As the runtime's network oracle.
-    fn trigger_on_satisfaction(&self) -> bool {
-        true
-    }
-    fn constant(&self, c: f32) -> f32 {
-        c
-    }
-    fn prop(&self, prop: u16, _: &()) -> f32 {
-        dvg_runtime::vm::run(&self.props[usize::from(prop)], self.state)
-    }
-    fn value(&self, node: u16, _: &()) -> f32 {
-        if let Some(v) = self.memo.borrow()[usize::from(node)] {
-            return v;
-        }
-        let v = self.critic.forward(&self.input(node))[0].clamp(-1.0, 1.0);
-        self.memo.borrow_mut()[usize::from(node)] = Some(v);
-        v
-    }
-    fn actions(&self) -> u16 {
-        81
-    }
-    fn successor(&self, _: &(), _: u16) -> Option<()> {
-        None
-    }
-    fn policy(&self, node: u16, _: &()) -> u16 {
-        let y = self.actor.forward(&self.input(node));
-        let argmax = |c: &[f32]| {
-            c.iter()
-                .enumerate()
-                .fold(0, |b, (i, &v)| if v > c[b] { i } else { b })
-        };
-        (argmax(&y[..9]) + 9 * argmax(&y[9..])) as u16
-    }
-}
 
 fn setup() -> (dvgc::Spec, dvgc::Dvg, NetPolicy, Vec<u8>) {
     let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("bench.tl", SPEC)).expect("bench spec");
@@ -127,14 +70,14 @@ fn run_steps(mode: &str, steps: usize) -> u64 {
                 })
                 .collect();
             for x in xs.iter().take(steps) {
-                let oracle = FloatOracle {
-                    actor: &policy.actor,
-                    critic: &policy.critic,
-                    props: props.clone(),
-                    state: x,
-                    nodes: dvg.nodes.len(),
-                    memo: std::cell::RefCell::new(vec![None; dvg.nodes.len()]),
-                };
+                let oracle = dvgc::train::eval::FloatOracle::new(
+                    &policy.actor,
+                    &policy.critic,
+                    &props,
+                    x,
+                    dvg.nodes.len(),
+                    2,
+                );
                 let mut exec = Executive::new(&graph);
                 if let Ok(d) = exec.step(&graph, &oracle, &()) {
                     checksum += u64::from(d.action) + u64::from(d.node.unwrap_or(99));

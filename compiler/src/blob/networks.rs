@@ -95,15 +95,7 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, Blo
                 .collect()
         })
         .collect();
-    let actor_q = quantize(&actor, &calibration);
-    let critic_q = quantize(&critic, &calibration);
-    Ok(NetPolicy {
-        actor,
-        critic,
-        actor_q,
-        critic_q,
-        layout,
-    })
+    trained_policy(spec, actor, critic, &calibration)
 }
 
 /// Trained float networks (inputs: the state vector, then the node's

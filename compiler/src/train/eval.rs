@@ -57,10 +57,30 @@ pub struct EvalReport {
     pub robustness: Vec<f64>,
 }
 
-/// The executive's view of the float networks at one state.
-struct FloatOracle<'a> {
-    actor: &'a Mlp,
-    critic: &'a Mlp,
+/// A float network as the executive's oracle runs it on one input.
+pub trait Forward {
+    fn run(&self, x: &[f32]) -> Vec<f32>;
+}
+
+impl Forward for Mlp {
+    fn run(&self, x: &[f32]) -> Vec<f32> {
+        self.forward(x, 1).output().to_vec()
+    }
+}
+
+impl Forward for crate::quant::FloatMlp {
+    fn run(&self, x: &[f32]) -> Vec<f32> {
+        self.forward(x)
+    }
+}
+
+/// The executive's view of float networks at one state: propositions by
+/// the runtime's VM, Values by the critic (remembered within the step),
+/// policies by the actor's per-agent argmax — the float twin of
+/// `dvg_runtime::networks::NetOracle`.
+pub struct FloatOracle<'a, N: Forward> {
+    actor: &'a N,
+    critic: &'a N,
     programs: &'a [Vec<u8>],
     state: &'a [f32],
     nodes: usize,
@@ -68,7 +88,26 @@ struct FloatOracle<'a> {
     memo: RefCell<Vec<Option<f32>>>,
 }
 
-impl FloatOracle<'_> {
+impl<'a, N: Forward> FloatOracle<'a, N> {
+    pub fn new(
+        actor: &'a N,
+        critic: &'a N,
+        programs: &'a [Vec<u8>],
+        state: &'a [f32],
+        nodes: usize,
+        agents: usize,
+    ) -> Self {
+        FloatOracle {
+            actor,
+            critic,
+            programs,
+            state,
+            nodes,
+            agents,
+            memo: RefCell::new(vec![None; nodes]),
+        }
+    }
+
     fn input(&self, node: u16) -> Vec<f32> {
         let mut x = self.state.to_vec();
         x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == usize::from(node)))));
@@ -76,7 +115,7 @@ impl FloatOracle<'_> {
     }
 }
 
-impl Oracle for FloatOracle<'_> {
+impl<N: Forward> Oracle for FloatOracle<'_, N> {
     type State = ();
     type Value = f32;
 
@@ -95,7 +134,11 @@ impl Oracle for FloatOracle<'_> {
         if let Some(Some(v)) = self.memo.borrow().get(k) {
             return *v;
         }
-        let v = self.critic.forward(&self.input(node), 1).output()[0].clamp(-1.0, 1.0);
+        let v = self
+            .critic
+            .run(&self.input(node))
+            .first()
+            .map_or(-1.0, |v| v.clamp(-1.0, 1.0));
         if let Some(slot) = self.memo.borrow_mut().get_mut(k) {
             *slot = Some(v);
         }
@@ -117,8 +160,7 @@ impl Oracle for FloatOracle<'_> {
     }
 
     fn policy(&self, node: u16, _: &()) -> u16 {
-        let z = self.actor.forward(&self.input(node), 1);
-        joint_argmax(z.output(), self.agents) as u16
+        joint_argmax(&self.actor.run(&self.input(node)), self.agents) as u16
     }
 }
 
@@ -180,15 +222,7 @@ fn episode(
                 })
             }
             (Algo::Vdppo, None) => {
-                let oracle = FloatOracle {
-                    actor: &ck.actor,
-                    critic: &ck.critic,
-                    programs,
-                    state: &sig,
-                    nodes: ck.nodes,
-                    agents: n,
-                    memo: RefCell::new(vec![None; ck.nodes]),
-                };
+                let oracle = FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n);
                 match exec.step(graph, &oracle, &()) {
                     Ok(d) if d.node.is_some() => Some(usize::from(d.action)),
                     _ => None,
