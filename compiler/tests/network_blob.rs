@@ -110,9 +110,15 @@ fn three_agents_decode_into_per_agent_actions() {
         rt.reset();
         let step = rt.step(&state).unwrap();
         assert_eq!(step.agents, 3);
-        let node = step.node.unwrap();
+        // The same step by the executive on the same oracle gives the
+        // joint action the runtime decoded (its node's policy, or the
+        // policy of the node an `X` leads to).
         let oracle = NetOracle::new(t, actor, critic, &state, nodes, 3, 9);
-        let joint = oracle.policy(node, &());
+        let decision = dvg_runtime::executive::Executive::new(&parsed.graph)
+            .step(&parsed.graph, &oracle, &())
+            .unwrap();
+        assert_eq!(decision.node, step.node);
+        let joint = decision.action;
         let a = step.agent_actions();
         assert_eq!(
             u16::from(a[0]) + 9 * u16::from(a[1]) + 81 * u16::from(a[2]),

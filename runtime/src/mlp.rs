@@ -345,19 +345,102 @@ fn rows_dot(
 
 /// What a layer precomputes from its input for the dot products: nothing
 /// for the portable kernel.
-#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
+#[cfg(not(any(all(target_arch = "arm", feature = "dsp"), target_arch = "x86_64")))]
 struct Prepared;
 
-#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
+#[cfg(not(any(all(target_arch = "arm", feature = "dsp"), target_arch = "x86_64")))]
 impl Prepared {
     fn new(_: &[i8]) -> Self {
         Prepared
     }
 }
 
-#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
+#[cfg(not(any(all(target_arch = "arm", feature = "dsp"), target_arch = "x86_64")))]
 fn dot2(w0: &[u8], w1: &[u8], x: &[i8], _: &Prepared) -> (i32, i32) {
     (dot(w0, x), dot(w1, x))
+}
+
+/// The host kernel (x86-64, whose baseline SSE2 every such CPU has): the
+/// input widened to int16 once per layer, then per 16 inputs and row one
+/// load, two unpack-and-shift sign extensions and two PMADDWD (int16
+/// pairs multiplied and summed into int32, exact: |w·x| ≤ 2¹⁴).
+#[cfg(target_arch = "x86_64")]
+struct Prepared {
+    wide: [i16; WIDE_INPUTS_X86],
+    blocks: usize,
+}
+
+#[cfg(target_arch = "x86_64")]
+const WIDE_INPUTS_X86: usize = 256;
+
+#[cfg(target_arch = "x86_64")]
+impl Prepared {
+    fn new(x: &[i8]) -> Self {
+        let mut p = Prepared {
+            wide: [0; WIDE_INPUTS_X86],
+            blocks: 0,
+        };
+        for (w, &v) in p.wide.iter_mut().zip(x) {
+            *w = i16::from(v);
+        }
+        p.blocks = x.len().min(WIDE_INPUTS_X86) / 16;
+        p
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
+    use core::arch::x86_64::{
+        __m128i, _mm_add_epi32, _mm_cvtsi128_si32, _mm_loadu_si128, _mm_madd_epi16,
+        _mm_setzero_si128, _mm_shuffle_epi32, _mm_srai_epi16, _mm_unpackhi_epi8, _mm_unpacklo_epi8,
+    };
+    let blocks = prep.blocks.min(w0.len() / 16).min(w1.len() / 16);
+    // SAFETY: SSE2 is part of x86-64; every load reads 16 bytes inside
+    // `w0`, `w1` (at least 16·blocks long) or `prep.wide` (16 int16 per
+    // block, blocks ≤ 256 / 16).
+    let (a0, a1) = unsafe {
+        let sum = |v: __m128i| {
+            let v = _mm_add_epi32(v, _mm_shuffle_epi32(v, 0b01_00_11_10));
+            let v = _mm_add_epi32(v, _mm_shuffle_epi32(v, 0b10_11_00_01));
+            _mm_cvtsi128_si32(v)
+        };
+        let (mut acc0, mut acc1) = (_mm_setzero_si128(), _mm_setzero_si128());
+        for ((c0, c1), xs) in w0
+            .chunks_exact(16)
+            .zip(w1.chunks_exact(16))
+            .zip(prep.wide.chunks_exact(16))
+            .take(blocks)
+        {
+            let xl = _mm_loadu_si128(xs.as_ptr().cast());
+            let xh = _mm_loadu_si128(xs.as_ptr().wrapping_add(8).cast());
+            let v0 = _mm_loadu_si128(c0.as_ptr().cast());
+            let v1 = _mm_loadu_si128(c1.as_ptr().cast());
+            let (l0, h0) = (
+                _mm_srai_epi16(_mm_unpacklo_epi8(v0, v0), 8),
+                _mm_srai_epi16(_mm_unpackhi_epi8(v0, v0), 8),
+            );
+            let (l1, h1) = (
+                _mm_srai_epi16(_mm_unpacklo_epi8(v1, v1), 8),
+                _mm_srai_epi16(_mm_unpackhi_epi8(v1, v1), 8),
+            );
+            acc0 = _mm_add_epi32(
+                acc0,
+                _mm_add_epi32(_mm_madd_epi16(l0, xl), _mm_madd_epi16(h0, xh)),
+            );
+            acc1 = _mm_add_epi32(
+                acc1,
+                _mm_add_epi32(_mm_madd_epi16(l1, xl), _mm_madd_epi16(h1, xh)),
+            );
+        }
+        (sum(acc0), sum(acc1))
+    };
+    let done = blocks.saturating_mul(16);
+    let tail = |w: &[u8], acc: i32| {
+        w.iter().zip(x).skip(done).fold(acc, |a, (&w, &x)| {
+            a.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)))
+        })
+    };
+    (tail(w0, a0), tail(w1, a1))
 }
 
 /// Widest input the DSP kernel widens in one go.

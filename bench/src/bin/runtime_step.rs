@@ -42,7 +42,9 @@ fn states(kind: &str, dim: usize, n: usize) -> Vec<Vec<f32>> {
 fn run_steps(mode: &str, steps: usize) -> u64 {
     let (spec, dvg, policy, blob) = setup();
     let (mode, kind) = mode.split_once(':').unwrap_or((mode, "trajectory"));
-    let xs = states(kind, policy.layout.dim, steps.max(1));
+    // The same states whatever `steps` is, so that subtracting a 0-step
+    // run leaves only the steps.
+    let xs = states(kind, policy.layout.dim, steps.max(2000));
     let mut checksum = 0u64;
     match mode {
         "int8" => {
