@@ -279,6 +279,30 @@ fn tiny_training_run_learns_one_target() {
         100.0 * int8.success_rate
     );
     assert!(int8.success_rate > 0.75, "int8 {}", int8.success_rate);
+    // The quantised networks choose the float networks' actions on the
+    // states the policy meets (initial states of the simulator, every
+    // node): measured and printed; the flight-level check is the int8
+    // success rate above.
+    let policy = dvgc::train::export(&spec, &dvg, &back).unwrap();
+    let task_env = dvg_sim::double_int::DoubleInt::new(1, 1);
+    let states = task_env.initial(2000, 77);
+    let (mut same, mut total) = (0usize, 0usize);
+    for e in 0..2000 {
+        let mut x = vec![0.0f32; task_env.signal_dim() + dvg.nodes.len()];
+        task_env.signals(&states, e, &mut x[..task_env.signal_dim()]);
+        for n in 0..dvg.nodes.len() {
+            let mut xn = x.clone();
+            xn[task_env.signal_dim() + n] = 1.0;
+            let (f, q) = (policy.actor.forward(&xn), policy.actor_q.forward(&xn));
+            let am = |v: &[f32]| (0..v.len()).fold(0, |b, k| if v[k] > v[b] { k } else { b });
+            same += usize::from(am(&f) == am(&q));
+            total += 1;
+        }
+    }
+    println!(
+        "int8 vs float argmax on trained networks: {:.2} % of {total}",
+        100.0 * same as f64 / total as f64
+    );
     // A checkpoint of another spec is refused.
     let other = spec_text(Family::Breadth, 2).unwrap();
     let (spec2, dvg2) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", other)).unwrap();
