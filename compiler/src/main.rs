@@ -88,6 +88,9 @@ enum Command {
         /// instead of the float networks.
         #[arg(long)]
         int8: bool,
+        /// Draw the first 16 paths (coloured by node) to this PNG.
+        #[arg(long)]
+        paths: Option<PathBuf>,
     },
     /// Build the deployable firmware for a blob: the Crazyflie app (staticlib,
     /// header, Kbuild glue) and the QEMU image, into DIR.
@@ -249,7 +252,8 @@ fn run(cli: Cli) -> miette::Result<()> {
             json,
             plot,
             int8,
-        } => eval(&file, &policy, episodes, seed, json, plot, int8),
+            paths,
+        } => eval(&file, &policy, episodes, seed, json, plot, int8, paths),
         Command::Firmware {
             blob,
             out,
@@ -783,6 +787,7 @@ fn read_checkpoint(
         .wrap_err_with(|| format!("`{}`", path.display()))
 }
 
+#[allow(clippy::too_many_arguments)]
 fn eval(
     file: &Path,
     policy: &Path,
@@ -791,6 +796,7 @@ fn eval(
     json: bool,
     plot: Option<PathBuf>,
     int8: bool,
+    paths: Option<PathBuf>,
 ) -> miette::Result<()> {
     if episodes == 0 {
         return Err(miette::miette!(
@@ -810,6 +816,16 @@ fn eval(
     .into_diagnostic()?;
     if let Some(p) = &plot {
         dvgc::train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
+    }
+    if let Some(p) = &paths {
+        let centres = match spec.env.kind {
+            dvgc::spec::EnvKind::DoubleInt { targets, .. } => {
+                dvg_sim::double_int::target_centres(targets)
+            }
+            _ => Vec::new(),
+        };
+        dvgc::train::plot::paths(p, &file.display().to_string(), &r, &centres, 16)
+            .into_diagnostic()?;
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&r).into_diagnostic()?);

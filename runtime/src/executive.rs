@@ -35,13 +35,16 @@ pub trait Oracle {
     fn successor(&self, x: &Self::State, action: u16) -> Option<Self::State>;
     /// The node's own optimal action at `x`.
     fn policy(&self, node: u16, x: &Self::State) -> u16;
-    /// Whether a node switches when its reach expression is satisfied
-    /// (`reach ≥ 0`, the paper's "switches upon predicate satisfaction")
-    /// rather than when it attains the node's Value (`reach ≥ V[n]`).
-    /// The two agree on exact Values where the task can be met; learned
-    /// Values need the first: a critic a little above the reach expression
-    /// at a reached target never switches, one a little below it next to a
-    /// dense predicate switches too early. Exact oracles keep the default.
+    /// Whether a node switches when the propositions of its reach
+    /// expression are satisfied (the paper's "switches upon predicate
+    /// satisfaction": some alternative's propositions all `> 0`, Values
+    /// not consulted) rather than when the expression attains the node's
+    /// Value (`reach ≥ V[n]`). Exact oracles keep the default: there the
+    /// Value test is exact. Learned Values need the first: a critic a
+    /// little above `min(target, V[child])` at a reached target never
+    /// switches, one a little below it beside a dense predicate switches
+    /// before the target; and discounted Values of long remaining tasks
+    /// are negative, so no threshold on them marks satisfaction.
     fn trigger_on_satisfaction(&self) -> bool {
         false
     }
@@ -148,12 +151,12 @@ impl Executive {
             };
             let rec = g.node(n).ok_or(Fault::BadGraph)?;
             if rec.kind != Kind::Avoid && rec.reach != NO_EXPR {
-                let threshold = if o.trigger_on_satisfaction() {
-                    o.constant(0.0)
+                let fire = if o.trigger_on_satisfaction() {
+                    satisfied(g, o, rec.reach, x, 0, budget)?
                 } else {
-                    o.value(n, x)
+                    at_least(g, o, rec.reach, x, o.value(n, x), 0, budget)?
                 };
-                if at_least(g, o, rec.reach, x, threshold, 0, budget)? {
+                if fire {
                     match resolve(g, o, rec.reach, x, 0, budget)? {
                         Target::Node(c) if c != n => {
                             self.mode = Mode::Node(c);
@@ -270,6 +273,36 @@ pub fn at_least<O: Oracle>(
     }
 }
 
+/// Whether the propositions of `e` are satisfied: constants and
+/// propositions `> 0`, every argument of a minimum, some argument of a
+/// maximum; Values and `X` do not gate (reads no Value).
+pub fn satisfied<O: Oracle>(
+    g: &Graph,
+    o: &O,
+    e: u16,
+    x: &O::State,
+    depth: u8,
+    budget: &mut u32,
+) -> Result<bool, Fault> {
+    let d = deeper(depth, budget)?;
+    let zero = o.constant(0.0);
+    match g.op(e).ok_or(Fault::BadGraph)? {
+        Op::Const(c) => Ok(o.constant(c) > zero),
+        Op::Prop(p) => Ok(o.prop(p, x) > zero),
+        Op::Value(_) | Op::Next(_) => Ok(true),
+        Op::Min { first, len } | Op::Max { first, len } => {
+            let all = matches!(g.op(e), Some(Op::Min { .. }));
+            for k in 0..len {
+                let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
+                if satisfied(g, o, c, x, d, budget)? != all {
+                    return Ok(!all);
+                }
+            }
+            Ok(all)
+        }
+    }
+}
+
 /// The action maximising `e` at the successor, and that maximum. Without a
 /// model of the dynamics (networks on board) the next Value is read at the
 /// current state and the action is the policy of the node `e` leads to —
@@ -334,11 +367,27 @@ fn resolve<O: Oracle>(
             })
         }
         Op::Max { first, len } => {
-            let scored = (0..len).map(|k| {
+            // Switching upon satisfaction: the best of the satisfied
+            // alternatives (all of them if none is).
+            let mut any = false;
+            if o.trigger_on_satisfaction() {
+                for k in 0..len {
+                    let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
+                    any |= satisfied(g, o, c, x, d, budget)?;
+                }
+            }
+            let mut best: Option<(u16, O::Value)> = None;
+            for k in 0..len {
                 let c = g.arg(first, k).ok_or(Fault::BadGraph)?;
-                Ok((c, eval(g, o, c, x, d, &mut *budget)?))
-            });
-            let (c, _) = first_max(scored)?.ok_or(Fault::BadGraph)?;
+                if any && !satisfied(g, o, c, x, d, budget)? {
+                    continue;
+                }
+                let v = eval(g, o, c, x, d, budget)?;
+                if best.as_ref().is_none_or(|(_, b)| v > *b) {
+                    best = Some((c, v));
+                }
+            }
+            let (c, _) = best.ok_or(Fault::BadGraph)?;
             resolve(g, o, c, x, d, budget)
         }
         // weak-AND: the propositional parts are already met; follow the

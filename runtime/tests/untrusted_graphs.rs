@@ -307,3 +307,42 @@ proptest! {
         );
     }
 }
+
+/// Satisfaction by the definition: constants and propositions > 0, all
+/// arguments of a minimum, some argument of a maximum, Values and `X`
+/// satisfied.
+fn satisfied_by_definition(g: &Graph, o: &Ring, e: u16, x: u8) -> bool {
+    match g.op(e).unwrap() {
+        Op::Const(c) => c > 0.0,
+        Op::Prop(p) => o.prop(p, &x) > 0.0,
+        Op::Value(_) | Op::Next(_) => true,
+        Op::Min { first, len } => {
+            (0..len).all(|k| satisfied_by_definition(g, o, g.arg(first, k).unwrap(), x))
+        }
+        Op::Max { first, len } => {
+            (0..len).any(|k| satisfied_by_definition(g, o, g.arg(first, k).unwrap(), x))
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    /// The executive's satisfaction test (the switching rule of learned
+    /// policies) is the definition, on every expression of valid graphs.
+    #[test]
+    fn satisfied_follows_the_definition(
+        raw in prop::collection::vec((0u8..6, 0u16..64, 0u16..8), 1..20),
+        values in prop::collection::vec(value_or_nan(), 1..16),
+        start in 0u8..6,
+    ) {
+        use dvg_runtime::executive::satisfied;
+        let (nb, ob, ab) = valid_graph(&raw);
+        let g = Graph::new(&nb, &ob, &ab, 0, 4).unwrap();
+        let oracle = Ring { values };
+        for e in 0..raw.len() as u16 {
+            let got = satisfied(&g, &oracle, e, &start, 0, &mut 100_000u32).unwrap();
+            prop_assert_eq!(got, satisfied_by_definition(&g, &oracle, e, start), "expr {}", e);
+        }
+    }
+}

@@ -9,6 +9,10 @@
 //!  [--family breadth|depth --n N --algo vdppo|ppo --seed S] [--steps S]
 //!  [--config FILE.toml]`
 //!
+//! `--reeval` evaluates the saved checkpoint of every recorded run again
+//! with the current evaluator (after a change to the executive) and
+//! updates its success in place.
+//!
 //! `--plan` runs the plan (breadth 1..5, depth 1, 2, 4, 8, both
 //! algorithms, 3 seeds at breadth 4 and depth 8), skipping runs already
 //! recorded with the same budget; stop it any time.
@@ -137,6 +141,10 @@ fn main() {
         }]
     };
     let path = dvg_bench::results_path("breadth_depth");
+    if args.iter().any(|a| a == "--reeval") {
+        reeval(&path);
+        return;
+    }
     for r in runs {
         let mut all = load(&path);
         if recorded(&all, &r, budget) {
@@ -169,8 +177,7 @@ fn main() {
         );
         let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
         // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-        let ck_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../out/bench")
+        let ck_dir = checkpoint_dir()
             .join(format!(
                 "{}{}-{}-s{}",
                 name(r.family),
@@ -226,6 +233,59 @@ fn main() {
         plot(&load(&path));
     }
     plot(&load(&path));
+}
+
+/// Where the runs' checkpoints are kept (out/ is not in git).
+fn checkpoint_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../out/bench")
+}
+
+fn reeval(path: &PathBuf) {
+    let mut all = load(path);
+    for v in all.iter_mut() {
+        let (Some(family), Some(n), Some(algo), Some(seed)) = (
+            v["family"].as_str().map(str::to_owned),
+            v["n"].as_u64(),
+            v["algo"].as_str().map(str::to_owned),
+            v["seed"].as_u64(),
+        ) else {
+            continue;
+        };
+        let ck_path = checkpoint_dir()
+            .join(format!("{family}{n}-{algo}-s{seed}"))
+            .join("checkpoint.json");
+        let Ok(text) = std::fs::read_to_string(&ck_path) else {
+            eprintln!("no checkpoint at {}", ck_path.display());
+            continue;
+        };
+        let fam = if family == "depth" { Family::Depth } else { Family::Breadth };
+        let spec_text = gen::spec_text(fam, n as usize).expect("spec");
+        let source = dvgc::Source::new(format!("{family} {n}"), spec_text);
+        let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
+        let ck = train::Checkpoint::from_json(&text, &spec, &dvg).expect("checkpoint fits");
+        let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
+        let report =
+            train::eval::evaluate(&spec, &dvg, &ck, 256, train::eval::EVAL_SEED, threads)
+                .expect("evaluation");
+        eprintln!(
+            "{family} {n} {algo} seed {seed}: success {:.1} % (was {:.1} %)",
+            100.0 * report.success_rate,
+            100.0 * v["success_rate"].as_f64().unwrap_or(f64::NAN)
+        );
+        v["success_rate"] = json!(report.success_rate);
+        v["mean_robustness"] = json!(report.mean_robustness);
+        v["conjuncts"] = json!(report.conjuncts);
+    }
+    dvg_bench::write_results(
+        "breadth_depth",
+        &json!({
+            "benchmark": "breadth_depth",
+            "what": "VDPPO vs PPO (robustness reward), same env-step budget, success over 256 initial conditions (finite-trace robustness > 0)",
+            "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan",
+            "runs": all,
+        }),
+    );
+    plot(&all);
 }
 
 fn plot(runs: &[Value]) {

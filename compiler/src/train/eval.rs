@@ -38,6 +38,15 @@ pub struct Bin {
     pub count: usize,
 }
 
+/// One evaluation episode's path: per step, each agent's position and
+/// the node acted in (`None` once done or on a fault).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Path {
+    pub positions: Vec<Vec<[f32; 2]>>,
+    pub nodes: Vec<Option<u16>>,
+    pub robustness: f64,
+}
+
 /// The evaluation of a checkpoint.
 #[derive(Clone, Debug, Serialize)]
 pub struct EvalReport {
@@ -55,6 +64,10 @@ pub struct EvalReport {
     pub histogram: Vec<Bin>,
     /// Per episode, the spec's robustness.
     pub robustness: Vec<f64>,
+    /// Per episode, the path (not in the JSON: `dvgc eval --paths` draws
+    /// them).
+    #[serde(skip)]
+    pub paths: Vec<Path>,
 }
 
 /// A float network as the executive's oracle runs it on one input.
@@ -185,8 +198,9 @@ fn episode(
     programs: &[Vec<u8>],
     start: &dvg_sim::double_int::Batch,
     e: usize,
-) -> (Vec<f32>, usize, bool) {
+) -> (Vec<f32>, usize, bool, Path) {
     let n = task.agents;
+    let mut path = Path::default();
     let mut b = dvg_sim::double_int::Batch {
         envs: 1,
         px: start.px[e * n..][..n].to_vec(),
@@ -202,8 +216,11 @@ fn episode(
     for t in 0..=EVAL_HORIZON {
         task.env.signals(&b, 0, &mut sig);
         trace.extend(task.aps.iter().map(|p| dvg_runtime::vm::run(p, &sig)));
+        path.positions
+            .push((0..n).map(|i| [b.px[i], b.py[i]]).collect());
         if task.env.terminated(&b, 0) {
-            return (trace, t + 1, true);
+            path.nodes.push(None);
+            return (trace, t + 1, true, path);
         }
         if t == EVAL_HORIZON {
             break;
@@ -215,6 +232,7 @@ fn episode(
                     Err(f) => f.safe,
                 };
                 let acts = step.agent_actions();
+                path.nodes.push(step.node);
                 step.node.map(|_| {
                     acts.iter()
                         .rev()
@@ -223,12 +241,17 @@ fn episode(
             }
             (Algo::Vdppo, None) => {
                 let oracle = FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n);
-                match exec.step(graph, &oracle, &()) {
-                    Ok(d) if d.node.is_some() => Some(usize::from(d.action)),
+                let d = exec.step(graph, &oracle, &()).ok();
+                path.nodes.push(d.and_then(|d| d.node));
+                match d {
+                    Some(d) if d.node.is_some() => Some(usize::from(d.action)),
                     _ => None,
                 }
             }
-            (Algo::Ppo, None) => Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n)),
+            (Algo::Ppo, None) => {
+                path.nodes.push(None);
+                Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n))
+            }
         };
         let mut j = joint.unwrap_or(0);
         for a in actions.iter_mut() {
@@ -243,7 +266,8 @@ fn episode(
         let (px, py, vx, vy) = (&mut b.px, &mut b.py, &mut b.vx, &mut b.vy);
         step_agents(px, py, vx, vy, &actions);
     }
-    (trace, EVAL_HORIZON + 1, false)
+    path.nodes.push(None);
+    (trace, EVAL_HORIZON + 1, false, path)
 }
 
 /// Evaluates a checkpoint on `episodes` initial conditions.
@@ -300,7 +324,7 @@ fn evaluate_with(
         .map_err(|e| TrainError::Checkpoint(format!("graph: {e:?}")))?;
     let start = task.env.initial(episodes, seed);
     let per = episodes.div_ceil(threads.max(1)).max(1);
-    let results: Vec<(Vec<f32>, usize, bool)> = std::thread::scope(|s| {
+    let mut results: Vec<(Vec<f32>, usize, bool, Path)> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..episodes)
             .step_by(per)
             .map(|a| {
@@ -321,7 +345,7 @@ fn evaluate_with(
     let m = task.aps.len();
     let mut robustness = Vec::with_capacity(episodes);
     let mut sat = vec![0usize; conjuncts.len()];
-    for (trace, len, _) in &results {
+    for (trace, len, _, _) in &results {
         let ap = |t: usize, a: u32| f64::from(trace[t * m + a as usize]);
         let lasso = Lasso {
             len: *len,
@@ -336,6 +360,9 @@ fn evaluate_with(
         }
     }
     let n = results.len().max(1) as f64;
+    for (r, res) in robustness.iter().zip(results.iter_mut()) {
+        res.3.robustness = *r;
+    }
     let histogram = (0..20)
         .map(|k| {
             let lo = -1.0 + 0.1 * k as f64;
@@ -367,5 +394,6 @@ fn evaluate_with(
             .collect(),
         histogram,
         robustness,
+        paths: results.into_iter().map(|r| r.3).collect(),
     })
 }

@@ -9,6 +9,7 @@ use plotters::prelude::*;
 use super::eval::EvalReport;
 use super::CurvePoint;
 use crate::solve::plot::PlotError;
+use dvg_sim::double_int::EVAL_HORIZON;
 
 const FONT: &str = "sans-serif";
 
@@ -191,6 +192,113 @@ pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError
             .border_style(BLACK)
             .draw()
             .map_err(|e| err(path, e))?;
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
+/// Draws the arena (obstacles grey, targets numbered) and the first
+/// `count` evaluation paths, each segment coloured by the node the
+/// executive acted in; a circle marks each start, a cross where a path
+/// ended in a terminating event.
+pub fn paths(
+    path: &Path,
+    title: &str,
+    r: &EvalReport,
+    centres: &[[f32; 2]],
+    count: usize,
+) -> Result<(), PlotError> {
+    use dvg_sim::double_int::{ARENA, OBSTACLES, RADIUS, TARGET_REACH};
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let root = BitMapBackend::new(path, (800, 840)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let a = f64::from(ARENA);
+    let shown = r.paths.len().min(count);
+    let ok = r
+        .paths
+        .iter()
+        .take(shown)
+        .filter(|p| p.robustness > 0.0)
+        .count();
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!("{title}: {shown} evaluation paths, {ok} satisfy the spec"),
+            (FONT, 20),
+        )
+        .margin(12)
+        .x_label_area_size(30)
+        .y_label_area_size(35)
+        .build_cartesian_2d(-a..a, -a..a)
+        .map_err(|e| err(path, e))?;
+    c.configure_mesh()
+        .label_style((FONT, 13))
+        .disable_mesh()
+        .draw()
+        .map_err(|e| err(path, e))?;
+    for o in OBSTACLES {
+        let (hx, hy) = (
+            f64::from((o.r - RADIUS) * o.r * o.lw),
+            f64::from((o.r - RADIUS) * o.r),
+        );
+        let (cx, cy) = (f64::from(o.centre[0]), f64::from(o.centre[1]));
+        c.draw_series([Rectangle::new(
+            [(cx - hx, cy - hy), (cx + hx, cy + hy)],
+            RGBColor(150, 150, 150).filled(),
+        )])
+        .map_err(|e| err(path, e))?;
+    }
+    for (j, t) in centres.iter().enumerate() {
+        let p = (f64::from(t[0]), f64::from(t[1]));
+        // The reach radius in pixels (the plot is square).
+        let scale = f64::from(c.backend_coord(&(a, 0.0)).0 - c.backend_coord(&(0.0, 0.0)).0) / a;
+        let radius = (f64::from(TARGET_REACH) * scale).round().max(3.0) as i32;
+        c.draw_series([Circle::new(
+            p,
+            radius,
+            RGBColor(40, 160, 60).mix(0.5).filled(),
+        )])
+        .map_err(|e| err(path, e))?;
+        c.draw_series([Text::new(
+            format!("{j}"),
+            (p.0 + 0.2, p.1 + 0.2),
+            (FONT, 15),
+        )])
+        .map_err(|e| err(path, e))?;
+    }
+    let palette = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(214, 39, 40),
+        RGBColor(23, 190, 207),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(188, 189, 34),
+    ];
+    for p in r.paths.iter().take(shown) {
+        let agents = p.positions.first().map_or(0, |v| v.len());
+        for i in 0..agents {
+            let pts: Vec<(f64, f64)> = p
+                .positions
+                .iter()
+                .map(|v| (f64::from(v[i][0]), f64::from(v[i][1])))
+                .collect();
+            for (k, w) in pts.windows(2).enumerate() {
+                let node = p.nodes.get(k).copied().flatten();
+                let colour = node.map_or(BLACK, |n| palette[usize::from(n) % palette.len()]);
+                c.draw_series([PathElement::new(vec![w[0], w[1]], colour.stroke_width(2))])
+                    .map_err(|e| err(path, e))?;
+            }
+            if let Some(&s) = pts.first() {
+                c.draw_series([Circle::new(s, 4, BLACK.filled())])
+                    .map_err(|e| err(path, e))?;
+            }
+            let crashed = p.positions.len() <= EVAL_HORIZON;
+            if let (true, Some(&e)) = (crashed, pts.last()) {
+                c.draw_series([Cross::new(e, 6, RED.stroke_width(2))])
+                    .map_err(|e| err(path, e))?;
+            }
+        }
     }
     root.present().map_err(|e| err(path, e))?;
     Ok(())
