@@ -67,6 +67,10 @@ pub struct Config {
     pub eval_every: u64,
     /// Initial conditions of the periodic evaluations.
     pub eval_episodes: usize,
+    /// VDPPO: normalise advantages per node instead of over the batch, so
+    /// that nodes with small advantages (hard, far-from-done subtasks)
+    /// weigh as much as the others.
+    pub node_advantages: bool,
 }
 
 impl Default for Config {
@@ -90,6 +94,7 @@ impl Default for Config {
             threads: std::thread::available_parallelism().map_or(2, |n| n.get()),
             eval_every: 2_000_000,
             eval_episodes: 64,
+            node_advantages: false,
         }
     }
 }

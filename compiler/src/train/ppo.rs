@@ -438,16 +438,35 @@ impl Learner {
             .map(|(s, n)| if *n > 0 { s / *n as f64 } else { 0.0 })
             .collect();
 
-        // Advantages, normalised.
+        // Advantages, normalised over the batch or per node.
         let mut adv: Vec<f32> = targets.iter().zip(&baseline).map(|(g, v)| g - v).collect();
-        let mean = adv.iter().map(|&a| f64::from(a)).sum::<f64>() / adv.len().max(1) as f64;
-        let var = adv
-            .iter()
-            .map(|&a| (f64::from(a) - mean).powi(2))
-            .sum::<f64>()
-            / adv.len().max(1) as f64;
-        let sd = var.sqrt() as f32 + 1e-8;
-        adv.iter_mut().for_each(|a| *a = (*a - mean as f32) / sd);
+        let groups = if vdppo && cfg.node_advantages {
+            task.nodes.len()
+        } else {
+            1
+        };
+        let group_of = |i: usize| if groups > 1 { self.env_node[i / steps] } else { 0 };
+        let mut sum = vec![0.0f64; groups];
+        let mut sq = vec![0.0f64; groups];
+        let mut count = vec![0usize; groups];
+        for (i, &a) in adv.iter().enumerate() {
+            let g = group_of(i);
+            sum[g] += f64::from(a);
+            sq[g] += f64::from(a) * f64::from(a);
+            count[g] += 1;
+        }
+        let norm: Vec<(f32, f32)> = (0..groups)
+            .map(|g| {
+                let n = count[g].max(1) as f64;
+                let mean = sum[g] / n;
+                let var = (sq[g] / n - mean * mean).max(0.0);
+                (mean as f32, var.sqrt() as f32 + 1e-8)
+            })
+            .collect();
+        for (i, a) in adv.iter_mut().enumerate() {
+            let (m, sd) = norm[group_of(i)];
+            *a = (*a - m) / sd;
+        }
 
         // PPO epochs over shuffled minibatches.
         let samples = envs * steps;
