@@ -177,14 +177,13 @@ fn main() {
         );
         let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
         // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-        let ck_dir = checkpoint_dir()
-            .join(format!(
-                "{}{}-{}-s{}",
-                name(r.family),
-                r.n,
-                algo_name(r.algo),
-                r.seed
-            ));
+        let ck_dir = checkpoint_dir().join(format!(
+            "{}{}-{}-s{}",
+            name(r.family),
+            r.n,
+            algo_name(r.algo),
+            r.seed
+        ));
         if std::fs::create_dir_all(&ck_dir).is_ok() {
             let _ = std::fs::write(ck_dir.join("checkpoint.json"), trained.checkpoint.to_json());
         }
@@ -258,15 +257,18 @@ fn reeval(path: &PathBuf) {
             eprintln!("no checkpoint at {}", ck_path.display());
             continue;
         };
-        let fam = if family == "depth" { Family::Depth } else { Family::Breadth };
+        let fam = if family == "depth" {
+            Family::Depth
+        } else {
+            Family::Breadth
+        };
         let spec_text = gen::spec_text(fam, n as usize).expect("spec");
         let source = dvgc::Source::new(format!("{family} {n}"), spec_text);
         let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
         let ck = train::Checkpoint::from_json(&text, &spec, &dvg).expect("checkpoint fits");
         let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
-        let report =
-            train::eval::evaluate(&spec, &dvg, &ck, 256, train::eval::EVAL_SEED, threads)
-                .expect("evaluation");
+        let report = train::eval::evaluate(&spec, &dvg, &ck, 256, train::eval::EVAL_SEED, threads)
+            .expect("evaluation");
         eprintln!(
             "{family} {n} {algo} seed {seed}: success {:.1} % (was {:.1} %)",
             100.0 * report.success_rate,

@@ -445,7 +445,13 @@ impl Learner {
         } else {
             1
         };
-        let group_of = |i: usize| if groups > 1 { self.env_node[i / steps] } else { 0 };
+        let group_of = |i: usize| {
+            if groups > 1 {
+                self.env_node[i / steps]
+            } else {
+                0
+            }
+        };
         let mut sum = vec![0.0f64; groups];
         let mut sq = vec![0.0f64; groups];
         let mut count = vec![0usize; groups];
@@ -455,12 +461,22 @@ impl Learner {
             sq[g] += f64::from(a) * f64::from(a);
             count[g] += 1;
         }
+        // A node's spread is floored at a quarter of the batch's: a node
+        // with nothing left to learn (a safety node far from danger) has
+        // near-zero advantages, and scaling those to unit variance would
+        // train its policy on critic noise.
+        let total_n = count.iter().sum::<usize>().max(1) as f64;
+        let total_mean = sum.iter().sum::<f64>() / total_n;
+        let total_sd = (sq.iter().sum::<f64>() / total_n - total_mean * total_mean)
+            .max(0.0)
+            .sqrt();
+        let floor = if groups > 1 { 0.25 * total_sd } else { 0.0 };
         let norm: Vec<(f32, f32)> = (0..groups)
             .map(|g| {
                 let n = count[g].max(1) as f64;
                 let mean = sum[g] / n;
                 let var = (sq[g] / n - mean * mean).max(0.0);
-                (mean as f32, var.sqrt() as f32 + 1e-8)
+                (mean as f32, var.sqrt().max(floor) as f32 + 1e-8)
             })
             .collect();
         for (i, a) in adv.iter_mut().enumerate() {
