@@ -71,6 +71,9 @@ pub struct Config {
     /// that nodes with small advantages (hard, far-from-done subtasks)
     /// weigh as much as the others.
     pub node_advantages: bool,
+    /// VDPPO: environments per node in proportion to 1 + the nodes that
+    /// read its Value, instead of evenly.
+    pub dependency_shares: bool,
 }
 
 impl Default for Config {
@@ -95,6 +98,7 @@ impl Default for Config {
             eval_every: 2_000_000,
             eval_episodes: 64,
             node_advantages: false,
+            dependency_shares: false,
         }
     }
 }
@@ -137,7 +141,9 @@ pub struct Checkpoint {
     pub nodes: usize,
     pub state_dim: usize,
     pub env_steps: u64,
-    pub config: Config,
+    /// The settings it was trained with (as written then: newer or older
+    /// dvgc versions may name other keys, so this is kept as data).
+    pub config: serde_json::Value,
     /// Networks on the unscaled state vector (input scales folded in).
     pub actor: Mlp,
     pub critic: Mlp,
@@ -280,7 +286,7 @@ fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learne
         nodes: dvg.nodes.len(),
         state_dim: task.dim,
         env_steps: l.env_steps,
-        config: cfg.clone(),
+        config: serde_json::to_value(cfg).unwrap_or_default(),
         actor: l.actor.fold_input_scales(&task.scales),
         critic: l.critic.fold_input_scales(&task.scales),
     }

@@ -152,6 +152,57 @@ fn log_softmax(z: &[f32], out: &mut [f32]) -> f32 {
     h
 }
 
+/// The node each environment trains: evenly (the authors'), or with
+/// `dependency_shares`, in proportion to 1 + the number of nodes that
+/// read the node's Value, directly or not — every parent's targets
+/// bootstrap from its children's critics, so the leaves (above all the
+/// safety node every other node reads) get the most data.
+fn node_shares(task: &Task, cfg: &Config, nodes: usize) -> Vec<usize> {
+    if cfg.algo != Algo::Vdppo || !cfg.dependency_shares {
+        return (0..cfg.envs).map(|e| e % nodes).collect();
+    }
+    let n = task.nodes.len();
+    // readers[k]: nodes that read k, transitively (children come first).
+    let mut readers = vec![std::collections::BTreeSet::new(); n];
+    for p in (0..n).rev() {
+        let above: Vec<usize> = readers[p].iter().copied().collect();
+        for &c in &task.nodes[p].deps {
+            if c < n && c != p {
+                readers[c].insert(p);
+                readers[c].extend(above.iter().copied());
+            }
+        }
+    }
+    let weights: Vec<f64> = readers.iter().map(|r| 1.0 + r.len() as f64).collect();
+    let total: f64 = weights.iter().sum();
+    // Largest-remainder apportionment, at least one environment a node.
+    let mut count: Vec<usize> = weights
+        .iter()
+        .map(|w| ((w / total) * cfg.envs as f64).floor().max(1.0) as usize)
+        .collect();
+    while count.iter().sum::<usize>() < cfg.envs {
+        let k = (0..n)
+            .max_by(|&a, &b| {
+                let ra = weights[a] / total * cfg.envs as f64 - count[a] as f64;
+                let rb = weights[b] / total * cfg.envs as f64 - count[b] as f64;
+                ra.total_cmp(&rb)
+            })
+            .unwrap_or(0);
+        count[k] += 1;
+    }
+    let mut out: Vec<usize> = Vec::with_capacity(cfg.envs);
+    // Interleave so every node's environments spread over the batch.
+    while out.len() < cfg.envs {
+        for k in 0..n {
+            if count[k] > 0 && out.len() < cfg.envs {
+                out.push(k);
+                count[k] -= 1;
+            }
+        }
+    }
+    out
+}
+
 impl Learner {
     pub fn new(task: &Task, cfg: &Config) -> Self {
         let inputs = one_hot_inputs(task, cfg.algo);
@@ -178,7 +229,7 @@ impl Learner {
             actor,
             critic,
             batch,
-            env_node: (0..cfg.envs).map(|e| e % nodes).collect(),
+            env_node: node_shares(task, cfg, nodes),
             age,
             rngs,
             history: vec![Vec::new(); cfg.envs],
