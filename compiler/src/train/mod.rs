@@ -71,6 +71,9 @@ pub struct Config {
     /// that nodes with small advantages (hard, far-from-done subtasks)
     /// weigh as much as the others.
     pub node_advantages: bool,
+    /// With `node_advantages`: a node's advantage spread is taken as at
+    /// least this share of the batch's.
+    pub node_advantage_floor: f32,
     /// VDPPO: environments per node in proportion to 1 + the nodes that
     /// read its Value, instead of evenly.
     pub dependency_shares: bool,
@@ -98,6 +101,7 @@ impl Default for Config {
             eval_every: 2_000_000,
             eval_episodes: 64,
             node_advantages: false,
+            node_advantage_floor: 0.25,
             dependency_shares: false,
         }
     }

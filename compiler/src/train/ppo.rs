@@ -512,7 +512,7 @@ impl Learner {
             sq[g] += f64::from(a) * f64::from(a);
             count[g] += 1;
         }
-        // A node's spread is floored at a quarter of the batch's: a node
+        // A node's spread is floored at a share of the batch's: a node
         // with nothing left to learn (a safety node far from danger) has
         // near-zero advantages, and scaling those to unit variance would
         // train its policy on critic noise.
@@ -521,7 +521,11 @@ impl Learner {
         let total_sd = (sq.iter().sum::<f64>() / total_n - total_mean * total_mean)
             .max(0.0)
             .sqrt();
-        let floor = if groups > 1 { 0.25 * total_sd } else { 0.0 };
+        let floor = if groups > 1 {
+            f64::from(cfg.node_advantage_floor) * total_sd
+        } else {
+            0.0
+        };
         let norm: Vec<(f32, f32)> = (0..groups)
             .map(|g| {
                 let n = count[g].max(1) as f64;
