@@ -193,10 +193,10 @@ fn node_shares(task: &Task, cfg: &Config, nodes: usize) -> Vec<usize> {
     let mut out: Vec<usize> = Vec::with_capacity(cfg.envs);
     // Interleave so every node's environments spread over the batch.
     while out.len() < cfg.envs {
-        for k in 0..n {
-            if count[k] > 0 && out.len() < cfg.envs {
+        for (k, left) in count.iter_mut().enumerate() {
+            if *left > 0 && out.len() < cfg.envs {
                 out.push(k);
-                count[k] -= 1;
+                *left -= 1;
             }
         }
     }
