@@ -146,8 +146,7 @@ fn main() {
         return;
     }
     for r in runs {
-        let mut all = load(&path);
-        if recorded(&all, &r, budget) {
+        if recorded(&load(&path), &r, budget) {
             eprintln!(
                 "skip {} {} {} seed {} (recorded)",
                 name(r.family),
@@ -202,6 +201,8 @@ fn main() {
             trained.wall_s,
             trained.env_steps_per_s
         );
+        // Load again: another run may have appended while this one trained.
+        let mut all = load(&path);
         all.push(json!({
             "family": name(r.family),
             "n": r.n,
