@@ -199,7 +199,7 @@ pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError
 
 /// Draws the arena (obstacles grey, targets numbered) and the first
 /// `count` evaluation paths, each segment coloured by the node the
-/// executive acted in; a circle marks each start, a cross where a path
+/// executive acted in; a black dot marks each start, a black cross where a path
 /// ended in a terminating event.
 pub fn paths(
     path: &Path,
@@ -295,7 +295,7 @@ pub fn paths(
             }
             let crashed = p.positions.len() <= EVAL_HORIZON;
             if let (true, Some(&e)) = (crashed, pts.last()) {
-                c.draw_series([Cross::new(e, 6, RED.stroke_width(2))])
+                c.draw_series([Cross::new(e, 7, BLACK.stroke_width(3))])
                     .map_err(|e| err(path, e))?;
             }
         }
