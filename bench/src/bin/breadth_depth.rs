@@ -221,15 +221,7 @@ fn main() {
             "eval_horizon": report.horizon,
             "config": cfg,
         }));
-        dvg_bench::write_results(
-            "breadth_depth",
-            &json!({
-                "benchmark": "breadth_depth",
-                "what": "VDPPO vs PPO (robustness reward), same env-step budget, success over 256 initial conditions (finite-trace robustness > 0)",
-                "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan",
-                "runs": all,
-            }),
-        );
+        save(&all);
         plot(&load(&path));
     }
     plot(&load(&path));
@@ -279,16 +271,21 @@ fn reeval(path: &PathBuf) {
         v["mean_robustness"] = json!(report.mean_robustness);
         v["conjuncts"] = json!(report.conjuncts);
     }
+    save(&all);
+    plot(&all);
+}
+
+/// Writes every recorded run to bench/results/breadth_depth.json.
+fn save(runs: &[Value]) {
     dvg_bench::write_results(
         "breadth_depth",
         &json!({
             "benchmark": "breadth_depth",
             "what": "VDPPO vs PPO (robustness reward), same env-step budget, success over 256 initial conditions (finite-trace robustness > 0)",
             "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan",
-            "runs": all,
+            "runs": runs,
         }),
     );
-    plot(&all);
 }
 
 fn plot(runs: &[Value]) {
