@@ -5,7 +5,11 @@
 //! The agreement of the chosen action (argmax of each agent's 9 logits) is
 //! measured and printed with every disagreement (`--nocapture`): 98.8–99.4 %
 //! today, short of the 99 % the runtime/blob issue asks for on the large
-//! networks; that goal is tracked in the issue, not asserted here.
+//! networks; that goal is tracked in the issue, not asserted here. The
+//! tanh tests also print what the int8 format allows at best: the float
+//! network with weights, hidden activations and inputs rounded to their
+//! int8 steps (nearest, no other error) agrees on about 99.0 % only, so
+//! the gap is the format's (int8 hidden activations), not the kernel's.
 
 use dvg_runtime::mlp::{requantize, rounding_divide_by_pot, Activation};
 use dvgc::quant::{quantize, quantize_multiplier, FloatMlp, SplitMix64};
@@ -71,6 +75,67 @@ fn check(sizes: &[usize], hidden: Activation, seed: u64) {
         );
     }
     assert!(decisions > 0 && rate > 0.0);
+    if hidden == Activation::Tanh {
+        ideal_rounding_agreement(&net, sizes[0], seed);
+    }
+}
+
+/// Argmax agreement of the float network with each quantity rounded to
+/// its int8 step and nothing else: per-channel weights (max |w| / 127),
+/// tanh outputs (1/127), inputs in [-1, 1] (2/255); each alone, then all.
+fn ideal_rounding_agreement(net: &FloatMlp, inputs: usize, seed: u64) {
+    let forward = |x: &[f32], weights: bool, acts: bool, input: bool| {
+        let mut cur: Vec<f32> = if input {
+            x.iter()
+                .map(|v| ((v + 1.0) * 127.5).round() / 127.5 - 1.0)
+                .collect()
+        } else {
+            x.to_vec()
+        };
+        for (k, l) in net.layers.iter().enumerate() {
+            let last = k + 1 == net.layers.len();
+            cur = (0..l.outputs)
+                .map(|o| {
+                    let row = &l.weights[o * l.inputs..][..l.inputs];
+                    let step = row.iter().fold(0.0f32, |a, w| a.max(w.abs())) / 127.0;
+                    let pre = row
+                        .iter()
+                        .zip(&cur)
+                        .map(|(w, x)| if weights { (w / step).round() * step } else { *w } * x)
+                        .sum::<f32>()
+                        + l.bias[o];
+                    match (last, acts) {
+                        (true, _) => pre,
+                        (false, true) => (pre.tanh() * 127.0).round() / 127.0,
+                        (false, false) => pre.tanh(),
+                    }
+                })
+                .collect();
+        }
+        cur
+    };
+    let mut rng = SplitMix64(seed ^ 0x1DEA);
+    let xs: Vec<Vec<f32>> = (0..10_000)
+        .map(|_| (0..inputs).map(|_| rng.symmetric()).collect())
+        .collect();
+    let mut line = String::from("  ideal int8 rounding, argmax agreement:");
+    for (what, w, a, i) in [
+        ("weights", true, false, false),
+        ("activations", false, true, false),
+        ("inputs", false, false, true),
+        ("all", true, true, true),
+    ] {
+        let (mut agree, mut n) = (0usize, 0usize);
+        for x in &xs {
+            let (f, q) = (net.forward(x), forward(x, w, a, i));
+            for (a, b) in f.chunks(9).zip(q.chunks(9)) {
+                n += 1;
+                agree += usize::from(argmax(a) == argmax(b));
+            }
+        }
+        line += &format!(" {what} {:.2} %", 100.0 * agree as f64 / n as f64);
+    }
+    println!("{line}");
 }
 
 #[test]

@@ -310,3 +310,40 @@ fn tiny_training_run_learns_one_target() {
     let (spec2, dvg2) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", other)).unwrap();
     assert!(Checkpoint::from_json(&trained.checkpoint.to_json(), &spec2, &dvg2).is_err());
 }
+
+/// The safety bound pairs a node with an Avoid node only when the Avoid
+/// node's obligations are all the node's: every breadth-4 node reads the
+/// one `G !oob & G !obstacles` node, which reads none; a spec where the
+/// reach ends the obligation (`a U b`) gets no bound.
+#[test]
+fn safety_bound_pairs_nodes_with_their_avoid_obligations() {
+    use dvgc::gen::{spec_text, Family};
+    use dvgc::train::task::Task;
+    let text = spec_text(Family::Breadth, 4).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 4", text)).unwrap();
+    let task = Task::new(&spec, &dvg).unwrap();
+    let avoid: Vec<usize> = (0..task.nodes.len())
+        .filter(|&k| task.nodes[k].kind == NodeKind::Avoid)
+        .collect();
+    assert_eq!(avoid.len(), 1);
+    for (k, n) in task.nodes.iter().enumerate() {
+        let want = (k != avoid[0]).then_some(avoid[0]);
+        assert_eq!(n.safety, want, "node {k}");
+    }
+    let text = "env double_int { agents = 1, targets = 2 }\n\
+                ap o = obstacles\nap b = target0\nap c = target1\nap oob = oob\n\
+                spec (!o U b) & F c & G !oob\n";
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("until", text.to_string())).unwrap();
+    let task = Task::new(&spec, &dvg).unwrap();
+    let root = &task.nodes[task.root];
+    let g = root.safety.expect("`G !oob` bounds the root");
+    assert_eq!(task.nodes[g].kind, NodeKind::Avoid);
+    // The Avoid node bounding the root holds `G !oob` only, never `!o`:
+    // after b the root no longer needs it.
+    for (k, n) in task.nodes.iter().enumerate() {
+        if let Some(a) = n.safety {
+            assert_ne!(a, k);
+            assert_eq!(task.nodes[a].kind, NodeKind::Avoid);
+        }
+    }
+}

@@ -77,6 +77,11 @@ pub struct Config {
     /// VDPPO: environments per node in proportion to 1 + the nodes that
     /// read its Value, instead of evenly.
     pub dependency_shares: bool,
+    /// VDPPO: bound each node's avoid value by the Value of an Avoid node
+    /// whose obligations are a subset of the node's (`V[n] ≤ V[G s]`,
+    /// exact at γ = 1), so every node's targets see the safety critic's
+    /// knowledge of danger, not only the node's own crashes.
+    pub safety_bound: bool,
 }
 
 impl Default for Config {
@@ -103,6 +108,7 @@ impl Default for Config {
             node_advantages: false,
             node_advantage_floor: 0.25,
             dependency_shares: false,
+            safety_bound: false,
         }
     }
 }

@@ -254,6 +254,13 @@ impl Learner {
         let inputs = one_hot_inputs(task, cfg.algo);
         let vdppo = cfg.algo == Algo::Vdppo;
         let node_of = |e: usize| if vdppo { Some(self.env_node[e]) } else { None };
+        let bound_of = |n: usize| {
+            if cfg.safety_bound {
+                task.nodes[n].safety
+            } else {
+                None
+            }
+        };
         let mut stats = IterStats::default();
 
         // Rollout.
@@ -353,6 +360,11 @@ impl Learner {
                 Some(n) => {
                     let mut v = vec![n];
                     v.extend(&task.nodes[n].deps);
+                    if let Some(a) = bound_of(n) {
+                        if !v.contains(&a) {
+                            v.push(a);
+                        }
+                    }
                     v
                 }
                 None => vec![0],
@@ -436,6 +448,9 @@ impl Learner {
                         terminal: term.as_deref(),
                     };
                     q[t] = node.avoid.eval(&reader, 0);
+                    if let Some(a) = bound_of(n) {
+                        q[t] = q[t].min(reader.value(a, 0));
+                    }
                     r[t] = node.reach.as_ref().map_or(-1.0, |x| x.eval(&reader, 0));
                     if let Some(m) = node.loop_next {
                         vnext[t] = reader.value(m, 1);

@@ -76,6 +76,9 @@ pub struct TaskNode {
     pub loop_next: Option<usize>,
     /// Nodes whose Values the targets read (children, the next member).
     pub deps: Vec<usize>,
+    /// An Avoid node whose obligations are a subset of this node's, so
+    /// whose Value bounds this node's (see [`super::Config::safety_bound`]).
+    pub safety: Option<usize>,
 }
 
 /// A trainable task.
@@ -147,6 +150,7 @@ impl Task {
                 avoid,
                 loop_next,
                 deps,
+                safety: safety_node(dvg, n.id.index()),
             });
         }
         Ok(Task {
@@ -196,6 +200,28 @@ impl Task {
         }
         out
     }
+}
+
+/// The conjuncts of a node's formula.
+fn conjuncts(dvg: &Dvg, f: Fid) -> Vec<Fid> {
+    match dvg.arena.node(f) {
+        Node::And(cs) => cs.to_vec(),
+        _ => vec![f],
+    }
+}
+
+/// The Avoid node with the most obligations among those whose
+/// obligations are all node `n`'s (not `n` itself).
+fn safety_node(dvg: &Dvg, n: usize) -> Option<usize> {
+    let mine = conjuncts(dvg, dvg.nodes[n].formula);
+    dvg.nodes
+        .iter()
+        .enumerate()
+        .filter(|(k, a)| *k != n && a.kind == NodeKind::Avoid)
+        .map(|(k, a)| (k, conjuncts(dvg, a.formula)))
+        .filter(|(_, cs)| cs.iter().all(|c| mine.contains(c)))
+        .max_by_key(|(_, cs)| cs.len())
+        .map(|(k, _)| k)
 }
 
 struct Builder<'a> {
