@@ -232,8 +232,9 @@ fn tiny_training_run_learns_one_target() {
     use dvgc::train::{train, Checkpoint, Config};
     let text = spec_text(Family::Breadth, 1).unwrap();
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 1", text)).unwrap();
-    // Seeds 0, 1, 2 reach 94 %, 78 %, 95 % after these 2 M steps (release
-    // build on the 2-core CI machine); the test runs the default seed.
+    // The budget settings of bench/configs/budget_20m.toml on a smaller
+    // network. Seeds 0, 1, 2 reach 97.7 %, 93.4 %, 97.7 % after these 2 M
+    // steps (int8 blob 97.7 %, 95.7 %, 98.0 %); the test runs seed 0.
     let cfg = Config {
         seed: 0,
         steps: 2_000_000,
@@ -241,6 +242,7 @@ fn tiny_training_run_learns_one_target() {
         epochs: 8,
         minibatches: 8,
         entropy: 0.003,
+        gamma: 0.998,
         hidden: vec![64, 64],
         threads: 2,
         eval_every: 0,
@@ -346,4 +348,73 @@ fn safety_bound_pairs_nodes_with_their_avoid_obligations() {
             assert_eq!(task.nodes[a].kind, NodeKind::Avoid);
         }
     }
+}
+
+/// The generated specs' dense propositions hold exactly where the
+/// simulator's sparse predicates do (so success rates mean the same as
+/// with sparse predicates), and the dense obstacle value grows with the
+/// margin kept, as its definition says.
+#[test]
+fn generated_dense_propositions_have_the_sparse_signs() {
+    use dvg_sim::double_int::{obstacle_margin, Batch, DoubleInt};
+    use dvgc::gen::{spec_text, Family, OBSTACLE_SCALE};
+    use dvgc::train::task::Task;
+    let text = spec_text(Family::Breadth, 3).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 3", text)).unwrap();
+    let task = Task::new(&spec, &dvg).unwrap();
+    let env = DoubleInt::new(1, 3);
+    let layout = DoubleInt::signal_layout(1, 3);
+    let offset = |name: &str| {
+        let mut at = 0;
+        for (n, w) in &layout {
+            if n == name {
+                return at;
+            }
+            at += w;
+        }
+        panic!("no signal {name}");
+    };
+    let ap = |name: &str| spec.aps.iter().position(|a| a.name == name).unwrap();
+    let mut rng = dvgc::quant::SplitMix64(77);
+    let mut sig = vec![0.0f32; env.signal_dim()];
+    let mut inside = 0;
+    for k in 0..20_000 {
+        // Every fourth point on a box edge, where the margin is 0.
+        let (mut x, mut y) = (rng.symmetric() * 5.0, rng.symmetric() * 5.0);
+        if k % 4 == 0 {
+            let o = &dvg_sim::double_int::OBSTACLES[k / 4 % 5];
+            (x, y) = (o.centre[0] + (o.r - 0.2) * o.r * o.lw, o.centre[1]);
+        }
+        let b = Batch {
+            envs: 1,
+            px: vec![x],
+            py: vec![y],
+            vx: vec![0.0],
+            vy: vec![0.0],
+        };
+        env.signals(&b, 0, &mut sig);
+        let obstacles = dvg_runtime::vm::run(&task.aps[ap("obstacles")], &sig);
+        let sparse = sig[offset("obstacles")];
+        assert_eq!(
+            obstacles > 0.0,
+            sparse > 0.0,
+            "({x}, {y}): {obstacles} vs {sparse}"
+        );
+        let m = obstacle_margin(x, y);
+        if m >= 0.0 {
+            let want = -0.1 - 0.9 * (m / OBSTACLE_SCALE).clamp(0.0, 1.0);
+            assert!(
+                (obstacles - want).abs() < 1e-5,
+                "margin {m}: {obstacles} vs {want}"
+            );
+        } else {
+            inside += 1;
+            assert_eq!(obstacles, 1.0);
+        }
+        for j in 0..3 {
+            let t = dvg_runtime::vm::run(&task.aps[ap(&format!("target{j}"))], &sig);
+            assert_eq!(t > 0.0, sig[offset(&format!("target{j}"))] > 0.0);
+        }
+    }
+    assert!(inside > 100, "the sample reaches inside the boxes");
 }

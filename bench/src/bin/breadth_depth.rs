@@ -15,7 +15,9 @@
 //!
 //! `--plan` runs the plan (breadth 1..5, depth 1, 2, 4, 8, both
 //! algorithms, 3 seeds at breadth 4 and depth 8), skipping runs already
-//! recorded with the same budget; stop it any time.
+//! recorded with the same budget and setup (spec text and settings, see
+//! [`setup_key`]); stop it any time. The plot shows the current setup's
+//! runs only.
 
 use std::path::PathBuf;
 
@@ -98,14 +100,53 @@ fn load(path: &PathBuf) -> Vec<Value> {
         .unwrap_or_default()
 }
 
-fn recorded(runs: &[Value], r: &Run, budget: u64) -> bool {
+/// What makes two runs of a case comparable: the spec text and every
+/// training setting but the algorithm, seed, budget and thread count
+/// (FNV-1a of both, in hex). Runs of an older setup stay in the results
+/// file as history but are neither skipped by `--plan` nor plotted.
+fn setup_key(spec_text: &str, cfg: &Config) -> String {
+    let norm = Config {
+        algo: Algo::Vdppo,
+        seed: 0,
+        steps: 0,
+        threads: 1,
+        ..cfg.clone()
+    };
+    let settings = serde_json::to_string(&norm).unwrap_or_default();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in spec_text.bytes().chain([0]).chain(settings.bytes()) {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// The setup key of a recorded run's case under the current settings.
+fn current_key(v: &Value, base: &Config) -> Option<String> {
+    let family = match v["family"].as_str()? {
+        "depth" => Family::Depth,
+        _ => Family::Breadth,
+    };
+    let text = gen::spec_text(family, v["n"].as_u64()? as usize).ok()?;
+    Some(setup_key(&text, base))
+}
+
+fn recorded(runs: &[Value], r: &Run, budget: u64, key: &str) -> bool {
     runs.iter().any(|v| {
         v["family"] == name(r.family)
             && v["n"] == r.n
             && v["algo"] == algo_name(r.algo)
             && v["seed"] == r.seed
             && v["budget_env_steps"] == budget
+            && v["setup"] == key
     })
+}
+
+/// The recorded runs of the current setup.
+fn current(runs: &[Value], base: &Config) -> Vec<Value> {
+    runs.iter()
+        .filter(|v| current_key(v, base).is_some_and(|k| v["setup"] == k.as_str()))
+        .cloned()
+        .collect()
 }
 
 fn main() {
@@ -142,11 +183,13 @@ fn main() {
     };
     let path = dvg_bench::results_path("breadth_depth");
     if args.iter().any(|a| a == "--reeval") {
-        reeval(&path);
+        reeval(&path, &base);
         return;
     }
     for r in runs {
-        if recorded(&load(&path), &r, budget) {
+        let text = gen::spec_text(r.family, r.n).expect("spec");
+        let key = setup_key(&text, &base);
+        if recorded(&load(&path), &r, budget, &key) {
             eprintln!(
                 "skip {} {} {} seed {} (recorded)",
                 name(r.family),
@@ -156,7 +199,6 @@ fn main() {
             );
             continue;
         }
-        let text = gen::spec_text(r.family, r.n).expect("spec");
         let source = dvgc::Source::new(format!("{} {}", name(r.family), r.n), text);
         let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
         let cfg = Config {
@@ -220,11 +262,12 @@ fn main() {
             "eval_episodes": report.episodes,
             "eval_horizon": report.horizon,
             "config": cfg,
+            "setup": key,
         }));
         save(&all);
-        plot(&load(&path));
+        plot(&current(&load(&path), &base));
     }
-    plot(&load(&path));
+    plot(&current(&load(&path), &base));
 }
 
 /// Where the runs' checkpoints are kept (out/ is not in git).
@@ -232,9 +275,12 @@ fn checkpoint_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../out/bench")
 }
 
-fn reeval(path: &PathBuf) {
+fn reeval(path: &PathBuf, base: &Config) {
     let mut all = load(path);
     for v in all.iter_mut() {
+        if current_key(v, base).is_none_or(|k| v["setup"] != k.as_str()) {
+            continue;
+        }
         let (Some(family), Some(n), Some(algo), Some(seed)) = (
             v["family"].as_str().map(str::to_owned),
             v["n"].as_u64(),
@@ -272,7 +318,7 @@ fn reeval(path: &PathBuf) {
         v["conjuncts"] = json!(report.conjuncts);
     }
     save(&all);
-    plot(&all);
+    plot(&current(&all, base));
 }
 
 /// Writes every recorded run to bench/results/breadth_depth.json.

@@ -82,6 +82,9 @@ pub struct Config {
     /// exact at γ = 1), so every node's targets see the safety critic's
     /// knowledge of danger, not only the node's own crashes.
     pub safety_bound: bool,
+    /// VDPPO: the value of the node one-hot's hot entry during training
+    /// (folded into the exported first layer, which reads 1).
+    pub node_input: f32,
 }
 
 impl Default for Config {
@@ -109,6 +112,7 @@ impl Default for Config {
             node_advantage_floor: 0.25,
             dependency_shares: false,
             safety_bound: false,
+            node_input: 1.0,
         }
     }
 }
@@ -136,6 +140,9 @@ impl Config {
         }
         if self.threads == 0 {
             return bad("threads must be at least 1");
+        }
+        if !(self.node_input.is_finite() && self.node_input > 0.0) {
+            return bad("node_input must be a positive number (1 is the authors' one-hot)");
         }
         Ok(())
     }
@@ -289,6 +296,8 @@ pub fn train(
 }
 
 fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learner) -> Checkpoint {
+    let mut scales = task.scales.clone();
+    scales.resize(task.dim + dvg.nodes.len(), cfg.node_input);
     Checkpoint {
         format: CHECKPOINT_FORMAT.into(),
         algo: cfg.algo,
@@ -297,8 +306,8 @@ fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learne
         state_dim: task.dim,
         env_steps: l.env_steps,
         config: serde_json::to_value(cfg).unwrap_or_default(),
-        actor: l.actor.fold_input_scales(&task.scales),
-        critic: l.critic.fold_input_scales(&task.scales),
+        actor: l.actor.fold_input_scales(&scales),
+        critic: l.critic.fold_input_scales(&scales),
     }
 }
 

@@ -129,14 +129,14 @@ fn one_hot_inputs(task: &Task, algo: Algo) -> usize {
 
 /// Writes the network input of a state row for a node: the state scaled
 /// by [`Task::scales`], then the node's one-hot.
-fn write_input(out: &mut [f32], sig: &[f32], scales: &[f32], node: Option<usize>) {
+fn write_input(out: &mut [f32], sig: &[f32], scales: &[f32], node: Option<(usize, f32)>) {
     let (s, hot) = out.split_at_mut(sig.len());
     for ((o, x), k) in s.iter_mut().zip(sig).zip(scales) {
         *o = x * k;
     }
     hot.fill(0.0);
-    if let Some(n) = node {
-        hot[n] = 1.0;
+    if let Some((n, v)) = node {
+        hot[n] = v;
     }
 }
 
@@ -286,7 +286,7 @@ impl Learner {
                     &mut obs[e * inputs..][..inputs],
                     row,
                     &task.scales,
-                    node_of(e),
+                    node_of(e).map(|n| (n, cfg.node_input)),
                 );
             }
             let logits = self.actor.forward_par(&obs, envs, cfg.threads);
@@ -390,8 +390,14 @@ impl Learner {
                 }
             }
         }
-        let values =
-            self.critic_values(&queries, &row_sig, &task.scales, inputs, vdppo, cfg.threads);
+        let values = self.critic_values(
+            &queries,
+            &row_sig,
+            &task.scales,
+            inputs,
+            vdppo.then_some(cfg.node_input),
+            cfg.threads,
+        );
 
         // Proposition values at every row.
         let nprops = task.props.len();
@@ -572,7 +578,7 @@ impl Learner {
                         out,
                         &sig[(e * (steps + 1) + t) * dim..][..dim],
                         &task.scales,
-                        node_of(e),
+                        node_of(e).map(|n| (n, cfg.node_input)),
                     );
                 };
                 let n = chunk.len() as f32;
@@ -653,7 +659,7 @@ impl Learner {
         row_sig: &dyn Fn(usize) -> &'s [f32],
         scales: &[f32],
         inputs: usize,
-        vdppo: bool,
+        node_input: Option<f32>,
         threads: usize,
     ) -> Vec<f32> {
         let mut out = Vec::with_capacity(queries.len());
@@ -664,7 +670,7 @@ impl Learner {
                     &mut x[j * inputs..][..inputs],
                     row_sig(row),
                     scales,
-                    vdppo.then_some(node),
+                    node_input.map(|v| (node, v)),
                 );
             }
             let v = self.critic.forward_par(&x, chunk.len(), threads);
