@@ -91,6 +91,10 @@ enum Command {
         /// Draw the first 16 paths (coloured by node) to this PNG.
         #[arg(long)]
         paths: Option<PathBuf>,
+        /// Draw every node's critic Value over the arena at rest to this
+        /// PNG (VDPPO checkpoints).
+        #[arg(long)]
+        values: Option<PathBuf>,
     },
     /// Build the deployable firmware for a blob: the Crazyflie app (staticlib,
     /// header, Kbuild glue) and the QEMU image, into DIR.
@@ -261,7 +265,16 @@ fn run(cli: Cli) -> miette::Result<()> {
             plot,
             int8,
             paths,
-        } => eval(&file, &policy, episodes, seed, json, plot, int8, paths),
+            values,
+        } => eval(
+            &file,
+            &policy,
+            episodes,
+            seed,
+            json,
+            [plot, paths, values],
+            int8,
+        ),
         Command::Firmware {
             blob,
             out,
@@ -802,9 +815,8 @@ fn eval(
     episodes: usize,
     seed: u64,
     json: bool,
-    plot: Option<PathBuf>,
+    [plot, paths, values]: [Option<PathBuf>; 3],
     int8: bool,
-    paths: Option<PathBuf>,
 ) -> miette::Result<()> {
     if episodes == 0 {
         return Err(miette::miette!(
@@ -825,14 +837,19 @@ fn eval(
     if let Some(p) = &plot {
         dvgc::train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
     }
+    let centres = match spec.env.kind {
+        dvgc::spec::EnvKind::DoubleInt { targets, .. } => {
+            dvg_sim::double_int::target_centres(targets)
+        }
+        _ => Vec::new(),
+    };
     if let Some(p) = &paths {
-        let centres = match spec.env.kind {
-            dvgc::spec::EnvKind::DoubleInt { targets, .. } => {
-                dvg_sim::double_int::target_centres(targets)
-            }
-            _ => Vec::new(),
-        };
         dvgc::train::plot::paths(p, &file.display().to_string(), &r, &centres, 16)
+            .into_diagnostic()?;
+    }
+    if let Some(p) = &values {
+        let maps = dvgc::train::eval::value_maps(&spec, &dvg, &ck, 60).into_diagnostic()?;
+        dvgc::train::plot::values(p, &file.display().to_string(), &maps, &centres)
             .into_diagnostic()?;
     }
     if json {

@@ -330,8 +330,16 @@ fn train_eval_and_compile_a_policy_end_to_end() {
         "--episodes",
         "8",
         "--json",
+        "--paths",
+        dir.join("paths.png").to_str().unwrap(),
+        "--values",
+        dir.join("values.png").to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
+    for f in ["paths.png", "values.png"] {
+        let png = std::fs::read(dir.join(f)).unwrap_or_else(|_| panic!("{f} missing"));
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{f}");
+    }
     let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let rate = j["success_rate"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&rate));

@@ -397,3 +397,76 @@ fn evaluate_with(
         paths: results.into_iter().map(|r| r.3).collect(),
     })
 }
+
+/// One node's critic over the arena at rest (every agent at the same
+/// point, velocity 0), on a `res × res` grid of cell centres, row 0 at
+/// the top (y = +5).
+#[derive(Clone, Debug)]
+pub struct ValueMap {
+    pub node: usize,
+    pub label: String,
+    pub res: usize,
+    pub values: Vec<f32>,
+}
+
+/// The critic's Value maps of every node of a VDPPO checkpoint.
+pub fn value_maps(
+    spec: &Spec,
+    dvg: &Dvg,
+    ck: &Checkpoint,
+    res: usize,
+) -> Result<Vec<ValueMap>, TrainError> {
+    if ck.algo != Algo::Vdppo {
+        return Err(TrainError::Checkpoint(
+            "Value maps need a VDPPO checkpoint (one Value per node)".into(),
+        ));
+    }
+    let task = Task::new(spec, dvg)?;
+    let env = &task.env;
+    let a = dvg_sim::double_int::ARENA;
+    let cell = 2.0 * a / res as f32;
+    let mut states = vec![0.0f32; res * res * task.dim];
+    for k in 0..res * res {
+        let (x, y) = (
+            -a + cell * ((k % res) as f32 + 0.5),
+            a - cell * ((k / res) as f32 + 0.5),
+        );
+        let n = env.agents;
+        let b = dvg_sim::double_int::Batch {
+            envs: 1,
+            px: vec![x; n],
+            py: vec![y; n],
+            vx: vec![0.0; n],
+            vy: vec![0.0; n],
+        };
+        env.signals(&b, 0, &mut states[k * task.dim..][..task.dim]);
+    }
+    let inputs = task.dim + dvg.nodes.len();
+    let mut out = Vec::with_capacity(dvg.nodes.len());
+    for (node, n) in dvg.nodes.iter().enumerate() {
+        let mut x = vec![0.0f32; res * res * inputs];
+        for k in 0..res * res {
+            x[k * inputs..][..task.dim].copy_from_slice(&states[k * task.dim..][..task.dim]);
+            x[k * inputs + task.dim + node] = 1.0;
+        }
+        let values = ck
+            .critic
+            .forward(&x, res * res)
+            .output()
+            .iter()
+            .map(|v| v.clamp(-1.0, 1.0))
+            .collect();
+        out.push(ValueMap {
+            node,
+            label: {
+                let f = dvg.arena.print(n.formula);
+                let short: String = f.chars().take(44).collect();
+                let more = if short.len() < f.len() { "…" } else { "" };
+                format!("n{node} {short}{more}")
+            },
+            res,
+            values,
+        });
+    }
+    Ok(out)
+}

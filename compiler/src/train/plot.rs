@@ -303,3 +303,85 @@ pub fn paths(
     root.present().map_err(|e| err(path, e))?;
     Ok(())
 }
+
+/// A panel per node (up to 16) of its critic's Value at rest over the
+/// arena: blue +1, white 0, red −1, with the boxes outlined and the
+/// targets marked.
+pub fn values(
+    path: &Path,
+    title: &str,
+    maps: &[super::eval::ValueMap],
+    centres: &[[f32; 2]],
+) -> Result<(), PlotError> {
+    use dvg_sim::double_int::{ARENA, OBSTACLES, RADIUS};
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let shown = maps.len().min(16);
+    let cols = (1..=4).find(|c| c * c >= shown).unwrap_or(4);
+    let rows = shown.div_ceil(cols).max(1);
+    let side = 320u32;
+    let root =
+        BitMapBackend::new(path, (side * cols as u32, side * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let (head, body) = root.split_vertically(40);
+    let more = if maps.len() > shown {
+        format!(" (first {shown} of {} nodes)", maps.len())
+    } else {
+        String::new()
+    };
+    head.titled(&format!("{title}: critic Value at rest{more}"), (FONT, 20))
+        .map_err(|e| err(path, e))?;
+    let a = f64::from(ARENA);
+    for (panel, m) in body.split_evenly((rows, cols)).iter().zip(maps) {
+        let mut c = ChartBuilder::on(panel)
+            .caption(&m.label, (FONT, 12))
+            .margin(6)
+            .build_cartesian_2d(-a..a, -a..a)
+            .map_err(|e| err(path, e))?;
+        let cell = 2.0 * a / m.res as f64;
+        c.draw_series(m.values.iter().enumerate().map(|(k, &v)| {
+            let (i, j) = ((k % m.res) as f64, (k / m.res) as f64);
+            let (x0, y0) = (-a + i * cell, a - j * cell);
+            let t = f64::from(v.clamp(-1.0, 1.0));
+            let colour = if t >= 0.0 {
+                RGBColor(
+                    (255.0 * (1.0 - t)) as u8,
+                    (255.0 * (1.0 - 0.6 * t)) as u8,
+                    255,
+                )
+            } else {
+                RGBColor(
+                    255,
+                    (255.0 * (1.0 + 0.8 * t)) as u8,
+                    (255.0 * (1.0 + t)) as u8,
+                )
+            };
+            Rectangle::new([(x0, y0), (x0 + cell, y0 - cell)], colour.filled())
+        }))
+        .map_err(|e| err(path, e))?;
+        for o in OBSTACLES {
+            let (hx, hy) = (
+                f64::from((o.r - RADIUS) * o.r * o.lw),
+                f64::from((o.r - RADIUS) * o.r),
+            );
+            let (cx, cy) = (f64::from(o.centre[0]), f64::from(o.centre[1]));
+            c.draw_series([Rectangle::new(
+                [(cx - hx, cy - hy), (cx + hx, cy + hy)],
+                BLACK.stroke_width(1),
+            )])
+            .map_err(|e| err(path, e))?;
+        }
+        for (j, t) in centres.iter().enumerate() {
+            let p = (f64::from(t[0]), f64::from(t[1]));
+            c.draw_series([Circle::new(p, 3, BLACK.filled())])
+                .map_err(|e| err(path, e))?;
+            c.draw_series([Text::new(
+                format!("{j}"),
+                (p.0 + 0.2, p.1 + 0.2),
+                (FONT, 11),
+            )])
+            .map_err(|e| err(path, e))?;
+        }
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
