@@ -344,3 +344,46 @@ pub fn export(
     )
     .map_err(|e| TrainError::Checkpoint(e.to_string()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The exported networks read the raw state and a one-hot of 1 and
+    /// give what the training networks give on the scaled state and the
+    /// `node_input` one-hot.
+    #[test]
+    fn checkpoint_folds_state_scales_and_node_input() {
+        let text = crate::gen::spec_text(crate::gen::Family::Breadth, 2).unwrap();
+        let (spec, dvg) = crate::spec_to_dvg(&crate::Source::new("b2", text)).unwrap();
+        let cfg = Config {
+            envs: 8,
+            node_input: 4.0,
+            threads: 1,
+            ..Config::default()
+        };
+        let task = Task::new(&spec, &dvg).unwrap();
+        let l = ppo::Learner::new(&task, &cfg);
+        let ck = checkpoint(&spec, &dvg, &cfg, &task, &l);
+        let env = &task.env;
+        let batch = env.initial(8, 3);
+        let nodes = dvg.nodes.len();
+        for e in 0..8 {
+            let mut raw = vec![0.0f32; task.dim + nodes];
+            env.signals(&batch, e, &mut raw[..task.dim]);
+            let node = e % nodes;
+            let mut scaled = raw.clone();
+            for (x, s) in scaled.iter_mut().zip(&task.scales) {
+                *x *= s;
+            }
+            raw[task.dim + node] = 1.0;
+            scaled[task.dim + node] = 4.0;
+            for (exported, trained) in [(&ck.actor, &l.actor), (&ck.critic, &l.critic)] {
+                let (a, b) = (exported.forward(&raw, 1), trained.forward(&scaled, 1));
+                for (x, y) in a.output().iter().zip(b.output()) {
+                    assert!((x - y).abs() < 1e-5, "node {node}: {x} vs {y}");
+                }
+            }
+        }
+    }
+}
