@@ -418,3 +418,56 @@ fn generated_dense_propositions_have_the_sparse_signs() {
     }
     assert!(inside > 100, "the sample reaches inside the boxes");
 }
+
+/// `keep_best` returns the periodic evaluation's best checkpoint: scored
+/// again on the validation initial conditions it has the curve's highest
+/// success, and it is one of the checkpoints the evaluations saw.
+#[test]
+fn keep_best_returns_the_best_validated_checkpoint() {
+    use dvgc::gen::{spec_text, Family};
+    use dvgc::train::eval::{evaluate, VALIDATION_SEED};
+    use dvgc::train::{train, Checkpoint, Config, Progress};
+    struct Seen(Vec<Checkpoint>);
+    impl Progress for Seen {
+        fn iteration(&mut self, _: &dvgc::train::CurvePoint, _: &[f64]) {}
+        fn checkpoint(&mut self, ck: &Checkpoint) {
+            self.0.push(ck.clone());
+        }
+    }
+    let text = spec_text(Family::Breadth, 1).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 1", text)).unwrap();
+    let cfg = Config {
+        steps: 150_000,
+        envs: 256,
+        epochs: 4,
+        minibatches: 4,
+        hidden: vec![32, 32],
+        threads: 2,
+        eval_every: 50_000,
+        eval_episodes: 16,
+        keep_best: true,
+        ..Config::default()
+    };
+    let mut seen = Seen(Vec::new());
+    let trained = train(&spec, &dvg, &cfg, &mut seen).unwrap();
+    let rates: Vec<f64> = trained
+        .curve
+        .iter()
+        .filter_map(|p| p.success_rate)
+        .collect();
+    assert_eq!(rates.len(), seen.0.len());
+    assert!(rates.len() >= 3, "{rates:?}");
+    println!("validation success along training: {rates:?}");
+    let best = rates.iter().copied().fold(f64::MIN, f64::max);
+    // The run is chosen so that the last evaluation is not the best (else
+    // returning the last checkpoint would pass too).
+    assert!(rates.last().is_some_and(|&l| l < best), "{rates:?}");
+    let again = evaluate(&spec, &dvg, &trained.checkpoint, 16, VALIDATION_SEED, 2).unwrap();
+    assert_eq!(again.success_rate, best, "{rates:?}");
+    assert!(seen.0.iter().any(|c| c.actor == trained.checkpoint.actor));
+    let bad = Config {
+        eval_every: 0,
+        ..cfg
+    };
+    assert!(train(&spec, &dvg, &bad, &mut ()).is_err());
+}

@@ -23,6 +23,11 @@ use crate::spec::Spec;
 /// Seed of the evaluation's initial conditions.
 pub const EVAL_SEED: u64 = 0xE7A1_5EED;
 
+/// Seed of the initial conditions of training's periodic evaluations
+/// (model selection with `keep_best`), distinct from [`EVAL_SEED`] so the
+/// reported success is not the one selected on.
+pub const VALIDATION_SEED: u64 = 0x7A11_DA7E;
+
 /// Satisfaction of one top-level conjunct.
 #[derive(Clone, Debug, Serialize)]
 pub struct Conjunct {

@@ -85,6 +85,11 @@ pub struct Config {
     /// VDPPO: the value of the node one-hot's hot entry during training
     /// (folded into the exported first layer, which reads 1).
     pub node_input: f32,
+    /// Return the checkpoint with the best success at the periodic
+    /// evaluations (on initial conditions of their own seed, not the
+    /// final evaluation's), the last one included, instead of the last.
+    /// Needs `eval_every > 0`.
+    pub keep_best: bool,
 }
 
 impl Default for Config {
@@ -113,6 +118,7 @@ impl Default for Config {
             dependency_shares: false,
             safety_bound: false,
             node_input: 1.0,
+            keep_best: false,
         }
     }
 }
@@ -140,6 +146,9 @@ impl Config {
         }
         if self.threads == 0 {
             return bad("threads must be at least 1");
+        }
+        if self.keep_best && self.eval_every == 0 {
+            return bad("keep_best needs periodic evaluations: set eval_every > 0");
         }
         if !(self.node_input.is_finite() && self.node_input > 0.0) {
             return bad("node_input must be a positive number (1 is the authors' one-hot)");
@@ -255,6 +264,10 @@ pub fn train(
     let mut learner = ppo::Learner::new(&task, cfg);
     let start = std::time::Instant::now();
     let mut curve = Vec::new();
+    // The best validated checkpoint (`keep_best`): PPO's last policy is
+    // not always its best (breadth 4, seed 1: 96 % after 10 M steps,
+    // 18 % after 20 M at a constant learning rate).
+    let mut best: Option<(f64, Checkpoint)> = None;
     let mut next_eval = if cfg.eval_every == 0 {
         u64::MAX
     } else {
@@ -270,7 +283,8 @@ pub fn train(
             crash_rate: s.crashes as f64 / s.episodes.max(1) as f64,
             success_rate: None,
         };
-        if learner.env_steps >= next_eval && learner.env_steps < cfg.steps {
+        let last = learner.env_steps >= cfg.steps;
+        if learner.env_steps >= next_eval || (last && cfg.eval_every > 0) {
             next_eval += cfg.eval_every;
             let ck = checkpoint(spec, dvg, cfg, &task, &learner);
             let r = eval::evaluate(
@@ -278,17 +292,25 @@ pub fn train(
                 dvg,
                 &ck,
                 cfg.eval_episodes,
-                eval::EVAL_SEED,
+                eval::VALIDATION_SEED,
                 cfg.threads,
             )?;
             point.success_rate = Some(r.success_rate);
+            progress.checkpoint(&ck);
+            if cfg.keep_best && best.as_ref().is_none_or(|(b, _)| r.success_rate >= *b) {
+                best = Some((r.success_rate, ck));
+            }
         }
         progress.iteration(&point, &s.value_loss);
         curve.push(point);
     }
     let wall_s = start.elapsed().as_secs_f64();
+    let final_ck = match best {
+        Some((_, ck)) => ck,
+        None => checkpoint(spec, dvg, cfg, &task, &learner),
+    };
     Ok(Trained {
-        checkpoint: checkpoint(spec, dvg, cfg, &task, &learner),
+        checkpoint: final_ck,
         curve,
         wall_s,
         env_steps_per_s: learner.env_steps as f64 / wall_s.max(1e-9),
