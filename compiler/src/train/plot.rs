@@ -208,7 +208,7 @@ pub fn paths(
     centres: &[[f32; 2]],
     count: usize,
 ) -> Result<(), PlotError> {
-    use dvg_sim::double_int::{ARENA, OBSTACLES, RADIUS, TARGET_REACH};
+    use dvg_sim::double_int::{ARENA, TARGET_REACH};
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
     let root = BitMapBackend::new(path, (800, 840)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
@@ -235,18 +235,12 @@ pub fn paths(
         .disable_mesh()
         .draw()
         .map_err(|e| err(path, e))?;
-    for o in OBSTACLES {
-        let (hx, hy) = (
-            f64::from((o.r - RADIUS) * o.r * o.lw),
-            f64::from((o.r - RADIUS) * o.r),
-        );
-        let (cx, cy) = (f64::from(o.centre[0]), f64::from(o.centre[1]));
-        c.draw_series([Rectangle::new(
-            [(cx - hx, cy - hy), (cx + hx, cy + hy)],
-            RGBColor(150, 150, 150).filled(),
-        )])
-        .map_err(|e| err(path, e))?;
-    }
+    c.draw_series(
+        box_corners()
+            .into_iter()
+            .map(|b| Rectangle::new(b, RGBColor(150, 150, 150).filled())),
+    )
+    .map_err(|e| err(path, e))?;
     for (j, t) in centres.iter().enumerate() {
         let p = (f64::from(t[0]), f64::from(t[1]));
         // The reach radius in pixels (the plot is square).
@@ -304,6 +298,24 @@ pub fn paths(
     Ok(())
 }
 
+/// Corners of the double integrator's boxes where an agent's centre is
+/// inside (the authors' test: half-extents (r − radius)·r·lw and
+/// (r − radius)·r).
+fn box_corners() -> Vec<[(f64, f64); 2]> {
+    use dvg_sim::double_int::{OBSTACLES, RADIUS};
+    OBSTACLES
+        .iter()
+        .map(|o| {
+            let (hx, hy) = (
+                f64::from((o.r - RADIUS) * o.r * o.lw),
+                f64::from((o.r - RADIUS) * o.r),
+            );
+            let (cx, cy) = (f64::from(o.centre[0]), f64::from(o.centre[1]));
+            [(cx - hx, cy - hy), (cx + hx, cy + hy)]
+        })
+        .collect()
+}
+
 /// A panel per node (up to 16) of its critic's Value at rest over the
 /// arena: blue +1, white 0, red −1, with the boxes outlined and the
 /// targets marked.
@@ -313,7 +325,7 @@ pub fn values(
     maps: &[super::eval::ValueMap],
     centres: &[[f32; 2]],
 ) -> Result<(), PlotError> {
-    use dvg_sim::double_int::{ARENA, OBSTACLES, RADIUS};
+    use dvg_sim::double_int::ARENA;
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
     let shown = maps.len().min(16);
     let cols = (1..=4).find(|c| c * c >= shown).unwrap_or(4);
@@ -358,18 +370,12 @@ pub fn values(
             Rectangle::new([(x0, y0), (x0 + cell, y0 - cell)], colour.filled())
         }))
         .map_err(|e| err(path, e))?;
-        for o in OBSTACLES {
-            let (hx, hy) = (
-                f64::from((o.r - RADIUS) * o.r * o.lw),
-                f64::from((o.r - RADIUS) * o.r),
-            );
-            let (cx, cy) = (f64::from(o.centre[0]), f64::from(o.centre[1]));
-            c.draw_series([Rectangle::new(
-                [(cx - hx, cy - hy), (cx + hx, cy + hy)],
-                BLACK.stroke_width(1),
-            )])
-            .map_err(|e| err(path, e))?;
-        }
+        c.draw_series(
+            box_corners()
+                .into_iter()
+                .map(|b| Rectangle::new(b, BLACK.stroke_width(1))),
+        )
+        .map_err(|e| err(path, e))?;
         for (j, t) in centres.iter().enumerate() {
             let p = (f64::from(t[0]), f64::from(t[1]));
             c.draw_series([Circle::new(p, 3, BLACK.filled())])
