@@ -353,10 +353,10 @@ fn safety_bound_pairs_nodes_with_their_avoid_obligations() {
 /// The generated specs' dense propositions hold exactly where the
 /// simulator's sparse predicates do (so success rates mean the same as
 /// with sparse predicates), and the dense obstacle value grows with the
-/// margin kept, as its definition says.
+/// clearance kept, as its definition says.
 #[test]
 fn generated_dense_propositions_have_the_sparse_signs() {
-    use dvg_sim::double_int::{obstacle_margin, Batch, DoubleInt};
+    use dvg_sim::double_int::{obstacle_clearance, Batch, DoubleInt};
     use dvgc::gen::{spec_text, Family, OBSTACLE_SCALE};
     use dvgc::train::task::Task;
     let text = spec_text(Family::Breadth, 3).unwrap();
@@ -400,7 +400,7 @@ fn generated_dense_propositions_have_the_sparse_signs() {
             sparse > 0.0,
             "({x}, {y}): {obstacles} vs {sparse}"
         );
-        let m = obstacle_margin(x, y);
+        let m = obstacle_clearance(x, y);
         if m >= 0.0 {
             let want = -0.1 - 0.9 * (m / OBSTACLE_SCALE).clamp(0.0, 1.0);
             assert!(

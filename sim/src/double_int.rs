@@ -11,6 +11,11 @@ use crate::rng::SplitMix64;
 
 /// Half the side of the arena.
 pub const ARENA: f32 = 5.0;
+/// Bumped whenever a change here changes what a policy trained on this
+/// simulator learns (signals, dynamics, resets), so that benchmarks can
+/// tell results of different versions apart. 2: `obstacle_distance` is the
+/// metric clearance (was the normalised margin).
+pub const VERSION: u32 = 2;
 /// Integration step (seconds).
 pub const DT: f32 = 0.2;
 /// Agent radius (the out-of-bounds margin and the obstacle inflation).
@@ -62,6 +67,19 @@ impl Obstacle {
         let dy = (y - self.centre[1]).abs() / self.r;
         dx.max(dy) - (self.r - RADIUS)
     }
+
+    /// The metric clearance `max(|dx| − h·r·lw, |dy| − h·r)`, h = r − 0.2:
+    /// the L∞ distance to the box's edge along the nearer axis, negative
+    /// exactly where [`Obstacle::margin`] is. The margin divides `dx` by
+    /// `r·lw` (3.15 for the wide lower box), so beside a wide box 0.1 m of
+    /// clearance is 0.03 of margin and a predicate built on it barely
+    /// changes there; the clearance is in metres on both axes.
+    pub fn clearance(&self, x: f32, y: f32) -> f32 {
+        let h = self.r - RADIUS;
+        let dx = (x - self.centre[0]).abs() - h * self.r * self.lw;
+        let dy = (y - self.centre[1]).abs() - h * self.r;
+        dx.max(dy)
+    }
 }
 
 pub const OBSTACLES: [Obstacle; 5] = [
@@ -92,12 +110,30 @@ pub const OBSTACLES: [Obstacle; 5] = [
     },
 ];
 
-/// The obstacle margin of a point: the smallest over obstacles.
+/// The obstacle margin of a point (the authors' normalised one, used for
+/// termination and for the 0.5 margin of initial states and targets): the
+/// smallest over obstacles.
 pub fn obstacle_margin(x: f32, y: f32) -> f32 {
     OBSTACLES
         .iter()
         .map(|o| o.margin(x, y))
         .fold(f32::INFINITY, f32::min)
+}
+
+/// The obstacle clearance of a point in metres (the `obstacle_distance`
+/// signal), the smallest over obstacles. Its sign is forced to the
+/// margin's, so that the two can never disagree by rounding at an edge:
+/// a predicate on the signal's sign means exactly "not in an obstacle".
+pub fn obstacle_clearance(x: f32, y: f32) -> f32 {
+    let c = OBSTACLES
+        .iter()
+        .map(|o| o.clearance(x, y))
+        .fold(f32::INFINITY, f32::min);
+    match (obstacle_margin(x, y) < 0.0, c < 0.0) {
+        (true, false) => -f32::MIN_POSITIVE,
+        (false, true) => 0.0,
+        _ => c,
+    }
 }
 
 /// Target centres: the authors' ten, then further ones drawn from a fixed
@@ -248,7 +284,7 @@ impl DoubleInt {
             push(y);
             push(b.vx[at(i)]);
             push(b.vy[at(i)]);
-            let m = obstacle_margin(x, y);
+            let m = obstacle_clearance(x, y);
             any_obstacle |= m < 0.0;
             any_oob |= x.abs() > ARENA - RADIUS || y.abs() > ARENA - RADIUS;
             push(m);
@@ -392,6 +428,51 @@ mod tests {
         assert_eq!(dense_target(0.1), 1.0);
         assert!((dense_target(0.3 + 9.5) + 1.0).abs() < 1e-6);
         assert!((dense_target(0.3) + 0.1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn clearance_is_the_linf_distance_to_the_box_with_the_margins_sign() {
+        let mut rng = SplitMix64(11);
+        for o in OBSTACLES {
+            let h = o.r - RADIUS;
+            let (hx, hy) = (h * o.r * o.lw, h * o.r);
+            // The box's boundary, finely sampled: the brute-force distance.
+            let edge: Vec<[f32; 2]> = (0..=2000)
+                .flat_map(|k| {
+                    let t = k as f32 / 2000.0 * 2.0 - 1.0;
+                    [[t * hx, hy], [t * hx, -hy], [hx, t * hy], [-hx, t * hy]]
+                })
+                .collect();
+            for _ in 0..500 {
+                let (dx, dy) = (rng.symmetric() * 3.0, rng.symmetric() * 3.0);
+                let (x, y) = (o.centre[0] + dx, o.centre[1] + dy);
+                let c = o.clearance(x, y);
+                assert_eq!(c < 0.0, o.margin(x, y) < 0.0, "({x}, {y})");
+                if c > 0.0 {
+                    let brute = edge
+                        .iter()
+                        .map(|e| (dx - e[0]).abs().max((dy - e[1]).abs()))
+                        .fold(f32::INFINITY, f32::min);
+                    assert!((c - brute).abs() < 2.0 * hx.max(hy) / 2000.0 + 1e-5);
+                }
+            }
+        }
+        // The signal keeps the margin's sign even at an edge.
+        for k in 0..20_000 {
+            let (x, y) = (rng.symmetric() * 5.0, rng.symmetric() * 5.0);
+            let scale = if k % 2 == 0 { 1.0 } else { 1e-6 };
+            let o = OBSTACLES[k % 5];
+            let (x, y) = if k % 4 < 2 {
+                (x, y)
+            } else {
+                let h = o.r - RADIUS;
+                (
+                    o.centre[0] + h * o.r * o.lw + x * scale,
+                    o.centre[1] + y * scale,
+                )
+            };
+            assert_eq!(obstacle_clearance(x, y) < 0.0, obstacle_margin(x, y) < 0.0);
+        }
     }
 
     #[test]

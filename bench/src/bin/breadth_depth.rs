@@ -21,6 +21,8 @@
 
 use std::path::PathBuf;
 
+use clap::{Parser, ValueEnum};
+
 use dvgc::gen::{self, Family};
 use dvgc::train::{self, Algo, Config};
 use serde_json::{json, Value};
@@ -100,9 +102,9 @@ fn load(path: &PathBuf) -> Vec<Value> {
         .unwrap_or_default()
 }
 
-/// What makes two runs of a case comparable: the spec text and every
-/// training setting but the algorithm, seed, budget and thread count
-/// (FNV-1a of both, in hex). Runs of an older setup stay in the results
+/// What makes two runs of a case comparable: the simulator's version, the
+/// spec text and every training setting but the algorithm, seed, budget
+/// and thread count (FNV-1a of them, in hex). Runs of an older setup stay in the results
 /// file as history but are neither skipped by `--plan` nor plotted.
 fn setup_key(spec_text: &str, cfg: &Config) -> String {
     let norm = Config {
@@ -114,7 +116,9 @@ fn setup_key(spec_text: &str, cfg: &Config) -> String {
     };
     let settings = serde_json::to_string(&norm).unwrap_or_default();
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in spec_text.bytes().chain([0]).chain(settings.bytes()) {
+    let sim = format!("double_int v{}", dvg_sim::double_int::VERSION);
+    let text = spec_text.bytes().chain([0]).chain(sim.bytes()).chain([0]);
+    for b in text.chain(settings.bytes()) {
         h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
     }
     format!("{h:016x}")
@@ -149,40 +153,85 @@ fn current(runs: &[Value], base: &Config) -> Vec<Value> {
         .collect()
 }
 
+/// VDPPO against PPO on breadth N / depth N, one run or the whole plan.
+#[derive(Parser)]
+struct Args {
+    /// Run the whole plan, skipping runs already recorded.
+    #[arg(long, conflicts_with_all = ["family", "n", "algo", "seed"])]
+    plan: bool,
+    /// Evaluate every recorded run's saved checkpoint again, in place.
+    #[arg(long)]
+    reeval: bool,
+    /// The spec family of a single run.
+    #[arg(long, value_enum, default_value = "breadth")]
+    family: FamilyArg,
+    /// The number of goals of a single run.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
+    n: u64,
+    /// The algorithm of a single run.
+    #[arg(long, value_enum, default_value = "vdppo")]
+    algo: AlgoArg,
+    /// The seed of a single run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Environment steps per run.
+    #[arg(long, default_value_t = 20_000_000)]
+    steps: u64,
+    /// Training settings (default bench/configs/budget_20m.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FamilyArg {
+    Breadth,
+    Depth,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum AlgoArg {
+    Vdppo,
+    Ppo,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let get = |k: &str| {
-        args.iter()
-            .position(|a| a == k)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-    };
-    let budget: u64 = get("--steps").map_or(20_000_000, |s| s.parse().expect("--steps N"));
-    let config_path = get("--config").map(PathBuf::from).unwrap_or_else(|| {
+    let args = Args::parse();
+    let budget = args.steps;
+    let config_path = args.config.clone().unwrap_or_else(|| {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
     });
-    let config_text = std::fs::read_to_string(&config_path).expect("read the config");
-    let base = Config::from_toml(&config_text).expect("a valid config");
-    let runs = if args.iter().any(|a| a == "--plan") {
+    let config_text = match std::fs::read_to_string(&config_path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot read {}: {e}", config_path.display());
+            std::process::exit(2);
+        }
+    };
+    let base = match Config::from_toml(&config_text) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {}: {e}", config_path.display());
+            std::process::exit(2);
+        }
+    };
+    let runs = if args.plan {
         plan()
     } else {
-        let family = match get("--family").as_deref() {
-            Some("depth") => Family::Depth,
-            _ => Family::Breadth,
-        };
         vec![Run {
-            family,
-            n: get("--n").map_or(1, |s| s.parse().expect("--n N")),
-            algo: if get("--algo").as_deref() == Some("ppo") {
-                Algo::Ppo
-            } else {
-                Algo::Vdppo
+            family: match args.family {
+                FamilyArg::Breadth => Family::Breadth,
+                FamilyArg::Depth => Family::Depth,
             },
-            seed: get("--seed").map_or(0, |s| s.parse().expect("--seed S")),
+            n: args.n as usize,
+            algo: match args.algo {
+                AlgoArg::Vdppo => Algo::Vdppo,
+                AlgoArg::Ppo => Algo::Ppo,
+            },
+            seed: args.seed,
         }]
     };
     let path = dvg_bench::results_path("breadth_depth");
-    if args.iter().any(|a| a == "--reeval") {
+    if args.reeval {
         reeval(&path, &base);
         return;
     }
