@@ -1,15 +1,14 @@
-//! int8 networks against their float reference: on random networks up to
-//! 64→256→256→18 and 10 000 random inputs each, every output is within the
-//! bound derived from the quantisation steps.
+//! Quantised networks (int8 weights, int16 activations) against their
+//! float reference: on random networks up to 64→256→256→18 and 10 000
+//! random inputs each, every output is within the bound derived from the
+//! quantisation steps, and each agent's chosen action (argmax of its 9
+//! logits) agrees on ≥ 99 % of inputs (the runtime/blob issue's goal; the
+//! disagreements are printed with `--nocapture`, all near-ties).
 //!
-//! The agreement of the chosen action (argmax of each agent's 9 logits) is
-//! measured and printed with every disagreement (`--nocapture`): 98.8–99.4 %
-//! today, short of the 99 % the runtime/blob issue asks for on the large
-//! networks; that goal is tracked in the issue, not asserted here. The
-//! tanh tests also print what the int8 format allows at best: the float
-//! network with weights, hidden activations and inputs rounded to their
-//! int8 steps (nearest, no other error) agrees on about 99.0 % only, so
-//! the gap is the format's (int8 hidden activations), not the kernel's.
+//! The tanh tests also print what int8 *activations* would allow at best:
+//! the float network with weights, hidden activations and inputs rounded
+//! to int8 steps (nearest, no other error) agrees on about 99.0 % only —
+//! why the runtime's activations are int16 (`dvg_runtime::mlp`).
 
 use dvg_runtime::mlp::{requantize, rounding_divide_by_pot, Activation};
 use dvgc::quant::{quantize, quantize_multiplier, FloatMlp, SplitMix64};
@@ -71,10 +70,14 @@ fn check(sizes: &[usize], hidden: Activation, seed: u64) {
     );
     for (t, a, f, i, gap) in &disagree {
         println!(
-            "  input {t} agent {a}: float argmax {f}, int8 argmax {i}, float top-2 gap {gap:.5}"
+            "  input {t} agent {a}: float argmax {f}, quantised argmax {i}, float top-2 gap {gap:.5}"
         );
     }
-    assert!(decisions > 0 && rate > 0.0);
+    assert!(
+        rate >= 0.99,
+        "{sizes:?} {hidden:?}: argmax agreement {:.2} % < 99 %",
+        rate * 100.0
+    );
     if hidden == Activation::Tanh {
         ideal_rounding_agreement(&net, sizes[0], seed);
     }

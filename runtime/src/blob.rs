@@ -10,7 +10,9 @@ use crate::graph::{Graph, GraphError};
 use crate::le;
 
 pub const MAGIC: [u8; 4] = *b"DVGB";
-pub const VERSION: u16 = 1;
+/// Format version. 2: networks with int16 activations and no zero points
+/// (1 had int8 activations with zero points).
+pub const VERSION: u16 = 2;
 pub const HEADER_BYTES: usize = 16;
 /// Actions of a grid world (stay, up, down, left, right).
 pub const GRID_ACTIONS: u8 = 5;
@@ -73,15 +75,16 @@ pub struct NetTables<'a> {
     pub critic: NetBytes<'a>,
 }
 
-/// One int8 network: input quantisation, output scale, and its layers,
-/// each `inputs u16, outputs u16, activation u8 (0 linear, 1 relu,
-/// 2 tanh), out_zero i8`, then weights `i8[outputs·inputs]`, bias
-/// `i32[outputs]`, multiplier `i32[outputs]`, shift `i8[outputs]` and,
-/// for tanh, the table `i8[256]`.
+/// One quantised network (int8 weights, int16 activations, see
+/// [`crate::mlp`]): input quantisation (symmetric int16 codes
+/// `round(x / input_scale)`), output scale, and its layers, each
+/// `inputs u16, outputs u16, activation u8 (0 linear, 1 relu, 2 tanh)`,
+/// then weights `i8[outputs·inputs]`, bias `i32[outputs]`, multiplier
+/// `i32[outputs]`, shift `i8[outputs]` and, for tanh, the table
+/// `i16[257]`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NetBytes<'a> {
     pub input_scale: f32,
-    pub input_zero: i8,
     /// Real value of one step of the last layer's int32 output.
     pub output_scale: f32,
     pub layers: &'a [u8],

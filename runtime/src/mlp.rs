@@ -1,10 +1,23 @@
-//! int8 multilayer perceptrons, integer-only (the TFLite quantisation
-//! scheme): int8 activations `real = scale · (q − zero)`, per-output-channel
-//! symmetric int8 weights, int32 biases (the input zero point folded in by
-//! the compiler), requantisation by an int32 multiplier and a shift
-//! (gemmlowp's rounding doubling high multiply and rounding right shift),
-//! tanh through a 256-entry int8 table, or ReLU as a clamp at the zero
-//! point. Layers borrow their tables from the blob (any alignment).
+//! Quantised multilayer perceptrons, integer-only: int8 weights and int16
+//! activations (TFLite's "16x8" scheme). Activations are symmetric int16
+//! codes `real = scale · q` (zero point 0), weights per-output-channel
+//! symmetric int8, biases int32, requantisation by an int32 multiplier and
+//! a shift (gemmlowp's rounding doubling high multiply and rounding right
+//! shift), tanh through a 257-entry int16 table with linear interpolation,
+//! ReLU as a clamp at 0. Layers borrow their tables from the blob (any
+//! alignment).
+//!
+//! Why int16 activations and not int8: on random networks up to
+//! 64→256→256→18 the float network with only its hidden activations
+//! rounded to int8 steps already picks another action on 0.75 % of inputs,
+//! and with weights, activations and inputs rounded 1.02 % — the int8
+//! format itself misses the 99 % argmax agreement the runtime issue asks
+//! for, however well the kernel rounds (compiler/tests/int8.rs prints these
+//! numbers). int16 codes cost no instruction in the DSP kernel (SMLAD takes
+//! int16 pairs; int8 inputs had to be widened to them anyway) and 2 bytes
+//! instead of 1 per activation of RAM; weights, which make the blob, stay
+//! int8. Products `|w·x| ≤ 127 · 32767` summed over ≤ 256 inputs stay
+//! below 2³⁰, so int32 accumulation is exact.
 //!
 //! Hand-written because the arithmetic must match the compiler's quantiser
 //! bit for bit on host and MCU, with no allocation and no panics; no crate
@@ -12,14 +25,22 @@
 
 use crate::le;
 
+/// Largest activation code (codes are symmetric: `−CODE_MAX..=CODE_MAX`).
+pub const CODE_MAX: i32 = 32767;
+/// Entries of a tanh table: pre-activation codes −128..=128 of its step.
+pub const TANH_ENTRIES: usize = 257;
+/// Bytes of a layer's header in the blob: inputs u16, outputs u16,
+/// activation u8.
+pub const LAYER_HEADER: usize = 5;
+
 /// A layer's activation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Activation {
     /// The requantised pre-activation, as is.
     Linear,
-    /// `max(q, zero)`.
+    /// `max(q, 0)`.
     Relu,
-    /// The 256-entry table at the requantised pre-activation, which has 8
+    /// The 257-entry table at the requantised pre-activation, which has 8
     /// extra fraction bits: linear interpolation between adjacent entries.
     Tanh,
 }
@@ -32,15 +53,13 @@ pub struct QLayer<'a> {
     pub activation: Activation,
     /// `outputs × inputs` int8 weights, row-major (as bytes).
     pub weights: &'a [u8],
-    /// `outputs` int32 biases with `−zero_in · Σ w` folded in.
+    /// `outputs` int32 biases.
     pub bias: &'a [u8],
     /// `outputs` int32 requantisation multipliers (Q31, in [2³⁰, 2³¹)).
     pub multiplier: &'a [u8],
     /// `outputs` int8 shifts: the multiplier is `m · 2^(shift − 31)`.
     pub shift: &'a [u8],
-    /// Zero point of the requantised output.
-    pub out_zero: i8,
-    /// 256 int8 entries (tanh layers).
+    /// 257 int16 entries (tanh layers), little-endian.
     pub table: &'a [u8],
 }
 
@@ -95,7 +114,7 @@ impl QLayer<'_> {
             && self.bias.len() == o.saturating_mul(4)
             && self.multiplier.len() == o.saturating_mul(4)
             && self.shift.len() == o
-            && (self.activation != Activation::Tanh || self.table.len() == 256);
+            && (self.activation != Activation::Tanh || self.table.len() == 2 * TANH_ENTRIES);
         if sizes_ok && i > 0 && o > 0 {
             Ok(())
         } else {
@@ -103,8 +122,8 @@ impl QLayer<'_> {
         }
     }
 
-    /// One layer: `out[o] = act(zero + requant(bias[o] + Σ w[o,i] · x[i]))`.
-    pub fn forward(&self, x: &[i8], out: &mut [i8]) -> Result<(), MlpError> {
+    /// One layer: `out[o] = act(requant(bias[o] + Σ w[o,i] · x[i]))`.
+    pub fn forward(&self, x: &[i16], out: &mut [i16]) -> Result<(), MlpError> {
         let (n_in, n_out) = (usize::from(self.inputs), usize::from(self.outputs));
         let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
             return Err(MlpError::Shape(0));
@@ -112,7 +131,6 @@ impl QLayer<'_> {
         if self.weights.len() != n_in.saturating_mul(n_out) || n_in == 0 {
             return Err(MlpError::Shape(0));
         }
-        let zero = i32::from(self.out_zero);
         let prep = Prepared::new(x);
         let params = self
             .bias
@@ -127,11 +145,14 @@ impl QLayer<'_> {
         };
         // One loop per activation, so the per-output work inlines.
         match self.activation {
-            Activation::Linear => layer.finish(params, out, zero, |q| q.clamp(-128, 127) as i8),
-            Activation::Relu => layer.finish(params, out, zero, |q| q.clamp(zero, 127) as i8),
+            Activation::Linear => {
+                layer.finish(params, out, |q| q.clamp(-CODE_MAX, CODE_MAX) as i16)
+            }
+            Activation::Relu => layer.finish(params, out, |q| q.clamp(0, CODE_MAX) as i16),
             Activation::Tanh => {
-                let table: &[u8; 256] = self.table.try_into().map_err(|_| MlpError::Shape(0))?;
-                layer.finish(params, out, zero, |q| interpolate(table, q))
+                let table: &[u8; 2 * TANH_ENTRIES] =
+                    self.table.try_into().map_err(|_| MlpError::Shape(0))?;
+                layer.finish(params, out, |q| interpolate(table, q))
             }
         }
         Ok(())
@@ -142,25 +163,22 @@ impl QLayer<'_> {
 struct Rows<'a> {
     weights: &'a [u8],
     n: usize,
-    x: &'a [i8],
+    x: &'a [i16],
     prep: &'a Prepared,
 }
 
 impl Rows<'_> {
-    /// `out[o] = act(zero + requant(Σ w[o,i] x[i] + bias[o]))`, two rows
-    /// at a time.
+    /// `out[o] = act(requant(Σ w[o,i] x[i] + bias[o]))`, two rows at a time.
     #[inline(always)]
     fn finish<'p>(
         &self,
         mut params: impl Iterator<Item = ((&'p [u8], &'p [u8]), &'p u8)>,
-        out: &mut [i8],
-        zero: i32,
-        act: impl Fn(i32) -> i8,
+        out: &mut [i16],
+        act: impl Fn(i32) -> i16,
     ) {
-        let mut one = |acc: i32, y: &mut i8| {
+        let mut one = |acc: i32, y: &mut i16| {
             if let Some(((b, m), &shift)) = params.next() {
-                let q = requantize(acc.wrapping_add(le4(b)), le4(m), shift as i8);
-                *y = act(q.saturating_add(zero));
+                *y = act(requantize(acc.wrapping_add(le4(b)), le4(m), shift as i8));
             }
         };
         let n = self.n;
@@ -189,28 +207,36 @@ fn le4(b: &[u8]) -> i32 {
     <[u8; 4]>::try_from(b).map_or(0, i32::from_le_bytes)
 }
 
-/// The tanh table at a code with 8 fraction bits (`q = 256 · code + frac`),
-/// linearly interpolated.
+/// The tanh table at a code with 8 fraction bits (`q = 256 · code + frac`,
+/// code in −128..=128), linearly interpolated.
 #[inline(always)]
-fn interpolate(table: &[u8; 256], q: i32) -> i8 {
-    let q = q.clamp(-128 * 256, 127 * 256);
-    // In 0..=255 after the clamp.
-    let idx = (q >> 8).wrapping_add(128) as u8;
+fn interpolate(table: &[u8; 2 * TANH_ENTRIES], q: i32) -> i16 {
+    let q = q.clamp(-128 * 256, 128 * 256);
+    // In 0..=256 after the clamp.
+    let idx = usize::from((q >> 8).wrapping_add(128) as u16);
     let frac = q & 0xFF;
-    let at = |i: u8| table.get(usize::from(i)).map_or(0, |&t| i32::from(t as i8));
-    let (lo, hi) = (at(idx), at(idx.saturating_add(1)));
+    let at = |i: usize| {
+        let k = i.saturating_mul(2);
+        match (table.get(k), table.get(k.saturating_add(1))) {
+            (Some(&lo), Some(&hi)) => Some(i32::from(i16::from_le_bytes([lo, hi]))),
+            _ => None,
+        }
+    };
+    let lo = at(idx).unwrap_or(0);
+    let hi = at(idx.saturating_add(1)).unwrap_or(lo);
     let mixed = lo
         .wrapping_mul(256i32.wrapping_sub(frac))
         .wrapping_add(hi.wrapping_mul(frac))
         .wrapping_add(128);
-    (mixed >> 8).clamp(-128, 127) as i8
+    (mixed >> 8).clamp(-CODE_MAX, CODE_MAX) as i16
 }
 
 impl QLayer<'_> {
-    /// A linear layer with int32 outputs (no int8 clamp): the compiler
-    /// scales its multipliers for an output step 2¹⁶ times finer, which
-    /// keeps logits and Values free of the last rounding.
-    pub fn forward_wide(&self, x: &[i8], out: &mut [i32]) -> Result<(), MlpError> {
+    /// A linear layer with int32 outputs (no int16 clamp): the compiler
+    /// scales its multipliers for an output step 2¹⁶ times finer than its
+    /// calibrated int8-sized step, which keeps logits and Values free of
+    /// the last rounding.
+    pub fn forward_wide(&self, x: &[i16], out: &mut [i32]) -> Result<(), MlpError> {
         let (n_in, n_out) = (usize::from(self.inputs), usize::from(self.outputs));
         let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
             return Err(MlpError::Shape(0));
@@ -219,13 +245,12 @@ impl QLayer<'_> {
             return Err(MlpError::Shape(0));
         }
         let prep = Prepared::new(x);
-        let zero = i32::from(self.out_zero);
         let mut emit = |o: usize, d: i32| {
             let acc = d.wrapping_add(le::i32_item(self.bias, o).unwrap_or(0));
             let m = le::i32_item(self.multiplier, o).unwrap_or(0);
             let shift = self.shift.get(o).map_or(0, |&s| s as i8);
             if let Some(y) = out.get_mut(o) {
-                *y = requantize(acc, m, shift).saturating_add(zero);
+                *y = requantize(acc, m, shift);
             }
         };
         rows_dot(self.weights, n_in, n_out, x, &prep, &mut emit);
@@ -233,19 +258,19 @@ impl QLayer<'_> {
     }
 }
 
-/// `Σ w[i] · x[i]` over int8, accumulated in int32 (portable kernel).
-/// Sixteen independent lanes let the compiler vectorise it (x86-64's
-/// baseline SSE2 multiply-adds int16 pairs into int32: `pmaddwd`); the sum
-/// is exact, so the lane order does not change the result.
-#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
-fn dot(w: &[u8], x: &[i8]) -> i32 {
+/// `Σ w[i] · x[i]`, int8 weights by int16 codes, accumulated in int32
+/// (exact: see the module doc). Sixteen independent lanes let the
+/// compiler vectorise it; the sum is exact, so the lane order does not
+/// change the result. The DSP and x86 kernels use it for a layer's odd
+/// last row only.
+fn dot(w: &[u8], x: &[i16]) -> i32 {
     const LANES: usize = 16;
     let mut lanes = [0i32; LANES];
     let (wc, xc) = (w.chunks_exact(LANES), x.chunks_exact(LANES));
     let (wr, xr) = (wc.remainder(), xc.remainder());
     for (wq, xq) in wc.zip(xc) {
         for ((l, &wv), &xv) in lanes.iter_mut().zip(wq).zip(xq) {
-            *l = l.wrapping_add(i32::from(i16::from(wv as i8).wrapping_mul(i16::from(xv))));
+            *l = l.wrapping_add(i32::from(wv as i8).wrapping_mul(i32::from(xv)));
         }
     }
     let tail = wr.iter().zip(xr).fold(0i32, |acc, (&w, &x)| {
@@ -254,70 +279,14 @@ fn dot(w: &[u8], x: &[i8]) -> i32 {
     lanes.iter().fold(tail, |acc, &l| acc.wrapping_add(l))
 }
 
-/// `Σ w[i] · x[i]` with the Cortex-M4 DSP extension: two int8 pairs
-/// sign-extended to int16 lanes (SXTB16) and multiply-accumulated per
-/// instruction (SMLAD); cargo feature `dsp` on ARM. Same result as the
-/// portable kernel (checked under QEMU by the firmware tests): int32
-/// wrapping accumulation of exact products.
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-fn dot(w: &[u8], x: &[i8]) -> i32 {
-    let mut acc: i32 = 0;
-    let mut wc = w.chunks_exact(8);
-    let mut xc = x.chunks_exact(8);
-    for (wq, xq) in (&mut wc).zip(&mut xc) {
-        let (Some(w0), Some(w1), Some(x0), Some(x1)) = (
-            wq.first_chunk::<4>(),
-            wq.last_chunk::<4>(),
-            xq.first_chunk::<4>(),
-            xq.last_chunk::<4>(),
-        ) else {
-            break;
-        };
-        let (w0, w1) = (u32::from_le_bytes(*w0), u32::from_le_bytes(*w1));
-        let (x0, x1) = (
-            u32::from_le_bytes(x0.map(|v| v as u8)),
-            u32::from_le_bytes(x1.map(|v| v as u8)),
-        );
-        // SAFETY: pure register arithmetic, no memory access.
-        unsafe {
-            core::arch::asm!(
-                "sxtb16 {we}, {w0}",
-                "sxtb16 {xe}, {x0}",
-                "smlad {acc}, {we}, {xe}, {acc}",
-                "sxtb16 {we}, {w0}, ror #8",
-                "sxtb16 {xe}, {x0}, ror #8",
-                "smlad {acc}, {we}, {xe}, {acc}",
-                "sxtb16 {we}, {w1}",
-                "sxtb16 {xe}, {x1}",
-                "smlad {acc}, {we}, {xe}, {acc}",
-                "sxtb16 {we}, {w1}, ror #8",
-                "sxtb16 {xe}, {x1}, ror #8",
-                "smlad {acc}, {we}, {xe}, {acc}",
-                w0 = in(reg) w0,
-                w1 = in(reg) w1,
-                x0 = in(reg) x0,
-                x1 = in(reg) x1,
-                we = out(reg) _,
-                xe = out(reg) _,
-                acc = inout(reg) acc,
-                options(pure, nomem, nostack),
-            );
-        }
-    }
-    for (&w, &x) in wc.remainder().iter().zip(xc.remainder()) {
-        acc = acc.wrapping_add(i32::from(w as i8).wrapping_mul(i32::from(x)));
-    }
-    acc
-}
-
 /// `emit(o, Σ_i w[o, i] · x[i])` for every row `o` of a row-major
 /// `rows × n` weight table, two rows at a time (they share the input's
-/// loads and, with the DSP kernel, its widening).
+/// loads).
 fn rows_dot(
     weights: &[u8],
     n: usize,
     rows: usize,
-    x: &[i8],
+    x: &[i16],
     prep: &Prepared,
     emit: &mut impl FnMut(usize, i32),
 ) {
@@ -344,60 +313,37 @@ fn rows_dot(
 }
 
 /// What a layer precomputes from its input for the dot products: nothing
-/// for the portable kernel.
-#[cfg(not(any(all(target_arch = "arm", feature = "dsp"), target_arch = "x86_64")))]
+/// for the portable and the x86 kernels (the int16 codes are PMADDWD's
+/// operands as they are).
+#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
 struct Prepared;
 
-#[cfg(not(any(all(target_arch = "arm", feature = "dsp"), target_arch = "x86_64")))]
+#[cfg(not(all(target_arch = "arm", feature = "dsp")))]
 impl Prepared {
-    fn new(_: &[i8]) -> Self {
+    fn new(_: &[i16]) -> Self {
         Prepared
     }
 }
 
 #[cfg(not(any(all(target_arch = "arm", feature = "dsp"), target_arch = "x86_64")))]
-fn dot2(w0: &[u8], w1: &[u8], x: &[i8], _: &Prepared) -> (i32, i32) {
+fn dot2(w0: &[u8], w1: &[u8], x: &[i16], _: &Prepared) -> (i32, i32) {
     (dot(w0, x), dot(w1, x))
 }
 
-/// The host kernel (x86-64, whose baseline SSE2 every such CPU has): the
-/// input widened to int16 once per layer, then per 16 inputs and row one
-/// load, two unpack-and-shift sign extensions and two PMADDWD (int16
-/// pairs multiplied and summed into int32, exact: |w·x| ≤ 2¹⁴).
+/// The host kernel (x86-64, whose baseline SSE2 every such CPU has): per
+/// 16 inputs and row one load of weights, two unpack-and-shift sign
+/// extensions to int16 and two PMADDWD (int16 pairs multiplied and summed
+/// into int32, exact) against the input codes.
 #[cfg(target_arch = "x86_64")]
-struct Prepared {
-    wide: [i16; WIDE_INPUTS_X86],
-    blocks: usize,
-}
-
-#[cfg(target_arch = "x86_64")]
-const WIDE_INPUTS_X86: usize = 256;
-
-#[cfg(target_arch = "x86_64")]
-impl Prepared {
-    fn new(x: &[i8]) -> Self {
-        let mut p = Prepared {
-            wide: [0; WIDE_INPUTS_X86],
-            blocks: 0,
-        };
-        for (w, &v) in p.wide.iter_mut().zip(x) {
-            *w = i16::from(v);
-        }
-        p.blocks = x.len().min(WIDE_INPUTS_X86) / 16;
-        p
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
+fn dot2(w0: &[u8], w1: &[u8], x: &[i16], _: &Prepared) -> (i32, i32) {
     use core::arch::x86_64::{
         __m128i, _mm_add_epi32, _mm_cvtsi128_si32, _mm_loadu_si128, _mm_madd_epi16,
         _mm_setzero_si128, _mm_shuffle_epi32, _mm_srai_epi16, _mm_unpackhi_epi8, _mm_unpacklo_epi8,
     };
-    let blocks = prep.blocks.min(w0.len() / 16).min(w1.len() / 16);
+    let blocks = (x.len() / 16).min(w0.len() / 16).min(w1.len() / 16);
     // SAFETY: SSE2 is part of x86-64; every load reads 16 bytes inside
-    // `w0`, `w1` (at least 16·blocks long) or `prep.wide` (16 int16 per
-    // block, blocks ≤ 256 / 16).
+    // `w0`, `w1` (at least 16·blocks bytes long) or `x` (at least
+    // 16·blocks int16 long).
     let (a0, a1) = unsafe {
         let sum = |v: __m128i| {
             let v = _mm_add_epi32(v, _mm_shuffle_epi32(v, 0b01_00_11_10));
@@ -408,7 +354,7 @@ fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
         for ((c0, c1), xs) in w0
             .chunks_exact(16)
             .zip(w1.chunks_exact(16))
-            .zip(prep.wide.chunks_exact(16))
+            .zip(x.chunks_exact(16))
             .take(blocks)
         {
             let xl = _mm_loadu_si128(xs.as_ptr().cast());
@@ -443,13 +389,13 @@ fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
     (tail(w0, a0), tail(w1, a1))
 }
 
-/// Widest input the DSP kernel widens in one go.
+/// Widest input the DSP kernel packs in one go.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 const WIDE_INPUTS: usize = 256;
 
-/// The input widened once per layer into SMLAD's int16 pairs: for inputs
-/// `4k..4k+4`, word `2k` holds `(x₀, x₂)` and word `2k+1` `(x₁, x₃)` —
-/// the order SXTB16 and SXTB16-ROR-8 give the weights.
+/// The input codes packed once per layer into SMLAD's int16 pairs: for
+/// inputs `4k..4k+4`, word `2k` holds `(x₀, x₂)` and word `2k+1`
+/// `(x₁, x₃)` — the order SXTB16 and SXTB16-ROR-8 give the weights.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 struct Prepared {
     words: [u32; WIDE_INPUTS / 2],
@@ -458,42 +404,27 @@ struct Prepared {
 
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 impl Prepared {
-    fn new(x: &[i8]) -> Self {
+    fn new(x: &[i16]) -> Self {
         let mut p = Prepared {
             words: [0; WIDE_INPUTS / 2],
             quads: 0,
         };
+        let half = |v: i16| u32::from(v as u16);
         for (pair, q) in p.words.chunks_exact_mut(2).zip(x.chunks_exact(4)) {
-            let Some(q) = q.first_chunk::<4>() else {
-                break;
-            };
-            let v = u32::from_le_bytes(q.map(|b| b as u8));
-            let (even, odd): (u32, u32);
-            // SAFETY: register arithmetic only.
-            unsafe {
-                core::arch::asm!(
-                    "sxtb16 {e}, {v}",
-                    "sxtb16 {o}, {v}, ror #8",
-                    v = in(reg) v,
-                    e = out(reg) even,
-                    o = out(reg) odd,
-                    options(pure, nomem, nostack),
-                );
+            if let ([a, b], [x0, x1, x2, x3]) = (pair, q) {
+                *a = half(*x0) | (half(*x2) << 16);
+                *b = half(*x1) | (half(*x3) << 16);
+                p.quads = p.quads.saturating_add(1);
             }
-            if let [a, b] = pair {
-                *a = even;
-                *b = odd;
-            }
-            p.quads = p.quads.saturating_add(1);
         }
         p
     }
 }
 
-/// Two rows against the widened input: per 4 inputs one LDRD of the
-/// widened pairs, one LDR per row, two SXTB16 and two SMLAD per row.
+/// Two rows against the packed input: per 4 inputs one LDRD of the packed
+/// pairs, one LDR per row, two SXTB16 and two SMLAD per row.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
-fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
+fn dot2(w0: &[u8], w1: &[u8], x: &[i16], prep: &Prepared) -> (i32, i32) {
     let quads = prep
         .quads
         .min(w0.len() / 4)
@@ -503,7 +434,7 @@ fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
     if quads > 0 {
         // SAFETY: the loop reads `quads` words from each row (both are at
         // least `4·quads` bytes long; unaligned LDR is allowed on the M4)
-        // and `2·quads` words from the word-aligned widened input; it
+        // and `2·quads` words from the word-aligned packed input; it
         // writes only its register operands.
         unsafe {
             core::arch::asm!(
@@ -548,9 +479,9 @@ fn dot2(w0: &[u8], w1: &[u8], x: &[i8], prep: &Prepared) -> (i32, i32) {
 /// buffers of `N` codes; returns the last layer's output.
 pub fn forward<'s, const N: usize>(
     layers: &[QLayer],
-    input: &[i8],
-    scratch: &'s mut [[i8; N]; 2],
-) -> Result<&'s [i8], MlpError> {
+    input: &[i16],
+    scratch: &'s mut [[i16; N]; 2],
+) -> Result<&'s [i16], MlpError> {
     let [a, b] = scratch;
     let first = a.get_mut(..input.len()).ok_or(MlpError::TooWide(0))?;
     first.copy_from_slice(input);
@@ -576,12 +507,12 @@ pub fn forward<'s, const N: usize>(
     out.get(..width).ok_or(MlpError::TooWide(layers.len()))
 }
 
-/// Runs the hidden layers in int8 and the last (linear) layer wide, writing
-/// its int32 outputs to `logits`.
+/// Runs the hidden layers in int16 codes and the last (linear) layer wide,
+/// writing its int32 outputs to `logits`.
 pub fn forward_logits<'o, const N: usize>(
     layers: &[QLayer],
-    input: &[i8],
-    scratch: &mut [[i8; N]; 2],
+    input: &[i16],
+    scratch: &mut [[i16; N]; 2],
     logits: &'o mut [i32],
 ) -> Result<&'o [i32], MlpError> {
     let (last, hidden) = layers.split_last().ok_or(MlpError::Shape(0))?;

@@ -1,12 +1,13 @@
 //! The network oracle of continuous tasks: propositions by the stack VM on
-//! the state vector, node Values by the int8 critic and node policies by
-//! the int8 actor, both fed the state and a one-hot of the node.
+//! the state vector, node Values by the quantised critic and node policies
+//! by the quantised actor (int8 weights, int16 activations: [`crate::mlp`]),
+//! both fed the state and a one-hot of the node.
 
 use crate::blob::{BlobError, NetBytes, NetTables, Payload};
 use crate::executive::Oracle;
 use crate::graph::Graph;
 use crate::le;
-use crate::mlp::{forward_logits, Activation, QLayer};
+use crate::mlp::{forward_logits, Activation, QLayer, CODE_MAX, LAYER_HEADER, TANH_ENTRIES};
 use crate::vm;
 
 /// Most layers per network.
@@ -50,7 +51,7 @@ impl<'a> Net<'a> {
             if count >= MAX_LAYERS {
                 return Err(bad);
             }
-            let h = take(&mut rest, 6)?;
+            let h = take(&mut rest, LAYER_HEADER)?;
             let (i, o) = (
                 u16::from_le_bytes([*h.first().ok_or(bad)?, *h.get(1).ok_or(bad)?]),
                 u16::from_le_bytes([*h.get(2).ok_or(bad)?, *h.get(3).ok_or(bad)?]),
@@ -61,7 +62,6 @@ impl<'a> Net<'a> {
                 Some(2) => Activation::Tanh,
                 _ => return Err(bad),
             };
-            let out_zero = *h.get(5).ok_or(bad)? as i8;
             let (ni, no) = (usize::from(i), usize::from(o));
             if ni != width || no == 0 || no > MAX_WIDTH || ni > MAX_WIDTH {
                 return Err(bad);
@@ -71,7 +71,7 @@ impl<'a> Net<'a> {
             let multiplier = take(&mut rest, no.saturating_mul(4))?;
             let shift = take(&mut rest, no)?;
             let table = if activation == Activation::Tanh {
-                take(&mut rest, 256)?
+                take(&mut rest, 2 * TANH_ENTRIES)?
             } else {
                 &[][..]
             };
@@ -83,7 +83,6 @@ impl<'a> Net<'a> {
                 bias,
                 multiplier,
                 shift,
-                out_zero,
                 table,
             };
             layer.check(count).map_err(|_| bad)?;
@@ -114,11 +113,11 @@ impl<'a> Net<'a> {
         nodes: usize,
         out: &mut [i32; MAX_WIDTH],
     ) -> Option<usize> {
-        let mut input = [0i8; MAX_WIDTH];
+        let mut input = [0i16; MAX_WIDTH];
         let n = state.len().checked_add(nodes)?;
         let slots = input.get_mut(..n)?;
         let s = self.bytes.input_scale;
-        let z = f32::from(self.bytes.input_zero);
+        let max = CODE_MAX as f32;
         for (k, q) in slots.iter_mut().enumerate() {
             let x = match state.get(k) {
                 Some(&v) => v,
@@ -126,8 +125,9 @@ impl<'a> Net<'a> {
                     k.checked_sub(state.len()) == Some(usize::from(node)),
                 )),
             };
-            let code = libm::roundf(x / s) + z;
-            *q = code.clamp(-128.0, 127.0) as i8;
+            // NaN never reaches here (the runtime faults on it first); a
+            // NaN would cast to 0.
+            *q = libm::roundf(x / s).clamp(-max, max) as i16;
         }
         let mut layers: [QLayer; MAX_LAYERS] =
             [self.layers.first().copied().flatten()?; MAX_LAYERS];
@@ -136,7 +136,7 @@ impl<'a> Net<'a> {
                 *dst = *l;
             }
         }
-        let mut scratch = [[0i8; MAX_WIDTH]; 2];
+        let mut scratch = [[0i16; MAX_WIDTH]; 2];
         let got = forward_logits(
             layers.get(..self.count)?,
             input.get(..n)?,

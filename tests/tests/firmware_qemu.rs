@@ -3,7 +3,7 @@
 //! recorded 500-step state sequence, action frames bit-identical to the
 //! host runtime's — for a grid spec's value tables and for a randomly
 //! initialised double-integrator policy, with both the portable and the
-//! DSP (SXTB16/SMLAD) int8 kernels.
+//! DSP (SXTB16/SMLAD) kernels (int8 weights, int16 activations).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

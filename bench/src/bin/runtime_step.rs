@@ -156,11 +156,12 @@ fn main() {
         );
     }
     let runtime_bytes = std::mem::size_of::<Runtime>();
-    // Stack during a step: one network call's input codes, two scratch rows
-    // and int32 outputs, plus the step's oracle (with its Value memo).
+    // Stack during a step: one network call's int16 input codes, two int16
+    // scratch rows and int32 outputs, plus the step's oracle (with its
+    // Value memo).
     let w = dvg_runtime::networks::MAX_WIDTH;
-    let call_stack = w
-        + 2 * w
+    let call_stack = 2 * w
+        + 2 * 2 * w
         + 4 * w
         + std::mem::size_of::<dvg_runtime::networks::NetOracle<'static, 'static>>();
     let out = json!({

@@ -1,4 +1,4 @@
-//! Writes blobs of continuous tasks: proposition programs, and int8 actor
+//! Writes blobs of continuous tasks: proposition programs, and quantised actor
 //! and critic networks (state ⊕ one-hot of the node → per-agent logits /
 //! Value). Until training exists, `--init random --seed S` makes the
 //! networks from a seed so the whole pipeline can be exercised.
@@ -38,7 +38,6 @@ pub fn layer_bytes(q: &QuantMlp) -> Vec<u8> {
             Activation::Relu => 1,
             Activation::Tanh => 2,
         });
-        out.push(l.out_zero as u8);
         out.extend_from_slice(&l.weights);
         out.extend_from_slice(&l.bias);
         out.extend_from_slice(&l.multiplier);
@@ -142,7 +141,6 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
     fn net<'b>(q: &QuantMlp, bytes: &'b [u8]) -> NetBytes<'b> {
         NetBytes {
             input_scale: q.input_scale,
-            input_zero: q.input_zero,
             output_scale: q.layers.last().map_or(1.0, |l| l.out_scale),
             layers: bytes,
         }

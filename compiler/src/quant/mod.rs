@@ -1,14 +1,16 @@
-//! Float MLPs and their int8 quantisation for the runtime's integer-only
-//! kernel (`dvg_runtime::mlp`): per-output-channel symmetric int8 weights,
-//! int32 biases with the input zero point folded in, int32 multiplier +
-//! shift requantisation, tanh by a 256-entry table (scale fixed by
+//! Float MLPs and their quantisation for the runtime's integer-only kernel
+//! (`dvg_runtime::mlp`, which says why int16 activations): per-output-
+//! channel symmetric int8 weights, int32 biases, symmetric int16
+//! activation codes (zero point 0), int32 multiplier + shift
+//! requantisation, tanh by a 257-entry int16 table (scale fixed by
 //! calibration), ReLU by a clamp. [`QuantMlp::error_bound`] derives, for an
-//! input, how far the int8 outputs can be from the float reference from
-//! the quantisation steps alone.
+//! input, how far the quantised outputs can be from the float reference
+//! from the quantisation steps alone.
 
-use dvg_runtime::mlp::{forward_logits, Activation, QLayer};
+use dvg_runtime::mlp::{forward_logits, Activation, QLayer, CODE_MAX};
 
-/// The last (linear) layer's output step is its calibrated step / 2^16.
+/// The last (linear) layer's output step is its calibrated int8-sized
+/// step (max |output| / 127) / 2^16.
 pub const WIDE_BITS: i32 = 16;
 
 /// Widest layer the host-side forward pass supports.
@@ -107,7 +109,6 @@ pub struct QuantLayer {
     pub bias: Vec<u8>,
     pub multiplier: Vec<u8>,
     pub shift: Vec<u8>,
-    pub out_zero: i8,
     pub table: Vec<u8>,
     /// Per-output-channel weight scales.
     pub weight_scale: Vec<f32>,
@@ -115,16 +116,14 @@ pub struct QuantLayer {
     pub pre_scale: f32,
     /// Pre-activation step between table entries (tanh layers).
     pub table_step: f32,
-    /// Scale and zero point of the layer's output codes.
+    /// Scale of the layer's output codes.
     pub out_scale: f32,
-    pub out_zero_point: i8,
 }
 
-/// An int8 network with its input and output quantisation.
+/// A quantised network with its input and output quantisation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct QuantMlp {
     pub input_scale: f32,
-    pub input_zero: i8,
     pub layers: Vec<QuantLayer>,
 }
 
@@ -152,17 +151,22 @@ fn le32(xs: impl IntoIterator<Item = i32>) -> Vec<u8> {
 /// gives a finer table.
 const TANH_RANGE: f32 = 4.0;
 
+/// Largest code as a float.
+const CODE: f32 = CODE_MAX as f32;
+
+/// Bias codes are clamped to ±2³⁰ so that with the products' sum (below
+/// 2³⁰, see `dvg_runtime::mlp`) the int32 accumulator cannot wrap.
+const BIAS_LIMIT: i64 = 1 << 30;
+
 /// Quantises `net`, calibrating activation ranges on `calibration` inputs.
 pub fn quantize(net: &FloatMlp, calibration: &[Vec<f32>]) -> QuantMlp {
     let traces: Vec<_> = calibration.iter().map(|x| net.trace(x)).collect();
-    let (mut lo, mut hi) = (0.0f32, 0.0f32);
-    for x in calibration.iter().flatten() {
-        lo = lo.min(*x);
-        hi = hi.max(*x);
-    }
-    let input_scale = ((hi - lo) / 255.0).max(1e-8);
-    let input_zero = (-128.0 - lo / input_scale).round().clamp(-128.0, 127.0) as i8;
-    let (mut in_scale, mut in_zero) = (input_scale, input_zero);
+    let max_in = calibration
+        .iter()
+        .flatten()
+        .fold(0.0f32, |m, x| m.max(x.abs()));
+    let input_scale = (max_in / CODE).max(1e-8);
+    let mut in_scale = input_scale;
     let mut layers = Vec::new();
     for (k, l) in net.layers.iter().enumerate() {
         let max_pre = traces
@@ -173,23 +177,21 @@ pub fn quantize(net: &FloatMlp, calibration: &[Vec<f32>]) -> QuantMlp {
             .iter()
             .flat_map(|t| t[k].1.iter().copied())
             .fold(0.0f32, f32::max);
-        // Scale and zero point of the requantised pre-activation code.
-        let (pre_scale, pre_zero) = match l.activation {
-            Activation::Tanh => (max_pre.clamp(1e-6, TANH_RANGE) / 127.0, 0i8),
-            Activation::Relu => ((max_post / 255.0).max(1e-8), -128i8),
-            Activation::Linear => ((max_pre / 127.0).max(1e-8), 0i8),
-        };
         let last = k + 1 == net.layers.len();
-        // The last layer writes int32 codes 2^16 times finer (no clamp); a
-        // tanh layer's code carries 8 fraction bits for the interpolation.
+        // Scale of the requantised pre-activation code: the last layer
+        // writes int32 codes 2^16 finer than an int8 step of its range (no
+        // clamp); a tanh layer's code is in table steps with 8 fraction
+        // bits for the interpolation.
+        let table_step = max_pre.clamp(1e-6, TANH_RANGE) / 128.0;
         let requant_scale = match l.activation {
-            _ if last => pre_scale / (1 << WIDE_BITS) as f32,
-            Activation::Tanh => pre_scale / 256.0,
-            _ => pre_scale,
+            _ if last => (max_pre / 127.0).max(1e-8) / (1 << WIDE_BITS) as f32,
+            Activation::Tanh => table_step / 256.0,
+            Activation::Relu => (max_post / CODE).max(1e-8),
+            Activation::Linear => (max_pre / CODE).max(1e-8),
         };
-        let (out_scale, out_zero_point) = match l.activation {
-            Activation::Tanh => (1.0 / 127.0, 0i8),
-            _ => (requant_scale, pre_zero),
+        let out_scale = match l.activation {
+            Activation::Tanh if !last => 1.0 / CODE,
+            _ => requant_scale,
         };
         let mut weights = Vec::with_capacity(l.weights.len());
         let mut bias = Vec::with_capacity(l.outputs);
@@ -205,10 +207,7 @@ pub fn quantize(net: &FloatMlp, calibration: &[Vec<f32>]) -> QuantMlp {
                 .map(|w| (w / sw).round().clamp(-127.0, 127.0) as i8)
                 .collect();
             let qb = (f64::from(l.bias[o]) / (f64::from(in_scale) * f64::from(sw))).round();
-            let sum_w: i64 = q.iter().map(|&w| i64::from(w)).sum();
-            let folded = (qb as i64 - i64::from(in_zero) * sum_w)
-                .clamp(i64::from(i32::MIN), i64::from(i32::MAX));
-            bias.push(folded as i32);
+            bias.push((qb as i64).clamp(-BIAS_LIMIT, BIAS_LIMIT) as i32);
             let (m, s) =
                 quantize_multiplier(f64::from(in_scale) * f64::from(sw) / f64::from(requant_scale));
             mult.push(m);
@@ -217,11 +216,12 @@ pub fn quantize(net: &FloatMlp, calibration: &[Vec<f32>]) -> QuantMlp {
             weight_scale.push(sw);
         }
         let table = match l.activation {
-            Activation::Tanh => (-128i32..128)
-                .map(|c| {
-                    ((c as f32 * pre_scale).tanh() * 127.0)
+            Activation::Tanh => (-128i32..=128)
+                .flat_map(|c| {
+                    let t = ((c as f32 * table_step).tanh() * CODE)
                         .round()
-                        .clamp(-127.0, 127.0) as i8 as u8
+                        .clamp(-CODE, CODE);
+                    (t as i16).to_le_bytes()
                 })
                 .collect(),
             _ => Vec::new(),
@@ -234,20 +234,16 @@ pub fn quantize(net: &FloatMlp, calibration: &[Vec<f32>]) -> QuantMlp {
             bias: le32(bias),
             multiplier: le32(mult),
             shift,
-            out_zero: pre_zero,
             table,
             weight_scale,
             pre_scale: requant_scale,
-            table_step: pre_scale,
+            table_step,
             out_scale,
-            out_zero_point,
         });
         in_scale = out_scale;
-        in_zero = out_zero_point;
     }
     QuantMlp {
         input_scale,
-        input_zero,
         layers,
     }
 }
@@ -265,42 +261,37 @@ impl QuantMlp {
                 bias: &l.bias,
                 multiplier: &l.multiplier,
                 shift: &l.shift,
-                out_zero: l.out_zero,
                 table: &l.table,
             })
             .collect()
     }
 
-    pub fn quantize_input(&self, x: &[f32]) -> Vec<i8> {
+    pub fn quantize_input(&self, x: &[f32]) -> Vec<i16> {
         x.iter()
-            .map(|v| {
-                ((v / self.input_scale).round() + f32::from(self.input_zero)).clamp(-128.0, 127.0)
-                    as i8
-            })
+            .map(|v| (v / self.input_scale).round().clamp(-CODE, CODE) as i16)
             .collect()
     }
 
-    /// The int8 forward pass (the runtime's kernel), dequantised.
+    /// The quantised forward pass (the runtime's kernel), dequantised.
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
         let q = self.quantize_input(x);
-        let mut scratch = Box::new([[0i8; MAX_WIDTH]; 2]);
+        let mut scratch = Box::new([[0i16; MAX_WIDTH]; 2]);
         let mut logits = vec![0i32; MAX_WIDTH];
         let layers = self.layers();
         let Ok(out) = forward_logits(&layers, &q, &mut scratch, &mut logits) else {
             return Vec::new();
         };
-        let last = self.layers.last();
-        let (s, z) = last.map_or((1.0, 0), |l| (l.out_scale, l.out_zero_point));
-        out.iter().map(|&c| s * (c as f32 - f32::from(z))).collect()
+        let s = self.layers.last().map_or(1.0, |l| l.out_scale);
+        out.iter().map(|&c| s * c as f32).collect()
     }
 
-    /// Per output, a bound on `|int8 output − float output|` at input `x`,
+    /// Per output, a bound on `|quantised output − float output|` at input `x`,
     /// from the quantisation steps: each layer adds the propagated input
     /// error `Σ |ŵ| e_in`, the weight rounding `s_w/2 · Σ |x|`, the bias
-    /// rounding `s_x s_w / 2`, the requantisation rounding (two roundings, at
+    /// rounding (at most `s_x s_w / 2`), the requantisation rounding (two roundings, at
     /// most one output step), and
-    /// what clamping to int8 cuts off; tanh and ReLU are 1-Lipschitz, and
-    /// the tanh table adds its own rounding `1/254`.
+    /// what clamping to the codes cuts off; tanh and ReLU are 1-Lipschitz,
+    /// and the tanh table adds its own rounding (half a code, twice).
     pub fn error_bound(&self, net: &FloatMlp, x: &[f32]) -> Vec<f32> {
         let trace = net.trace(x);
         let mut e_in: Vec<f32> = vec![self.input_scale / 2.0; x.len()];
@@ -319,26 +310,36 @@ impl QuantMlp {
                     .map(|(&w, e)| (w as i8 as f32 * sw).abs() * e)
                     .sum();
                 let weight_rounding: f32 = sw / 2.0 * x_abs.iter().sum::<f32>();
-                let bias_rounding = in_scale * sw / 2.0;
+                // The stored bias against the float one: its rounding and,
+                // for an extreme bias, the clamp to ±2³⁰.
+                let code = l
+                    .bias
+                    .chunks_exact(4)
+                    .nth(o)
+                    .map_or(0, |c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+                let bias_rounding = (f64::from(fl.bias[o])
+                    - f64::from(code) * f64::from(in_scale) * f64::from(sw))
+                .abs() as f32
+                    * (1.0 + 1e-5);
                 // Two roundings (high multiply, right shift): at most one step.
                 let requant = l.pre_scale * (1.0 + 1e-5);
                 let last = k + 1 == self.layers.len();
                 let range = match fl.activation {
                     _ if last => f32::INFINITY,
-                    Activation::Tanh => l.table_step * 127.0,
-                    _ => l.pre_scale * 127.5,
+                    Activation::Tanh => l.table_step * 128.0,
+                    _ => l.pre_scale * (CODE + 0.5),
                 };
                 let e_pre = propagated + weight_rounding + bias_rounding + requant;
                 let e = match fl.activation {
                     Activation::Tanh => {
-                        // Entries are rounded (1/254 each), so is the
-                        // interpolated result (1/254); chords of tanh stay
+                        // Entries are rounded (half a code each), so is
+                        // the interpolated result; chords of tanh stay
                         // within step²/8 · max|tanh''| (< 0.77) of it.
                         let cut = (pre_o.abs().tanh() - range.tanh()).max(0.0);
                         let chord = l.table_step * l.table_step / 8.0 * 0.77;
-                        e_pre + 2.0 / 254.0 + chord + cut
+                        e_pre + 1.0 / CODE + chord + cut
                     }
-                    Activation::Relu => e_pre + (pre_o - l.pre_scale * 255.5).max(0.0),
+                    Activation::Relu => e_pre + (pre_o - l.pre_scale * (CODE + 0.5)).max(0.0),
                     Activation::Linear => e_pre + (pre_o.abs() - range).max(0.0),
                 };
                 e_out.push(e + 1e-6);
