@@ -39,11 +39,14 @@ pub fn write_results(name: &str, doc: &serde_json::Value) {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).expect("create bench/results");
     }
+    // Written aside and renamed, so a reader never sees half a file.
+    let tmp = path.with_extension("json.tmp");
     std::fs::write(
-        &path,
+        &tmp,
         serde_json::to_string_pretty(doc).expect("json") + "\n",
     )
     .expect("write results");
+    std::fs::rename(&tmp, &path).expect("write results");
     eprintln!("wrote {}", path.display());
 }
 

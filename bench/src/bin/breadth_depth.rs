@@ -94,6 +94,31 @@ fn plan() -> Vec<Run> {
     runs
 }
 
+/// A lock file next to the results (`…json.lock`) held while a run loads,
+/// appends and saves, so runs in parallel never lose each other's records.
+/// A lock still there after a minute is taken to be left by a killed run.
+struct Lock(PathBuf);
+
+impl Lock {
+    fn take(results: &std::path::Path) -> Lock {
+        let lock = results.with_extension("json.lock");
+        for _ in 0..600 {
+            if std::fs::File::create_new(&lock).is_ok() {
+                return Lock(lock);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+        eprintln!("taking the stale lock {}", lock.display());
+        Lock(lock)
+    }
+}
+
+impl Drop for Lock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
 fn load(path: &PathBuf) -> Vec<Value> {
     std::fs::read_to_string(path)
         .ok()
@@ -292,7 +317,9 @@ fn main() {
             trained.wall_s,
             trained.env_steps_per_s
         );
-        // Load again: another run may have appended while this one trained.
+        // Load again under the lock: another run may have appended while
+        // this one trained, and two runs can finish in the same second.
+        let lock = Lock::take(&path);
         let mut all = load(&path);
         all.push(json!({
             "family": name(r.family),
@@ -314,6 +341,7 @@ fn main() {
             "setup": key,
         }));
         save(&all);
+        drop(lock);
         plot(&current(&load(&path), &base));
     }
     plot(&current(&load(&path), &base));
