@@ -39,11 +39,18 @@ pub fn grid() -> impl Strategy<Value = Grid> {
                 aps.push(match kind {
                     0 => {
                         if !cells.contains(&letter) {
-                            // Overwrite a cell that holds no required letter.
+                            // Overwrite a cell whose letter is not required
+                            // or is also elsewhere (with ≥ 4 cells and 3
+                            // letters one exists), so every required letter
+                            // stays on the map.
                             let start = r * w + c;
+                            let spare = |k: usize, cells: &[char]| {
+                                !required.contains(&cells[k])
+                                    || cells.iter().filter(|&&x| x == cells[k]).count() > 1
+                            };
                             if let Some(k) = (0..h * w)
                                 .map(|k| (start + k) % (h * w))
-                                .find(|&k| !required.contains(&cells[k]))
+                                .find(|&k| spare(k, &cells))
                             {
                                 cells[k] = letter;
                             }
