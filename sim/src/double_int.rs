@@ -125,11 +125,12 @@ pub fn obstacle_margin(x: f32, y: f32) -> f32 {
 /// margin's, so that the two can never disagree by rounding at an edge:
 /// a predicate on the signal's sign means exactly "not in an obstacle".
 pub fn obstacle_clearance(x: f32, y: f32) -> f32 {
-    let c = OBSTACLES
+    let (m, c) = OBSTACLES
         .iter()
-        .map(|o| o.clearance(x, y))
-        .fold(f32::INFINITY, f32::min);
-    match (obstacle_margin(x, y) < 0.0, c < 0.0) {
+        .fold((f32::INFINITY, f32::INFINITY), |(m, c), o| {
+            (m.min(o.margin(x, y)), c.min(o.clearance(x, y)))
+        });
+    match (m < 0.0, c < 0.0) {
         (true, false) => -f32::MIN_POSITIVE,
         (false, true) => 0.0,
         _ => c,
