@@ -27,15 +27,20 @@ use dvgc::gen::{self, Family};
 use dvgc::train::{self, Algo, Config};
 use serde_json::{json, Value};
 
-/// Prints a line every 2 M environment steps.
+/// Prints a line every 2 M environment steps and at every validation.
 struct Every(u64);
 
 impl train::Progress for Every {
     fn iteration(&mut self, p: &train::CurvePoint, _: &[f64]) {
-        if p.env_steps >= self.0 {
-            self.0 += 2_000_000;
+        if p.env_steps >= self.0 || p.success_rate.is_some() {
+            while self.0 <= p.env_steps {
+                self.0 += 2_000_000;
+            }
+            let validation = p.success_rate.map_or(String::new(), |s| {
+                format!(", validation {:.1} %", 100.0 * s)
+            });
             eprintln!(
-                "  {:>9} steps, {:.0} s, {:.0} steps/s, value loss {:.4}, crash rate {:.3}",
+                "  {:>9} steps, {:.0} s, {:.0} steps/s, value loss {:.4}, crash rate {:.3}{validation}",
                 p.env_steps,
                 p.wall_s,
                 p.env_steps as f64 / p.wall_s.max(1e-9),
@@ -292,13 +297,7 @@ fn main() {
         );
         let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
         // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-        let ck_dir = checkpoint_dir().join(format!(
-            "{}{}-{}-s{}",
-            name(r.family),
-            r.n,
-            algo_name(r.algo),
-            r.seed
-        ));
+        let ck_dir = checkpoint_dir(&key, name(r.family), r.n, algo_name(r.algo), r.seed);
         if std::fs::create_dir_all(&ck_dir).is_ok() {
             let _ = std::fs::write(ck_dir.join("checkpoint.json"), trained.checkpoint.to_json());
         }
@@ -337,6 +336,13 @@ fn main() {
             "conjuncts": report.conjuncts,
             "eval_episodes": report.episodes,
             "eval_horizon": report.horizon,
+            // The periodic validations' success (`[env steps, rate]`):
+            // how the run learned, and which checkpoint `keep_best` kept.
+            "validation": trained
+                .curve
+                .iter()
+                .filter_map(|p| p.success_rate.map(|s| json!([p.env_steps, s])))
+                .collect::<Vec<_>>(),
             "config": cfg,
             "setup": key,
         }));
@@ -347,9 +353,13 @@ fn main() {
     plot(&current(&load(&path), &base));
 }
 
-/// Where the runs' checkpoints are kept (out/ is not in git).
-fn checkpoint_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../out/bench")
+/// Where a run's checkpoint is kept (out/ is not in git): one folder per
+/// setup, so runs of other settings do not overwrite it.
+fn checkpoint_dir(setup: &str, family: &str, n: usize, algo: &str, seed: u64) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../out/bench")
+        .join(setup)
+        .join(format!("{family}{n}-{algo}-s{seed}"))
 }
 
 fn reeval(path: &PathBuf, base: &Config) {
@@ -366,9 +376,9 @@ fn reeval(path: &PathBuf, base: &Config) {
         ) else {
             continue;
         };
-        let ck_path = checkpoint_dir()
-            .join(format!("{family}{n}-{algo}-s{seed}"))
-            .join("checkpoint.json");
+        let setup = v["setup"].as_str().unwrap_or_default();
+        let ck_path =
+            checkpoint_dir(setup, &family, n as usize, &algo, seed).join("checkpoint.json");
         let Ok(text) = std::fs::read_to_string(&ck_path) else {
             eprintln!("no checkpoint at {}", ck_path.display());
             continue;

@@ -90,6 +90,13 @@ pub struct Config {
     /// final evaluation's), the last one included, instead of the last.
     /// Needs `eval_every > 0`.
     pub keep_best: bool,
+    /// Scale both learning rates linearly from their settings down to 0
+    /// over `steps` (PPO's usual annealing), so the last iterations fine-
+    /// tune instead of moving the policy as far as the first ones.
+    /// Left out of the written settings while off, so settings written
+    /// before it existed (and the benchmark's setup keys) stay the same.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub anneal_lr: bool,
 }
 
 impl Default for Config {
@@ -119,6 +126,7 @@ impl Default for Config {
             safety_bound: false,
             node_input: 1.0,
             keep_best: false,
+            anneal_lr: false,
         }
     }
 }

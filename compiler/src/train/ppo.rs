@@ -119,6 +119,16 @@ pub struct IterStats {
     pub episodes: usize,
 }
 
+/// The share of the configured learning rates an iteration starting at
+/// `env_steps` uses: 1 without `anneal_lr`, else falling linearly to 0 at
+/// `cfg.steps`.
+pub(crate) fn lr_scale(cfg: &Config, env_steps: u64) -> f32 {
+    if !cfg.anneal_lr || cfg.steps == 0 {
+        return 1.0;
+    }
+    (1.0 - env_steps as f64 / cfg.steps as f64).clamp(0.0, 1.0) as f32
+}
+
 fn one_hot_inputs(task: &Task, algo: Algo) -> usize {
     task.dim
         + match algo {
@@ -247,6 +257,9 @@ impl Learner {
     /// One rollout of `cfg.rollout` steps of every environment, the
     /// targets, and the PPO epochs.
     pub fn iterate(&mut self, task: &Task, arena: &Arena, formula: Fid, cfg: &Config) -> IterStats {
+        let rate = lr_scale(cfg, self.env_steps);
+        self.actor_opt.lr = cfg.actor_lr * rate;
+        self.critic_opt.lr = cfg.critic_lr * rate;
         let envs = cfg.envs;
         let steps = cfg.rollout;
         let dim = task.dim;
@@ -767,5 +780,30 @@ impl Reader for Along<'_> {
                 }
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn annealing_falls_linearly_to_zero_and_is_off_by_default() {
+        let off = Config {
+            steps: 1000,
+            ..Config::default()
+        };
+        assert_eq!(lr_scale(&off, 0), 1.0);
+        assert_eq!(lr_scale(&off, 999), 1.0);
+        let on = Config {
+            anneal_lr: true,
+            ..off
+        };
+        assert_eq!(lr_scale(&on, 0), 1.0);
+        assert!((lr_scale(&on, 250) - 0.75).abs() < 1e-6);
+        assert!((lr_scale(&on, 900) - 0.1).abs() < 1e-6);
+        // The last iteration may overshoot the budget; the rate never goes negative.
+        assert_eq!(lr_scale(&on, 1000), 0.0);
+        assert_eq!(lr_scale(&on, 1200), 0.0);
     }
 }
