@@ -471,3 +471,35 @@ fn keep_best_returns_the_best_validated_checkpoint() {
     };
     assert!(train(&spec, &dvg, &bad, &mut ()).is_err());
 }
+
+/// PPO has no DVG nodes, so the VDPPO-only `safety_bound` cannot change
+/// it: the same seed gives bit-identical networks with it on and off
+/// (bench/breadth_depth keeps PPO runs current across it on that ground),
+/// while VDPPO's networks do change with it.
+#[test]
+fn ppo_ignores_vdppo_only_settings() {
+    use dvgc::gen::{spec_text, Family};
+    use dvgc::train::{train, Algo, Config};
+    let text = spec_text(Family::Breadth, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
+    let run = |algo: Algo, safety_bound: bool| {
+        let cfg = Config {
+            algo,
+            safety_bound,
+            steps: 12_000,
+            envs: 64,
+            epochs: 2,
+            minibatches: 2,
+            hidden: vec![16, 16],
+            threads: 1,
+            eval_every: 0,
+            ..Config::default()
+        };
+        train(&spec, &dvg, &cfg, &mut ()).unwrap().checkpoint
+    };
+    let (ppo_off, ppo_on) = (run(Algo::Ppo, false), run(Algo::Ppo, true));
+    assert_eq!(ppo_off.actor.params, ppo_on.actor.params);
+    assert_eq!(ppo_off.critic.params, ppo_on.critic.params);
+    let (vdppo_off, vdppo_on) = (run(Algo::Vdppo, false), run(Algo::Vdppo, true));
+    assert_ne!(vdppo_off.critic.params, vdppo_on.critic.params);
+}

@@ -136,12 +136,18 @@ fn load(path: &PathBuf) -> Vec<Value> {
 /// spec text and every training setting but the algorithm, seed, budget
 /// and thread count (FNV-1a of them, in hex). Runs of an older setup stay in the results
 /// file as history but are neither skipped by `--plan` nor plotted.
-fn setup_key(spec_text: &str, cfg: &Config) -> String {
+/// `safety_bound` does not enter a PPO run's key: PPO has no DVG nodes
+/// and never reads it (the test `ppo_ignores_vdppo_only_settings` checks
+/// the checkpoints are identical), so PPO runs stay current when only it
+/// changes. (The older VDPPO-only settings still enter PPO keys, so keys
+/// recorded before this rule stay valid.)
+fn setup_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
     let norm = Config {
         algo: Algo::Vdppo,
         seed: 0,
         steps: 0,
         threads: 1,
+        safety_bound: cfg.safety_bound && algo == Algo::Vdppo,
         ..cfg.clone()
     };
     let settings = serde_json::to_string(&norm).unwrap_or_default();
@@ -161,7 +167,11 @@ fn current_key(v: &Value, base: &Config) -> Option<String> {
         _ => Family::Breadth,
     };
     let text = gen::spec_text(family, v["n"].as_u64()? as usize).ok()?;
-    Some(setup_key(&text, base))
+    let algo = match v["algo"].as_str()? {
+        "ppo" => Algo::Ppo,
+        _ => Algo::Vdppo,
+    };
+    Some(setup_key(&text, base, algo))
 }
 
 fn recorded(runs: &[Value], r: &Run, budget: u64, key: &str) -> bool {
@@ -267,7 +277,7 @@ fn main() {
     }
     for r in runs {
         let text = gen::spec_text(r.family, r.n).expect("spec");
-        let key = setup_key(&text, &base);
+        let key = setup_key(&text, &base, r.algo);
         if recorded(&load(&path), &r, budget, &key) {
             eprintln!(
                 "skip {} {} {} seed {} (recorded)",
