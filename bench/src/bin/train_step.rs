@@ -19,7 +19,9 @@ fn iterations(n: usize, cfg: &Config) -> serde_json::Value {
     let per_iter = (cfg.envs * cfg.rollout) as u64;
     let cfg = Config {
         steps: 3 * per_iter,
+        // Iterations only: no validations, so nothing to keep the best of.
         eval_every: 0,
+        keep_best: false,
         ..cfg.clone()
     };
     let t = train(&spec, &dvg, &cfg, &mut ()).expect("training");
