@@ -503,3 +503,39 @@ fn ppo_ignores_vdppo_only_settings() {
     let (vdppo_off, vdppo_on) = (run(Algo::Vdppo, false), run(Algo::Vdppo, true));
     assert_ne!(vdppo_off.critic.params, vdppo_on.critic.params);
 }
+
+/// `safety_bound_floor` bounds the bound from below: at 1 (no avoid
+/// value exceeds it: predicates are clipped to ±1) the bound never binds
+/// and training is bit-identical to no bound; at 0.1 it binds less often
+/// than the plain bound, so the networks differ from the plain bound's.
+#[test]
+fn safety_bound_floor_limits_the_bound() {
+    use dvgc::gen::{spec_text, Family};
+    use dvgc::train::{train, Config};
+    let text = spec_text(Family::Breadth, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
+    let run = |safety_bound: bool, safety_bound_floor: Option<f32>| {
+        let cfg = Config {
+            safety_bound,
+            safety_bound_floor,
+            steps: 12_000,
+            envs: 64,
+            epochs: 2,
+            minibatches: 2,
+            hidden: vec![16, 16],
+            threads: 1,
+            eval_every: 0,
+            ..Config::default()
+        };
+        train(&spec, &dvg, &cfg, &mut ())
+            .unwrap()
+            .checkpoint
+            .critic
+            .params
+    };
+    let off = run(false, None);
+    let bound = run(true, None);
+    assert_eq!(run(true, Some(1.0)), off);
+    assert_ne!(bound, off);
+    assert_ne!(run(true, Some(0.1)), bound);
+}

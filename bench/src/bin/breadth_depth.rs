@@ -136,7 +136,7 @@ fn load(path: &PathBuf) -> Vec<Value> {
 /// spec text and every training setting but the algorithm, seed, budget
 /// and thread count (FNV-1a of them, in hex). Runs of an older setup stay in the results
 /// file as history but are neither skipped by `--plan` nor plotted.
-/// `safety_bound` does not enter a PPO run's key: PPO has no DVG nodes
+/// `safety_bound` (and its floor) does not enter a PPO run's key: PPO has no DVG nodes
 /// and never reads it (the test `ppo_ignores_vdppo_only_settings` checks
 /// the checkpoints are identical), so PPO runs stay current when only it
 /// changes. (The older VDPPO-only settings still enter PPO keys, so keys
@@ -148,6 +148,7 @@ fn setup_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
         steps: 0,
         threads: 1,
         safety_bound: cfg.safety_bound && algo == Algo::Vdppo,
+        safety_bound_floor: cfg.safety_bound_floor.filter(|_| algo == Algo::Vdppo),
         ..cfg.clone()
     };
     let settings = serde_json::to_string(&norm).unwrap_or_default();

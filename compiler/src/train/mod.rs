@@ -82,6 +82,13 @@ pub struct Config {
     /// exact at γ = 1), so every node's targets see the safety critic's
     /// knowledge of danger, not only the node's own crashes.
     pub safety_bound: bool,
+    /// With `safety_bound`: the bound never lowers a node's avoid value
+    /// below this (e.g. 0.1, the dense obstacle predicate's value at a
+    /// box edge), so a safety critic that is still pessimistic where its
+    /// own policy is poor can mark states risky but not doomed. Left out
+    /// of the written settings while unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safety_bound_floor: Option<f32>,
     /// VDPPO: the value of the node one-hot's hot entry during training
     /// (folded into the exported first layer, which reads 1).
     pub node_input: f32,
@@ -124,6 +131,7 @@ impl Default for Config {
             node_advantage_floor: 0.25,
             dependency_shares: false,
             safety_bound: false,
+            safety_bound_floor: None,
             node_input: 1.0,
             keep_best: false,
             anneal_lr: false,

@@ -468,7 +468,8 @@ impl Learner {
                     };
                     q[t] = node.avoid.eval(&reader, 0);
                     if let Some(a) = bound_of(n) {
-                        q[t] = q[t].min(reader.value(a, 0));
+                        let floor = cfg.safety_bound_floor.unwrap_or(f32::NEG_INFINITY);
+                        q[t] = q[t].min(reader.value(a, 0).max(floor));
                     }
                     r[t] = node.reach.as_ref().map_or(-1.0, |x| x.eval(&reader, 0));
                     if let Some(m) = node.loop_next {
