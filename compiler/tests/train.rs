@@ -472,30 +472,41 @@ fn keep_best_returns_the_best_validated_checkpoint() {
     assert!(train(&spec, &dvg, &bad, &mut ()).is_err());
 }
 
+/// A short run on breadth 2 (it has a safety node every other node can be
+/// bounded by), with the settings `vary` sets; one thread, so bit-for-bit
+/// repeatable.
+fn tiny_breadth2_run(vary: impl FnOnce(&mut dvgc::train::Config)) -> dvgc::train::Checkpoint {
+    use dvgc::gen::{spec_text, Family};
+    let text = spec_text(Family::Breadth, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
+    let mut cfg = dvgc::train::Config {
+        steps: 12_000,
+        envs: 64,
+        epochs: 2,
+        minibatches: 2,
+        hidden: vec![16, 16],
+        threads: 1,
+        eval_every: 0,
+        ..Default::default()
+    };
+    vary(&mut cfg);
+    dvgc::train::train(&spec, &dvg, &cfg, &mut ())
+        .unwrap()
+        .checkpoint
+}
+
 /// PPO has no DVG nodes, so the VDPPO-only `safety_bound` cannot change
 /// it: the same seed gives bit-identical networks with it on and off
 /// (bench/breadth_depth keeps PPO runs current across it on that ground),
 /// while VDPPO's networks do change with it.
 #[test]
 fn ppo_ignores_vdppo_only_settings() {
-    use dvgc::gen::{spec_text, Family};
-    use dvgc::train::{train, Algo, Config};
-    let text = spec_text(Family::Breadth, 2).unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
+    use dvgc::train::Algo;
     let run = |algo: Algo, safety_bound: bool| {
-        let cfg = Config {
-            algo,
-            safety_bound,
-            steps: 12_000,
-            envs: 64,
-            epochs: 2,
-            minibatches: 2,
-            hidden: vec![16, 16],
-            threads: 1,
-            eval_every: 0,
-            ..Config::default()
-        };
-        train(&spec, &dvg, &cfg, &mut ()).unwrap().checkpoint
+        tiny_breadth2_run(|c| {
+            c.algo = algo;
+            c.safety_bound = safety_bound;
+        })
     };
     let (ppo_off, ppo_on) = (run(Algo::Ppo, false), run(Algo::Ppo, true));
     assert_eq!(ppo_off.actor.params, ppo_on.actor.params);
@@ -510,28 +521,13 @@ fn ppo_ignores_vdppo_only_settings() {
 /// than the plain bound, so the networks differ from the plain bound's.
 #[test]
 fn safety_bound_floor_limits_the_bound() {
-    use dvgc::gen::{spec_text, Family};
-    use dvgc::train::{train, Config};
-    let text = spec_text(Family::Breadth, 2).unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
-    let run = |safety_bound: bool, safety_bound_floor: Option<f32>| {
-        let cfg = Config {
-            safety_bound,
-            safety_bound_floor,
-            steps: 12_000,
-            envs: 64,
-            epochs: 2,
-            minibatches: 2,
-            hidden: vec![16, 16],
-            threads: 1,
-            eval_every: 0,
-            ..Config::default()
-        };
-        train(&spec, &dvg, &cfg, &mut ())
-            .unwrap()
-            .checkpoint
-            .critic
-            .params
+    let run = |safety_bound: bool, floor: Option<f32>| {
+        tiny_breadth2_run(|c| {
+            c.safety_bound = safety_bound;
+            c.safety_bound_floor = floor;
+        })
+        .critic
+        .params
     };
     let off = run(false, None);
     let bound = run(true, None);

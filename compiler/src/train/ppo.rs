@@ -267,6 +267,7 @@ impl Learner {
         let inputs = one_hot_inputs(task, cfg.algo);
         let vdppo = cfg.algo == Algo::Vdppo;
         let node_of = |e: usize| if vdppo { Some(self.env_node[e]) } else { None };
+        let bound_floor = cfg.safety_bound_floor.unwrap_or(f32::NEG_INFINITY);
         let bound_of = |n: usize| {
             if cfg.safety_bound {
                 task.nodes[n].safety
@@ -468,8 +469,7 @@ impl Learner {
                     };
                     q[t] = node.avoid.eval(&reader, 0);
                     if let Some(a) = bound_of(n) {
-                        let floor = cfg.safety_bound_floor.unwrap_or(f32::NEG_INFINITY);
-                        q[t] = q[t].min(reader.value(a, 0).max(floor));
+                        q[t] = q[t].min(reader.value(a, 0).max(bound_floor));
                     }
                     r[t] = node.reach.as_ref().map_or(-1.0, |x| x.eval(&reader, 0));
                     if let Some(m) = node.loop_next {
