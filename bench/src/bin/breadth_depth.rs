@@ -13,11 +13,11 @@
 //! with the current evaluator (after a change to the executive) and
 //! updates its success in place.
 //!
-//! `--plan` runs the plan (breadth 1..5, depth 1, 2, 4, 8, both
-//! algorithms, 3 seeds at breadth 4 and depth 8), skipping runs already
-//! recorded with the same budget and setup (spec text and settings, see
-//! [`setup_key`]); stop it any time. The plot shows the current setup's
-//! runs only.
+//! `--plan` runs the plan (breadth 1..5, depth 2, 4, 8, both
+//! algorithms, 3 seeds at breadth 4 and depth 8; depth 1 is breadth 1),
+//! skipping runs already recorded with the same budget and setup (spec
+//! text and settings, see [`setup_key`]); stop it any time. The plot shows
+//! the current setup's runs only.
 
 use std::path::PathBuf;
 
@@ -76,7 +76,9 @@ fn plan() -> Vec<Run> {
     let mut runs = Vec::new();
     let cases: Vec<(Family, usize)> = (1..=5)
         .map(|n| (Family::Breadth, n))
-        .chain([1, 2, 4, 8].map(|n| (Family::Depth, n)))
+        // Depth 1 is breadth 1's formula (`dvgc gen` differs in the comment
+        // line only), so breadth 1's runs stand for it.
+        .chain([2, 4, 8].map(|n| (Family::Depth, n)))
         .collect();
     // One seed everywhere first (both algorithms), then the extra seeds.
     for seed in 0..3 {

@@ -138,9 +138,14 @@ pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let (left, right) = root.split_horizontally(550);
     for (area, family) in [(left, "breadth"), (right, "depth")] {
+        // Depth 1 is breadth 1's formula, so breadth 1's runs are drawn in
+        // both panels.
+        let in_panel = |r: &serde_json::Value| {
+            r["family"] == family || (family == "depth" && r["family"] == "breadth" && r["n"] == 1)
+        };
         let of = |algo: &str| -> Vec<(f64, f64)> {
             runs.iter()
-                .filter(|r| r["family"] == family && r["algo"] == algo)
+                .filter(|r| in_panel(r) && r["algo"] == algo)
                 .filter_map(|r| Some((r["n"].as_f64()?, r["success_rate"].as_f64()?)))
                 .collect()
         };
