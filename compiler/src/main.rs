@@ -7,6 +7,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 use miette::{IntoDiagnostic, Report, WrapErr};
 
 use dvgc::gen::{self, Family};
+
+#[path = "cli/firmware.rs"]
+mod firmware;
 use dvgc::{spec_to_dvg, Source};
 
 #[derive(Parser)]
@@ -97,7 +100,8 @@ enum Command {
         values: Option<PathBuf>,
     },
     /// Build the deployable firmware for a blob: the Crazyflie app (staticlib,
-    /// header, Kbuild glue) and the QEMU image, into DIR.
+    /// header, glue, Kbuild) and the QEMU image, into DIR; with
+    /// --crazyflie-firmware also cf2.bin, checked.
     Firmware {
         /// The `.dvgb` file.
         blob: PathBuf,
@@ -110,6 +114,22 @@ enum Command {
         /// The repository's `firmware/` folder (default: the one dvgc was built from).
         #[arg(long)]
         source: Option<PathBuf>,
+        /// A crazyflie-firmware tree: also build `cf2.bin` with the app and
+        /// check the image (app enabled and linked, flash and RAM).
+        #[arg(long, value_name = "DIR")]
+        crazyflie_firmware: Option<PathBuf>,
+        /// Which agent of the team this drone flies.
+        #[arg(long, default_value_t = 0)]
+        agent: u8,
+        /// Speed of a unit command, m/s.
+        #[arg(long, default_value_t = 0.3)]
+        speed: f32,
+        /// Height to fly at, m.
+        #[arg(long, default_value_t = 0.5)]
+        height: f32,
+        /// Parallel jobs of the firmware build.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
     },
     /// Print a blob's header, sections and DVG, and check its CRC.
     Inspect {
@@ -280,7 +300,24 @@ fn run(cli: Cli) -> miette::Result<()> {
             out,
             portable,
             source,
-        } => firmware(&blob, &out, !portable, source),
+            crazyflie_firmware,
+            agent,
+            speed,
+            height,
+            jobs,
+        } => firmware::firmware(&firmware::Request {
+            blob,
+            out,
+            dsp: !portable,
+            source: source.unwrap_or_else(|| {
+                PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware"))
+            }),
+            crazyflie_firmware,
+            agent,
+            speed,
+            height,
+            jobs,
+        }),
         Command::Check { file } => {
             let source = read_source(&file)?;
             let spec = dvgc::parse_spec(&source).map_err(Report::new)?;
@@ -555,100 +592,6 @@ fn inspect(path: &Path) -> miette::Result<()> {
     dvg_runtime::blob::Blob::parse(&bytes)
         .map(|_| ())
         .map_err(|e| miette::miette!("`{}` is not a valid blob: {e:?}", path.display()))
-}
-
-/// Kbuild of the deployable app folder: links the prebuilt staticlib's own
-/// object (the blob is inside it) and compiles the C glue.
-const PREBUILT_KBUILD: &str = "# dvg app, prebuilt by `dvgc firmware` (blob embedded).
-obj-y += app.o
-obj-y += glue/app_main.o
-EXTRA_CFLAGS += -I$(src)/include
-
-$(obj)/app.o: $(src)/libdvgapp.a
-\trm -rf $(obj)/rust-objs && mkdir -p $(obj)/rust-objs
-\tcd $(obj)/rust-objs && $(AR) x $(src)/libdvgapp.a
-\tcp $(obj)/rust-objs/dvgapp-*.o $@
-";
-
-fn firmware(blob: &Path, out: &Path, dsp: bool, source: Option<PathBuf>) -> miette::Result<()> {
-    let bytes = std::fs::read(blob)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot read blob `{}`", blob.display()))?;
-    dvg_runtime::blob::Blob::parse(&bytes)
-        .map_err(|e| miette::miette!("`{}` is not a valid blob: {e:?}", blob.display()))?;
-    let blob = std::fs::canonicalize(blob).into_diagnostic()?;
-    let source = source
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware")));
-    if !source.join("crazyflie-app/Cargo.toml").exists() || !source.join("qemu/Cargo.toml").exists()
-    {
-        return Err(miette::miette!(
-            help = "pass --source PATH/TO/dvg/firmware",
-            "`{}` does not hold the firmware sources (crazyflie-app/ and qemu/)",
-            source.display()
-        ));
-    }
-    std::fs::create_dir_all(out)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("cannot create `{}`", out.display()))?;
-    let build = |dir: &str| -> miette::Result<()> {
-        let mut cmd = std::process::Command::new("cargo");
-        cmd.current_dir(source.join(dir))
-            .args(["build", "--release", "--target", "thumbv7em-none-eabihf"])
-            .env("DVG_BLOB", &blob);
-        if dsp {
-            cmd.args(["--features", "dsp"]);
-        }
-        let status = cmd
-            .status()
-            .into_diagnostic()
-            .wrap_err("cannot run cargo")?;
-        if !status.success() {
-            return Err(miette::miette!(
-                help = "is the target installed? `rustup target add thumbv7em-none-eabihf`",
-                "building firmware/{dir} failed"
-            ));
-        }
-        Ok(())
-    };
-    build("qemu")?;
-    build("crazyflie-app")?;
-    let copy = |from: PathBuf, to: PathBuf| -> miette::Result<()> {
-        if let Some(d) = to.parent() {
-            std::fs::create_dir_all(d).into_diagnostic()?;
-        }
-        std::fs::copy(&from, &to)
-            .into_diagnostic()
-            .wrap_err_with(|| format!("cannot copy `{}`", from.display()))
-            .map(|_| ())
-    };
-    let release = "target/thumbv7em-none-eabihf/release";
-    copy(
-        source.join(format!("qemu/{release}/dvg-firmware-qemu")),
-        out.join("dvg-firmware-qemu.elf"),
-    )?;
-    let app = out.join("crazyflie-app");
-    for f in [
-        "Makefile",
-        "app-config",
-        "include/dvg_app.h",
-        "glue/app_main.c",
-    ] {
-        copy(source.join("crazyflie-app").join(f), app.join(f))?;
-    }
-    copy(
-        source.join(format!("crazyflie-app/{release}/libdvgapp.a")),
-        app.join("libdvgapp.a"),
-    )?;
-    // The shipped app links the prebuilt library instead of building the crate.
-    std::fs::write(app.join("Kbuild"), PREBUILT_KBUILD)
-        .into_diagnostic()
-        .wrap_err("cannot write Kbuild")?;
-    println!(
-        "wrote {}: dvg-firmware-qemu.elf (run it as in docs/firmware.md) and crazyflie-app/ (libdvgapp.a, dvg_app.h, Kbuild glue; see docs/deploy.md), {} kernel",
-        out.display(),
-        if dsp { "DSP" } else { "portable" }
-    );
-    Ok(())
 }
 
 struct Bar(indicatif::ProgressBar, PathBuf);

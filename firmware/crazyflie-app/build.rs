@@ -24,11 +24,16 @@ fn main() {
                 "MTU",
                 "HEADER",
                 "PER_FRAGMENT",
+                "MAX_FRAGMENTS",
                 "MAX_STATE",
                 "SCALE",
                 "NO_HINT",
                 "HOVER_AFTER_MS",
-                "STOP_AFTER_MS",
+                "LAND_AFTER_MS",
+                "CLIMB_RATE",
+                "DESCENT_RATE",
+                "TOUCHDOWN_Z",
+                "SETTLE_MS",
             ]
             .map(String::from)
             .to_vec(),

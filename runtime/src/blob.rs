@@ -6,16 +6,16 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::actions::ActionSet;
 use crate::graph::{Graph, GraphError};
 use crate::le;
 
 pub const MAGIC: [u8; 4] = *b"DVGB";
-/// Format version. 2: networks with int16 activations and no zero points
-/// (1 had int8 activations with zero points).
-pub const VERSION: u16 = 2;
+/// Format version. 3: the payload names its action set (2 gave only a
+/// count of actions per agent); 2: networks with int16 activations and no
+/// zero points (1 had int8 activations with zero points).
+pub const VERSION: u16 = 3;
 pub const HEADER_BYTES: usize = 16;
-/// Actions of a grid world (stay, up, down, left, right).
-pub const GRID_ACTIONS: u8 = 5;
 
 /// CRC-32 (IEEE 802.3, as zlib's `crc32`) of the payload.
 pub fn crc32(bytes: &[u8]) -> u32 {
@@ -31,7 +31,8 @@ pub struct Payload<'a> {
     /// Length of the state vector `Runtime::step` takes.
     pub state_dim: u16,
     pub agents: u8,
-    pub actions_per_agent: u8,
+    /// What each agent's action index commands ([`crate::actions`]).
+    pub actions: ActionSet,
     /// The action taken when a step faults.
     pub safe_action: u8,
     #[serde(borrow)]
@@ -188,10 +189,10 @@ impl<'a> Blob<'a> {
         }
         let graph = Graph::new(p.dvg.nodes, p.dvg.ops, p.dvg.args, p.dvg.root, p.dvg.props)
             .map_err(BlobError::Graph)?;
-        if p.agents == 0 || usize::from(p.agents) > crate::MAX_AGENTS || p.actions_per_agent == 0 {
+        if p.agents == 0 || usize::from(p.agents) > crate::MAX_AGENTS {
             return Err(BlobError::Table("agents"));
         }
-        if p.safe_action >= p.actions_per_agent {
+        if p.safe_action >= p.actions.count() {
             return Err(BlobError::Table("safe_action"));
         }
         match &p.oracle {
@@ -204,7 +205,7 @@ impl<'a> Blob<'a> {
 
 fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError> {
     let bad = BlobError::Table;
-    if p.agents != 1 || p.actions_per_agent != GRID_ACTIONS || p.state_dim != 2 {
+    if p.agents != 1 || p.actions != ActionSet::Grid || p.state_dim != 2 {
         return Err(bad("grid shape"));
     }
     let states = usize::from(t.states);
@@ -224,7 +225,7 @@ fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError
         }
     }
     // states < 2^16, so these products cannot overflow a usize.
-    let transitions = states.saturating_mul(usize::from(GRID_ACTIONS));
+    let transitions = states.saturating_mul(usize::from(ActionSet::Grid.count()));
     if t.next.len() != transitions.saturating_mul(2) {
         return Err(bad("next"));
     }
@@ -264,7 +265,7 @@ fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError
     codes(t.values, g.num_nodes(), "values")?;
     codes(t.props, usize::from(g.num_props()), "props")?;
     if t.policy.len() != g.num_nodes().saturating_mul(states)
-        || t.policy.iter().any(|&a| a >= GRID_ACTIONS)
+        || t.policy.iter().any(|&a| a >= ActionSet::Grid.count())
     {
         return Err(bad("policy"));
     }

@@ -5,12 +5,14 @@
 //! - [`graph`]: the DVG in flat, index-based form, validated on creation;
 //! - [`executive`]: the paper's Algorithm "Policy Composition", generic over
 //!   a value oracle (DP tables, later quantised networks);
+//! - [`actions`]: what an action index commands (one table for every side);
 //! - [`blob`]: the versioned, checksummed blob (header + postcard payload),
 //!   decoded in place and validated;
 //! - [`tables`]: the value-table oracle of grid tasks;
 //! - [`Runtime`]: blob in, one decision per state.
 #![no_std]
 
+pub mod actions;
 pub mod blob;
 pub mod executive;
 pub mod graph;

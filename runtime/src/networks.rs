@@ -150,12 +150,12 @@ impl<'a> Net<'a> {
 
 /// Checks a networks section against the payload and the graph.
 pub(crate) fn validate(p: &Payload, t: &NetTables, g: &Graph) -> Result<(), BlobError> {
-    let joint = u32::from(p.actions_per_agent).checked_pow(u32::from(p.agents));
+    let joint = u32::from(p.actions.count()).checked_pow(u32::from(p.agents));
     if joint.is_none_or(|j| j > u32::from(u16::MAX)) {
         return Err(BlobError::Table("joint actions"));
     }
     let inputs = usize::from(p.state_dim).saturating_add(g.num_nodes());
-    let per_agent = usize::from(p.agents).saturating_mul(usize::from(p.actions_per_agent));
+    let per_agent = usize::from(p.agents).saturating_mul(usize::from(p.actions.count()));
     Net::parse(t.actor, inputs, per_agent)?;
     Net::parse(t.critic, inputs, 1)?;
     let props = usize::from(g.num_props());

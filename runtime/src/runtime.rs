@@ -64,8 +64,7 @@ impl<'a> Runtime<'a> {
             OracleSection::Grid(_) => None,
             OracleSection::Networks(t) => {
                 let inputs = usize::from(p.state_dim).saturating_add(blob.graph.num_nodes());
-                let outputs =
-                    usize::from(p.agents).saturating_mul(usize::from(p.actions_per_agent));
+                let outputs = usize::from(p.agents).saturating_mul(usize::from(p.actions.count()));
                 Some((
                     Net::parse(t.actor, inputs, outputs)?,
                     Net::parse(t.critic, inputs, 1)?,
@@ -175,7 +174,7 @@ impl<'a> Runtime<'a> {
                     state,
                     self.blob.graph.num_nodes(),
                     p.agents,
-                    p.actions_per_agent,
+                    p.actions.count(),
                 );
                 let graph = self.blob.graph;
                 match self.exec.step(&graph, &oracle, &()) {
@@ -189,7 +188,7 @@ impl<'a> Runtime<'a> {
                     Ok(d) => {
                         let mut actions = [p.safe_action; MAX_AGENTS];
                         let mut joint = usize::from(d.action);
-                        let a = usize::from(p.actions_per_agent).max(1);
+                        let a = usize::from(p.actions.count()).max(1);
                         for slot in actions.iter_mut().take(usize::from(p.agents)) {
                             *slot = joint
                                 .checked_rem(a)

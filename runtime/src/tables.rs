@@ -2,7 +2,8 @@
 //! values as order-preserving codes, the transition table, and each node's
 //! optimal action (with the progress tie-breaking already applied).
 
-use crate::blob::{GridTables, GRID_ACTIONS};
+use crate::actions::ActionSet;
+use crate::blob::GridTables;
 use crate::executive::Oracle;
 use crate::le;
 
@@ -78,15 +79,15 @@ impl Oracle for TableOracle<'_> {
     }
 
     fn actions(&self) -> u16 {
-        u16::from(GRID_ACTIONS)
+        u16::from(ActionSet::Grid.count())
     }
 
     fn successor(&self, x: &u16, action: u16) -> Option<u16> {
-        if action >= u16::from(GRID_ACTIONS) {
+        if action >= u16::from(ActionSet::Grid.count()) {
             return None;
         }
         let i = usize::from(*x)
-            .checked_mul(usize::from(GRID_ACTIONS))?
+            .checked_mul(usize::from(ActionSet::Grid.count()))?
             .checked_add(usize::from(action))?;
         le::u16_item(self.t.next, i)
     }

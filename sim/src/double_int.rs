@@ -7,6 +7,8 @@
 //! `env · agents + agent`), stepped on several threads; every environment
 //! has its own random stream, so results do not depend on the split.
 
+use dvg_runtime::actions::ActionSet;
+
 use crate::rng::SplitMix64;
 
 /// Half the side of the arena.
@@ -35,7 +37,7 @@ pub const TRAIN_HORIZON: usize = 100;
 pub const EVAL_HORIZON: usize = 512;
 /// Discrete commands per agent: `(ax, ay) ∈ {-1, 0, 1}²`, index
 /// `(ay + 1) · 3 + (ax + 1)`; index 4 is `(0, 0)`.
-pub const ACTIONS_PER_AGENT: usize = 9;
+pub const ACTIONS_PER_AGENT: usize = ActionSet::Lattice.count() as usize;
 
 /// The authors' ten target centres, in order.
 pub const TARGETS: [[f32; 2]; 10] = [
@@ -168,10 +170,12 @@ fn sparse(holds: bool) -> f32 {
     }
 }
 
-/// The velocity command of a per-agent action index.
+/// The unit velocity command of a per-agent action index, decoded through
+/// the runtime's [`ActionSet::Lattice`] (the table the blob names and the
+/// Crazyflie app flies); an index out of range commands no motion.
 pub fn command(action: u8) -> [f32; 2] {
-    let a = action.min(8);
-    [f32::from(a % 3) - 1.0, f32::from(a / 3) - 1.0]
+    let [x, y] = ActionSet::Lattice.direction(action).unwrap_or([0, 0]);
+    [f32::from(x), f32::from(y)]
 }
 
 /// One environment family: its agents and targets.

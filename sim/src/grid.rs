@@ -2,6 +2,8 @@
 //! the free cells in row-major order; five deterministic actions, and a move
 //! into a wall or off the map stays put.
 
+use dvg_runtime::actions::ActionSet;
+
 /// One cell of a grid map.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Cell {
@@ -74,14 +76,11 @@ impl Action {
         }
     }
 
+    /// The move `(Δrow, Δcol)`, as the runtime's [`ActionSet::Grid`] table
+    /// has it (the table the blob names and the Crazyflie app flies).
     fn delta(self) -> (isize, isize) {
-        match self {
-            Action::Stay => (0, 0),
-            Action::Up => (-1, 0),
-            Action::Down => (1, 0),
-            Action::Left => (0, -1),
-            Action::Right => (0, 1),
-        }
+        let (dr, dc) = ActionSet::Grid.grid_delta(self as u8).unwrap_or((0, 0));
+        (isize::from(dr), isize::from(dc))
     }
 }
 

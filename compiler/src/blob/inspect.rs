@@ -82,8 +82,13 @@ pub fn describe(bytes: &[u8]) -> String {
     let _ = writeln!(out, "spec hash: {:016x}", p.spec_hash);
     let _ = writeln!(
         out,
-        "env: {}, state {} numbers, {} agent(s) x {} actions, safe action {}",
-        p.env, p.state_dim, p.agents, p.actions_per_agent, p.safe_action
+        "env: {}, state {} numbers, {} agent(s) x {} actions ({:?}), safe action {}",
+        p.env,
+        p.state_dim,
+        p.agents,
+        p.actions.count(),
+        p.actions,
+        p.safe_action
     );
     let _ = writeln!(
         out,

@@ -7,9 +7,9 @@ pub mod inspect;
 pub mod networks;
 pub mod props;
 
+use dvg_runtime::actions::ActionSet;
 use dvg_runtime::blob::{frame, DvgSection, GridTables, OracleSection, Payload, HEADER_BYTES};
 use dvg_runtime::executive::Oracle;
-use dvg_sim::grid::ACTIONS;
 
 use crate::dvg::Dvg;
 use crate::solve::policy::DpOracle;
@@ -114,7 +114,7 @@ pub fn grid_blob(
         env: "grid",
         state_dim: 2,
         agents: 1,
-        actions_per_agent: ACTIONS.len() as u8,
+        actions: ActionSet::Grid,
         safe_action: 0,
         dvg: dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Grid(GridTables {

@@ -3,6 +3,7 @@
 //! Value). Until training exists, `--init random --seed S` makes the
 //! networks from a seed so the whole pipeline can be exercised.
 
+use dvg_runtime::actions::ActionSet;
 use dvg_runtime::blob::{NetBytes, NetTables, OracleSection, Payload};
 use dvg_runtime::mlp::Activation;
 
@@ -12,8 +13,8 @@ use crate::dvg::Dvg;
 use crate::quant::{quantize, FloatMlp, QuantMlp, SplitMix64};
 use crate::spec::{EnvKind, Spec};
 
-/// Discrete commands per agent (3 × 3 velocity commands).
-pub const ACTIONS_PER_AGENT: u8 = 9;
+/// Discrete commands per agent (the 3 × 3 lattice of velocity commands).
+pub const ACTIONS_PER_AGENT: u8 = ActionSet::Lattice.count();
 /// Hidden layers of the authors' networks.
 pub const HIDDEN: [usize; 2] = [128, 128];
 
@@ -151,8 +152,8 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
         env: &spec.env.name,
         state_dim: policy.layout.dim as u16,
         agents,
-        actions_per_agent: ACTIONS_PER_AGENT,
-        safe_action: 4,
+        actions: ActionSet::Lattice,
+        safe_action: ActionSet::Lattice.stay(),
         dvg: super::dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Networks(NetTables {
             programs: &programs,

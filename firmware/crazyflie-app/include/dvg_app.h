@@ -9,62 +9,107 @@
 #include <stdint.h>
 #include <stdlib.h>
 
-#define DVG_KEEP 0
-
-#define DVG_VELOCITY 1
-
-#define DVG_HOVER 2
-
-#define DVG_STOP 3
+/**
+ * Send nothing to the commander.
+ */
+#define DVG_IDLE 0
 
 /**
- * What the C glue should send to the commander.
+ * Send a setpoint: world-frame velocity `vx`, `vy`, absolute height `z`,
+ * at `COMMANDER_PRIORITY_CRTP`.
+ */
+#define DVG_FLY 1
+
+/**
+ * Send an empty setpoint (motors off) and relax the commander's priority.
+ */
+#define DVG_RELEASE 2
+
+/**
+ * What the C glue should do now.
  */
 typedef struct DvgCommand {
   /**
-   * `DVG_KEEP` (nothing new), `DVG_VELOCITY`, `DVG_HOVER` or `DVG_STOP`.
+   * `DVG_IDLE`, `DVG_FLY` or `DVG_RELEASE`.
    */
   uint8_t kind;
   /**
-   * Velocity setpoint in m/s (world frame), for `DVG_VELOCITY`.
+   * The flight phase (0 waiting, 1 flying, 2 hovering, 3 landing,
+   * 4 landed), for the log.
+   */
+  uint8_t phase;
+  /**
+   * 1 when this call completed a frame: the glue replies with `seq` and
+   * `node`.
+   */
+  uint8_t answered;
+  /**
+   * Velocity setpoint in m/s (world frame) and height setpoint in m,
+   * for `DVG_FLY`.
    */
   float vx;
   float vy;
+  float z;
   /**
    * The node the runtime acts in (0xFFFF when done or faulted).
    */
   uint16_t node;
   /**
-   * Sequence number of the frame this answers.
+   * Sequence number of the last completed frame.
    */
   uint16_t seq;
 } DvgCommand;
 
 /**
- * Counters for the host to read (dropped packets by cause, faults).
+ * Counters for the host to read (published in the `dvg` log group).
  */
 typedef struct DvgStats {
+  /**
+   * Complete frames.
+   */
   uint32_t frames;
+  /**
+   * Packets dropped as malformed, stale or duplicated.
+   */
   uint32_t dropped;
+  /**
+   * Steps the runtime faulted on (the safe action was commanded).
+   */
   uint32_t faults;
+  /**
+   * Times the supervisor started hovering for lack of good steps.
+   */
   uint32_t hovers;
-  uint32_t stops;
+  /**
+   * Landings started.
+   */
+  uint32_t landings;
+  /**
+   * Times the firmware's app-channel receive queue overflowed.
+   */
+  uint32_t overflows;
+  /**
+   * Frames received while landed (not flown).
+   */
+  uint32_t ignored;
 } DvgStats;
 
 /**
  * Validates the embedded blob and sets the app up for agent `agent` of the
- * team, with unit commands of `speed` m/s. Returns 0, or -1 for a bad blob
- * or agent.
+ * team, with unit commands of `speed` m/s, flying at `height` m. Returns
+ * 0; -1 for a bad blob, -2 for an agent outside the team, -3 for a state
+ * longer than a frame carries, -4 for a bad speed or height.
  */
-int32_t dvg_app_init(uint8_t agent, float speed);
+int32_t dvg_app_init(uint8_t agent, float speed, float height);
 
 /**
- * One app-channel packet (`len` ≤ 30 bytes) received at `now_ms`.
+ * One app-channel packet (`len` ≤ 30 bytes) received at `now_ms`, with the
+ * estimator's height `z_m` (NaN when unknown).
  *
  * # Safety
  * `data` points to `len` readable bytes (or is null).
  */
-struct DvgCommand dvg_app_on_packet(const uint8_t *data, size_t len, uint32_t now_ms);
+struct DvgCommand dvg_app_on_packet(const uint8_t *data, size_t len, uint32_t now_ms, float z_m);
 
 /**
  * No packet arrived by `now_ms`.
@@ -72,8 +117,32 @@ struct DvgCommand dvg_app_on_packet(const uint8_t *data, size_t len, uint32_t no
 struct DvgCommand dvg_app_tick(uint32_t now_ms);
 
 /**
- * Counters (frames, drops, faults, hovers, stops).
+ * The operator lets a landed app fly again.
+ */
+void dvg_app_resume(void);
+
+/**
+ * The firmware reported an app-channel receive-queue overflow.
+ */
+void dvg_app_note_overflow(void);
+
+/**
+ * Counters (see [`DvgStats`]).
  */
 struct DvgStats dvg_app_stats(void);
+
+/**
+ * The height setpoint of the panic path's landing, started at `z0_m`
+ * metres `elapsed_ms` ago; a negative value once the motors may be cut.
+ * Pure (reads no app state), so the glue may call it after a panic.
+ */
+float dvg_emergency_descent(float z0_m, uint32_t elapsed_ms);
+
+/**
+ * The glue's panic path: lands if the app was flying, then parks the
+ * app task on a delay (the idle task keeps feeding the hardware
+ * watchdog, so the drone does not reboot in the air).
+ */
+extern void dvgGluePanic(void);
 
 #endif  /* DVG_APP_H */

@@ -1,166 +1,228 @@
-//! The app's logic, independent of the Crazyflie firmware: frames in,
-//! commands out, with the runtime deciding and the watchdog guarding.
+//! The app's logic, independent of the Crazyflie firmware: packets in,
+//! commander orders out, with the runtime deciding the action and the
+//! flight supervisor ([`crate::flight`]) deciding whether to fly it.
 
+use dvg_runtime::blob::BlobError;
 use dvg_runtime::Runtime;
 
-use crate::frame::{Drop, Reassembly};
-use crate::watchdog::{Link, Watchdog};
+use crate::flight::{Flight, Order, Phase};
+use crate::frame::{Reassembly, MAX_STATE};
 
-/// What the C glue should send to the commander.
+/// Send nothing to the commander.
+pub const DVG_IDLE: u8 = 0;
+/// Send a setpoint: world-frame velocity `vx`, `vy`, absolute height `z`,
+/// at `COMMANDER_PRIORITY_CRTP`.
+pub const DVG_FLY: u8 = 1;
+/// Send an empty setpoint (motors off) and relax the commander's priority.
+pub const DVG_RELEASE: u8 = 2;
+
+/// What the C glue should do now.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DvgCommand {
-    /// `DVG_KEEP` (nothing new), `DVG_VELOCITY`, `DVG_HOVER` or `DVG_STOP`.
+    /// `DVG_IDLE`, `DVG_FLY` or `DVG_RELEASE`.
     pub kind: u8,
-    /// Velocity setpoint in m/s (world frame), for `DVG_VELOCITY`.
+    /// The flight phase (0 waiting, 1 flying, 2 hovering, 3 landing,
+    /// 4 landed), for the log.
+    pub phase: u8,
+    /// 1 when this call completed a frame: the glue replies with `seq` and
+    /// `node`.
+    pub answered: u8,
+    /// Velocity setpoint in m/s (world frame) and height setpoint in m,
+    /// for `DVG_FLY`.
     pub vx: f32,
     pub vy: f32,
+    pub z: f32,
     /// The node the runtime acts in (0xFFFF when done or faulted).
     pub node: u16,
-    /// Sequence number of the frame this answers.
+    /// Sequence number of the last completed frame.
     pub seq: u16,
 }
 
-pub const DVG_KEEP: u8 = 0;
-pub const DVG_VELOCITY: u8 = 1;
-pub const DVG_HOVER: u8 = 2;
-pub const DVG_STOP: u8 = 3;
-
-impl DvgCommand {
-    fn of(kind: u8) -> Self {
-        DvgCommand {
-            kind,
-            vx: 0.0,
-            vy: 0.0,
-            node: u16::MAX,
-            seq: 0,
-        }
-    }
-}
-
-/// Counters for the host to read (dropped packets by cause, faults).
+/// Counters for the host to read (published in the `dvg` log group).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(C)]
 pub struct DvgStats {
+    /// Complete frames.
     pub frames: u32,
+    /// Packets dropped as malformed, stale or duplicated.
     pub dropped: u32,
+    /// Steps the runtime faulted on (the safe action was commanded).
     pub faults: u32,
+    /// Times the supervisor started hovering for lack of good steps.
     pub hovers: u32,
-    pub stops: u32,
+    /// Landings started.
+    pub landings: u32,
+    /// Times the firmware's app-channel receive queue overflowed.
+    pub overflows: u32,
+    /// Frames received while landed (not flown).
+    pub ignored: u32,
+}
+
+/// Why the app refused to start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AppError {
+    Blob(BlobError),
+    /// The agent index is not in the blob's team.
+    Agent,
+    /// The blob's state is longer than a frame carries.
+    StateTooLong,
+    /// Speed or height is not a finite positive number.
+    Setting,
 }
 
 /// One drone's app.
 pub struct App<'a> {
     rt: Runtime<'a>,
     frames: Reassembly,
-    watchdog: Watchdog,
+    flight: Flight,
     agent: u8,
     speed: f32,
-    link: Link,
+    node: u16,
+    seq: u16,
     pub stats: DvgStats,
 }
 
-/// The velocity of a discrete command: 3 × 3 commands `(ax + 1)·3 + (ay + 1)`
-/// for continuous tasks; stay/up/down/left/right for grid tasks.
-pub fn velocity(action: u8, actions_per_agent: u8, speed: f32) -> (f32, f32) {
-    let (ax, ay) = if actions_per_agent == 9 {
-        (f32::from(action / 3) - 1.0, f32::from(action % 3) - 1.0)
-    } else {
-        match action {
-            1 => (0.0, 1.0),
-            2 => (0.0, -1.0),
-            3 => (-1.0, 0.0),
-            4 => (1.0, 0.0),
-            _ => (0.0, 0.0),
-        }
-    };
-    (ax * speed, ay * speed)
+/// The world-frame velocity that `action` of the blob's action set
+/// commands at `speed` m/s per unit (zero for an action outside the set).
+pub fn velocity(rt: &Runtime, action: u8, speed: f32) -> (f32, f32) {
+    let [x, y] = rt
+        .blob()
+        .payload
+        .actions
+        .direction(action)
+        .unwrap_or([0, 0]);
+    (f32::from(x) * speed, f32::from(y) * speed)
 }
 
 impl<'a> App<'a> {
     /// `agent`: which agent of the team this drone is; `speed`: m/s of a
-    /// unit command.
-    pub fn new(blob: &'a [u8], agent: u8, speed: f32) -> Option<Self> {
-        let rt = Runtime::new(blob).ok()?;
+    /// unit command; `height`: metres to fly at.
+    pub fn new(blob: &'a [u8], agent: u8, speed: f32, height: f32) -> Result<Self, AppError> {
+        let rt = Runtime::new(blob).map_err(AppError::Blob)?;
         let p = rt.blob().payload;
-        if agent >= p.agents || !speed.is_finite() {
-            return None;
+        if agent >= p.agents {
+            return Err(AppError::Agent);
         }
-        Some(App {
+        if usize::from(p.state_dim) > MAX_STATE {
+            return Err(AppError::StateTooLong);
+        }
+        if !(speed.is_finite() && speed > 0.0 && height.is_finite() && height > 0.0) {
+            return Err(AppError::Setting);
+        }
+        Ok(App {
             frames: Reassembly::new(usize::from(p.state_dim)),
             rt,
-            watchdog: Watchdog::default(),
+            flight: Flight::new(height),
             agent,
             speed,
-            link: Link::Stop,
+            node: u16::MAX,
+            seq: 0,
             stats: DvgStats::default(),
         })
     }
 
-    /// A packet from the app channel at `now_ms`.
-    pub fn on_packet(&mut self, packet: &[u8], now_ms: u32) -> DvgCommand {
+    pub fn phase(&self) -> Phase {
+        self.flight.phase()
+    }
+
+    /// A packet from the app channel at `now_ms`; `z_estimate` is the
+    /// estimator's height in metres (NaN when unknown).
+    pub fn on_packet(&mut self, packet: &[u8], now_ms: u32, z_estimate: f32) -> DvgCommand {
         let frame = match self.frames.push(packet) {
             Ok(Some(f)) => f,
             Ok(None) => return self.tick(now_ms),
-            Err(Drop::Duplicate | Drop::Stale) | Err(_) => {
+            Err(_) => {
                 self.stats.dropped = self.stats.dropped.wrapping_add(1);
                 return self.tick(now_ms);
             }
         };
         let (seq, hint) = (frame.seq, frame.node_hint);
-        let mut state = [0f32; crate::frame::MAX_STATE];
-        let n = frame.state.len();
-        state[..n].copy_from_slice(frame.state);
-        self.watchdog.frame(now_ms);
-        self.link = Link::Fresh;
+        let mut state = [0f32; MAX_STATE];
+        let n = frame.state.len().min(MAX_STATE);
+        state[..n].copy_from_slice(&frame.state[..n]);
         self.stats.frames = self.stats.frames.wrapping_add(1);
+        self.seq = seq;
+        if self.flight.phase() == Phase::Landed {
+            self.stats.ignored = self.stats.ignored.wrapping_add(1);
+            self.node = u16::MAX;
+            return self.answer(now_ms);
+        }
         if let Some(h) = hint {
             if self.rt.node() != Some(u16::from(h)) {
                 self.rt.enter_node(u16::from(h));
             }
         }
-        let p = self.rt.blob().payload;
-        let (step, faulted) = match self.rt.step(&state[..n]) {
-            Ok(s) => (s, false),
-            Err(f) => (f.safe, true),
-        };
-        if faulted {
-            self.stats.faults = self.stats.faults.wrapping_add(1);
+        match self.rt.step(&state[..n]) {
+            Ok(step) => {
+                let action = step
+                    .actions
+                    .get(usize::from(self.agent))
+                    .copied()
+                    .unwrap_or(self.rt.blob().payload.safe_action);
+                let v = velocity(&self.rt, action, self.speed);
+                self.node = step.node.unwrap_or(u16::MAX);
+                self.flight.good_step(now_ms, v, z_estimate);
+            }
+            Err(_) => {
+                // A fault does not feed the watchdog: zero velocity now,
+                // then hover and land if no good step follows.
+                self.stats.faults = self.stats.faults.wrapping_add(1);
+                self.node = u16::MAX;
+                self.flight.fault();
+            }
         }
-        let action = step
-            .actions
-            .get(usize::from(self.agent))
-            .copied()
-            .unwrap_or(p.safe_action);
-        let (vx, vy) = velocity(action, p.actions_per_agent, self.speed);
-        DvgCommand {
-            kind: DVG_VELOCITY,
-            vx,
-            vy,
-            node: step.node.unwrap_or(u16::MAX),
-            seq,
-        }
+        self.answer(now_ms)
     }
 
-    /// No packet by `now_ms`: hover or stop when the link is stale.
+    /// The order at `now_ms` when no packet arrived.
     pub fn tick(&mut self, now_ms: u32) -> DvgCommand {
-        let link = self.watchdog.check(now_ms);
-        let changed = link != self.link;
-        self.link = link;
-        match link {
-            Link::Fresh => DvgCommand::of(DVG_KEEP),
-            Link::Hover => {
-                if changed {
-                    self.stats.hovers = self.stats.hovers.wrapping_add(1);
-                }
-                DvgCommand::of(DVG_HOVER)
+        let mut c = self.order(now_ms);
+        c.answered = 0;
+        c
+    }
+
+    /// Lets a landed app fly again from the next good step.
+    pub fn resume(&mut self) {
+        self.flight.resume();
+    }
+
+    /// The firmware's app-channel queue overflowed (packets were lost).
+    pub fn note_overflow(&mut self) {
+        self.stats.overflows = self.stats.overflows.wrapping_add(1);
+    }
+
+    fn answer(&mut self, now_ms: u32) -> DvgCommand {
+        let mut c = self.order(now_ms);
+        c.answered = 1;
+        c
+    }
+
+    fn order(&mut self, now_ms: u32) -> DvgCommand {
+        let before = self.flight.phase();
+        let order = self.flight.order(now_ms);
+        let after = self.flight.phase();
+        if after != before {
+            match after {
+                Phase::Hovering => self.stats.hovers = self.stats.hovers.wrapping_add(1),
+                Phase::Landing => self.stats.landings = self.stats.landings.wrapping_add(1),
+                _ => {}
             }
-            Link::Stop => {
-                if changed {
-                    self.stats.stops = self.stats.stops.wrapping_add(1);
-                }
-                DvgCommand::of(DVG_STOP)
-            }
+        }
+        let (kind, vx, vy, z) = match order {
+            Order::Idle => (DVG_IDLE, 0.0, 0.0, 0.0),
+            Order::Fly { vx, vy, z } => (DVG_FLY, vx, vy, z),
+            Order::Release => (DVG_RELEASE, 0.0, 0.0, 0.0),
+        };
+        DvgCommand {
+            kind,
+            phase: after as u8,
+            answered: 0,
+            vx,
+            vy,
+            z,
+            node: self.node,
+            seq: self.seq,
         }
     }
 }

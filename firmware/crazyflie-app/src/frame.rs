@@ -1,7 +1,8 @@
-//! Team-state frames on the app channel (CRTP port 13), as in
-//! docs/protocol.md: a state vector of up to 195 numbers split into
+//! Team-state frames on the app channel (CRTP port 13, channel 2), as in
+//! docs/protocol.md: a state vector of up to 130 numbers split into
 //! fragments of at most 13 values (30-byte CRTP payloads), reassembled
-//! here. Packets are untrusted: anything malformed, stale or duplicated is
+//! here. A frame has at most 10 fragments, the depth of the firmware's
+//! app-channel receive queue, so a whole frame sent in one burst fits it. Packets are untrusted: anything malformed, stale or duplicated is
 //! dropped, nothing panics.
 
 /// Largest CRTP payload.
@@ -10,8 +11,11 @@ pub const MTU: usize = 30;
 pub const HEADER: usize = 4;
 /// Values per fragment.
 pub const PER_FRAGMENT: usize = (MTU - HEADER) / 2;
-/// Largest state vector a frame can carry (15 fragments).
-pub const MAX_STATE: usize = 15 * PER_FRAGMENT;
+/// Most fragments in a frame: the firmware's app-channel receive queue
+/// holds 10 packets (`appchannelInit` in crazyflie-firmware).
+pub const MAX_FRAGMENTS: usize = 10;
+/// Largest state vector a frame can carry.
+pub const MAX_STATE: usize = MAX_FRAGMENTS * PER_FRAGMENT;
 /// Fixed point: a value `v` travels as `round(v · 1000)` in an `i16`.
 pub const SCALE: f32 = 1000.0;
 /// "No node hint".
@@ -22,7 +26,8 @@ pub const NO_HINT: u8 = 0xFF;
 pub enum Drop {
     TooShort,
     TooLong,
-    /// Fragment count 0, index ≥ count, or an odd value byte.
+    /// Fragment count 0 or above [`MAX_FRAGMENTS`], index ≥ count, or an
+    /// odd value byte.
     BadFragment,
     /// A fragment of an older frame than the one being assembled.
     Stale,
@@ -86,7 +91,7 @@ impl Reassembly {
         }
         let seq = u16::from_le_bytes([s0, s1]);
         let (index, count) = (frag >> 4, frag & 0x0F);
-        if count == 0 || index >= count {
+        if count == 0 || index >= count || usize::from(count) > MAX_FRAGMENTS {
             return Err(Drop::BadFragment);
         }
         if self.done.is_some_and(|d| !newer(seq, d)) {
@@ -145,9 +150,15 @@ impl Reassembly {
 }
 
 /// Encodes a state vector into packets (the host side of the protocol;
-/// here for tests and simulations). Values saturate at ±32.767.
-pub fn encode(seq: u16, node_hint: u8, state: &[f32], out: &mut [[u8; MTU]; 15]) -> usize {
-    let count = state.len().div_ceil(PER_FRAGMENT).clamp(1, 15);
+/// here for tests and simulations). Values saturate at ±32.767; a state
+/// longer than [`MAX_STATE`] is cut to it.
+pub fn encode(
+    seq: u16,
+    node_hint: u8,
+    state: &[f32],
+    out: &mut [[u8; MTU]; MAX_FRAGMENTS],
+) -> usize {
+    let count = state.len().div_ceil(PER_FRAGMENT).clamp(1, MAX_FRAGMENTS);
     for (k, packet) in out.iter_mut().enumerate().take(count) {
         packet.fill(0);
         packet[..2].copy_from_slice(&seq.to_le_bytes());
