@@ -1,5 +1,7 @@
 //! Embeds the blob named by `DVG_BLOB` (default: the QEMU image's grid
-//! blob) and writes the C header `include/dvg_app.h` with cbindgen.
+//! blob), writes the C header `include/dvg_app.h` with cbindgen, and, on
+//! the host, compiles the C glue against the stand-in firmware headers of
+//! `glue/host-stubs` for the glue's tests (`src/glue_tests.rs`).
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -50,5 +52,14 @@ fn main() {
             b.write_to_file(PathBuf::from(&crate_dir).join("include/dvg_app.h"));
         }
         Err(e) => println!("cargo:warning=cbindgen: {e}"),
+    }
+    println!("cargo:rerun-if-changed=glue");
+    if env::var("CARGO_CFG_TARGET_OS").as_deref() != Ok("none") {
+        cc::Build::new()
+            .file("glue/app_main.c")
+            .include("glue/host-stubs")
+            .include("include")
+            .warnings_into_errors(true)
+            .compile("dvgglue");
     }
 }

@@ -15,6 +15,8 @@ pub mod flight;
 pub mod frame;
 
 #[cfg(test)]
+mod glue_tests;
+#[cfg(test)]
 mod tests;
 
 pub use app::{App, AppError, DvgCommand, DvgStats, DVG_FLY, DVG_IDLE, DVG_RELEASE};

@@ -1,0 +1,4 @@
+#pragma once
+#define PARAM_GROUP_START(NAME)
+#define PARAM_GROUP_STOP(NAME)
+#define PARAM_ADD(TYPE, NAME, ADDRESS)
