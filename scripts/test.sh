@@ -16,6 +16,10 @@ if ! command -v qemu-system-arm >/dev/null 2>&1; then
   echo "== installing qemu-system-arm (firmware-in-the-loop tests)"
   apt-get install -y -qq qemu-system-arm >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq qemu-system-arm; }
 fi
+if ! command -v arm-none-eabi-gcc >/dev/null 2>&1 || [ ! -d /usr/lib/arm-none-eabi/newlib ]; then
+  echo "== installing gcc-arm-none-eabi and libnewlib-arm-none-eabi (the Crazyflie firmware build)"
+  apt-get install -y -qq gcc-arm-none-eabi libnewlib-arm-none-eabi >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq gcc-arm-none-eabi libnewlib-arm-none-eabi; }
+fi
 if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
   echo "== installing the thumbv7em-none-eabihf target"
   rustup target add thumbv7em-none-eabihf
@@ -54,3 +58,21 @@ fi
 echo "== README main command"
 cargo run --quiet -p dvgc -- compile specs/two_goals.tl
 cargo run --quiet -p dvgc -- inspect out/two_goals.dvgb
+
+echo "== a real Crazyflie firmware: the app built into cf2.bin (vendored crazyflie-firmware), image checked"
+# The snapshot of Bitcraze's crazyflie-firmware that the build needs and no
+# registry has (docs/firmware.md says what it is).
+vendor="${DVG_VENDOR:-$(pwd)/../shared/vendor}"
+snapshot="$vendor/crazyflie-firmware-2a18fc29.tar.gz"
+cf="target/crazyflie-firmware"
+if [ ! -f "$cf/.dvg-unpacked-2a18fc29" ]; then
+  [ -f "$snapshot" ] || { echo "no firmware snapshot at $snapshot (set DVG_VENDOR)"; exit 1; }
+  rm -rf "$cf" && mkdir -p target
+  tar -xzf "$snapshot" -C target
+  # The firmware's version script needs a git repository.
+  (cd "$cf" && git init -q && git -c user.name=ci -c user.email=ci@localhost commit -q --allow-empty -m snapshot)
+  touch "$cf/.dvg-unpacked-2a18fc29"
+fi
+cargo run --quiet -p dvgc -- firmware out/two_goals.dvgb --out target/cf2 --crazyflie-firmware "$cf" --jobs 2 \
+  > target/cf2-build.log 2>&1 || { tail -n 60 target/cf2-build.log; exit 1; }
+grep -E "^(Flash|RAM|CCM) +\||^(flash|RAM|symbol|app layer|wrote)" target/cf2-build.log

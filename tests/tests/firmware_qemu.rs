@@ -3,7 +3,9 @@
 //! recorded 500-step state sequence, action frames bit-identical to the
 //! host runtime's — for a grid spec's value tables and for a randomly
 //! initialised double-integrator policy, with both the portable and the
-//! DSP (SXTB16/SMLAD) kernels (int8 weights, int16 activations).
+//! DSP (SXTB16/SMLAD) kernels (int8 weights, int16 activations) — and that
+//! the steps' stack, measured on the MCU build, fits the Crazyflie app
+//! task's stack (firmware/crazyflie-app/app-config) with room for the glue.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -49,8 +51,9 @@ fn build_image(blob: &Path, dsp: bool) -> PathBuf {
     target_dir.join("thumbv7em-none-eabihf/release/dvg-firmware-qemu")
 }
 
-/// Runs the image on `states` (f32 frames) in `dir`; returns actions.bin.
-fn run_qemu(image: &Path, dir: &Path, states: &[u8]) -> Vec<u8> {
+/// Runs the image on `states` (f32 frames) in `dir`; returns actions.bin
+/// and the stack the steps used (stack.bin).
+fn run_qemu(image: &Path, dir: &Path, states: &[u8]) -> (Vec<u8>, u32) {
     std::fs::write(dir.join("states.bin"), states).unwrap();
     let _ = std::fs::remove_file(dir.join("actions.bin"));
     let out = Command::new("qemu-system-arm")
@@ -73,8 +76,28 @@ fn run_qemu(image: &Path, dir: &Path, states: &[u8]) -> Vec<u8> {
         "the image failed under QEMU: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    std::fs::read(dir.join("actions.bin")).expect("the image wrote actions.bin")
+    let actions = std::fs::read(dir.join("actions.bin")).expect("the image wrote actions.bin");
+    let stack = std::fs::read(dir.join("stack.bin")).expect("the image wrote stack.bin");
+    (actions, u32::from_le_bytes(stack[..4].try_into().unwrap()))
 }
+
+/// Bytes of the Crazyflie app task's stack (`CONFIG_APP_STACKSIZE` words of
+/// 4 bytes in app-config).
+fn app_task_stack() -> u32 {
+    let config = std::fs::read_to_string(root().join("firmware/crazyflie-app/app-config")).unwrap();
+    let words: u32 = config
+        .lines()
+        .find_map(|l| l.strip_prefix("CONFIG_APP_STACKSIZE="))
+        .expect("app-config sets CONFIG_APP_STACKSIZE")
+        .trim()
+        .parse()
+        .unwrap();
+    4 * words
+}
+
+/// Stack the glue, the app's own frame (a 130-number state copy) and a
+/// FreeRTOS context switch need beside the runtime's step.
+const GLUE_STACK: u32 = 2048;
 
 /// The host runtime's action frames for the same states.
 fn host_frames(blob: &[u8], states: &[Vec<f32>]) -> Vec<u8> {
@@ -108,7 +131,17 @@ fn check(name: &str, blob: Vec<u8>, states: Vec<Vec<f32>>) {
     let want = host_frames(&blob, &states);
     for dsp in [false, true] {
         let image = build_image(&blob_path, dsp);
-        let got = run_qemu(&image, &dir, &frames(&states));
+        let (got, stack) = run_qemu(&image, &dir, &frames(&states));
+        println!("{name} (dsp {dsp}): the steps used {stack} B of stack on the MCU");
+        assert!(
+            stack > 64,
+            "{name}: the stack measurement saw the steps ({stack} B)"
+        );
+        assert!(
+            stack + GLUE_STACK <= app_task_stack(),
+            "{name} (dsp {dsp}): the steps use {stack} B of stack; with the glue's {GLUE_STACK} B that exceeds the app task's {} B",
+            app_task_stack()
+        );
         assert_eq!(got.len(), want.len(), "{name} (dsp {dsp}): frame count");
         let first = got.iter().zip(&want).position(|(a, b)| a != b);
         assert!(

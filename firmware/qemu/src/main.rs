@@ -2,7 +2,10 @@
 //! `state_dim` per frame) from the host file `states.bin`, runs the
 //! embedded blob's `Runtime::step` on each, and writes one action frame per
 //! state to `actions.bin`: `agents` action bytes, the node (`u16`, 0xFFFF
-//! when done or faulted) and a fault byte (0 ok, 1 fault). Host files are
+//! when done or faulted) and a fault byte (0 ok, 1 fault). It also writes
+//! `stack.bin`: the most stack (`u32` bytes) the steps used below the
+//! loop's frame, measured by painting the free stack before the first step
+//! and finding the deepest overwritten word after the last. Host files are
 //! reached through semihosting; the program ends with a semihosting exit.
 #![no_std]
 #![no_main]
@@ -130,6 +133,7 @@ fn run() -> bool {
     };
     let mut raw = [0u8; 4 * 256];
     let mut state = [0f32; 256];
+    let painted = Painted::paint();
     loop {
         let Some(frame) = raw.get_mut(..4 * dim) else {
             return false;
@@ -157,11 +161,55 @@ fn run() -> bool {
         out[agents + 2] = fault;
         write_all(output, &out[..agents + 3]);
     }
+    let used = painted.used();
+    if let Some(f) = open(b"stack.bin\0", MODE_WB) {
+        write_all(f, &used.to_le_bytes());
+        unsafe {
+            syscall!(CLOSE, f);
+        }
+    }
     unsafe {
         syscall!(CLOSE, input);
         syscall!(CLOSE, output);
     }
     true
+}
+
+/// The free stack, painted with a pattern, to measure how deep the steps
+/// go (the stack grows down from the top of RAM towards the end of the
+/// statics, `__sheap` in cortex-m-rt's link script).
+struct Painted {
+    bottom: usize,
+    top: usize,
+}
+
+const PAINT: u32 = 0xC0DE_5AC5;
+
+impl Painted {
+    fn paint() -> Self {
+        extern "C" {
+            static mut __sheap: u32;
+        }
+        let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
+        // Leave the words just under the current frame alone: this
+        // function's own frame lives there while it paints.
+        let top = (cortex_m::register::msp::read() as usize).saturating_sub(128) & !3;
+        let mut p = bottom;
+        while p < top {
+            unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
+            p += 4;
+        }
+        Painted { bottom, top }
+    }
+
+    /// Bytes of stack used below the painting frame.
+    fn used(&self) -> u32 {
+        let mut p = self.bottom;
+        while p < self.top && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
+            p += 4;
+        }
+        (self.top + 128 - p) as u32
+    }
 }
 
 #[panic_handler]
