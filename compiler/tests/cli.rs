@@ -283,6 +283,26 @@ fn firmware_builds_the_deployable_artifacts() {
     ]);
     assert!(!ok, "a spec is not a blob");
     assert!(err.contains("not a valid blob"), "{err}");
+    let (ok, _, err) = dvgc(&[
+        "firmware",
+        blob.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--agent",
+        "1",
+    ]);
+    assert!(!ok, "two_goals has one agent");
+    assert!(err.contains("not in the blob's team of 1"), "{err}");
+    let (ok, _, err) = dvgc(&[
+        "firmware",
+        blob.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--crazyflie-firmware",
+        "specs",
+    ]);
+    assert!(!ok, "specs/ is no firmware tree");
+    assert!(err.contains("is not a crazyflie-firmware tree"), "{err}");
 }
 
 #[test]

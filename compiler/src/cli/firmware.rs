@@ -77,6 +77,11 @@ pub(crate) fn firmware(r: &Request) -> miette::Result<()> {
             "--speed and --height must be positive (m/s, m)"
         ));
     }
+    // Checked before the slow builds start.
+    let base = match &r.crazyflie_firmware {
+        Some(base) => Some(crazyflie_firmware_tree(base)?),
+        None => None,
+    };
     let blob = std::fs::canonicalize(&r.blob).into_diagnostic()?;
     let source = &r.source;
     if !source.join("crazyflie-app/Cargo.toml").exists() || !source.join("qemu/Cargo.toml").exists()
@@ -122,19 +127,9 @@ pub(crate) fn firmware(r: &Request) -> miette::Result<()> {
         r.out.display(),
         if r.dsp { "DSP" } else { "portable" }
     );
-    let Some(base) = &r.crazyflie_firmware else {
+    let Some(base) = base else {
         return Ok(());
     };
-    let base = std::fs::canonicalize(base)
-        .into_diagnostic()
-        .wrap_err_with(|| format!("no crazyflie-firmware tree at `{}`", base.display()))?;
-    if !base.join("tools/make/oot.mk").exists() {
-        return Err(miette::miette!(
-            help = "point --crazyflie-firmware at a crazyflie-firmware checkout (scripts/test.sh unpacks the vendored one into target/crazyflie-firmware)",
-            "`{}` has no tools/make/oot.mk",
-            base.display()
-        ));
-    }
     let make = |args: &[String], what: &str| -> miette::Result<()> {
         let mut cmd = Command::new("make");
         cmd.arg("-C")
@@ -172,6 +167,23 @@ pub(crate) fn firmware(r: &Request) -> miette::Result<()> {
     println!("wrote {}", r.out.join("cf2.bin").display());
     print!("{report}");
     Ok(())
+}
+
+/// `dir` canonicalised, when it is a crazyflie-firmware tree.
+fn crazyflie_firmware_tree(dir: &Path) -> miette::Result<PathBuf> {
+    let help = "point --crazyflie-firmware at a crazyflie-firmware checkout (scripts/test.sh unpacks the vendored one into target/crazyflie-firmware)";
+    let base = std::fs::canonicalize(dir)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("no crazyflie-firmware tree at `{}`", dir.display()))
+        .map_err(|e| e.wrap_err(help))?;
+    if !base.join("tools/make/oot.mk").exists() {
+        return Err(miette::miette!(
+            help = help,
+            "`{}` is not a crazyflie-firmware tree: it has no tools/make/oot.mk",
+            base.display()
+        ));
+    }
+    Ok(base)
 }
 
 fn run(cmd: &mut Command, what: &str) -> miette::Result<()> {
