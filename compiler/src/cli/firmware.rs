@@ -313,25 +313,30 @@ pub(crate) fn check_image(config: &str, map: &str, app: &str) -> Result<ImageRep
     if app_flash == 0 {
         problems.push(format!("nothing of the app ({app}) is in the image"));
     }
-    if app_flash > APP_FLASH_BUDGET {
-        problems.push(format!(
-            "the app takes {app_flash} B of flash (budget {APP_FLASH_BUDGET} B)"
-        ));
+    let limits = [
+        (app_flash, APP_FLASH_BUDGET, "the app's flash"),
+        (app_ram, APP_RAM_BUDGET, "the app's static RAM"),
+        (flash, FLASH_BYTES, "the image's flash"),
+        (ram, RAM_BYTES, "the image's RAM"),
+    ];
+    for (used, limit, what) in limits {
+        if used > limit {
+            problems.push(format!("{what} is {used} B, over its {limit} B"));
+        }
     }
-    if app_ram > APP_RAM_BUDGET {
-        problems.push(format!(
-            "the app's statics take {app_ram} B of RAM (budget {APP_RAM_BUDGET} B)"
-        ));
-    }
-    if flash > FLASH_BYTES {
-        problems.push(format!(
-            "the image takes {flash} B of flash ({FLASH_BYTES} B fit)"
-        ));
-    }
-    if ram > RAM_BYTES {
-        problems.push(format!(
-            "the image takes {ram} B of RAM ({RAM_BYTES} B fit)"
-        ));
+    // The counters and the resume switch a host reads and sets over the
+    // radio: the firmware's LOG and PARAM tables hold them.
+    for (section, what) in [
+        (".log.dvg", "the `dvg` log group"),
+        (".param.dvg", "the `dvg` parameter group"),
+    ] {
+        if !m
+            .kept
+            .iter()
+            .any(|s| s.name == section && s.file.ends_with(app))
+        {
+            problems.push(format!("{what} ({section}) is not in the image"));
+        }
     }
     if problems.is_empty() {
         Ok(ImageReport {
@@ -463,6 +468,10 @@ Linker script and memory map
  .bss.osSys_appTaskStackBuffer
                 0x200084d4     0x1800 src/built-in.o
  .bss.stats     0x20009000        0x8 /x/crazyflie-app/built-in.o
+.log            0x08056000       0x90
+ .log.dvg       0x08056048       0x90 /x/crazyflie-app/built-in.o
+.param          0x08053f00       0x3c
+ .param.dvg     0x08053f90       0x3c /x/crazyflie-app/built-in.o
 
 Cross Reference Table
 
@@ -529,6 +538,13 @@ dvg_app_tick                                      /x/crazyflie-app/built-in.o
         assert!(e.iter().any(|p| p.contains("appTask")), "{e:?}");
         let huge = MAP.replace("0x20002290       0x20", "0x20002290    0x10000");
         let e = check_image("CONFIG_APP_ENABLE=y", &huge, "crazyflie-app/built-in.o").unwrap_err();
-        assert!(e.iter().any(|p| p.contains("statics take")), "{e:?}");
+        assert!(
+            e.iter().any(|p| p.contains("the app's static RAM")),
+            "{e:?}"
+        );
+        let no_log = MAP.replace(".log.dvg", ".log.other");
+        let e =
+            check_image("CONFIG_APP_ENABLE=y", &no_log, "crazyflie-app/built-in.o").unwrap_err();
+        assert!(e.iter().any(|p| p.contains("`dvg` log group")), "{e:?}");
     }
 }
