@@ -5,7 +5,8 @@
 //! crazyflie-firmware tree, builds `cf2.bin` with the app in it and checks
 //! the image: the app layer enabled, `appMain` ours, the app task and the
 //! glue's symbols present, the memory routines Rust's `core` calls linked,
-//! and flash and RAM within budget.
+//! the `dvg` log and param groups published, and flash and RAM within
+//! budget.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -253,7 +254,7 @@ impl std::fmt::Display for ImageReport {
         )?;
         writeln!(
             f,
-            "app layer enabled (CONFIG_APP_ENABLE=y), app task appTask present"
+            "app layer enabled (CONFIG_APP_ENABLE=y), app task appTask present, log and param groups `dvg` published"
         )?;
         for (s, file) in &self.symbols {
             writeln!(f, "symbol {s}: defined in {file}")?;
