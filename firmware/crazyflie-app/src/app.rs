@@ -146,7 +146,7 @@ impl<'a> App<'a> {
         if self.flight.phase() == Phase::Landed {
             self.stats.ignored = self.stats.ignored.wrapping_add(1);
             self.node = u16::MAX;
-            return self.answer(now_ms);
+            return self.order(now_ms, true);
         }
         if let Some(h) = hint {
             if self.rt.node() != Some(u16::from(h)) {
@@ -172,14 +172,12 @@ impl<'a> App<'a> {
                 self.flight.fault();
             }
         }
-        self.answer(now_ms)
+        self.order(now_ms, true)
     }
 
     /// The order at `now_ms` when no packet arrived.
     pub fn tick(&mut self, now_ms: u32) -> DvgCommand {
-        let mut c = self.order(now_ms);
-        c.answered = 0;
-        c
+        self.order(now_ms, false)
     }
 
     /// Lets a landed app fly again from the next good step.
@@ -192,13 +190,9 @@ impl<'a> App<'a> {
         self.stats.overflows = self.stats.overflows.wrapping_add(1);
     }
 
-    fn answer(&mut self, now_ms: u32) -> DvgCommand {
-        let mut c = self.order(now_ms);
-        c.answered = 1;
-        c
-    }
-
-    fn order(&mut self, now_ms: u32) -> DvgCommand {
+    /// The supervisor's order at `now_ms`; `answered` when this call
+    /// completed a frame.
+    fn order(&mut self, now_ms: u32, answered: bool) -> DvgCommand {
         let before = self.flight.phase();
         let order = self.flight.order(now_ms);
         let after = self.flight.phase();
@@ -217,7 +211,7 @@ impl<'a> App<'a> {
         DvgCommand {
             kind,
             phase: after as u8,
-            answered: 0,
+            answered: u8::from(answered),
             vx,
             vy,
             z,

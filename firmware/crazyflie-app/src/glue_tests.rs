@@ -12,7 +12,6 @@ use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
-use crate::frame::{encode, packet_len, MAX_FRAGMENTS, MTU};
 use crate::{App, DVG_FLY};
 
 /// crazyflie-firmware's `COMMANDER_PRIORITY_CRTP` (commander.h).
@@ -191,10 +190,9 @@ fn take_events() -> Vec<Event> {
     with(|w| std::mem::take(&mut w.events))
 }
 
+/// The first (for a grid state, the only) packet of a frame.
 fn frame(seq: u16, state: &[f32]) -> Vec<u8> {
-    let mut out = [[0u8; MTU]; MAX_FRAGMENTS];
-    encode(seq, 0xFF, state, &mut out);
-    out[0][..packet_len(state.len(), 0)].to_vec()
+    crate::tests::packets(seq, 0xFF, state).swap_remove(0)
 }
 
 fn setpoints(events: &[Event]) -> Vec<(u32, Setpoint, i32)> {

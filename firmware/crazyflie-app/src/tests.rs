@@ -8,7 +8,7 @@ use crate::flight::{emergency_descent, Phase};
 use crate::frame::{encode, packet_len, Drop, Reassembly, MAX_FRAGMENTS, MTU, PER_FRAGMENT};
 use dvgc::quant::SplitMix64;
 
-fn packets(seq: u16, hint: u8, state: &[f32]) -> Vec<Vec<u8>> {
+pub(crate) fn packets(seq: u16, hint: u8, state: &[f32]) -> Vec<Vec<u8>> {
     let mut out = [[0u8; MTU]; MAX_FRAGMENTS];
     let n = encode(seq, hint, state, &mut out);
     (0..n)
