@@ -56,8 +56,8 @@ if [ -x "$size_tool" ]; then
 fi
 
 echo "== README main command"
-cargo run --quiet -p dvgc -- compile specs/two_goals.tl
-cargo run --quiet -p dvgc -- inspect out/two_goals.dvgb
+cargo run --quiet --bin dvgc -- compile specs/two_goals.tl
+cargo run --quiet --bin dvgc -- inspect out/two_goals.dvgb
 
 echo "== a real Crazyflie firmware: the app built into cf2.bin (vendored crazyflie-firmware), image checked"
 # The snapshot of Bitcraze's crazyflie-firmware that the build needs and no
@@ -73,6 +73,6 @@ if [ ! -f "$cf/.dvg-unpacked-2a18fc29" ]; then
   (cd "$cf" && git init -q && git -c user.name=ci -c user.email=ci@localhost commit -q --allow-empty -m snapshot)
   touch "$cf/.dvg-unpacked-2a18fc29"
 fi
-cargo run --quiet -p dvgc -- firmware out/two_goals.dvgb --out target/cf2 --crazyflie-firmware "$cf" --jobs 2 \
+cargo run --quiet --bin dvgc -- firmware out/two_goals.dvgb --out target/cf2 --crazyflie-firmware "$cf" --jobs 2 \
   > target/cf2-build.log 2>&1 || { tail -n 60 target/cf2-build.log; exit 1; }
 grep -E "^(Flash|RAM|CCM) +\||^(flash|RAM|symbol|app layer|wrote)" target/cf2-build.log

@@ -9,7 +9,6 @@ pub mod logic;
 pub mod quant;
 pub mod solve;
 pub mod spec;
-pub mod train;
 pub mod valtr;
 
 pub use dvg::{Dvg, NodeId, NodeKind};

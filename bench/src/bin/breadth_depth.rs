@@ -23,8 +23,8 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
+use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
-use dvgc::train::{self, Algo, Config};
 use serde_json::{json, Value};
 
 /// Prints a line every 2 M environment steps and at every validation.
@@ -436,7 +436,7 @@ fn save(runs: &[Value]) {
 
 fn plot(runs: &[Value]) {
     let out = dvg_bench::results_path("breadth_depth").with_extension("png");
-    if let Err(e) = dvgc::train::plot::ablation(&out, runs) {
+    if let Err(e) = dvg_train::plot::ablation(&out, runs) {
         eprintln!("plot: {e}");
     } else {
         eprintln!("wrote {}", out.display());

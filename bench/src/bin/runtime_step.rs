@@ -72,7 +72,7 @@ fn run_steps(mode: &str, steps: usize) -> u64 {
                 })
                 .collect();
             for x in xs.iter().take(steps) {
-                let oracle = dvgc::train::eval::FloatOracle::new(
+                let oracle = dvg_train::eval::FloatOracle::new(
                     &policy.actor,
                     &policy.critic,
                     &props,

@@ -7,9 +7,9 @@
 //!
 //! `cargo run --release -p dvg-bench --bin train_step`
 
+use dvg_train::mlp::{par_grad, tanh, AdamW, Mlp};
+use dvg_train::{train, Config};
 use dvgc::gen::{spec_text, Family};
-use dvgc::train::mlp::{par_grad, tanh, AdamW, Mlp};
-use dvgc::train::{train, Config};
 use serde_json::json;
 
 fn iterations(n: usize, cfg: &Config) -> serde_json::Value {

@@ -10,6 +10,7 @@
 //! smaller stamp makes progress towards the trigger, which is how the
 //! executive breaks ties (DESIGN §7).
 
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod policy;
 pub mod report;

@@ -15,10 +15,10 @@ use serde::Serialize;
 use super::mlp::Mlp;
 use super::task::Task;
 use super::{Algo, Checkpoint, TrainError};
-use crate::blob::props::{formula_program, StateLayout};
-use crate::dvg::Dvg;
-use crate::logic::robustness::{on_lasso, Lasso};
-use crate::spec::Spec;
+use dvgc::blob::props::{formula_program, StateLayout};
+use dvgc::dvg::Dvg;
+use dvgc::logic::robustness::{on_lasso, Lasso};
+use dvgc::spec::Spec;
 
 /// Seed of the evaluation's initial conditions.
 pub const EVAL_SEED: u64 = 0xE7A1_5EED;
@@ -86,7 +86,7 @@ impl Forward for Mlp {
     }
 }
 
-impl Forward for crate::quant::FloatMlp {
+impl Forward for dvgc::quant::FloatMlp {
     fn run(&self, x: &[f32]) -> Vec<f32> {
         self.forward(x)
     }
@@ -298,7 +298,7 @@ pub fn evaluate_int8(
     threads: usize,
 ) -> Result<EvalReport, TrainError> {
     let policy = super::export(spec, dvg, ck)?;
-    let blob = crate::blob::networks::network_blob(spec, dvg, &policy)
+    let blob = dvgc::blob::networks::network_blob(spec, dvg, &policy)
         .map_err(|e| TrainError::Checkpoint(e.to_string()))?;
     evaluate_with(spec, dvg, ck, Some(&blob), episodes, seed, threads)
 }

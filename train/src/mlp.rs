@@ -12,13 +12,13 @@
 //! tanh, one and two threads). The approximation [`tanh`] is within
 //! 5·10⁻⁷ of `f32::tanh` everywhere (a few ulp near ±1; tested), so the trained network's
 //! forward pass equals the compiler's float reference
-//! ([`crate::quant::FloatMlp`], which the blob is quantised from) within
+//! ([`dvgc::quant::FloatMlp`], which the blob is quantised from) within
 //! [`FORWARD_TOLERANCE`] per output.
 
 use dvg_runtime::mlp::Activation;
 use serde::{Deserialize, Serialize};
 
-use crate::quant::{FloatLayer, FloatMlp, SplitMix64};
+use dvgc::quant::{FloatLayer, FloatMlp, SplitMix64};
 
 /// Largest difference between [`Mlp::forward`] and the float reference on
 /// the same parameters, per output, for inputs of magnitude ≤ 10 and

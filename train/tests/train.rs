@@ -4,9 +4,9 @@
 //! the tanh approximation against `f32::tanh`, the simulator's signals
 //! against the spec's evaluator, and a small training run that must learn.
 
+use dvg_train::mlp::{tanh, AdamW, Mlp, FORWARD_TOLERANCE};
+use dvg_train::ppo::{bellman_targets, reward_targets, End, Sequence};
 use dvgc::dvg::NodeKind;
-use dvgc::train::mlp::{tanh, AdamW, Mlp, FORWARD_TOLERANCE};
-use dvgc::train::ppo::{bellman_targets, reward_targets, End, Sequence};
 
 fn close(a: &[f32], b: &[f32], tol: f32) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
@@ -227,9 +227,9 @@ fn folded_input_scales_equal_scaled_inputs() {
 /// fly about as well through the runtime.
 #[test]
 fn tiny_training_run_learns_one_target() {
+    use dvg_train::eval::{evaluate, evaluate_int8, EVAL_SEED};
+    use dvg_train::{train, Checkpoint, Config};
     use dvgc::gen::{spec_text, Family};
-    use dvgc::train::eval::{evaluate, evaluate_int8, EVAL_SEED};
-    use dvgc::train::{train, Checkpoint, Config};
     let text = spec_text(Family::Breadth, 1).unwrap();
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 1", text)).unwrap();
     // The budget settings of bench/configs/budget_20m.toml on a smaller
@@ -287,7 +287,7 @@ fn tiny_training_run_learns_one_target() {
     // states the policy meets (initial states of the simulator, every
     // node): measured and printed; the flight-level check is the int8
     // success rate above.
-    let policy = dvgc::train::export(&spec, &dvg, &back).unwrap();
+    let policy = dvg_train::export(&spec, &dvg, &back).unwrap();
     let task_env = dvg_sim::double_int::DoubleInt::new(1, 1);
     let states = task_env.initial(2000, 77);
     let (mut same, mut total) = (0usize, 0usize);
@@ -319,8 +319,8 @@ fn tiny_training_run_learns_one_target() {
 /// reach ends the obligation (`a U b`) gets no bound.
 #[test]
 fn safety_bound_pairs_nodes_with_their_avoid_obligations() {
+    use dvg_train::task::Task;
     use dvgc::gen::{spec_text, Family};
-    use dvgc::train::task::Task;
     let text = spec_text(Family::Breadth, 4).unwrap();
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 4", text)).unwrap();
     let task = Task::new(&spec, &dvg).unwrap();
@@ -357,8 +357,8 @@ fn safety_bound_pairs_nodes_with_their_avoid_obligations() {
 #[test]
 fn generated_dense_propositions_have_the_sparse_signs() {
     use dvg_sim::double_int::{obstacle_clearance, Batch, DoubleInt};
+    use dvg_train::task::Task;
     use dvgc::gen::{spec_text, Family, OBSTACLE_SCALE};
-    use dvgc::train::task::Task;
     let text = spec_text(Family::Breadth, 3).unwrap();
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 3", text)).unwrap();
     let task = Task::new(&spec, &dvg).unwrap();
@@ -424,12 +424,12 @@ fn generated_dense_propositions_have_the_sparse_signs() {
 /// success, and it is one of the checkpoints the evaluations saw.
 #[test]
 fn keep_best_returns_the_best_validated_checkpoint() {
+    use dvg_train::eval::{evaluate, VALIDATION_SEED};
+    use dvg_train::{train, Checkpoint, Config, Progress};
     use dvgc::gen::{spec_text, Family};
-    use dvgc::train::eval::{evaluate, VALIDATION_SEED};
-    use dvgc::train::{train, Checkpoint, Config, Progress};
     struct Seen(Vec<Checkpoint>);
     impl Progress for Seen {
-        fn iteration(&mut self, _: &dvgc::train::CurvePoint, _: &[f64]) {}
+        fn iteration(&mut self, _: &dvg_train::CurvePoint, _: &[f64]) {}
         fn checkpoint(&mut self, ck: &Checkpoint) {
             self.0.push(ck.clone());
         }
@@ -475,11 +475,11 @@ fn keep_best_returns_the_best_validated_checkpoint() {
 /// A short run on breadth 2 (it has a safety node every other node can be
 /// bounded by), with the settings `vary` sets; one thread, so bit-for-bit
 /// repeatable.
-fn tiny_breadth2_run(vary: impl FnOnce(&mut dvgc::train::Config)) -> dvgc::train::Checkpoint {
+fn tiny_breadth2_run(vary: impl FnOnce(&mut dvg_train::Config)) -> dvg_train::Checkpoint {
     use dvgc::gen::{spec_text, Family};
     let text = spec_text(Family::Breadth, 2).unwrap();
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
-    let mut cfg = dvgc::train::Config {
+    let mut cfg = dvg_train::Config {
         steps: 12_000,
         envs: 64,
         epochs: 2,
@@ -490,7 +490,7 @@ fn tiny_breadth2_run(vary: impl FnOnce(&mut dvgc::train::Config)) -> dvgc::train
         ..Default::default()
     };
     vary(&mut cfg);
-    dvgc::train::train(&spec, &dvg, &cfg, &mut ())
+    dvg_train::train(&spec, &dvg, &cfg, &mut ())
         .unwrap()
         .checkpoint
 }
@@ -501,7 +501,7 @@ fn tiny_breadth2_run(vary: impl FnOnce(&mut dvgc::train::Config)) -> dvgc::train
 /// while VDPPO's networks do change with it.
 #[test]
 fn ppo_ignores_vdppo_only_settings() {
-    use dvgc::train::Algo;
+    use dvg_train::Algo;
     let run = |algo: Algo, safety_bound: bool| {
         tiny_breadth2_run(|c| {
             c.algo = algo;

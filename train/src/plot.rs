@@ -8,8 +8,8 @@ use plotters::prelude::*;
 
 use super::eval::EvalReport;
 use super::CurvePoint;
-use crate::solve::plot::PlotError;
 use dvg_sim::double_int::EVAL_HORIZON;
+use dvgc::solve::plot::PlotError;
 
 const FONT: &str = "sans-serif";
 

@@ -4,14 +4,15 @@
 
 pub mod eval;
 pub mod mlp;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod ppo;
 pub mod task;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dvg::Dvg;
-use crate::spec::Spec;
+use dvgc::dvg::Dvg;
+use dvgc::spec::Spec;
 use mlp::Mlp;
 use task::Task;
 
@@ -208,7 +209,7 @@ impl Checkpoint {
                 c.format
             )));
         }
-        if c.spec_hash != crate::blob::spec_hash(&spec.source.text) {
+        if c.spec_hash != dvgc::blob::spec_hash(&spec.source.text) {
             return Err(TrainError::Checkpoint(
                 "it was trained on a different spec (the spec's hash differs); train again or pass the spec it was trained on".into(),
             ));
@@ -339,7 +340,7 @@ fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learne
     Checkpoint {
         format: CHECKPOINT_FORMAT.into(),
         algo: cfg.algo,
-        spec_hash: crate::blob::spec_hash(&spec.source.text),
+        spec_hash: dvgc::blob::spec_hash(&spec.source.text),
         nodes: dvg.nodes.len(),
         state_dim: task.dim,
         env_steps: l.env_steps,
@@ -356,7 +357,7 @@ pub fn export(
     spec: &Spec,
     dvg: &Dvg,
     ck: &Checkpoint,
-) -> Result<crate::blob::networks::NetPolicy, TrainError> {
+) -> Result<dvgc::blob::networks::NetPolicy, TrainError> {
     if ck.algo != Algo::Vdppo {
         return Err(TrainError::Checkpoint(
             "a PPO baseline policy has no node inputs, so the runtime cannot compose it over the DVG; compile a VDPPO checkpoint".into(),
@@ -374,7 +375,7 @@ pub fn export(
             x
         })
         .collect();
-    crate::blob::networks::trained_policy(
+    dvgc::blob::networks::trained_policy(
         spec,
         ck.actor.to_float(),
         ck.critic.to_float(),
@@ -392,8 +393,8 @@ mod tests {
     /// `node_input` one-hot.
     #[test]
     fn checkpoint_folds_state_scales_and_node_input() {
-        let text = crate::gen::spec_text(crate::gen::Family::Breadth, 2).unwrap();
-        let (spec, dvg) = crate::spec_to_dvg(&crate::Source::new("b2", text)).unwrap();
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Breadth, 2).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("b2", text)).unwrap();
         let cfg = Config {
             envs: 8,
             node_input: 4.0,

@@ -9,9 +9,9 @@ use dvg_sim::rng::SplitMix64;
 use super::mlp::{par_grad, AdamW, Mlp};
 use super::task::{Reader, Task};
 use super::{Algo, Config};
-use crate::dvg::NodeKind;
-use crate::logic::robustness::{on_lasso, Lasso};
-use crate::logic::{Arena, Fid};
+use dvgc::dvg::NodeKind;
+use dvgc::logic::robustness::{on_lasso, Lasso};
+use dvgc::logic::{Arena, Fid};
 
 /// How a transition ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

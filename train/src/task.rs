@@ -5,10 +5,10 @@
 
 use dvg_sim::double_int::DoubleInt;
 
-use crate::blob::props::{ap_program, formula_program, StateLayout};
-use crate::dvg::{Dvg, NodeKind, VExpr};
-use crate::logic::{Fid, Node};
-use crate::spec::{EnvKind, Spec};
+use dvgc::blob::props::{ap_program, formula_program, StateLayout};
+use dvgc::dvg::{Dvg, NodeKind, VExpr};
+use dvgc::logic::{Fid, Node};
+use dvgc::spec::{EnvKind, Spec};
 
 use super::TrainError;
 

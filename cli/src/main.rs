@@ -8,7 +8,6 @@ use miette::{IntoDiagnostic, Report, WrapErr};
 
 use dvgc::gen::{self, Family};
 
-#[path = "cli/firmware.rs"]
 mod firmware;
 use dvgc::{spec_to_dvg, Source};
 
@@ -79,7 +78,7 @@ enum Command {
         #[arg(long, default_value_t = 256)]
         episodes: usize,
         /// Seed of the initial conditions.
-        #[arg(long, default_value_t = dvgc::train::eval::EVAL_SEED)]
+        #[arg(long, default_value_t = dvg_train::eval::EVAL_SEED)]
         seed: u64,
         /// Print JSON instead of the table.
         #[arg(long)]
@@ -485,7 +484,7 @@ fn compile(
     let continuous = !matches!(spec.env.kind, dvgc::spec::EnvKind::Grid(_));
     if let (true, Some(path)) = (continuous, &checkpoint) {
         let ck = read_checkpoint(path, &spec, &dvg)?;
-        let policy = dvgc::train::export(&spec, &dvg, &ck)
+        let policy = dvg_train::export(&spec, &dvg, &ck)
             .into_diagnostic()
             .wrap_err_with(|| format!("`{}`", path.display()))?;
         let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).into_diagnostic()?;
@@ -596,8 +595,8 @@ fn inspect(path: &Path) -> miette::Result<()> {
 
 struct Bar(indicatif::ProgressBar, PathBuf);
 
-impl dvgc::train::Progress for Bar {
-    fn checkpoint(&mut self, ck: &dvgc::train::Checkpoint) {
+impl dvg_train::Progress for Bar {
+    fn checkpoint(&mut self, ck: &dvg_train::Checkpoint) {
         let p = self.1.join(format!("checkpoint_{:010}.json", ck.env_steps));
         if let Err(e) = std::fs::write(&p, ck.to_json()) {
             self.0
@@ -605,7 +604,7 @@ impl dvgc::train::Progress for Bar {
         }
     }
 
-    fn iteration(&mut self, p: &dvgc::train::CurvePoint, per_node: &[f64]) {
+    fn iteration(&mut self, p: &dvg_train::CurvePoint, per_node: &[f64]) {
         self.0.set_position(p.env_steps);
         let losses: Vec<String> = per_node.iter().map(|l| format!("{l:.3}")).collect();
         let shown = if losses.len() > 8 {
@@ -641,7 +640,7 @@ fn train(
     config: Option<PathBuf>,
     algo: Option<String>,
 ) -> miette::Result<()> {
-    use dvgc::train::{Algo, Config};
+    use dvg_train::{Algo, Config};
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
     let mut cfg = match &config {
@@ -695,7 +694,7 @@ fn train(
         .progress_chars("=> "),
     );
     let mut bar = Bar(pb, dir.clone());
-    let trained = dvgc::train::train(&spec, &dvg, &cfg, &mut bar).into_diagnostic()?;
+    let trained = dvg_train::train(&spec, &dvg, &cfg, &mut bar).into_diagnostic()?;
     bar.0.finish_and_clear();
     let write = |name: &str, text: &str| -> miette::Result<PathBuf> {
         let p = dir.join(name);
@@ -709,13 +708,13 @@ fn train(
         "curve.json",
         &serde_json::to_string_pretty(&trained.curve).into_diagnostic()?,
     )?;
-    dvgc::train::plot::curve(&dir.join("curve.png"), &stem, &trained.curve).into_diagnostic()?;
-    let report = dvgc::train::eval::evaluate(
+    dvg_train::plot::curve(&dir.join("curve.png"), &stem, &trained.curve).into_diagnostic()?;
+    let report = dvg_train::eval::evaluate(
         &spec,
         &dvg,
         &trained.checkpoint,
         256,
-        dvgc::train::eval::EVAL_SEED,
+        dvg_train::eval::EVAL_SEED,
         cfg.threads,
     )
     .into_diagnostic()?;
@@ -723,7 +722,7 @@ fn train(
         "eval.json",
         &serde_json::to_string_pretty(&report).into_diagnostic()?,
     )?;
-    dvgc::train::plot::histogram(&dir.join("robustness.png"), &stem, &report).into_diagnostic()?;
+    dvg_train::plot::histogram(&dir.join("robustness.png"), &stem, &report).into_diagnostic()?;
     println!(
         "trained {} env steps in {:.1} s ({:.0} steps/s); success {:.1} % on 256 initial conditions",
         trained.checkpoint.env_steps,
@@ -742,11 +741,11 @@ fn read_checkpoint(
     path: &Path,
     spec: &dvgc::Spec,
     dvg: &dvgc::Dvg,
-) -> miette::Result<dvgc::train::Checkpoint> {
+) -> miette::Result<dvg_train::Checkpoint> {
     let text = std::fs::read_to_string(path)
         .into_diagnostic()
         .wrap_err_with(|| format!("cannot read checkpoint `{}`", path.display()))?;
-    dvgc::train::Checkpoint::from_json(&text, spec, dvg)
+    dvg_train::Checkpoint::from_json(&text, spec, dvg)
         .into_diagnostic()
         .wrap_err_with(|| format!("`{}`", path.display()))
 }
@@ -772,13 +771,13 @@ fn eval(
     let ck = read_checkpoint(policy, &spec, &dvg)?;
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     let r = if int8 {
-        dvgc::train::eval::evaluate_int8(&spec, &dvg, &ck, episodes, seed, threads)
+        dvg_train::eval::evaluate_int8(&spec, &dvg, &ck, episodes, seed, threads)
     } else {
-        dvgc::train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
+        dvg_train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
     }
     .into_diagnostic()?;
     if let Some(p) = &plot {
-        dvgc::train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
+        dvg_train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
     }
     let centres = match spec.env.kind {
         dvgc::spec::EnvKind::DoubleInt { targets, .. } => {
@@ -787,12 +786,12 @@ fn eval(
         _ => Vec::new(),
     };
     if let Some(p) = &paths {
-        dvgc::train::plot::paths(p, &file.display().to_string(), &r, &centres, 16)
+        dvg_train::plot::paths(p, &file.display().to_string(), &r, &centres, 16)
             .into_diagnostic()?;
     }
     if let Some(p) = &values {
-        let maps = dvgc::train::eval::value_maps(&spec, &dvg, &ck, 60).into_diagnostic()?;
-        dvgc::train::plot::values(p, &file.display().to_string(), &maps, &centres)
+        let maps = dvg_train::eval::value_maps(&spec, &dvg, &ck, 60).into_diagnostic()?;
+        dvg_train::plot::values(p, &file.display().to_string(), &maps, &centres)
             .into_diagnostic()?;
     }
     if json {
