@@ -598,7 +598,11 @@ struct Bar(indicatif::ProgressBar, PathBuf);
 impl dvg_train::Progress for Bar {
     fn checkpoint(&mut self, ck: &dvg_train::Checkpoint) {
         let p = self.1.join(format!("checkpoint_{:010}.json", ck.env_steps));
-        if let Err(e) = std::fs::write(&p, ck.to_json()) {
+        let written = ck
+            .to_json()
+            .map_err(|e| e.to_string())
+            .and_then(|text| std::fs::write(&p, text).map_err(|e| e.to_string()));
+        if let Err(e) = written {
             self.0
                 .println(format!("cannot write `{}`: {e}", p.display()));
         }
@@ -703,7 +707,10 @@ fn train(
             .wrap_err_with(|| format!("cannot write `{}`", p.display()))?;
         Ok(p)
     };
-    let ck = write("checkpoint.json", &trained.checkpoint.to_json())?;
+    let ck = write(
+        "checkpoint.json",
+        &trained.checkpoint.to_json().into_diagnostic()?,
+    )?;
     write(
         "curve.json",
         &serde_json::to_string_pretty(&trained.curve).into_diagnostic()?,

@@ -343,7 +343,10 @@ fn evaluate_with(
             .collect();
         handles
             .into_iter()
-            .flat_map(|h| h.join().unwrap_or_default())
+            .flat_map(|h| match h.join() {
+                Ok(v) => v,
+                Err(panic) => std::panic::resume_unwind(panic),
+            })
             .collect()
     });
     let conjuncts = dvg.arena.conjuncts(dvg.formula);

@@ -195,8 +195,9 @@ pub struct Checkpoint {
 pub const CHECKPOINT_FORMAT: &str = "dvg-checkpoint-1";
 
 impl Checkpoint {
-    pub fn to_json(&self) -> String {
-        serde_json::to_string(self).unwrap_or_default()
+    /// The checkpoint as JSON (what [`Checkpoint::from_json`] reads).
+    pub fn to_json(&self) -> Result<String, TrainError> {
+        serde_json::to_string(self).map_err(|e| TrainError::Checkpoint(e.to_string()))
     }
 
     /// Reads a checkpoint and checks it fits the spec.
@@ -303,7 +304,7 @@ pub fn train(
         let last = learner.env_steps >= cfg.steps;
         if learner.env_steps >= next_eval || (last && cfg.eval_every > 0) {
             next_eval += cfg.eval_every;
-            let ck = checkpoint(spec, dvg, cfg, &task, &learner);
+            let ck = checkpoint(spec, dvg, cfg, &task, &learner)?;
             let r = eval::evaluate(
                 spec,
                 dvg,
@@ -324,7 +325,7 @@ pub fn train(
     let wall_s = start.elapsed().as_secs_f64();
     let final_ck = match best {
         Some((_, ck)) => ck,
-        None => checkpoint(spec, dvg, cfg, &task, &learner),
+        None => checkpoint(spec, dvg, cfg, &task, &learner)?,
     };
     Ok(Trained {
         checkpoint: final_ck,
@@ -334,20 +335,27 @@ pub fn train(
     })
 }
 
-fn checkpoint(spec: &Spec, dvg: &Dvg, cfg: &Config, task: &Task, l: &ppo::Learner) -> Checkpoint {
+fn checkpoint(
+    spec: &Spec,
+    dvg: &Dvg,
+    cfg: &Config,
+    task: &Task,
+    l: &ppo::Learner,
+) -> Result<Checkpoint, TrainError> {
     let mut scales = task.scales.clone();
     scales.resize(task.dim + dvg.nodes.len(), cfg.node_input);
-    Checkpoint {
+    Ok(Checkpoint {
         format: CHECKPOINT_FORMAT.into(),
         algo: cfg.algo,
         spec_hash: dvgc::blob::spec_hash(&spec.source.text),
         nodes: dvg.nodes.len(),
         state_dim: task.dim,
         env_steps: l.env_steps,
-        config: serde_json::to_value(cfg).unwrap_or_default(),
+        config: serde_json::to_value(cfg)
+            .map_err(|e| TrainError::Config(format!("cannot record the settings: {e}")))?,
         actor: l.actor.fold_input_scales(&scales),
         critic: l.critic.fold_input_scales(&scales),
-    }
+    })
 }
 
 /// The quantised networks of a VDPPO checkpoint for the blob, calibrated
@@ -403,7 +411,7 @@ mod tests {
         };
         let task = Task::new(&spec, &dvg).unwrap();
         let l = ppo::Learner::new(&task, &cfg);
-        let ck = checkpoint(&spec, &dvg, &cfg, &task, &l);
+        let ck = checkpoint(&spec, &dvg, &cfg, &task, &l).unwrap();
         let env = &task.env;
         let batch = env.initial(8, 3);
         let nodes = dvg.nodes.len();

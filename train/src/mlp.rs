@@ -200,10 +200,7 @@ impl Mlp {
                     })
                 })
                 .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or_default())
-                .collect()
+            handles.into_iter().map(join).collect()
         });
         parts.concat()
     }
@@ -294,6 +291,15 @@ impl Mlp {
     }
 }
 
+/// A worker's result; a worker that panicked panics the caller with the
+/// worker's message, so a crash is never taken for an empty result.
+fn join<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    match handle.join() {
+        Ok(v) => v,
+        Err(panic) => std::panic::resume_unwind(panic),
+    }
+}
+
 /// Runs `f(rows_start, rows_end)` on `threads` threads over `rows` rows and
 /// sums the gradients they return.
 pub fn par_grad(
@@ -310,10 +316,7 @@ pub fn par_grad(
                 s.spawn(move || f(a, (a + chunk).min(rows)))
             })
             .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_default())
-            .collect()
+        handles.into_iter().map(join).collect()
     });
     let mut it = parts.into_iter();
     let (mut g, mut loss) = it.next().unwrap_or_default();
@@ -326,24 +329,47 @@ pub fn par_grad(
     (g, loss)
 }
 
-/// AdamW with the authors' defaults (β 0.9/0.999, ε 1e-5, decay 1e-4 —
-/// optax's `adamw`), after clipping the gradient's global norm.
+/// AdamW's settings. The defaults are optax's `adamw` (β₁ 0.9, β₂ 0.999,
+/// weight decay 10⁻⁴) with the authors' ε = 10⁻⁵ (optax's is 10⁻⁸), a
+/// learning rate of 10⁻³ and the gradient's global norm clipped at 0.5.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdamWConfig {
+    pub lr: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub eps: f32,
+    pub weight_decay: f32,
+    /// The gradient is scaled down to this global norm before the update.
+    pub max_grad_norm: f32,
+}
+
+impl Default for AdamWConfig {
+    fn default() -> Self {
+        AdamWConfig {
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-5,
+            weight_decay: 1e-4,
+            max_grad_norm: 0.5,
+        }
+    }
+}
+
+/// AdamW (decoupled weight decay) after clipping the gradient's global
+/// norm.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct AdamW {
-    pub lr: f32,
-    pub max_grad_norm: f32,
-    pub weight_decay: f32,
+    pub config: AdamWConfig,
     m: Vec<f32>,
     v: Vec<f32>,
     t: i32,
 }
 
 impl AdamW {
-    pub fn new(params: usize, lr: f32, max_grad_norm: f32) -> Self {
+    pub fn new(params: usize, config: AdamWConfig) -> Self {
         AdamW {
-            lr,
-            max_grad_norm,
-            weight_decay: 1e-4,
+            config,
             m: vec![0.0; params],
             v: vec![0.0; params],
             t: 0,
@@ -352,14 +378,21 @@ impl AdamW {
 
     /// One update; returns the gradient norm before clipping.
     pub fn step(&mut self, params: &mut [f32], grad: &[f32]) -> f32 {
+        let AdamWConfig {
+            lr,
+            beta1: b1,
+            beta2: b2,
+            eps,
+            weight_decay,
+            max_grad_norm,
+        } = self.config;
         let norm = grad.iter().map(|g| g * g).sum::<f32>().sqrt();
-        let scale = if norm > self.max_grad_norm && norm > 0.0 {
-            self.max_grad_norm / norm
+        let scale = if norm > max_grad_norm && norm > 0.0 {
+            max_grad_norm / norm
         } else {
             1.0
         };
         self.t += 1;
-        let (b1, b2, eps) = (0.9f32, 0.999f32, 1e-5f32);
         let c1 = 1.0 - b1.powi(self.t);
         let c2 = 1.0 - b2.powi(self.t);
         for k in 0..params.len() {
@@ -367,7 +400,7 @@ impl AdamW {
             self.m[k] = b1 * self.m[k] + (1.0 - b1) * g;
             self.v[k] = b2 * self.v[k] + (1.0 - b2) * g * g;
             let update = (self.m[k] / c1) / ((self.v[k] / c2).sqrt() + eps);
-            params[k] -= self.lr * (update + self.weight_decay * params[k]);
+            params[k] -= lr * (update + weight_decay * params[k]);
         }
         norm
     }

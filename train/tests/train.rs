@@ -4,7 +4,7 @@
 //! the tanh approximation against `f32::tanh`, the simulator's signals
 //! against the spec's evaluator, and a small training run that must learn.
 
-use dvg_train::mlp::{tanh, AdamW, Mlp, FORWARD_TOLERANCE};
+use dvg_train::mlp::{tanh, AdamW, AdamWConfig, Mlp, FORWARD_TOLERANCE};
 use dvg_train::ppo::{bellman_targets, reward_targets, End, Sequence};
 use dvgc::dvg::NodeKind;
 
@@ -196,7 +196,14 @@ fn forward_matches_the_float_reference() {
 #[test]
 fn adamw_minimises_a_quadratic() {
     let mut p = vec![3.0f32, -2.0];
-    let mut opt = AdamW::new(2, 0.05, 10.0);
+    let mut opt = AdamW::new(
+        2,
+        AdamWConfig {
+            lr: 0.05,
+            max_grad_norm: 10.0,
+            ..AdamWConfig::default()
+        },
+    );
     for _ in 0..2000 {
         let g: Vec<f32> = p.iter().map(|x| 2.0 * (x - 1.0)).collect();
         opt.step(&mut p, &g);
@@ -274,7 +281,7 @@ fn tiny_training_run_learns_one_target() {
         before.success_rate
     );
     assert!(after.success_rate > 0.8, "trained {}", after.success_rate);
-    let back = Checkpoint::from_json(&trained.checkpoint.to_json(), &spec, &dvg).unwrap();
+    let back = Checkpoint::from_json(&trained.checkpoint.to_json().unwrap(), &spec, &dvg).unwrap();
     assert_eq!(back.actor, trained.checkpoint.actor);
     assert_eq!(back.critic, trained.checkpoint.critic);
     let int8 = evaluate_int8(&spec, &dvg, &back, 256, EVAL_SEED, 2).unwrap();
@@ -310,7 +317,7 @@ fn tiny_training_run_learns_one_target() {
     // A checkpoint of another spec is refused.
     let other = spec_text(Family::Breadth, 2).unwrap();
     let (spec2, dvg2) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", other)).unwrap();
-    assert!(Checkpoint::from_json(&trained.checkpoint.to_json(), &spec2, &dvg2).is_err());
+    assert!(Checkpoint::from_json(&trained.checkpoint.to_json().unwrap(), &spec2, &dvg2).is_err());
 }
 
 /// The safety bound pairs a node with an Avoid node only when the Avoid

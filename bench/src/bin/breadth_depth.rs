@@ -311,8 +311,14 @@ fn main() {
         let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
         // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
         let ck_dir = checkpoint_dir(&key, name(r.family), r.n, algo_name(r.algo), r.seed);
-        if std::fs::create_dir_all(&ck_dir).is_ok() {
-            let _ = std::fs::write(ck_dir.join("checkpoint.json"), trained.checkpoint.to_json());
+        let kept = std::fs::create_dir_all(&ck_dir)
+            .map_err(|e| e.to_string())
+            .and_then(|()| trained.checkpoint.to_json().map_err(|e| e.to_string()))
+            .and_then(|text| {
+                std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
+            });
+        if let Err(e) = kept {
+            eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
         }
         let report = train::eval::evaluate(
             &spec,

@@ -7,7 +7,7 @@
 //!
 //! `cargo run --release -p dvg-bench --bin train_step`
 
-use dvg_train::mlp::{par_grad, tanh, AdamW, Mlp};
+use dvg_train::mlp::{par_grad, tanh, AdamW, AdamWConfig, Mlp};
 use dvg_train::{train, Config};
 use dvgc::gen::{spec_text, Family};
 use serde_json::json;
@@ -49,7 +49,7 @@ fn iterations(n: usize, cfg: &Config) -> serde_json::Value {
 fn mlp_step(threads: usize) -> f64 {
     let rows = 4096;
     let mut net = Mlp::new(&[64, 128, 128, 9], 1.0, 1);
-    let mut opt = AdamW::new(net.params.len(), 1e-3, 0.5);
+    let mut opt = AdamW::new(net.params.len(), AdamWConfig::default());
     let x: Vec<f32> = (0..rows * 64)
         .map(|k| ((k * 7919) % 200) as f32 / 100.0 - 1.0)
         .collect();

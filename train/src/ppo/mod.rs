@@ -1,0 +1,745 @@
+//! One iteration of VDPPO or of the PPO baseline (docs/design.md,
+//! "Training"), as five named phases over a typed [`Rollout`] batch:
+//!
+//! 1. [`Learner::collect`]: `rollout` steps of every environment on the
+//!    batched simulator, sampling the actor;
+//! 2. [`Learner::query_values`]: the critic at every state and node the
+//!    targets read;
+//! 3. [`Learner::targets`]: λ-returns of each node's Bellman operator with
+//!    child Values bootstrapped from the critic (VDPPO), or of the
+//!    robustness reward (PPO);
+//! 4. [`advantages`]: returns minus the critic, normalised over the batch
+//!    or per node;
+//! 5. [`Learner::update`]: clipped-PPO epochs over shuffled minibatches,
+//!    actor then critic.
+
+mod rollout;
+mod targets;
+
+pub use rollout::End;
+pub use targets::{bellman_targets, reward_targets, Sequence};
+
+use dvg_runtime::MAX_AGENTS;
+use dvg_sim::double_int::{Batch, ACTIONS_PER_AGENT, TRAIN_HORIZON};
+use dvg_sim::rng::SplitMix64;
+use dvgc::logic::robustness::{on_lasso, Lasso};
+use dvgc::logic::{Arena, Fid};
+
+use super::mlp::{par_grad, AdamW, AdamWConfig, Mlp};
+use super::task::{Reader as _, Task};
+use super::{Algo, Config};
+use rollout::{Rollout, Row};
+use targets::{Along, CriticValues, PropValues};
+
+/// The learner's state between iterations.
+pub struct Learner {
+    pub actor: Mlp,
+    pub critic: Mlp,
+    actor_opt: AdamW,
+    critic_opt: AdamW,
+    batch: Batch,
+    /// Node each environment trains (VDPPO), fixed.
+    env_node: Vec<usize>,
+    age: Vec<usize>,
+    rngs: Vec<SplitMix64>,
+    /// Per environment, the propositions' values along the episode (PPO).
+    history: Vec<Vec<f32>>,
+    prefix_rho: Vec<f32>,
+    pub env_steps: u64,
+}
+
+/// What an iteration measured.
+#[derive(Clone, Debug, Default)]
+pub struct IterStats {
+    /// Mean squared value error per node (VDPPO) or of the one critic.
+    pub value_loss: Vec<f64>,
+    pub entropy: f64,
+    /// Episodes that ended in a terminating event.
+    pub crashes: usize,
+    pub episodes: usize,
+}
+
+/// Episodes that ended during a collection.
+#[derive(Clone, Copy, Debug, Default)]
+struct Episodes {
+    ended: usize,
+    crashed: usize,
+}
+
+/// The targets phase's result, per sample (`e·T + t`).
+struct Targets {
+    /// The λ-return `G_t`.
+    returns: Vec<f32>,
+    /// The critic at `x_t` (the advantage's baseline).
+    baseline: Vec<f32>,
+    /// Mean squared error of the critic against the returns, per node
+    /// (VDPPO) or of the one critic.
+    value_loss: Vec<f64>,
+}
+
+/// The share of the configured learning rates an iteration starting at
+/// `env_steps` uses: 1 without `anneal_lr`, else falling linearly to 0 at
+/// `cfg.steps`.
+pub(crate) fn lr_scale(cfg: &Config, env_steps: u64) -> f32 {
+    if !cfg.anneal_lr || cfg.steps == 0 {
+        return 1.0;
+    }
+    (1.0 - env_steps as f64 / cfg.steps as f64).clamp(0.0, 1.0) as f32
+}
+
+fn one_hot_inputs(task: &Task, algo: Algo) -> usize {
+    task.dim
+        + match algo {
+            Algo::Vdppo => task.nodes.len(),
+            Algo::Ppo => 0,
+        }
+}
+
+/// Writes the network input of a state row for a node: the state scaled
+/// by [`Task::scales`], then the node's one-hot.
+fn write_input(out: &mut [f32], sig: &[f32], scales: &[f32], node: Option<(usize, f32)>) {
+    let (s, hot) = out.split_at_mut(sig.len());
+    for ((o, x), k) in s.iter_mut().zip(sig).zip(scales) {
+        *o = x * k;
+    }
+    hot.fill(0.0);
+    if let Some((n, v)) = node {
+        hot[n] = v;
+    }
+}
+
+/// Log-softmax of one agent's logits into `out`; returns the entropy.
+fn log_softmax(z: &[f32], out: &mut [f32]) -> f32 {
+    let m = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let lse = m + z.iter().map(|v| (v - m).exp()).sum::<f32>().ln();
+    let mut h = 0.0;
+    for (o, v) in out.iter_mut().zip(z) {
+        *o = v - lse;
+        h -= o.exp() * *o;
+    }
+    h
+}
+
+/// The node each environment trains: evenly (the authors'), or with
+/// `dependency_shares`, in proportion to 1 + the number of nodes that
+/// read the node's Value, directly or not — every parent's targets
+/// bootstrap from its children's critics, so the leaves (above all the
+/// safety node every other node reads) get the most data.
+fn node_shares(task: &Task, cfg: &Config, nodes: usize) -> Vec<usize> {
+    if cfg.algo != Algo::Vdppo || !cfg.dependency_shares {
+        return (0..cfg.envs).map(|e| e % nodes).collect();
+    }
+    let n = task.nodes.len();
+    // readers[k]: nodes that read k, transitively (children come first).
+    let mut readers = vec![std::collections::BTreeSet::new(); n];
+    for p in (0..n).rev() {
+        let above: Vec<usize> = readers[p].iter().copied().collect();
+        for &c in &task.nodes[p].deps {
+            if c < n && c != p {
+                readers[c].insert(p);
+                readers[c].extend(above.iter().copied());
+            }
+        }
+    }
+    let weights: Vec<f64> = readers.iter().map(|r| 1.0 + r.len() as f64).collect();
+    let total: f64 = weights.iter().sum();
+    // Largest-remainder apportionment, at least one environment a node.
+    let mut count: Vec<usize> = weights
+        .iter()
+        .map(|w| ((w / total) * cfg.envs as f64).floor().max(1.0) as usize)
+        .collect();
+    while count.iter().sum::<usize>() < cfg.envs {
+        let k = (0..n)
+            .max_by(|&a, &b| {
+                let ra = weights[a] / total * cfg.envs as f64 - count[a] as f64;
+                let rb = weights[b] / total * cfg.envs as f64 - count[b] as f64;
+                ra.total_cmp(&rb)
+            })
+            .unwrap_or(0);
+        count[k] += 1;
+    }
+    let mut out: Vec<usize> = Vec::with_capacity(cfg.envs);
+    // Interleave so every node's environments spread over the batch.
+    while out.len() < cfg.envs {
+        for (k, left) in count.iter_mut().enumerate() {
+            if *left > 0 && out.len() < cfg.envs {
+                out.push(k);
+                *left -= 1;
+            }
+        }
+    }
+    out
+}
+
+impl Learner {
+    pub fn new(task: &Task, cfg: &Config) -> Self {
+        let inputs = one_hot_inputs(task, cfg.algo);
+        let mut sizes = vec![inputs];
+        sizes.extend(&cfg.hidden);
+        let mut actor_sizes = sizes.clone();
+        actor_sizes.push(task.actor_outputs());
+        sizes.push(1);
+        let actor = Mlp::new(&actor_sizes, 0.01, cfg.seed ^ 0xAC70);
+        let critic = Mlp::new(&sizes, 1.0, cfg.seed ^ 0xC217);
+        let batch = task.env.initial(cfg.envs, cfg.seed);
+        let nodes = match cfg.algo {
+            Algo::Vdppo => task.nodes.len(),
+            Algo::Ppo => 1,
+        };
+        let rngs: Vec<SplitMix64> = (0..cfg.envs)
+            .map(|e| SplitMix64::stream(cfg.seed ^ 0x5A3B, e as u64))
+            .collect();
+        // Stagger episode ages so resets spread over iterations.
+        let age = (0..cfg.envs).map(|e| e * 7 % TRAIN_HORIZON).collect();
+        let optimiser = |params: usize, lr: f32| {
+            AdamW::new(
+                params,
+                AdamWConfig {
+                    lr,
+                    max_grad_norm: cfg.max_grad_norm,
+                    ..AdamWConfig::default()
+                },
+            )
+        };
+        Learner {
+            actor_opt: optimiser(actor.params.len(), cfg.actor_lr),
+            critic_opt: optimiser(critic.params.len(), cfg.critic_lr),
+            actor,
+            critic,
+            batch,
+            env_node: node_shares(task, cfg, nodes),
+            age,
+            rngs,
+            history: vec![Vec::new(); cfg.envs],
+            prefix_rho: vec![0.0; cfg.envs],
+            env_steps: 0,
+        }
+    }
+
+    /// One iteration: collect, query the critic, compute the targets and
+    /// advantages, update.
+    pub fn iterate(&mut self, task: &Task, arena: &Arena, formula: Fid, cfg: &Config) -> IterStats {
+        let rate = lr_scale(cfg, self.env_steps);
+        self.actor_opt.config.lr = cfg.actor_lr * rate;
+        self.critic_opt.config.lr = cfg.critic_lr * rate;
+
+        let (batch, episodes) = self.collect(task, arena, formula, cfg);
+        let values = self.query_values(task, &batch, cfg);
+        let props = PropValues::new(task, &batch, cfg.algo == Algo::Vdppo);
+        let targets = self.targets(task, &batch, &values, &props, cfg);
+        let adv = self.advantages(task, &batch, &targets, cfg);
+        let entropy = self.update(task, &batch, &targets, &adv, cfg);
+
+        IterStats {
+            value_loss: targets.value_loss,
+            entropy,
+            crashes: episodes.crashed,
+            episodes: episodes.ended,
+        }
+    }
+
+    /// The node environment `env` trains, `None` for the PPO baseline.
+    fn node_of(&self, cfg: &Config, env: usize) -> Option<usize> {
+        (cfg.algo == Algo::Vdppo).then(|| self.env_node[env])
+    }
+
+    /// Phase 1: `cfg.rollout` steps of every environment. Episodes that
+    /// end (a terminating event or the training horizon) record their
+    /// final state and restart at once.
+    fn collect(
+        &mut self,
+        task: &Task,
+        arena: &Arena,
+        formula: Fid,
+        cfg: &Config,
+    ) -> (Rollout, Episodes) {
+        let (envs, steps, dim, agents) = (cfg.envs, cfg.rollout, task.dim, task.agents);
+        let inputs = one_hot_inputs(task, cfg.algo);
+        let outputs = task.actor_outputs();
+        let mut batch = Rollout::new(envs, steps, dim, agents);
+        let mut episodes = Episodes::default();
+        let mut obs = vec![0.0f32; envs * inputs];
+        let mut lp = vec![0.0f32; ACTIONS_PER_AGENT];
+        for t in 0..=steps {
+            for e in 0..envs {
+                let row = batch.signals_mut(Row::State { env: e, t });
+                task.env.signals(&self.batch, e, row);
+            }
+            if t == steps {
+                break;
+            }
+            for (e, x) in obs.chunks_exact_mut(inputs).enumerate() {
+                let node = self.node_of(cfg, e).map(|n| (n, cfg.node_input));
+                write_input(
+                    x,
+                    batch.signals(Row::State { env: e, t }),
+                    &task.scales,
+                    node,
+                );
+            }
+            let logits = self.actor.forward_par(&obs, envs, cfg.threads);
+            for (e, z) in logits.chunks_exact(outputs).enumerate() {
+                let mut total = 0.0;
+                for (i, zi) in z.chunks_exact(ACTIONS_PER_AGENT).enumerate() {
+                    log_softmax(zi, &mut lp);
+                    let pick = sample(&lp, self.rngs[e].unit());
+                    batch.actions_mut(e, t)[i] = pick as u8;
+                    total += lp[pick];
+                }
+                batch.set_logp(e, t, total);
+            }
+            task.env
+                .step(&mut self.batch, &batch.step_actions(t), cfg.threads);
+            self.env_steps += envs as u64;
+            for e in 0..envs {
+                self.age[e] += 1;
+                let done = task.env.terminated(&self.batch, e);
+                if cfg.algo == Algo::Ppo {
+                    let reward = self.robustness_reward(task, arena, formula, &batch, e, t);
+                    batch.set_reward(e, t, reward);
+                }
+                if done || self.age[e] >= TRAIN_HORIZON {
+                    batch.set_end(e, t, if done { End::Done } else { End::Truncated });
+                    episodes.ended += 1;
+                    episodes.crashed += usize::from(done);
+                    let last = batch.signals_mut(Row::Final { env: e, t });
+                    task.env.signals(&self.batch, e, last);
+                    task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
+                    self.age[e] = 0;
+                    self.history[e].clear();
+                }
+            }
+        }
+        (batch, episodes)
+    }
+
+    /// The PPO baseline's reward for environment `env`'s transition `t`:
+    /// the change of the spec's robustness on the episode so far.
+    fn robustness_reward(
+        &mut self,
+        task: &Task,
+        arena: &Arena,
+        formula: Fid,
+        batch: &Rollout,
+        env: usize,
+        t: usize,
+    ) -> f32 {
+        let mut now = vec![0.0; task.dim];
+        task.env.signals(&self.batch, env, &mut now);
+        let history = &mut self.history[env];
+        if history.is_empty() {
+            let first = batch.signals(Row::State { env, t });
+            self.prefix_rho[env] = prefix_robustness(task, arena, formula, history, first);
+        }
+        let rho = prefix_robustness(task, arena, formula, history, &now);
+        let reward = rho - self.prefix_rho[env];
+        self.prefix_rho[env] = rho;
+        reward
+    }
+
+    /// The nodes environment `env`'s targets read: its own, its Bellman
+    /// equation's, and with `safety_bound` its bounding Avoid node.
+    fn nodes_read(&self, task: &Task, cfg: &Config, env: usize) -> Vec<usize> {
+        let Some(n) = self.node_of(cfg, env) else {
+            return vec![0];
+        };
+        let mut read = vec![n];
+        read.extend(&task.nodes[n].deps);
+        if let Some(a) = safety_bound_of(task, cfg, n) {
+            if !read.contains(&a) {
+                read.push(a);
+            }
+        }
+        read
+    }
+
+    /// Phase 2: the critic at every `(row, node)` the targets read,
+    /// clamped to [-1, 1].
+    fn query_values(&self, task: &Task, batch: &Rollout, cfg: &Config) -> CriticValues {
+        let reads: Vec<Vec<usize>> = (0..batch.envs)
+            .map(|e| self.nodes_read(task, cfg, e))
+            .collect();
+        let queries = CriticValues::queries(batch, &reads);
+        let inputs = one_hot_inputs(task, cfg.algo);
+        let node_input = (cfg.algo == Algo::Vdppo).then_some(cfg.node_input);
+        let mut values = Vec::with_capacity(queries.len());
+        for chunk in queries.chunks(16384) {
+            let mut x = vec![0.0f32; chunk.len() * inputs];
+            for (xi, &(row, node)) in x.chunks_exact_mut(inputs).zip(chunk) {
+                let hot = node_input.map(|v| (node, v));
+                write_input(xi, batch.signals(row), &task.scales, hot);
+            }
+            let v = self.critic.forward_par(&x, chunk.len(), cfg.threads);
+            values.extend(v.iter().map(|v| v.clamp(-1.0, 1.0)));
+        }
+        CriticValues::new(batch, reads, values)
+    }
+
+    /// Phase 3: every sample's λ-return.
+    fn targets(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        values: &CriticValues,
+        props: &PropValues,
+        cfg: &Config,
+    ) -> Targets {
+        let steps = batch.steps;
+        let losses = match cfg.algo {
+            Algo::Vdppo => task.nodes.len(),
+            Algo::Ppo => 1,
+        };
+        let mut returns = Vec::with_capacity(batch.samples());
+        let mut baseline = Vec::with_capacity(batch.samples());
+        let mut loss_sum = vec![0.0f64; losses];
+        let mut loss_n = vec![0usize; losses];
+        for e in 0..batch.envs {
+            let v: Vec<f32> = (0..=steps).map(|t| values.at_state(e, t, 0)).collect();
+            let ends = batch.ends(e);
+            let g = match self.node_of(cfg, e) {
+                Some(n) => node_returns(task, batch, values, props, cfg, e, n, &v),
+                None => {
+                    let last: Vec<f32> = (0..steps)
+                        .map(|t| match ends[t] {
+                            End::Truncated => values.at_final(e, t, 0).unwrap_or(0.0),
+                            _ => 0.0,
+                        })
+                        .collect();
+                    reward_targets(batch.rewards(e), &v, ends, &last, cfg.gamma, cfg.lambda)
+                }
+            };
+            let ln = self.node_of(cfg, e).unwrap_or(0);
+            for t in 0..steps {
+                returns.push(g[t]);
+                baseline.push(v[t]);
+                loss_sum[ln] += f64::from((g[t] - v[t]).powi(2));
+                loss_n[ln] += 1;
+            }
+        }
+        let value_loss = loss_sum
+            .iter()
+            .zip(&loss_n)
+            .map(|(s, n)| if *n > 0 { s / *n as f64 } else { 0.0 })
+            .collect();
+        Targets {
+            returns,
+            baseline,
+            value_loss,
+        }
+    }
+
+    /// Phase 4: returns minus the critic, normalised over the batch, or
+    /// with `node_advantages` per node with the node's spread floored at
+    /// a share of the batch's: a node with nothing left to learn (a
+    /// safety node far from danger) has near-zero advantages, and scaling
+    /// those to unit variance would train its policy on critic noise.
+    fn advantages(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        targets: &Targets,
+        cfg: &Config,
+    ) -> Vec<f32> {
+        let mut adv: Vec<f32> = targets
+            .returns
+            .iter()
+            .zip(&targets.baseline)
+            .map(|(g, v)| g - v)
+            .collect();
+        let per_node = cfg.algo == Algo::Vdppo && cfg.node_advantages;
+        let groups = if per_node { task.nodes.len() } else { 1 };
+        let group_of = |i: usize| {
+            if groups > 1 {
+                self.env_node[batch.sample(i).0]
+            } else {
+                0
+            }
+        };
+        let mut sum = vec![0.0f64; groups];
+        let mut sq = vec![0.0f64; groups];
+        let mut count = vec![0usize; groups];
+        for (i, &a) in adv.iter().enumerate() {
+            let g = group_of(i);
+            sum[g] += f64::from(a);
+            sq[g] += f64::from(a) * f64::from(a);
+            count[g] += 1;
+        }
+        let total_n = count.iter().sum::<usize>().max(1) as f64;
+        let total_mean = sum.iter().sum::<f64>() / total_n;
+        let total_sd = (sq.iter().sum::<f64>() / total_n - total_mean * total_mean)
+            .max(0.0)
+            .sqrt();
+        let floor = if groups > 1 {
+            f64::from(cfg.node_advantage_floor) * total_sd
+        } else {
+            0.0
+        };
+        let norm: Vec<(f32, f32)> = (0..groups)
+            .map(|g| {
+                let n = count[g].max(1) as f64;
+                let mean = sum[g] / n;
+                let var = (sq[g] / n - mean * mean).max(0.0);
+                (mean as f32, var.sqrt().max(floor) as f32 + 1e-8)
+            })
+            .collect();
+        for (i, a) in adv.iter_mut().enumerate() {
+            let (m, sd) = norm[group_of(i)];
+            *a = (*a - m) / sd;
+        }
+        adv
+    }
+
+    /// Phase 5: `cfg.epochs` passes over the batch in shuffled minibatches,
+    /// each a clipped-PPO step of the actor (with the entropy bonus) and a
+    /// squared-error step of the critic. Returns the mean entropy per agent.
+    fn update(
+        &mut self,
+        task: &Task,
+        batch: &Rollout,
+        targets: &Targets,
+        adv: &[f32],
+        cfg: &Config,
+    ) -> f64 {
+        let samples = batch.samples();
+        let mut order: Vec<usize> = (0..samples).collect();
+        let mut rng = SplitMix64(cfg.seed ^ self.env_steps);
+        let mb = samples.div_ceil(cfg.minibatches.max(1));
+        let mut entropy = 0.0f64;
+        let mut entropy_n = 0usize;
+        for _ in 0..cfg.epochs {
+            for k in (1..samples).rev() {
+                order.swap(k, rng.below(k + 1));
+            }
+            for chunk in order.chunks(mb) {
+                let (ga, h) = par_grad(chunk.len(), cfg.threads, |a, b| {
+                    self.actor_gradient(task, batch, adv, cfg, &chunk[a..b], chunk.len())
+                });
+                entropy += h;
+                entropy_n += chunk.len();
+                self.actor_opt.step(&mut self.actor.params, &ga);
+                let (gc, _) = par_grad(chunk.len(), cfg.threads, |a, b| {
+                    self.critic_gradient(task, batch, targets, cfg, &chunk[a..b], chunk.len())
+                });
+                self.critic_opt.step(&mut self.critic.params, &gc);
+            }
+        }
+        entropy / entropy_n.max(1) as f64 / batch.agents as f64
+    }
+
+    /// The network inputs of a minibatch's samples.
+    fn inputs_of(&self, task: &Task, batch: &Rollout, cfg: &Config, samples: &[usize]) -> Vec<f32> {
+        let inputs = one_hot_inputs(task, cfg.algo);
+        let mut x = vec![0.0f32; samples.len() * inputs];
+        for (xi, &i) in x.chunks_exact_mut(inputs).zip(samples) {
+            let (env, t) = batch.sample(i);
+            let node = self.node_of(cfg, env).map(|n| (n, cfg.node_input));
+            write_input(xi, batch.signals(Row::State { env, t }), &task.scales, node);
+        }
+        x
+    }
+
+    /// The clipped-PPO loss's gradient (plus the entropy bonus's) over
+    /// `samples`, part of a minibatch of `minibatch` samples; and the sum
+    /// of the agents' entropies.
+    fn actor_gradient(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        adv: &[f32],
+        cfg: &Config,
+        samples: &[usize],
+        minibatch: usize,
+    ) -> (Vec<f32>, f64) {
+        const A: usize = ACTIONS_PER_AGENT;
+        let n = minibatch as f32;
+        let out = task.actor_outputs();
+        let x = self.inputs_of(task, batch, cfg, samples);
+        let tape = self.actor.forward(&x, samples.len());
+        let mut dz = vec![0.0f32; samples.len() * out];
+        let mut lp = vec![0.0f32; A];
+        let mut probs = vec![0.0f32; out];
+        let mut ent = 0.0f64;
+        for ((z, dz), &i) in tape
+            .output()
+            .chunks_exact(out)
+            .zip(dz.chunks_exact_mut(out))
+            .zip(samples)
+        {
+            let (env, t) = batch.sample(i);
+            let actions = batch.actions(env, t);
+            let mut new_logp = 0.0;
+            let mut hs = [0.0f32; MAX_AGENTS];
+            for (ag, zz) in z.chunks_exact(A).enumerate() {
+                hs[ag] = log_softmax(zz, &mut lp);
+                new_logp += lp[usize::from(actions[ag])];
+                for (p, l) in probs[ag * A..][..A].iter_mut().zip(&lp) {
+                    *p = l.exp();
+                }
+            }
+            let ratio = (new_logp - batch.logp(env, t)).exp();
+            let a_i = adv[i];
+            let clipped =
+                (a_i >= 0.0 && ratio > 1.0 + cfg.clip) || (a_i < 0.0 && ratio < 1.0 - cfg.clip);
+            let coef = if clipped { 0.0 } else { -ratio * a_i / n };
+            for (ag, &act) in actions.iter().enumerate() {
+                let h = hs[ag];
+                ent += f64::from(h);
+                for c in 0..A {
+                    let p = probs[ag * A + c];
+                    let ind = if c == usize::from(act) { 1.0 } else { 0.0 };
+                    // dH/dz_c = −p_c (log p_c + H).
+                    let dh = -p * (p.max(1e-30).ln() + h);
+                    dz[ag * A + c] = coef * (ind - p) - cfg.entropy * dh / n;
+                }
+            }
+        }
+        (self.actor.backward(&tape, &dz), ent)
+    }
+
+    /// The critic's squared-error gradient over `samples` of a minibatch
+    /// of `minibatch`.
+    fn critic_gradient(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        targets: &Targets,
+        cfg: &Config,
+        samples: &[usize],
+        minibatch: usize,
+    ) -> (Vec<f32>, f64) {
+        let n = minibatch as f32;
+        let x = self.inputs_of(task, batch, cfg, samples);
+        let tape = self.critic.forward(&x, samples.len());
+        let dv: Vec<f32> = samples
+            .iter()
+            .zip(tape.output())
+            .map(|(&i, &v)| (v - targets.returns[i]) / n)
+            .collect();
+        (self.critic.backward(&tape, &dv), 0.0)
+    }
+}
+
+/// The Avoid node bounding node `n`'s avoid value (`safety_bound`).
+fn safety_bound_of(task: &Task, cfg: &Config, n: usize) -> Option<usize> {
+    if cfg.safety_bound {
+        task.nodes[n].safety
+    } else {
+        None
+    }
+}
+
+/// Node `n`'s Bellman λ-returns along environment `env`'s trajectory,
+/// given the critic's Values `v` at its states.
+#[allow(clippy::too_many_arguments)]
+fn node_returns(
+    task: &Task,
+    batch: &Rollout,
+    values: &CriticValues,
+    props: &PropValues,
+    cfg: &Config,
+    env: usize,
+    n: usize,
+    v: &[f32],
+) -> Vec<f32> {
+    let steps = batch.steps;
+    let node = &task.nodes[n];
+    let ends = batch.ends(env);
+    let bound_floor = cfg.safety_bound_floor.unwrap_or(f32::NEG_INFINITY);
+    let mut last = vec![0.0f32; steps];
+    let mut r = vec![0.0f32; steps];
+    let mut q = vec![0.0f32; steps];
+    let mut vnext = vec![0.0f32; steps];
+    for t in 0..steps {
+        let term = (ends[t] == End::Done)
+            .then(|| props.terminal_values(task, batch, Row::Final { env, t }));
+        let reader = Along {
+            task,
+            batch,
+            values,
+            props,
+            env,
+            t,
+            terminal: term.as_deref(),
+        };
+        q[t] = node.avoid.eval(&reader, 0);
+        if let Some(a) = safety_bound_of(task, cfg, n) {
+            q[t] = q[t].min(reader.value(a, 0).max(bound_floor));
+        }
+        r[t] = node.reach.as_ref().map_or(-1.0, |x| x.eval(&reader, 0));
+        if let Some(m) = node.loop_next {
+            vnext[t] = reader.value(m, 1);
+        }
+        last[t] = match ends[t] {
+            End::Done => term.as_ref().map_or(-1.0, |tv| tv[n]),
+            End::Truncated => values.at_final(env, t, 0).unwrap_or(0.0),
+            End::No => 0.0,
+        };
+    }
+    bellman_targets(
+        &Sequence {
+            kind: node.kind,
+            r: &r,
+            q: &q,
+            v,
+            vnext: &vnext,
+            end: ends,
+            last: &last,
+        },
+        cfg.gamma,
+        cfg.lambda,
+    )
+}
+
+/// Samples an action from log-probabilities `lp` with a uniform `u`
+/// (inverse CDF; the last action takes what rounding leaves).
+fn sample(lp: &[f32], u: f32) -> usize {
+    let mut acc = 0.0;
+    for (k, l) in lp.iter().enumerate() {
+        acc += l.exp();
+        if u < acc {
+            return k;
+        }
+    }
+    lp.len().saturating_sub(1)
+}
+
+/// The robustness of the spec on the episode so far after appending the
+/// propositions' values at `sig`.
+fn prefix_robustness(task: &Task, arena: &Arena, f: Fid, hist: &mut Vec<f32>, sig: &[f32]) -> f32 {
+    let m = task.aps.len();
+    hist.extend(task.aps.iter().map(|code| dvg_runtime::vm::run(code, sig)));
+    let len = hist.len() / m.max(1);
+    let h: &[f32] = hist;
+    let ap = move |t: usize, a: u32| f64::from(h[t * m + a as usize]);
+    let lasso = Lasso {
+        len,
+        loop_start: len - 1,
+        ap: &ap,
+    };
+    on_lasso(arena, f, &lasso)[0] as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn annealing_falls_linearly_to_zero_and_is_off_by_default() {
+        let off = Config {
+            steps: 1000,
+            ..Config::default()
+        };
+        assert_eq!(lr_scale(&off, 0), 1.0);
+        assert_eq!(lr_scale(&off, 999), 1.0);
+        let on = Config {
+            anneal_lr: true,
+            ..off
+        };
+        assert_eq!(lr_scale(&on, 0), 1.0);
+        assert!((lr_scale(&on, 250) - 0.75).abs() < 1e-6);
+        assert!((lr_scale(&on, 900) - 0.1).abs() < 1e-6);
+        // The last iteration may overshoot the budget; the rate never goes negative.
+        assert_eq!(lr_scale(&on, 1000), 0.0);
+        assert_eq!(lr_scale(&on, 1200), 0.0);
+    }
+}

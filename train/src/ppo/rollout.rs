@@ -1,0 +1,195 @@
+//! The rollout batch: what one iteration's `envs × steps` transitions
+//! recorded, laid out so every later phase reads it by `(env, step)`
+//! instead of by index arithmetic.
+//!
+//! States are numbered as *rows*: row `e·(T+1) + t` is environment `e`'s
+//! state `x_t` (`t ≤ T`, the state after the last step included), and
+//! after those, row `E·(T+1) + e·T + t` is the final state of transition
+//! `t` when that transition ended an episode (the simulator resets the
+//! environment at once, so `x_{t+1}` is already the next episode's start).
+//! Critic queries and proposition values are taken per row.
+
+/// How a transition ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum End {
+    /// The episode goes on.
+    No,
+    /// A terminating event (obstacle, out of bounds, collision).
+    Done,
+    /// The training horizon.
+    Truncated,
+}
+
+/// A state the targets read: `x_t` of an environment, or the final state
+/// of its transition `t` when that transition ended the episode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Row {
+    State { env: usize, t: usize },
+    Final { env: usize, t: usize },
+}
+
+/// One iteration's experience.
+pub(crate) struct Rollout {
+    pub envs: usize,
+    /// Transitions per environment (`T`).
+    pub steps: usize,
+    /// Numbers in a state's signal vector.
+    pub dim: usize,
+    pub agents: usize,
+    /// Signals of every row.
+    signals: Vec<f32>,
+    /// Per transition, each agent's action.
+    actions: Vec<u8>,
+    /// Per transition, the behaviour policy's log-probability of the joint action.
+    logp: Vec<f32>,
+    end: Vec<End>,
+    /// Per transition, the PPO baseline's reward (unused by VDPPO).
+    reward: Vec<f32>,
+}
+
+impl Rollout {
+    pub fn new(envs: usize, steps: usize, dim: usize, agents: usize) -> Self {
+        let rows = envs * (steps + 1) + envs * steps;
+        Rollout {
+            envs,
+            steps,
+            dim,
+            agents,
+            signals: vec![0.0; rows * dim],
+            actions: vec![0; envs * steps * agents],
+            logp: vec![0.0; envs * steps],
+            end: vec![End::No; envs * steps],
+            reward: vec![0.0; envs * steps],
+        }
+    }
+
+    /// Transitions in the batch (`E·T`): a sample index `i` is `e·T + t`.
+    pub fn samples(&self) -> usize {
+        self.envs * self.steps
+    }
+
+    /// `(env, step)` of sample `i`.
+    pub fn sample(&self, i: usize) -> (usize, usize) {
+        (i / self.steps, i % self.steps)
+    }
+
+    fn transition(&self, env: usize, t: usize) -> usize {
+        env * self.steps + t
+    }
+
+    /// Rows in the batch: every state, then every transition's final state.
+    pub fn rows(&self) -> usize {
+        self.envs * (self.steps + 1) + self.envs * self.steps
+    }
+
+    /// The row's number (see the module doc).
+    pub fn row_index(&self, row: Row) -> usize {
+        match row {
+            Row::State { env, t } => env * (self.steps + 1) + t,
+            Row::Final { env, t } => self.envs * (self.steps + 1) + self.transition(env, t),
+        }
+    }
+
+    /// The row with number `index`.
+    pub fn row_at(&self, index: usize) -> Row {
+        let states = self.envs * (self.steps + 1);
+        if index < states {
+            Row::State {
+                env: index / (self.steps + 1),
+                t: index % (self.steps + 1),
+            }
+        } else {
+            let (env, t) = self.sample(index - states);
+            Row::Final { env, t }
+        }
+    }
+
+    pub fn signals(&self, row: Row) -> &[f32] {
+        &self.signals[self.row_index(row) * self.dim..][..self.dim]
+    }
+
+    pub fn signals_mut(&mut self, row: Row) -> &mut [f32] {
+        let at = self.row_index(row) * self.dim;
+        &mut self.signals[at..][..self.dim]
+    }
+
+    pub fn actions(&self, env: usize, t: usize) -> &[u8] {
+        &self.actions[self.transition(env, t) * self.agents..][..self.agents]
+    }
+
+    pub fn actions_mut(&mut self, env: usize, t: usize) -> &mut [u8] {
+        let at = self.transition(env, t) * self.agents;
+        &mut self.actions[at..][..self.agents]
+    }
+
+    /// Step `t`'s actions of every environment, in environment order (what
+    /// the simulator's `step` takes).
+    pub fn step_actions(&self, t: usize) -> Vec<u8> {
+        (0..self.envs)
+            .flat_map(|e| self.actions(e, t).iter().copied())
+            .collect()
+    }
+
+    pub fn logp(&self, env: usize, t: usize) -> f32 {
+        self.logp[self.transition(env, t)]
+    }
+
+    pub fn set_logp(&mut self, env: usize, t: usize, v: f32) {
+        let k = self.transition(env, t);
+        self.logp[k] = v;
+    }
+
+    /// How every transition of environment `env` ended, in order.
+    pub fn ends(&self, env: usize) -> &[End] {
+        &self.end[self.transition(env, 0)..][..self.steps]
+    }
+
+    pub fn end(&self, env: usize, t: usize) -> End {
+        self.end[self.transition(env, t)]
+    }
+
+    pub fn set_end(&mut self, env: usize, t: usize, end: End) {
+        let k = self.transition(env, t);
+        self.end[k] = end;
+    }
+
+    /// The rewards of environment `env`'s transitions, in order.
+    pub fn rewards(&self, env: usize) -> &[f32] {
+        &self.reward[self.transition(env, 0)..][..self.steps]
+    }
+
+    pub fn set_reward(&mut self, env: usize, t: usize, r: f32) {
+        let k = self.transition(env, t);
+        self.reward[k] = r;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows number states first, then final states, each once.
+    #[test]
+    fn rows_are_numbered_once_each_and_round_trip() {
+        let b = Rollout::new(3, 4, 2, 1);
+        let mut seen = vec![false; b.rows()];
+        for env in 0..3 {
+            for t in 0..=4 {
+                let row = Row::State { env, t };
+                let i = b.row_index(row);
+                assert!(!seen[i]);
+                seen[i] = true;
+                assert_eq!(b.row_at(i), row);
+            }
+            for t in 0..4 {
+                let row = Row::Final { env, t };
+                let i = b.row_index(row);
+                assert!(i >= 15, "final rows come after the 3 × 5 states");
+                assert!(!seen[i]);
+                seen[i] = true;
+                assert_eq!(b.row_at(i), row);
+            }
+        }
+        assert!(seen.iter().all(|&s| s));
+    }
+}
