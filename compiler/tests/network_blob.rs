@@ -5,7 +5,7 @@
 
 use dvg_runtime::blob::{Blob, OracleSection};
 use dvg_runtime::executive::Oracle;
-use dvg_runtime::networks::{Net, NetOracle};
+use dvg_runtime::networks::{Net, NetOracle, Networks};
 use dvg_runtime::Runtime;
 use dvgc::blob::networks::{network_blob, random_policy};
 use dvgc::quant::SplitMix64;
@@ -35,12 +35,15 @@ fn runtime_networks_equal_the_int8_reference() {
     };
     let nodes = parsed.graph.num_nodes();
     let dim = policy.layout.dim;
-    let actor = Net::parse(t.actor, dim + nodes, 18).unwrap();
-    let critic = Net::parse(t.critic, dim + nodes, 1).unwrap();
+    let nets = Networks {
+        tables: t,
+        actor: Net::parse(t.actor, dim + nodes, 18).unwrap(),
+        critic: Net::parse(t.critic, dim + nodes, 1).unwrap(),
+    };
     let mut rng = SplitMix64(3);
     for _ in 0..300 {
         let state: Vec<f32> = (0..dim).map(|_| rng.symmetric() * 5.0).collect();
-        let oracle = NetOracle::new(t, actor, critic, &state, nodes, 2, 9);
+        let oracle = NetOracle::new(&nets, &state, nodes, 2, 9);
         for node in 0..nodes as u16 {
             let mut input = state.clone();
             input.extend((0..nodes).map(|k| f32::from(u8::from(k == usize::from(node)))));
@@ -100,8 +103,11 @@ fn three_agents_decode_into_per_agent_actions() {
     };
     let nodes = parsed.graph.num_nodes();
     let dim = policy.layout.dim;
-    let actor = Net::parse(t.actor, dim + nodes, 27).unwrap();
-    let critic = Net::parse(t.critic, dim + nodes, 1).unwrap();
+    let nets = Networks {
+        tables: t,
+        actor: Net::parse(t.actor, dim + nodes, 27).unwrap(),
+        critic: Net::parse(t.critic, dim + nodes, 1).unwrap(),
+    };
     let mut rt = Runtime::new(&blob).unwrap();
     let mut rng = SplitMix64(8);
     let mut seen = std::collections::HashSet::new();
@@ -113,7 +119,7 @@ fn three_agents_decode_into_per_agent_actions() {
         // The same step by the executive on the same oracle gives the
         // joint action the runtime decoded (its node's policy, or the
         // policy of the node an `X` leads to).
-        let oracle = NetOracle::new(t, actor, critic, &state, nodes, 3, 9);
+        let oracle = NetOracle::new(&nets, &state, nodes, 3, 9);
         let decision = dvg_runtime::executive::Executive::new(&parsed.graph)
             .step(&parsed.graph, &oracle, &())
             .unwrap();

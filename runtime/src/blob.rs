@@ -9,6 +9,8 @@ use serde::{Deserialize, Serialize};
 use crate::actions::ActionSet;
 use crate::graph::{Graph, GraphError};
 use crate::le;
+use crate::networks::{NetTables, NetworkError, Networks};
+use crate::tables::{GridTables, TableError};
 
 pub const MAGIC: [u8; 4] = *b"DVGB";
 /// Format version. 3: the payload names its action set (2 gave only a
@@ -62,58 +64,6 @@ pub enum OracleSection<'a> {
     Networks(NetTables<'a>),
 }
 
-/// Proposition programs and the two networks of a continuous task. Both
-/// networks read the state followed by a one-hot of the node.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct NetTables<'a> {
-    /// Programs (see [`crate::vm`]) back to back.
-    pub programs: &'a [u8],
-    /// `u32` end offset of each proposition's program in `programs`.
-    pub program_ends: &'a [u8],
-    #[serde(borrow)]
-    pub actor: NetBytes<'a>,
-    #[serde(borrow)]
-    pub critic: NetBytes<'a>,
-}
-
-/// One quantised network (int8 weights, int16 activations, see
-/// [`crate::mlp`]): input quantisation (symmetric int16 codes
-/// `round(x / input_scale)`), output scale, and its layers, each
-/// `inputs u16, outputs u16, activation u8 (0 linear, 1 relu, 2 tanh)`,
-/// then weights `i8[outputs·inputs]`, bias `i32[outputs]`, multiplier
-/// `i32[outputs]`, shift `i8[outputs]` and, for tanh, the table
-/// `i16[257]`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct NetBytes<'a> {
-    pub input_scale: f32,
-    /// Real value of one step of the last layer's int32 output.
-    pub output_scale: f32,
-    pub layers: &'a [u8],
-}
-
-/// A grid task's tables. Values and proposition values are stored as
-/// order-preserving codes (the rank of the value among all distinct values
-/// of the task), so every comparison the executive makes is exact; `levels`
-/// maps codes back to values for display.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GridTables<'a> {
-    pub rows: u16,
-    pub cols: u16,
-    pub states: u16,
-    /// `u16` per map cell (row-major): its state, or `0xFFFF` for a wall.
-    pub cells: &'a [u8],
-    /// `u16` per state and action: the successor.
-    pub next: &'a [u8],
-    /// `f32` per code, non-decreasing.
-    pub levels: &'a [u8],
-    /// `u16` code per node and state (`[node][state]`).
-    pub values: &'a [u8],
-    /// `u16` code per proposition and state.
-    pub props: &'a [u8],
-    /// `u8` action per node and state: the node's own optimal action.
-    pub policy: &'a [u8],
-}
-
 /// Why a blob was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BlobError {
@@ -139,15 +89,30 @@ pub enum BlobError {
     /// Bytes left after the payload.
     TrailingBytes,
     Graph(GraphError),
-    /// A table of the named section has the wrong size or a bad entry.
-    Table(&'static str),
+    /// A field of the payload is out of range (`agents`, `safe_action`).
+    Field(&'static str),
+    /// The grid section is malformed.
+    Grid(TableError),
+    /// The networks section is malformed.
+    Networks(NetworkError),
+}
+
+/// A validated oracle section, decoded once.
+// The networks' decoded layers make that variant large; without an
+// allocator there is no box to put it in, and a blob holds one oracle.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+pub enum Oracle<'a> {
+    Grid(GridTables<'a>),
+    Networks(Networks<'a>),
 }
 
 /// A parsed, validated blob.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Blob<'a> {
     pub payload: Payload<'a>,
     pub graph: Graph<'a>,
+    pub oracle: Oracle<'a>,
 }
 
 impl<'a> Blob<'a> {
@@ -190,86 +155,37 @@ impl<'a> Blob<'a> {
         let graph = Graph::new(p.dvg.nodes, p.dvg.ops, p.dvg.args, p.dvg.root, p.dvg.props)
             .map_err(BlobError::Graph)?;
         if p.agents == 0 || usize::from(p.agents) > crate::MAX_AGENTS {
-            return Err(BlobError::Table("agents"));
+            return Err(BlobError::Field("agents"));
         }
         if p.safe_action >= p.actions.count() {
-            return Err(BlobError::Table("safe_action"));
+            return Err(BlobError::Field("safe_action"));
         }
-        match &p.oracle {
-            OracleSection::Grid(t) => validate_grid(&p, t, &graph)?,
-            OracleSection::Networks(t) => crate::networks::validate(&p, t, &graph)?,
-        }
-        Ok(Blob { payload: p, graph })
-    }
-}
-
-fn validate_grid(p: &Payload, t: &GridTables, g: &Graph) -> Result<(), BlobError> {
-    let bad = BlobError::Table;
-    if p.agents != 1 || p.actions != ActionSet::Grid || p.state_dim != 2 {
-        return Err(bad("grid shape"));
-    }
-    let states = usize::from(t.states);
-    let cells = usize::from(t.rows)
-        .checked_mul(usize::from(t.cols))
-        .ok_or(bad("cells"))?;
-    if states == 0 || states >= usize::from(u16::MAX) {
-        return Err(bad("states"));
-    }
-    if t.cells.len() != cells.checked_mul(2).ok_or(bad("cells"))? {
-        return Err(bad("cells"));
-    }
-    for i in 0..cells {
-        let s = le::u16_item(t.cells, i).ok_or(bad("cells"))?;
-        if s != u16::MAX && usize::from(s) >= states {
-            return Err(bad("cells"));
-        }
-    }
-    // states < 2^16, so these products cannot overflow a usize.
-    let transitions = states.saturating_mul(usize::from(ActionSet::Grid.count()));
-    if t.next.len() != transitions.saturating_mul(2) {
-        return Err(bad("next"));
-    }
-    for i in 0..transitions {
-        if usize::from(le::u16_item(t.next, i).ok_or(bad("next"))?) >= states {
-            return Err(bad("next"));
-        }
-    }
-    if t.levels.is_empty() || t.levels.len() % 4 != 0 || t.levels.len() / 4 > usize::from(u16::MAX)
-    {
-        return Err(bad("levels"));
-    }
-    let n_levels = t.levels.len() / 4;
-    let mut last = f32::NEG_INFINITY;
-    for i in 0..n_levels {
-        let v = le::f32_item(t.levels, i).ok_or(bad("levels"))?;
-        if !v.is_finite() || v < last {
-            return Err(bad("levels"));
-        }
-        last = v;
-    }
-    let codes = |table: &[u8], rows: usize, name: &'static str| -> Result<(), BlobError> {
-        if table.len()
-            != rows
-                .checked_mul(states.saturating_mul(2))
-                .ok_or(bad(name))?
-        {
-            return Err(bad(name));
-        }
-        for i in 0..rows.saturating_mul(states) {
-            if usize::from(le::u16_item(table, i).ok_or(bad(name))?) >= n_levels {
-                return Err(bad(name));
+        let oracle = match p.oracle {
+            OracleSection::Grid(t) => {
+                if p.agents != 1 || p.actions != ActionSet::Grid || p.state_dim != 2 {
+                    return Err(BlobError::Grid(TableError("grid shape")));
+                }
+                t.validate(&graph).map_err(BlobError::Grid)?;
+                Oracle::Grid(t)
             }
-        }
-        Ok(())
-    };
-    codes(t.values, g.num_nodes(), "values")?;
-    codes(t.props, usize::from(g.num_props()), "props")?;
-    if t.policy.len() != g.num_nodes().saturating_mul(states)
-        || t.policy.iter().any(|&a| a >= ActionSet::Grid.count())
-    {
-        return Err(bad("policy"));
+            OracleSection::Networks(t) => Oracle::Networks(
+                Networks::parse(
+                    t,
+                    p.state_dim,
+                    graph.num_nodes(),
+                    graph.num_props(),
+                    p.agents,
+                    p.actions,
+                )
+                .map_err(BlobError::Networks)?,
+            ),
+        };
+        Ok(Blob {
+            payload: p,
+            graph,
+            oracle,
+        })
     }
-    Ok(())
 }
 
 /// Builds a blob: header + `payload` (already postcard-encoded).

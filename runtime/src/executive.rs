@@ -5,6 +5,33 @@
 //! child node (right-U), or one greedy step with the switch after it (NEXT)
 //! — and then act with the node's own policy. Written once, for the host
 //! and the MCU: no allocation, every loop bounded, errors instead of panics.
+//!
+//! A one-node safety task: an Avoid node never switches, so every step
+//! acts with its policy.
+//!
+//! ```
+//! use dvg_runtime::executive::{Executive, Oracle};
+//! use dvg_runtime::graph::{Graph, Kind, NodeRec, Op, NO_EXPR};
+//!
+//! struct Hover;
+//! impl Oracle for Hover {
+//!     type State = ();
+//!     type Value = f32;
+//!     fn constant(&self, c: f32) -> f32 { c }
+//!     fn prop(&self, _: u16, _: &()) -> f32 { 1.0 }
+//!     fn value(&self, _: u16, _: &()) -> f32 { 1.0 }
+//!     fn actions(&self) -> u16 { 9 }
+//!     fn successor(&self, _: &(), _: u16) -> Option<()> { None }
+//!     fn policy(&self, _: u16, _: &()) -> u16 { 4 }
+//! }
+//!
+//! let node = NodeRec { kind: Kind::Avoid, reach: NO_EXPR, avoid: 0 }.encode();
+//! let op = Op::Const(1.0).encode();
+//! let graph = Graph::new(&node, &op, &[], 0, 0).unwrap();
+//! let mut exec = Executive::new(&graph);
+//! let d = exec.step(&graph, &Hover, &()).unwrap();
+//! assert_eq!((d.action, d.node), (4, Some(0)));
+//! ```
 
 use crate::graph::{Graph, Kind, Op, NO_EXPR};
 
@@ -401,5 +428,175 @@ fn resolve<O: Oracle>(
             }
             Ok(Target::Done)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(
+        clippy::unwrap_used,
+        clippy::indexing_slicing,
+        clippy::arithmetic_side_effects
+    )]
+    use core::cell::Cell;
+
+    use super::*;
+    use crate::graph::{NodeRec, NODE_BYTES, OP_BYTES};
+
+    /// Node 0 (reach-avoid): reach `min(p0, V[1])`, avoid `1`; node 1
+    /// (avoid): avoid `1`. Ops: 0 `p0`, 1 `V[1]`, 2 `min(op0, op1)`, 3 `1`.
+    struct Bytes {
+        nodes: [u8; 2 * NODE_BYTES],
+        ops: [u8; 4 * OP_BYTES],
+        args: [u8; 4],
+    }
+
+    fn two_nodes() -> Bytes {
+        let mut b = Bytes {
+            nodes: [0; 2 * NODE_BYTES],
+            ops: [0; 4 * OP_BYTES],
+            args: [0, 0, 1, 0],
+        };
+        let recs = [
+            NodeRec {
+                kind: Kind::ReachAvoid,
+                reach: 2,
+                avoid: 3,
+            },
+            NodeRec {
+                kind: Kind::Avoid,
+                reach: NO_EXPR,
+                avoid: 3,
+            },
+        ];
+        for (dst, r) in b.nodes.chunks_exact_mut(NODE_BYTES).zip(&recs) {
+            dst.copy_from_slice(&r.encode());
+        }
+        let ops = [
+            Op::Prop(0),
+            Op::Value(1),
+            Op::Min { first: 0, len: 2 },
+            Op::Const(1.0),
+        ];
+        for (dst, op) in b.ops.chunks_exact_mut(OP_BYTES).zip(&ops) {
+            dst.copy_from_slice(&op.encode());
+        }
+        b
+    }
+
+    /// Fixed Values and one proposition; node `n`'s policy is `10 n + 1`;
+    /// counts the Value reads.
+    struct Fixed {
+        p0: f32,
+        values: [f32; 2],
+        on_satisfaction: bool,
+        value_reads: Cell<u32>,
+    }
+
+    impl Oracle for Fixed {
+        type State = ();
+        type Value = f32;
+        fn constant(&self, c: f32) -> f32 {
+            c
+        }
+        fn prop(&self, _: u16, _: &()) -> f32 {
+            self.p0
+        }
+        fn value(&self, n: u16, _: &()) -> f32 {
+            self.value_reads.set(self.value_reads.get() + 1);
+            self.values[usize::from(n)]
+        }
+        fn actions(&self) -> u16 {
+            9
+        }
+        fn successor(&self, _: &(), _: u16) -> Option<()> {
+            None
+        }
+        fn policy(&self, n: u16, _: &()) -> u16 {
+            10 * n + 1
+        }
+        fn trigger_on_satisfaction(&self) -> bool {
+            self.on_satisfaction
+        }
+    }
+
+    fn oracle(p0: f32, values: [f32; 2], on_satisfaction: bool) -> Fixed {
+        Fixed {
+            p0,
+            values,
+            on_satisfaction,
+            value_reads: Cell::new(0),
+        }
+    }
+
+    #[test]
+    fn eval_takes_the_minimum_by_hand() {
+        let b = two_nodes();
+        let g = Graph::new(&b.nodes, &b.ops, &b.args, 0, 1).unwrap();
+        let o = oracle(0.6, [0.5, 0.8], false);
+        // min(0.6, 0.8) = 0.6.
+        assert_eq!(eval(&g, &o, 2, &(), 0, &mut 100).unwrap(), 0.6);
+        let o = oracle(0.9, [0.5, 0.8], false);
+        assert_eq!(eval(&g, &o, 2, &(), 0, &mut 100).unwrap(), 0.8);
+    }
+
+    /// `min(p0, V[1]) ≥ V[0]`: 0.6 ≥ 0.5 fires, and the min's temporal
+    /// part is `V[1]`, so the executive switches to node 1 and acts with
+    /// its policy (11); 0.4 < 0.5 stays in node 0 (policy 1).
+    #[test]
+    fn step_switches_when_the_reach_attains_the_value() {
+        let b = two_nodes();
+        let g = Graph::new(&b.nodes, &b.ops, &b.args, 0, 1).unwrap();
+        let mut exec = Executive::new(&g);
+        let stay = exec.step(&g, &oracle(0.4, [0.5, 0.8], false), &()).unwrap();
+        assert_eq!((stay.action, stay.node), (1, Some(0)));
+        assert_eq!(exec.mode(), Mode::Node(0));
+        let go = exec.step(&g, &oracle(0.6, [0.5, 0.8], false), &()).unwrap();
+        assert_eq!((go.action, go.node), (11, Some(1)));
+        assert_eq!(exec.mode(), Mode::Node(1));
+        // An Avoid node never switches.
+        let again = exec.step(&g, &oracle(0.6, [0.5, 0.8], false), &()).unwrap();
+        assert_eq!((again.action, again.node), (11, Some(1)));
+    }
+
+    /// Switching upon satisfaction: `p0 > 0` fires even though
+    /// `min(p0, V[1]) = 0.1` is below `V[0] = 0.5`; `p0 ≤ 0` does not.
+    #[test]
+    fn learned_values_switch_upon_satisfaction() {
+        let b = two_nodes();
+        let g = Graph::new(&b.nodes, &b.ops, &b.args, 0, 1).unwrap();
+        let mut exec = Executive::new(&g);
+        let stay = exec.step(&g, &oracle(-0.1, [0.5, 0.8], true), &()).unwrap();
+        assert_eq!(stay.node, Some(0));
+        let go = exec.step(&g, &oracle(0.1, [0.5, 0.8], true), &()).unwrap();
+        assert_eq!((go.action, go.node), (11, Some(1)));
+    }
+
+    /// A minimum whose proposition is below the threshold is below it
+    /// whatever its Values: the test reads no Value.
+    #[test]
+    fn at_least_skips_values_a_proposition_rules_out() {
+        let b = two_nodes();
+        let g = Graph::new(&b.nodes, &b.ops, &b.args, 0, 1).unwrap();
+        let o = oracle(0.2, [0.5, 0.8], false);
+        assert!(!at_least(&g, &o, 2, &(), 0.5, 0, &mut 100).unwrap());
+        assert_eq!(o.value_reads.get(), 0);
+        let o = oracle(0.7, [0.5, 0.8], false);
+        assert!(at_least(&g, &o, 2, &(), 0.5, 0, &mut 100).unwrap());
+        assert_eq!(o.value_reads.get(), 1);
+    }
+
+    #[test]
+    fn a_step_over_budget_faults() {
+        let b = two_nodes();
+        let g = Graph::new(&b.nodes, &b.ops, &b.args, 0, 1).unwrap();
+        let o = oracle(0.6, [0.5, 0.8], false);
+        // `min` and its two arguments are three operations.
+        assert_eq!(eval(&g, &o, 2, &(), 0, &mut 2), Err(Fault::OverBudget));
+        assert_eq!(eval(&g, &o, 2, &(), 0, &mut 3), Ok(0.6));
+        assert_eq!(
+            eval(&g, &o, 2, &(), MAX_EXPR_DEPTH, &mut 3),
+            Err(Fault::TooDeep)
+        );
     }
 }

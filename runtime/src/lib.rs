@@ -4,11 +4,14 @@
 //!
 //! - [`graph`]: the DVG in flat, index-based form, validated on creation;
 //! - [`executive`]: the paper's Algorithm "Policy Composition", generic over
-//!   a value oracle (DP tables, later quantised networks);
+//!   a value oracle (DP tables or quantised networks);
 //! - [`actions`]: what an action index commands (one table for every side);
 //! - [`blob`]: the versioned, checksummed blob (header + postcard payload),
-//!   decoded in place and validated;
-//! - [`tables`]: the value-table oracle of grid tasks;
+//!   decoded in place; it hands each section to the module that owns its
+//!   format: [`graph`] (node and operation records), [`tables`] (grid
+//!   tables and their oracle), [`networks`] (programs, actor and critic,
+//!   their oracle), [`mlp`] (layer records and the int8 kernels), [`vm`]
+//!   (proposition programs);
 //! - [`Runtime`]: blob in, one decision per state.
 #![no_std]
 

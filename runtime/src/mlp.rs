@@ -99,11 +99,102 @@ pub fn rounding_divide_by_pot(x: i32, exponent: u32) -> i32 {
 
 /// `acc · multiplier · 2^(shift − 31)`, rounded, as TFLite's
 /// `MultiplyByQuantizedMultiplier`.
+///
+/// ```
+/// use dvg_runtime::mlp::requantize;
+/// // A multiplier of 2³⁰ is 0.5: 1000 · 0.5 · 2⁻² = 125.
+/// assert_eq!(requantize(1000, 1 << 30, -2), 125);
+/// // 10 · 0.5 · 2⁻¹ = 2.5 rounds half away from zero.
+/// assert_eq!(requantize(10, 1 << 30, -1), 3);
+/// assert_eq!(requantize(-10, 1 << 30, -1), -3);
+/// ```
 pub fn requantize(acc: i32, multiplier: i32, shift: i8) -> i32 {
     let left = u32::try_from(shift.max(0)).unwrap_or(0).min(30);
     let right = u32::from(shift.min(0).unsigned_abs());
     let scaled = acc.saturating_mul(1i32 << left);
     rounding_divide_by_pot(rounding_doubling_high_mul(scaled, multiplier), right)
+}
+
+impl Activation {
+    /// The activation's byte in a layer header.
+    pub const fn code(self) -> u8 {
+        match self {
+            Activation::Linear => 0,
+            Activation::Relu => 1,
+            Activation::Tanh => 2,
+        }
+    }
+
+    pub const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            0 => Some(Activation::Linear),
+            1 => Some(Activation::Relu),
+            2 => Some(Activation::Tanh),
+            _ => None,
+        }
+    }
+}
+
+/// Takes the first `n` bytes off `b`.
+fn take<'a>(b: &mut &'a [u8], n: usize) -> Option<&'a [u8]> {
+    let (head, tail) = (b.get(..n)?, b.get(n..)?);
+    *b = tail;
+    Some(head)
+}
+
+impl<'a> QLayer<'a> {
+    /// Writes the layer in the blob's encoding: the header (inputs u16,
+    /// outputs u16, activation u8, little-endian), then weights, bias,
+    /// multiplier, shift and (tanh) the table. [`QLayer::decode`] reads it.
+    pub fn encode(&self, mut write: impl FnMut(&[u8])) {
+        let [i0, i1] = self.inputs.to_le_bytes();
+        let [o0, o1] = self.outputs.to_le_bytes();
+        write(&[i0, i1, o0, o1, self.activation.code()]);
+        for table in [
+            self.weights,
+            self.bias,
+            self.multiplier,
+            self.shift,
+            self.table,
+        ] {
+            write(table);
+        }
+    }
+
+    /// Reads one layer off the front of `bytes` (advancing it) and checks
+    /// its tables' sizes; `index` names the layer in the error.
+    pub fn decode(bytes: &mut &'a [u8], index: usize) -> Result<Self, MlpError> {
+        let bad = MlpError::Shape(index);
+        let h = take(bytes, LAYER_HEADER).ok_or(bad)?;
+        let word = |k: usize| crate::le::u16_le(h, k).ok_or(bad);
+        let (inputs, outputs) = (word(0)?, word(2)?);
+        let activation = h
+            .get(4)
+            .copied()
+            .and_then(Activation::from_code)
+            .ok_or(bad)?;
+        let (i, o) = (usize::from(inputs), usize::from(outputs));
+        let weights = take(bytes, i.saturating_mul(o)).ok_or(bad)?;
+        let bias = take(bytes, o.saturating_mul(4)).ok_or(bad)?;
+        let multiplier = take(bytes, o.saturating_mul(4)).ok_or(bad)?;
+        let shift = take(bytes, o).ok_or(bad)?;
+        let table = match activation {
+            Activation::Tanh => take(bytes, 2 * TANH_ENTRIES).ok_or(bad)?,
+            _ => &[][..],
+        };
+        let layer = QLayer {
+            inputs,
+            outputs,
+            activation,
+            weights,
+            bias,
+            multiplier,
+            shift,
+            table,
+        };
+        layer.check(index)?;
+        Ok(layer)
+    }
 }
 
 impl QLayer<'_> {
@@ -528,4 +619,156 @@ pub fn forward_logits<'o, const N: usize>(
     logits
         .get(..usize::from(last.outputs))
         .ok_or(MlpError::TooWide(hidden.len()))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
+    use super::*;
+
+    /// Little-endian bytes of `i32`s.
+    fn words(v: &[i32]) -> [u8; 8] {
+        let mut out = [0u8; 8];
+        for (o, x) in out.chunks_exact_mut(4).zip(v) {
+            o.copy_from_slice(&x.to_le_bytes());
+        }
+        out
+    }
+
+    const HALF: i32 = 1 << 30;
+
+    #[test]
+    fn requantize_by_hand() {
+        // 0.5 · 2⁰: 26 → 13; 0.5 · 2¹: 26 → 26; 0.5 · 2⁻³: 800 → 50.
+        assert_eq!(requantize(26, HALF, 0), 13);
+        assert_eq!(requantize(26, HALF, 1), 26);
+        assert_eq!(requantize(800, HALF, -3), 50);
+        // 7 · 0.5 / 2 = 1.75 → 2; −1.75 → −2.
+        assert_eq!(requantize(7, HALF, -1), 2);
+        assert_eq!(requantize(-7, HALF, -1), -2);
+        // Saturation: the doubling high multiply of i32::MIN by itself.
+        assert_eq!(rounding_doubling_high_mul(i32::MIN, i32::MIN), i32::MAX);
+    }
+
+    /// A 2 → 2 layer, weights [[1, 2], [3, −1]], bias [10, −1], scale 0.5:
+    /// at x = [4, 7], out = [0.5 · (4 + 14 + 10), 0.5 · (12 − 7 − 1)] = [14, 2].
+    #[test]
+    fn linear_and_relu_layers_by_hand() {
+        let weights = [1i8 as u8, 2, 3, (-1i8) as u8];
+        let bias = words(&[10, -1]);
+        let multiplier = words(&[HALF, HALF]);
+        let shift = [0u8, 0];
+        let mut layer = QLayer {
+            inputs: 2,
+            outputs: 2,
+            activation: Activation::Linear,
+            weights: &weights,
+            bias: &bias,
+            multiplier: &multiplier,
+            shift: &shift,
+            table: &[],
+        };
+        let mut out = [0i16; 2];
+        layer.forward(&[4, 7], &mut out).unwrap();
+        assert_eq!(out, [14, 2]);
+        // x = [−4, −7]: [0.5 · (−4 − 14 + 10), 0.5 · (−12 + 7 − 1)] = [−4, −3];
+        // relu clips both to 0.
+        layer.forward(&[-4, -7], &mut out).unwrap();
+        assert_eq!(out, [-4, -3]);
+        layer.activation = Activation::Relu;
+        layer.forward(&[-4, -7], &mut out).unwrap();
+        assert_eq!(out, [0, 0]);
+        let mut wide = [0i32; 2];
+        layer.activation = Activation::Linear;
+        layer.forward_wide(&[4, 7], &mut wide).unwrap();
+        assert_eq!(wide, [14, 2]);
+    }
+
+    /// A tanh layer reads its table at the requantised pre-activation,
+    /// which has 8 fraction bits: with entry k = 2k, the pre-activation
+    /// 1792 · 0.5 = 896 = 256 · 3 + 128 lies halfway between entries
+    /// 131 and 132 (code 3), so the output is (262 + 264) / 2 = 263.
+    #[test]
+    fn tanh_table_interpolates_by_hand() {
+        let mut table = [0u8; 2 * TANH_ENTRIES];
+        for (k, e) in table.chunks_exact_mut(2).enumerate() {
+            e.copy_from_slice(&(2 * k as i16).to_le_bytes());
+        }
+        let bias = [0u8; 4];
+        let multiplier = HALF.to_le_bytes();
+        let layer = QLayer {
+            inputs: 1,
+            outputs: 1,
+            activation: Activation::Tanh,
+            weights: &[1],
+            bias: &bias,
+            multiplier: &multiplier,
+            shift: &[0],
+            table: &table,
+        };
+        let mut out = [0i16; 1];
+        layer.forward(&[1792], &mut out).unwrap();
+        assert_eq!(out, [263]);
+        // Far past the table's end (32767 · 0.5 · 2² = 65534 > 128 · 256):
+        // its last entry, 2 · 256.
+        let steep = QLayer {
+            shift: &[2],
+            ..layer
+        };
+        steep.forward(&[i16::MAX], &mut out).unwrap();
+        assert_eq!(out, [512]);
+        steep.forward(&[i16::MIN + 1], &mut out).unwrap();
+        assert_eq!(out, [0]);
+    }
+
+    /// What `encode` writes, `decode` reads back; truncated input, an
+    /// unknown activation and mismatched tables are refused.
+    #[test]
+    fn layer_encoding_round_trips_and_rejects_bad_bytes() {
+        let weights = [1u8, 2, 3, 4, 5, 6];
+        let bias = [7u8; 8];
+        let multiplier = [8u8; 8];
+        let shift = [9u8, 10];
+        let layer = QLayer {
+            inputs: 3,
+            outputs: 2,
+            activation: Activation::Relu,
+            weights: &weights,
+            bias: &bias,
+            multiplier: &multiplier,
+            shift: &shift,
+            table: &[],
+        };
+        let mut bytes = [0u8; 64];
+        let mut len = 0;
+        layer.encode(|b| {
+            bytes[len..len + b.len()].copy_from_slice(b);
+            len += b.len();
+        });
+        // Header 3, 0, 2, 0, relu = 1; then 6 + 8 + 8 + 2 bytes of tables.
+        assert_eq!(len, LAYER_HEADER + 24);
+        assert_eq!(bytes[..LAYER_HEADER], [3, 0, 2, 0, 1]);
+        let mut rest = &bytes[..len];
+        let back = QLayer::decode(&mut rest, 0).unwrap();
+        assert!(rest.is_empty());
+        assert_eq!(
+            (back.inputs, back.outputs, back.activation),
+            (3, 2, Activation::Relu)
+        );
+        assert_eq!(back.weights, &weights);
+        assert_eq!(back.bias, &bias);
+        assert_eq!(back.multiplier, &multiplier);
+        assert_eq!(back.shift, &shift);
+        let mut short = &bytes[..len - 1];
+        assert_eq!(
+            QLayer::decode(&mut short, 2).err(),
+            Some(MlpError::Shape(2))
+        );
+        let mut unknown = bytes;
+        unknown[4] = 7;
+        assert!(QLayer::decode(&mut &unknown[..len], 0).is_err());
+        let mut empty_out = bytes;
+        empty_out[2] = 0;
+        assert!(QLayer::decode(&mut &empty_out[..len], 0).is_err());
+    }
 }

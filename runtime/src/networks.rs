@@ -1,13 +1,17 @@
-//! The network oracle of continuous tasks: propositions by the stack VM on
-//! the state vector, node Values by the quantised critic and node policies
-//! by the quantised actor (int8 weights, int16 activations: [`crate::mlp`]),
-//! both fed the state and a one-hot of the node.
+//! The network oracle of continuous tasks and the format of its blob
+//! section: propositions by the stack VM on the state vector, node Values
+//! by the quantised critic and node policies by the quantised actor (int8
+//! weights, int16 activations: [`crate::mlp`]), both fed the state and a
+//! one-hot of the node. [`Networks::parse`] validates the section once;
+//! layers are read by [`QLayer::decode`].
 
-use crate::blob::{BlobError, NetBytes, NetTables, Payload};
+use heapless::Vec;
+use serde::{Deserialize, Serialize};
+
+use crate::actions::ActionSet;
 use crate::executive::Oracle;
-use crate::graph::Graph;
 use crate::le;
-use crate::mlp::{forward_logits, Activation, QLayer, CODE_MAX, LAYER_HEADER, TANH_ENTRIES};
+use crate::mlp::{forward_logits, Activation, QLayer, CODE_MAX};
 use crate::vm;
 
 /// Most layers per network.
@@ -15,93 +19,87 @@ pub const MAX_LAYERS: usize = 4;
 /// Widest layer (and widest network input).
 pub const MAX_WIDTH: usize = 256;
 
-/// A network's layers, parsed from the blob (borrowing its tables).
-#[derive(Clone, Copy, Debug)]
-pub struct Net<'a> {
-    pub bytes: NetBytes<'a>,
-    layers: [Option<QLayer<'a>>; MAX_LAYERS],
-    count: usize,
+/// Proposition programs and the two networks of a continuous task, as the
+/// blob stores them. Both networks read the state followed by a one-hot
+/// of the node.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetTables<'a> {
+    /// Programs (see [`crate::vm`]) back to back.
+    pub programs: &'a [u8],
+    /// `u32` end offset of each proposition's program in `programs`.
+    pub program_ends: &'a [u8],
+    #[serde(borrow)]
+    pub actor: NetBytes<'a>,
+    #[serde(borrow)]
+    pub critic: NetBytes<'a>,
 }
 
-fn take<'a>(b: &mut &'a [u8], n: usize) -> Result<&'a [u8], BlobError> {
-    if b.len() < n {
-        return Err(BlobError::Table("network layers"));
-    }
-    let (head, tail) = b.split_at(n);
-    *b = tail;
-    Ok(head)
+/// One quantised network as the blob stores it: input quantisation
+/// (symmetric int16 codes `round(x / input_scale)`), output scale, and its
+/// layers back to back in [`QLayer::encode`]'s encoding.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetBytes<'a> {
+    pub input_scale: f32,
+    /// Real value of one step of the last layer's int32 output.
+    pub output_scale: f32,
+    pub layers: &'a [u8],
+}
+
+/// Why a networks section was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NetworkError {
+    /// An input or output scale is not a finite positive number.
+    Scales,
+    /// The layers do not decode, do not chain from the inputs to the
+    /// outputs, are too many or too wide, or the last is not linear.
+    Layers,
+    /// `actions^agents` does not fit the executive's 16-bit action index.
+    JointActions,
+    /// The program offsets do not match the propositions.
+    ProgramEnds,
+    /// A proposition program does not check.
+    Programs,
+}
+
+/// A network's layers, decoded once from the blob (borrowing its tables).
+#[derive(Clone, Debug)]
+pub struct Net<'a> {
+    pub bytes: NetBytes<'a>,
+    layers: Vec<QLayer<'a>, MAX_LAYERS>,
 }
 
 impl<'a> Net<'a> {
-    /// Parses and checks the layers: widths chain from `inputs` to
+    /// Decodes and checks the layers: widths chain from `inputs` to
     /// `outputs`, every table has its size, the last layer is linear.
-    pub fn parse(bytes: NetBytes<'a>, inputs: usize, outputs: usize) -> Result<Self, BlobError> {
-        let bad = BlobError::Table("network layers");
+    pub fn parse(bytes: NetBytes<'a>, inputs: usize, outputs: usize) -> Result<Self, NetworkError> {
         if !(bytes.input_scale.is_finite()
             && bytes.input_scale > 0.0
             && bytes.output_scale.is_finite())
         {
-            return Err(BlobError::Table("network scales"));
+            return Err(NetworkError::Scales);
         }
-        let mut layers = [None; MAX_LAYERS];
+        let bad = NetworkError::Layers;
+        let mut layers = Vec::new();
         let mut rest = bytes.layers;
         let mut width = inputs;
-        let mut count = 0;
         while !rest.is_empty() {
-            if count >= MAX_LAYERS {
+            let layer = QLayer::decode(&mut rest, layers.len()).map_err(|_| bad)?;
+            let (ni, no) = (usize::from(layer.inputs), usize::from(layer.outputs));
+            if ni != width || ni > MAX_WIDTH || no > MAX_WIDTH {
                 return Err(bad);
             }
-            let h = take(&mut rest, LAYER_HEADER)?;
-            let (i, o) = (
-                u16::from_le_bytes([*h.first().ok_or(bad)?, *h.get(1).ok_or(bad)?]),
-                u16::from_le_bytes([*h.get(2).ok_or(bad)?, *h.get(3).ok_or(bad)?]),
-            );
-            let activation = match h.get(4) {
-                Some(0) => Activation::Linear,
-                Some(1) => Activation::Relu,
-                Some(2) => Activation::Tanh,
-                _ => return Err(bad),
-            };
-            let (ni, no) = (usize::from(i), usize::from(o));
-            if ni != width || no == 0 || no > MAX_WIDTH || ni > MAX_WIDTH {
-                return Err(bad);
-            }
-            let weights = take(&mut rest, ni.saturating_mul(no))?;
-            let bias = take(&mut rest, no.saturating_mul(4))?;
-            let multiplier = take(&mut rest, no.saturating_mul(4))?;
-            let shift = take(&mut rest, no)?;
-            let table = if activation == Activation::Tanh {
-                take(&mut rest, 2 * TANH_ENTRIES)?
-            } else {
-                &[][..]
-            };
-            let layer = QLayer {
-                inputs: i,
-                outputs: o,
-                activation,
-                weights,
-                bias,
-                multiplier,
-                shift,
-                table,
-            };
-            layer.check(count).map_err(|_| bad)?;
-            *layers.get_mut(count).ok_or(bad)? = Some(layer);
-            count = count.saturating_add(1);
+            layers.push(layer).map_err(|_| bad)?;
             width = no;
         }
-        let last = count
-            .checked_sub(1)
-            .and_then(|k| layers.get(k).copied().flatten())
-            .ok_or(bad)?;
-        if width != outputs || last.activation != Activation::Linear {
-            return Err(bad);
+        match layers.last() {
+            Some(last) if width == outputs && last.activation == Activation::Linear => {}
+            _ => return Err(bad),
         }
-        Ok(Net {
-            bytes,
-            layers,
-            count,
-        })
+        Ok(Net { bytes, layers })
+    }
+
+    pub fn layers(&self) -> &[QLayer<'a>] {
+        &self.layers
     }
 
     /// Runs the network on `state ⊕ one-hot(node)`; the last layer's int32
@@ -129,54 +127,64 @@ impl<'a> Net<'a> {
             // NaN would cast to 0.
             *q = libm::roundf(x / s).clamp(-max, max) as i16;
         }
-        let mut layers: [QLayer; MAX_LAYERS] =
-            [self.layers.first().copied().flatten()?; MAX_LAYERS];
-        for (dst, src) in layers.iter_mut().zip(self.layers.iter()) {
-            if let Some(l) = src {
-                *dst = *l;
-            }
-        }
         let mut scratch = [[0i16; MAX_WIDTH]; 2];
-        let got = forward_logits(
-            layers.get(..self.count)?,
-            input.get(..n)?,
-            &mut scratch,
-            out,
-        )
-        .ok()?;
+        let got = forward_logits(&self.layers, input.get(..n)?, &mut scratch, out).ok()?;
         Some(got.len())
     }
 }
 
-/// Checks a networks section against the payload and the graph.
-pub(crate) fn validate(p: &Payload, t: &NetTables, g: &Graph) -> Result<(), BlobError> {
-    let joint = u32::from(p.actions.count()).checked_pow(u32::from(p.agents));
-    if joint.is_none_or(|j| j > u32::from(u16::MAX)) {
-        return Err(BlobError::Table("joint actions"));
+/// A validated networks section: the tables, and actor and critic decoded.
+#[derive(Clone, Debug)]
+pub struct Networks<'a> {
+    pub tables: NetTables<'a>,
+    pub actor: Net<'a>,
+    pub critic: Net<'a>,
+}
+
+impl<'a> Networks<'a> {
+    /// Checks the section against the task's shape: the actor maps
+    /// `state_dim + nodes` inputs to `agents × actions` logits, the critic
+    /// to one Value, and every proposition has a program that checks.
+    pub fn parse(
+        tables: NetTables<'a>,
+        state_dim: u16,
+        nodes: usize,
+        props: u16,
+        agents: u8,
+        actions: ActionSet,
+    ) -> Result<Self, NetworkError> {
+        let joint = u32::from(actions.count()).checked_pow(u32::from(agents));
+        if joint.is_none_or(|j| j > u32::from(u16::MAX)) {
+            return Err(NetworkError::JointActions);
+        }
+        let inputs = usize::from(state_dim).saturating_add(nodes);
+        let per_agent = usize::from(agents).saturating_mul(usize::from(actions.count()));
+        let actor = Net::parse(tables.actor, inputs, per_agent)?;
+        let critic = Net::parse(tables.critic, inputs, 1)?;
+        let props = usize::from(props);
+        if tables.program_ends.len() != props.saturating_mul(4) {
+            return Err(NetworkError::ProgramEnds);
+        }
+        let mut start = 0usize;
+        for k in 0..props {
+            let end = le::u32_le(tables.program_ends, k.saturating_mul(4))
+                .ok_or(NetworkError::ProgramEnds)? as usize;
+            let program = tables
+                .programs
+                .get(start..end)
+                .ok_or(NetworkError::Programs)?;
+            vm::check(program, usize::from(state_dim)).map_err(|_| NetworkError::Programs)?;
+            start = end;
+        }
+        if start != tables.programs.len() {
+            return Err(NetworkError::Programs);
+        }
+        Ok(Networks {
+            tables,
+            actor,
+            critic,
+        })
     }
-    let inputs = usize::from(p.state_dim).saturating_add(g.num_nodes());
-    let per_agent = usize::from(p.agents).saturating_mul(usize::from(p.actions.count()));
-    Net::parse(t.actor, inputs, per_agent)?;
-    Net::parse(t.critic, inputs, 1)?;
-    let props = usize::from(g.num_props());
-    if t.program_ends.len() != props.saturating_mul(4) {
-        return Err(BlobError::Table("program_ends"));
-    }
-    let mut start = 0usize;
-    for k in 0..props {
-        let end = le::u32_le(t.program_ends, k.saturating_mul(4))
-            .ok_or(BlobError::Table("program_ends"))? as usize;
-        let program = t
-            .programs
-            .get(start..end)
-            .ok_or(BlobError::Table("programs"))?;
-        vm::check(program, usize::from(p.state_dim)).map_err(|_| BlobError::Table("programs"))?;
-        start = end;
-    }
-    if start != t.programs.len() {
-        return Err(BlobError::Table("programs"));
-    }
-    Ok(())
 }
 
 /// Nodes whose critic Values are remembered within one step.
@@ -186,10 +194,8 @@ pub const VALUE_MEMO: usize = 64;
 /// Built per step: within a step the executive asks for the same node
 /// Values several times (trigger test, resolution, the child's own test),
 /// so the critic's answers are remembered.
-pub struct NetOracle<'a, 's> {
-    pub tables: NetTables<'a>,
-    pub actor: Net<'a>,
-    pub critic: Net<'a>,
+pub struct NetOracle<'n, 's> {
+    pub nets: &'n Networks<'n>,
     pub state: &'s [f32],
     pub nodes: usize,
     pub agents: u8,
@@ -197,20 +203,16 @@ pub struct NetOracle<'a, 's> {
     memo: [core::cell::Cell<Option<f32>>; VALUE_MEMO],
 }
 
-impl<'a, 's> NetOracle<'a, 's> {
+impl<'n, 's> NetOracle<'n, 's> {
     pub fn new(
-        tables: NetTables<'a>,
-        actor: Net<'a>,
-        critic: Net<'a>,
+        nets: &'n Networks<'n>,
         state: &'s [f32],
         nodes: usize,
         agents: u8,
         actions_per_agent: u8,
     ) -> Self {
         NetOracle {
-            tables,
-            actor,
-            critic,
+            nets,
             state,
             nodes,
             agents,
@@ -221,8 +223,9 @@ impl<'a, 's> NetOracle<'a, 's> {
 
     fn critic_value(&self, node: u16) -> f32 {
         let mut out = [0i32; MAX_WIDTH];
-        match self.critic.run(self.state, node, self.nodes, &mut out) {
-            Some(1) => (out.first().copied().unwrap_or(0) as f32 * self.critic.bytes.output_scale)
+        match self.nets.critic.run(self.state, node, self.nodes, &mut out) {
+            Some(1) => (out.first().copied().unwrap_or(0) as f32
+                * self.nets.critic.bytes.output_scale)
                 .clamp(-1.0, 1.0),
             _ => -1.0,
         }
@@ -232,11 +235,11 @@ impl<'a, 's> NetOracle<'a, 's> {
 impl NetOracle<'_, '_> {
     fn program(&self, prop: u16) -> &[u8] {
         let end = |k: usize| {
-            le::u32_le(self.tables.program_ends, k.saturating_mul(4)).map_or(0, |e| e as usize)
+            le::u32_le(self.nets.tables.program_ends, k.saturating_mul(4)).map_or(0, |e| e as usize)
         };
         let k = usize::from(prop);
         let start = k.checked_sub(1).map_or(0, end);
-        self.tables.programs.get(start..end(k)).unwrap_or(&[])
+        self.nets.tables.programs.get(start..end(k)).unwrap_or(&[])
     }
 }
 
@@ -289,7 +292,7 @@ impl Oracle for NetOracle<'_, '_> {
     fn policy(&self, node: u16, _: &()) -> u16 {
         let mut out = [0i32; MAX_WIDTH];
         let a = usize::from(self.actions_per_agent);
-        let Some(n) = self.actor.run(self.state, node, self.nodes, &mut out) else {
+        let Some(n) = self.nets.actor.run(self.state, node, self.nodes, &mut out) else {
             return 0;
         };
         let mut joint = 0usize;

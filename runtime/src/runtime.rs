@@ -2,9 +2,9 @@
 //! state vector. A state that is the wrong length, not finite or outside
 //! the task gives a [`Fault`] carrying the blob's safe action.
 
-use crate::blob::{Blob, BlobError, OracleSection};
+use crate::blob::{Blob, BlobError, Oracle};
 use crate::executive::{self, Executive};
-use crate::networks::{Net, NetOracle};
+use crate::networks::NetOracle;
 use crate::tables::TableOracle;
 
 /// Most agents a blob may drive.
@@ -47,34 +47,20 @@ pub struct Fault {
 }
 
 /// A blob ready to run.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Runtime<'a> {
+    /// Parsed once: the networks' layers are decoded here, not per step.
     blob: Blob<'a>,
     exec: Executive,
-    /// Actor and critic, parsed once (continuous tasks).
-    nets: Option<(Net<'a>, Net<'a>)>,
 }
 
 impl<'a> Runtime<'a> {
     /// Validates the blob; nothing is copied out of it.
     pub fn new(blob: &'a [u8]) -> Result<Self, BlobError> {
         let blob = Blob::parse(blob)?;
-        let p = blob.payload;
-        let nets = match p.oracle {
-            OracleSection::Grid(_) => None,
-            OracleSection::Networks(t) => {
-                let inputs = usize::from(p.state_dim).saturating_add(blob.graph.num_nodes());
-                let outputs = usize::from(p.agents).saturating_mul(usize::from(p.actions.count()));
-                Some((
-                    Net::parse(t.actor, inputs, outputs)?,
-                    Net::parse(t.critic, inputs, 1)?,
-                ))
-            }
-        };
         Ok(Runtime {
             exec: Executive::new(&blob.graph),
             blob,
-            nets,
         })
     }
 
@@ -133,9 +119,9 @@ impl<'a> Runtime<'a> {
         if state.iter().any(|x| !x.is_finite()) {
             return Err(self.fault(FaultKind::NotFinite));
         }
-        match p.oracle {
-            OracleSection::Grid(t) => {
-                let oracle = TableOracle::new(t);
+        match &self.blob.oracle {
+            Oracle::Grid(t) => {
+                let oracle = TableOracle::new(*t);
                 let cell = |v: f32| (0.0..65_536.0).contains(&v).then_some(v as usize);
                 let (Some(&r), Some(&c)) = (state.first(), state.get(1)) else {
                     return Err(self.fault(FaultKind::OutsideTask));
@@ -163,14 +149,9 @@ impl<'a> Runtime<'a> {
                     Err(e) => Err(self.fault(FaultKind::Executive(e))),
                 }
             }
-            OracleSection::Networks(tables) => {
-                let Some((actor, critic)) = self.nets else {
-                    return Err(self.fault(FaultKind::OutsideTask));
-                };
+            Oracle::Networks(nets) => {
                 let oracle = NetOracle::new(
-                    tables,
-                    actor,
-                    critic,
+                    nets,
                     state,
                     self.blob.graph.num_nodes(),
                     p.agents,

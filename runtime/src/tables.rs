@@ -2,10 +2,113 @@
 //! values as order-preserving codes, the transition table, and each node's
 //! optimal action (with the progress tie-breaking already applied).
 
+use serde::{Deserialize, Serialize};
+
 use crate::actions::ActionSet;
-use crate::blob::GridTables;
 use crate::executive::Oracle;
+use crate::graph::Graph;
 use crate::le;
+
+/// A grid task's tables. Values and proposition values are stored as
+/// order-preserving codes (the rank of the value among all distinct values
+/// of the task), so every comparison the executive makes is exact; `levels`
+/// maps codes back to values for display.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridTables<'a> {
+    pub rows: u16,
+    pub cols: u16,
+    pub states: u16,
+    /// `u16` per map cell (row-major): its state, or `0xFFFF` for a wall.
+    pub cells: &'a [u8],
+    /// `u16` per state and action: the successor.
+    pub next: &'a [u8],
+    /// `f32` per code, non-decreasing.
+    pub levels: &'a [u8],
+    /// `u16` code per node and state (`[node][state]`).
+    pub values: &'a [u8],
+    /// `u16` code per proposition and state.
+    pub props: &'a [u8],
+    /// `u8` action per node and state: the node's own optimal action.
+    pub policy: &'a [u8],
+}
+
+/// A grid table (named) has the wrong size or a bad entry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TableError(pub &'static str);
+
+impl GridTables<'_> {
+    /// Checks every table against the graph: sizes, state indices below
+    /// `states`, levels finite and non-decreasing, codes below the number
+    /// of levels, actions in the grid's set.
+    pub fn validate(&self, g: &Graph) -> Result<(), TableError> {
+        let t = self;
+        let bad = TableError;
+        let states = usize::from(t.states);
+        let cells = usize::from(t.rows)
+            .checked_mul(usize::from(t.cols))
+            .ok_or(bad("cells"))?;
+        if states == 0 || states >= usize::from(u16::MAX) {
+            return Err(bad("states"));
+        }
+        if t.cells.len() != cells.checked_mul(2).ok_or(bad("cells"))? {
+            return Err(bad("cells"));
+        }
+        for i in 0..cells {
+            let s = le::u16_item(t.cells, i).ok_or(bad("cells"))?;
+            if s != u16::MAX && usize::from(s) >= states {
+                return Err(bad("cells"));
+            }
+        }
+        // states < 2^16, so these products cannot overflow a usize.
+        let transitions = states.saturating_mul(usize::from(ActionSet::Grid.count()));
+        if t.next.len() != transitions.saturating_mul(2) {
+            return Err(bad("next"));
+        }
+        for i in 0..transitions {
+            if usize::from(le::u16_item(t.next, i).ok_or(bad("next"))?) >= states {
+                return Err(bad("next"));
+            }
+        }
+        if t.levels.is_empty()
+            || t.levels.len() % 4 != 0
+            || t.levels.len() / 4 > usize::from(u16::MAX)
+        {
+            return Err(bad("levels"));
+        }
+        let n_levels = t.levels.len() / 4;
+        let mut last = f32::NEG_INFINITY;
+        for i in 0..n_levels {
+            let v = le::f32_item(t.levels, i).ok_or(bad("levels"))?;
+            if !v.is_finite() || v < last {
+                return Err(bad("levels"));
+            }
+            last = v;
+        }
+        let codes = |table: &[u8], rows: usize, name: &'static str| -> Result<(), TableError> {
+            if table.len()
+                != rows
+                    .checked_mul(states.saturating_mul(2))
+                    .ok_or(bad(name))?
+            {
+                return Err(bad(name));
+            }
+            for i in 0..rows.saturating_mul(states) {
+                if usize::from(le::u16_item(table, i).ok_or(bad(name))?) >= n_levels {
+                    return Err(bad(name));
+                }
+            }
+            Ok(())
+        };
+        codes(t.values, g.num_nodes(), "values")?;
+        codes(t.props, usize::from(g.num_props()), "props")?;
+        if t.policy.len() != g.num_nodes().saturating_mul(states)
+            || t.policy.iter().any(|&a| a >= ActionSet::Grid.count())
+        {
+            return Err(bad("policy"));
+        }
+        Ok(())
+    }
+}
 
 /// A grid task's tables as an [`Oracle`] over state indices.
 #[derive(Clone, Copy, Debug)]
@@ -14,7 +117,7 @@ pub struct TableOracle<'a> {
 }
 
 impl<'a> TableOracle<'a> {
-    /// Tables already validated by [`crate::blob::Blob::parse`].
+    /// Tables already validated by [`GridTables::validate`].
     pub fn new(t: GridTables<'a>) -> Self {
         TableOracle { t }
     }

@@ -8,8 +8,9 @@ pub mod networks;
 pub mod props;
 
 use dvg_runtime::actions::ActionSet;
-use dvg_runtime::blob::{frame, DvgSection, GridTables, OracleSection, Payload, HEADER_BYTES};
+use dvg_runtime::blob::{frame, DvgSection, OracleSection, Payload, HEADER_BYTES};
 use dvg_runtime::executive::Oracle;
+use dvg_runtime::tables::GridTables;
 
 use crate::dvg::Dvg;
 use crate::solve::policy::DpOracle;

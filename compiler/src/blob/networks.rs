@@ -4,8 +4,9 @@
 //! networks from a seed so the whole pipeline can be exercised.
 
 use dvg_runtime::actions::ActionSet;
-use dvg_runtime::blob::{NetBytes, NetTables, OracleSection, Payload};
+use dvg_runtime::blob::{OracleSection, Payload};
 use dvg_runtime::mlp::Activation;
+use dvg_runtime::networks::{NetBytes, NetTables};
 
 use super::props::{formula_program, StateLayout};
 use super::{spec_hash, BlobWriteError};
@@ -28,22 +29,11 @@ pub fn agents(env: &EnvKind) -> Option<u8> {
     }
 }
 
-/// A network's layers in the blob's encoding (see `dvg_runtime::blob::NetBytes`).
+/// A network's layers in the blob's encoding (`dvg_runtime::mlp::QLayer::encode`).
 pub fn layer_bytes(q: &QuantMlp) -> Vec<u8> {
     let mut out = Vec::new();
-    for l in &q.layers {
-        out.extend_from_slice(&l.inputs.to_le_bytes());
-        out.extend_from_slice(&l.outputs.to_le_bytes());
-        out.push(match l.activation {
-            Activation::Linear => 0,
-            Activation::Relu => 1,
-            Activation::Tanh => 2,
-        });
-        out.extend_from_slice(&l.weights);
-        out.extend_from_slice(&l.bias);
-        out.extend_from_slice(&l.multiplier);
-        out.extend_from_slice(&l.shift);
-        out.extend_from_slice(&l.table);
+    for l in q.layers() {
+        l.encode(|b| out.extend_from_slice(b));
     }
     out
 }
