@@ -1,11 +1,12 @@
 //! Generators of the benchmark specs on the double integrator: `N` goals in
 //! any order (breadth) and a chain of `N` goals (depth), as in the paper's
-//! ablations and ENVIRONMENTS.md.
+//! ablations and docs/design.md.
 
 use std::fmt::Write as _;
 
 /// Which family of specs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Family {
     /// `G !oob & G !obstacles & F target0 & ... & F target{N-1}`.
     Breadth,
@@ -17,12 +18,19 @@ pub enum Family {
 pub const OBSTACLE_SCALE: f32 = 0.5;
 
 /// Largest `N` the generators accept (the double integrator's target count).
-pub const MAX_GOALS: usize = 256;
+pub const MAX_GOALS: usize = dvg_sim::double_int::MAX_TARGETS;
+
+/// Why a spec could not be generated.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum GenError {
+    #[error("N must be from 1 to {MAX_GOALS} (the double integrator's targets), got {0}")]
+    Goals(usize),
+}
 
 /// The `.tl` text of the `N`-goal spec of a family (1 ≤ N ≤ [`MAX_GOALS`]).
-pub fn spec_text(family: Family, n: usize) -> Result<String, String> {
+pub fn spec_text(family: Family, n: usize) -> Result<String, GenError> {
     if n == 0 || n > MAX_GOALS {
-        return Err(format!("N must be from 1 to {MAX_GOALS}, got {n}"));
+        return Err(GenError::Goals(n));
     }
     let mut s = String::new();
     let name = match family {

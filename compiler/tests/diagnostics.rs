@@ -306,6 +306,19 @@ fn reserved_names_and_bad_parameters() {
         "0",
         "agents = 1",
     );
+    // The runtime drives at most 4 agents (docs/blob-format.md); the spec
+    // language accepts no more than it can fly.
+    let four = "env double_int { agents = 4 }\nspec true\n";
+    assert!(dvgc::spec_to_dvg(&Source::new("task.tl", four)).is_ok());
+    let e = expect(
+        "env double_int { agents = 5 }\nspec true\n",
+        ErrorKind::BadParameter,
+        1,
+        27,
+        "5",
+        "agents = 1",
+    );
+    assert!(e.message.contains("from 1 to 4"), "{}", e.message);
 }
 
 #[test]

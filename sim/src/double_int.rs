@@ -35,9 +35,15 @@ pub const TRAIN_HORIZON: usize = 100;
 /// a chain of 8 targets is ≈ 40 units of path (200 steps at full speed),
 /// so we use Herding's 512.
 pub const EVAL_HORIZON: usize = 512;
-/// Discrete commands per agent: `(ax, ay) ∈ {-1, 0, 1}²`, index
-/// `(ay + 1) · 3 + (ax + 1)`; index 4 is `(0, 0)`.
-pub const ACTIONS_PER_AGENT: usize = ActionSet::Lattice.count() as usize;
+/// What an agent's action commands: the 3 × 3 lattice `(ax, ay) ∈
+/// {-1, 0, 1}²`, index `(ay + 1) · 3 + (ax + 1)`; index 4 is `(0, 0)`.
+pub const ACTION_SET: ActionSet = ActionSet::Lattice;
+/// Discrete commands per agent.
+pub const ACTIONS_PER_AGENT: usize = ACTION_SET.count() as usize;
+/// Most agents of a team: what the runtime drives.
+pub const MAX_AGENTS: usize = dvg_runtime::MAX_AGENTS;
+/// Most targets of an arena (the authors' ten, then a spiral of more).
+pub const MAX_TARGETS: usize = 256;
 
 /// The authors' ten target centres, in order.
 pub const TARGETS: [[f32; 2]; 10] = [
@@ -178,6 +184,40 @@ pub fn command(action: u8) -> [f32; 2] {
     [f32::from(x), f32::from(y)]
 }
 
+/// What a signal measures, which sets its scale for the networks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SignalKind {
+    /// A position in the arena, m.
+    Position,
+    /// A velocity, m/s.
+    Velocity,
+    /// A distance or a margin to a box, m.
+    Distance,
+    /// A predicate's robustness, already about ±1.
+    Predicate,
+}
+
+impl SignalKind {
+    /// Positions and distances over the arena's half-width, velocities
+    /// over the speed limit, predicates as they are.
+    pub fn scale(self) -> f32 {
+        match self {
+            SignalKind::Position | SignalKind::Distance => 1.0 / ARENA,
+            SignalKind::Velocity => 1.0 / VEL_MAX,
+            SignalKind::Predicate => 1.0,
+        }
+    }
+}
+
+/// One named signal of the state vector.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Signal {
+    pub name: String,
+    /// Numbers it takes in the state vector.
+    pub width: usize,
+    pub kind: SignalKind,
+}
+
 /// One environment family: its agents and targets.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DoubleInt {
@@ -216,49 +256,39 @@ impl DoubleInt {
         }
     }
 
-    /// Signal names and widths, in the order [`DoubleInt::signals`]
-    /// writes them (the spec schema's order).
-    pub fn signal_layout(agents: usize, targets: usize) -> Vec<(String, usize)> {
+    /// The signals, in the order [`DoubleInt::signals`] writes them (the
+    /// spec schema's order).
+    pub fn signal_layout(agents: usize, targets: usize) -> Vec<Signal> {
+        use SignalKind::{Distance, Position, Predicate, Velocity};
         let mut s = Vec::new();
+        let mut push = |name: String, width: usize, kind: SignalKind| {
+            s.push(Signal { name, width, kind });
+        };
         for i in 0..agents {
-            s.push((format!("agent{i}.pos"), 2));
-            s.push((format!("agent{i}.vel"), 2));
-            s.push((format!("agent{i}.obstacle_distance"), 1));
+            push(format!("agent{i}.pos"), 2, Position);
+            push(format!("agent{i}.vel"), 2, Velocity);
+            push(format!("agent{i}.obstacle_distance"), 1, Distance);
             for k in i + 1..agents {
-                s.push((format!("agent{i}.distance_to_agent{k}"), 1));
+                push(format!("agent{i}.distance_to_agent{k}"), 1, Distance);
             }
         }
         for j in 0..targets {
-            s.push((format!("target{j}.center"), 2));
-            s.push((format!("target{j}"), 1));
-            s.push((format!("target{j}_dense"), 1));
+            push(format!("target{j}.center"), 2, Position);
+            push(format!("target{j}"), 1, Predicate);
+            push(format!("target{j}_dense"), 1, Predicate);
         }
         for p in ["obstacles", "oob", "collide"] {
-            s.push((p.to_string(), 1));
+            push(p.to_string(), 1, Predicate);
         }
         s
     }
 
-    /// A scale per signal number that brings it to about ±1 (positions,
-    /// distances and obstacle margins over the arena's half-width), for
-    /// the networks' inputs.
+    /// A scale per signal number that brings it to about ±1, for the
+    /// networks' inputs ([`SignalKind::scale`]).
     pub fn signal_scales(&self) -> Vec<f32> {
         Self::signal_layout(self.agents, self.centres.len())
             .iter()
-            .flat_map(|(name, width)| {
-                let s = if name.ends_with(".vel") {
-                    1.0 / VEL_MAX
-                } else if name.ends_with(".pos")
-                    || name.ends_with(".center")
-                    || name.ends_with("obstacle_distance")
-                    || name.contains(".distance_to_agent")
-                {
-                    1.0 / ARENA
-                } else {
-                    1.0
-                };
-                std::iter::repeat_n(s, *width)
-            })
+            .flat_map(|s| std::iter::repeat_n(s.kind.scale(), s.width))
             .collect()
     }
 
@@ -266,7 +296,7 @@ impl DoubleInt {
     pub fn signal_dim(&self) -> usize {
         Self::signal_layout(self.agents, self.centres.len())
             .iter()
-            .map(|s| s.1)
+            .map(|s| s.width)
             .sum()
     }
 

@@ -1,6 +1,8 @@
-//! Training on the continuous simulators: VDPPO (DESIGN §6) and the PPO
-//! baseline, their configuration, checkpoints and training curves.
-//! [`eval`] runs a checkpoint through the runtime's executive.
+//! dvg-train: training on the continuous simulators — VDPPO and the PPO
+//! baseline (docs/design.md, "Training"), their configuration,
+//! checkpoints and training curves. [`ppo`] is one iteration as named
+//! phases; [`eval`] runs a checkpoint through the runtime's executive;
+//! [`export`] quantises a checkpoint's networks for the blob.
 
 pub mod eval;
 pub mod mlp;
@@ -41,7 +43,7 @@ pub enum Algo {
     Ppo,
 }
 
-/// Training settings; defaults are the authors' (DESIGN §6), a TOML file
+/// Training settings; defaults are the authors' (docs/design.md), a TOML file
 /// may override any of them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -152,11 +154,17 @@ impl Config {
         if self.envs == 0 || self.rollout == 0 || self.epochs == 0 || self.minibatches == 0 {
             return bad("envs, rollout, epochs and minibatches must be at least 1");
         }
-        if self.hidden.is_empty() || self.hidden.iter().any(|&h| h == 0 || h > 256) {
-            return bad("hidden layers must be 1 to 256 wide (the runtime's limit), at least one");
+        use dvg_runtime::networks::{MAX_LAYERS, MAX_WIDTH};
+        if self.hidden.is_empty() || self.hidden.iter().any(|&h| h == 0 || h > MAX_WIDTH) {
+            return Err(TrainError::Config(format!(
+                "hidden layers must be 1 to {MAX_WIDTH} wide (the runtime's limit), at least one"
+            )));
         }
-        if self.hidden.len() > 3 {
-            return bad("at most 3 hidden layers (the runtime runs 4 layers)");
+        if self.hidden.len() + 1 > MAX_LAYERS {
+            return Err(TrainError::Config(format!(
+                "at most {} hidden layers (the runtime runs {MAX_LAYERS} layers)",
+                MAX_LAYERS - 1
+            )));
         }
         if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.lambda) {
             return bad("gamma and lambda must be in [0, 1]");

@@ -7,8 +7,9 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::eval::EvalReport;
-use super::CurvePoint;
+use super::{Algo, CurvePoint};
 use dvg_sim::double_int::EVAL_HORIZON;
+use dvgc::gen::Family;
 use dvgc::solve::plot::PlotError;
 
 const FONT: &str = "sans-serif";
@@ -128,35 +129,48 @@ pub fn histogram(path: &Path, title: &str, r: &EvalReport) -> Result<(), PlotErr
     Ok(())
 }
 
-/// The paper's ablation figure from recorded benchmark runs (JSON objects
-/// with `family`, `n`, `algo`, `success_rate`): success against N for
-/// breadth and depth, VDPPO blue and PPO red, a dot per seed and a line
-/// through the means.
-pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError> {
+/// One recorded ablation run, as the figure needs it (a benchmark
+/// record's other fields are ignored).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+pub struct AblationRun {
+    pub family: Family,
+    pub n: usize,
+    pub algo: Algo,
+    pub success_rate: f64,
+}
+
+/// The paper's ablation figure from recorded benchmark runs: success
+/// against N for breadth and depth, VDPPO blue and PPO red, a dot per
+/// seed and a line through the means.
+pub fn ablation(path: &Path, runs: &[AblationRun]) -> Result<(), PlotError> {
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
     let root = BitMapBackend::new(path, (1100, 450)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let (left, right) = root.split_horizontally(550);
-    for (area, family) in [(left, "breadth"), (right, "depth")] {
+    for (area, family, name) in [
+        (left, Family::Breadth, "breadth"),
+        (right, Family::Depth, "depth"),
+    ] {
         // Depth 1 is breadth 1's formula, so breadth 1's runs are drawn in
         // both panels.
-        let in_panel = |r: &serde_json::Value| {
-            r["family"] == family || (family == "depth" && r["family"] == "breadth" && r["n"] == 1)
+        let in_panel = |r: &AblationRun| {
+            r.family == family
+                || (family == Family::Depth && r.family == Family::Breadth && r.n == 1)
         };
-        let of = |algo: &str| -> Vec<(f64, f64)> {
+        let of = |algo: Algo| -> Vec<(f64, f64)> {
             runs.iter()
-                .filter(|r| in_panel(r) && r["algo"] == algo)
-                .filter_map(|r| Some((r["n"].as_f64()?, r["success_rate"].as_f64()?)))
+                .filter(|r| in_panel(r) && r.algo == algo)
+                .map(|r| (r.n as f64, r.success_rate))
                 .collect()
         };
         let max_n = runs
             .iter()
-            .filter(|r| r["family"] == family)
-            .filter_map(|r| r["n"].as_f64())
+            .filter(|r| r.family == family)
+            .map(|r| r.n as f64)
             .fold(1.0, f64::max);
         let mut c = ChartBuilder::on(&area)
             .caption(
-                format!("{family}: success at the same step budget"),
+                format!("{name}: success at the same step budget"),
                 (FONT, 20),
             )
             .margin(12)
@@ -170,7 +184,7 @@ pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError
             .label_style((FONT, 14))
             .draw()
             .map_err(|e| err(path, e))?;
-        for (algo, colour) in [("vdppo", BLUE), ("ppo", RED)] {
+        for (algo, label, colour) in [(Algo::Vdppo, "VDPPO", BLUE), (Algo::Ppo, "PPO", RED)] {
             let pts = of(algo);
             if pts.is_empty() {
                 continue;
@@ -187,7 +201,7 @@ pub fn ablation(path: &Path, runs: &[serde_json::Value]) -> Result<(), PlotError
                 .collect();
             c.draw_series(LineSeries::new(means, colour.stroke_width(2)))
                 .map_err(|e| err(path, e))?
-                .label(algo.to_uppercase())
+                .label(label)
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
             c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
                 .map_err(|e| err(path, e))?;

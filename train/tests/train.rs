@@ -373,11 +373,11 @@ fn generated_dense_propositions_have_the_sparse_signs() {
     let layout = DoubleInt::signal_layout(1, 3);
     let offset = |name: &str| {
         let mut at = 0;
-        for (n, w) in &layout {
-            if n == name {
+        for signal in &layout {
+            if signal.name == name {
                 return at;
             }
-            at += w;
+            at += signal.width;
         }
         panic!("no signal {name}");
     };
@@ -541,4 +541,27 @@ fn safety_bound_floor_limits_the_bound() {
     assert_eq!(run(true, Some(1.0)), off);
     assert_ne!(bound, off);
     assert_ne!(run(true, Some(0.1)), bound);
+}
+
+/// The ablation figure's typed record reads every run the benchmark has
+/// recorded, and the figure draws from them.
+#[test]
+fn ablation_figure_reads_the_recorded_runs() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/results/breadth_depth.json");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let records = doc["runs"].as_array().unwrap();
+    assert!(!records.is_empty());
+    let runs: Vec<dvg_train::plot::AblationRun> = records
+        .iter()
+        .map(|r| serde_json::from_value(r.clone()).unwrap())
+        .collect();
+    for (run, record) in runs.iter().zip(records) {
+        assert_eq!(run.n as u64, record["n"].as_u64().unwrap());
+        assert_eq!(run.success_rate, record["success_rate"].as_f64().unwrap());
+    }
+    let out = std::env::temp_dir().join(format!("dvg-ablation-{}.png", std::process::id()));
+    dvg_train::plot::ablation(&out, &runs).unwrap();
+    assert!(std::fs::metadata(&out).unwrap().len() > 1000);
+    std::fs::remove_file(&out).ok();
 }

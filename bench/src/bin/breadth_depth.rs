@@ -442,7 +442,18 @@ fn save(runs: &[Value]) {
 
 fn plot(runs: &[Value]) {
     let out = dvg_bench::results_path("breadth_depth").with_extension("png");
-    if let Err(e) = dvg_train::plot::ablation(&out, runs) {
+    let typed: Result<Vec<dvg_train::plot::AblationRun>, _> = runs
+        .iter()
+        .map(|r| serde_json::from_value(r.clone()))
+        .collect();
+    let runs = match typed {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("plot: a recorded run lacks a field of the figure: {e}");
+            return;
+        }
+    };
+    if let Err(e) = dvg_train::plot::ablation(&out, &runs) {
         eprintln!("plot: {e}");
     } else {
         eprintln!("wrote {}", out.display());

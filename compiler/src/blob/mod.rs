@@ -30,8 +30,12 @@ pub enum BlobWriteError {
     Encode(String),
     #[error("this environment is a grid: compile it from exact DP, not from networks")]
     NotContinuous,
-    #[error("the networks' input (state plus one-hot of the node) would be {0} wide; the runtime takes at most 256")]
+    #[error("a network layer (or its input: the state plus a one-hot of the node) would be {0} wide; the runtime takes at most {max}", max = dvg_runtime::networks::MAX_WIDTH)]
     TooWide(usize),
+    #[error("a network has {0} layers; the runtime runs at most {max}", max = dvg_runtime::networks::MAX_LAYERS)]
+    TooManyLayers(usize),
+    #[error("{0} agents; the runtime drives at most {max}", max = dvg_runtime::MAX_AGENTS)]
+    TooManyAgents(u8),
     #[error("{0} joint actions; the executive encodes at most 65 535")]
     TooManyActions(u32),
     #[error("{0}")]
@@ -116,7 +120,7 @@ pub fn grid_blob(
         state_dim: 2,
         agents: 1,
         actions: ActionSet::Grid,
-        safe_action: 0,
+        safe_action: ActionSet::Grid.stay(),
         dvg: dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Grid(GridTables {
             rows: map.rows as u16,

@@ -1,7 +1,8 @@
 //! Writes blobs of continuous tasks: proposition programs, and quantised actor
 //! and critic networks (state ⊕ one-hot of the node → per-agent logits /
-//! Value). Until training exists, `--init random --seed S` makes the
-//! networks from a seed so the whole pipeline can be exercised.
+//! Value): trained ones (`dvg-train` exports them), or seeded random
+//! ones (`--init random --seed S`) that exercise the pipeline without
+//! training.
 
 use dvg_runtime::actions::ActionSet;
 use dvg_runtime::blob::{OracleSection, Payload};
@@ -14,8 +15,9 @@ use crate::dvg::Dvg;
 use crate::quant::{quantize, FloatMlp, QuantMlp, SplitMix64};
 use crate::spec::{EnvKind, Spec};
 
-/// Discrete commands per agent (the 3 × 3 lattice of velocity commands).
-pub const ACTIONS_PER_AGENT: u8 = ActionSet::Lattice.count();
+/// What a continuous task's actions command (the 3 × 3 lattice of
+/// velocity commands, as the simulators).
+const ACTIONS: ActionSet = dvg_sim::double_int::ACTION_SET;
 /// Hidden layers of the authors' networks.
 pub const HIDDEN: [usize; 2] = [128, 128];
 
@@ -57,7 +59,7 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, Blo
     if inputs > dvg_runtime::networks::MAX_WIDTH {
         return Err(BlobWriteError::TooWide(inputs));
     }
-    let outputs = usize::from(agents) * usize::from(ACTIONS_PER_AGENT);
+    let outputs = usize::from(agents) * usize::from(ACTIONS.count());
     let actor = FloatMlp::random(
         &[inputs, HIDDEN[0], HIDDEN[1], outputs],
         Activation::Tanh,
@@ -112,12 +114,36 @@ pub fn trained_policy(
     })
 }
 
+/// Checks a network against what the runtime runs: at most
+/// `MAX_LAYERS` layers, each at most `MAX_WIDTH` wide.
+fn check_shape(q: &QuantMlp) -> Result<(), BlobWriteError> {
+    use dvg_runtime::networks::{MAX_LAYERS, MAX_WIDTH};
+    if q.layers.len() > MAX_LAYERS {
+        return Err(BlobWriteError::TooManyLayers(q.layers.len()));
+    }
+    match q
+        .layers
+        .iter()
+        .map(|l| usize::from(l.inputs.max(l.outputs)))
+        .find(|&w| w > MAX_WIDTH)
+    {
+        Some(w) => Err(BlobWriteError::TooWide(w)),
+        None => Ok(()),
+    }
+}
+
 /// The blob of a continuous task with the given networks.
 pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8>, BlobWriteError> {
     let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
-    let joint = u32::from(ACTIONS_PER_AGENT).pow(u32::from(agents));
+    if usize::from(agents) > dvg_runtime::MAX_AGENTS {
+        return Err(BlobWriteError::TooManyAgents(agents));
+    }
+    let joint = u32::from(ACTIONS.count()).pow(u32::from(agents));
     if joint > u32::from(u16::MAX) {
         return Err(BlobWriteError::TooManyActions(joint));
+    }
+    for q in [&policy.actor_q, &policy.critic_q] {
+        check_shape(q)?;
     }
     let flat = dvg.lower().ok_or(BlobWriteError::DvgTooLarge)?;
     let graph_bytes = flat.bytes();
@@ -142,8 +168,8 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
         env: &spec.env.name,
         state_dim: policy.layout.dim as u16,
         agents,
-        actions: ActionSet::Lattice,
-        safe_action: ActionSet::Lattice.stay(),
+        actions: ACTIONS,
+        safe_action: ACTIONS.stay(),
         dvg: super::dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Networks(NetTables {
             programs: &programs,

@@ -103,8 +103,8 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
         "double_int" => {
             params.only(&["agents", "targets"])?;
             EnvKind::DoubleInt {
-                agents: params.count("agents", 1, 1, 8)?,
-                targets: params.count("targets", 10, 1, 256)?,
+                agents: params.count("agents", 1, 1, dvg_sim::double_int::MAX_AGENTS)?,
+                targets: params.count("targets", 10, 1, dvg_sim::double_int::MAX_TARGETS)?,
             }
         }
         "herding" => {
@@ -155,13 +155,13 @@ fn schema_of(kind: &EnvKind) -> Schema {
             });
         }
         EnvKind::DoubleInt { agents, targets } => {
-            for (name, width) in dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets) {
-                let shape = if width == 1 {
+            for signal in dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets) {
+                let shape = if signal.width == 1 {
                     Shape::Scalar
                 } else {
-                    Shape::Vector(width)
+                    Shape::Vector(signal.width)
                 };
-                s.add(name, shape);
+                s.add(signal.name, shape);
             }
         }
         EnvKind::Herding => {

@@ -1,0 +1,260 @@
+//! `dvgc train` and `dvgc eval`: training a continuous spec's policy with
+//! a progress bar, its checkpoint, curve and pictures, and evaluating a
+//! checkpoint (float networks or the int8 blob through the runtime).
+
+use std::path::{Path, PathBuf};
+
+use miette::{IntoDiagnostic, Report, WrapErr};
+
+use crate::{read_source, stem};
+use dvg_train::Algo;
+use dvgc::spec_to_dvg;
+
+struct Bar(indicatif::ProgressBar, PathBuf);
+
+impl dvg_train::Progress for Bar {
+    fn checkpoint(&mut self, ck: &dvg_train::Checkpoint) {
+        let p = self.1.join(format!("checkpoint_{:010}.json", ck.env_steps));
+        let written = ck
+            .to_json()
+            .map_err(|e| e.to_string())
+            .and_then(|text| std::fs::write(&p, text).map_err(|e| e.to_string()));
+        if let Err(e) = written {
+            self.0
+                .println(format!("cannot write `{}`: {e}", p.display()));
+        }
+    }
+
+    fn iteration(&mut self, p: &dvg_train::CurvePoint, per_node: &[f64]) {
+        self.0.set_position(p.env_steps);
+        let losses: Vec<String> = per_node.iter().map(|l| format!("{l:.3}")).collect();
+        let shown = if losses.len() > 8 {
+            format!("{} … ({} nodes)", losses[..8].join(" "), losses.len())
+        } else {
+            losses.join(" ")
+        };
+        let succ = p
+            .success_rate
+            .map(|s| format!(" | success {:.0} %", 100.0 * s))
+            .unwrap_or_default();
+        if p.success_rate.is_some() {
+            self.0.println(format!(
+                "{:>12} steps: success {:.1} %, crash rate {:.3}, value loss {:.4}",
+                p.env_steps,
+                100.0 * p.success_rate.unwrap_or(0.0),
+                p.crash_rate,
+                p.value_loss
+            ));
+        }
+        self.0.set_message(format!(
+            "{:.0} steps/s{succ} | loss/node {shown}",
+            p.env_steps as f64 / p.wall_s.max(1e-9)
+        ));
+    }
+}
+
+pub(crate) fn train(
+    file: &Path,
+    steps: Option<u64>,
+    seed: Option<u64>,
+    out: Option<PathBuf>,
+    config: Option<PathBuf>,
+    algo: Option<Algo>,
+) -> miette::Result<()> {
+    use dvg_train::Config;
+    let source = read_source(file)?;
+    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+    let mut cfg = match &config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .into_diagnostic()
+                .wrap_err_with(|| format!("cannot read config `{}`", p.display()))?;
+            Config::from_toml(&text)
+                .into_diagnostic()
+                .wrap_err_with(|| format!("in `{}`", p.display()))?
+        }
+        None => Config::default(),
+    };
+    if let Some(s) = steps {
+        cfg.steps = s;
+    }
+    if let Some(s) = seed {
+        cfg.seed = s;
+    }
+    if let Some(a) = algo {
+        cfg.algo = a;
+    }
+    cfg.check().into_diagnostic()?;
+    let algo_name = match cfg.algo {
+        Algo::Vdppo => "vdppo",
+        Algo::Ppo => "ppo",
+    };
+    let stem = stem(file);
+    let dir = out
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("{stem}-{algo_name}-s{}", cfg.seed)));
+    std::fs::create_dir_all(&dir)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot create `{}`", dir.display()))?;
+    eprintln!(
+        "training {algo_name} on `{}`: {} nodes, {} env steps, {} envs × {} steps per iteration, {} threads",
+        file.display(),
+        dvg.nodes.len(),
+        cfg.steps,
+        cfg.envs,
+        cfg.rollout,
+        cfg.threads
+    );
+    let pb = indicatif::ProgressBar::new(cfg.steps);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let mut bar = Bar(pb, dir.clone());
+    let trained = dvg_train::train(&spec, &dvg, &cfg, &mut bar).into_diagnostic()?;
+    bar.0.finish_and_clear();
+    let write = |name: &str, text: &str| -> miette::Result<PathBuf> {
+        let p = dir.join(name);
+        std::fs::write(&p, text)
+            .into_diagnostic()
+            .wrap_err_with(|| format!("cannot write `{}`", p.display()))?;
+        Ok(p)
+    };
+    let ck = write(
+        "checkpoint.json",
+        &trained.checkpoint.to_json().into_diagnostic()?,
+    )?;
+    write(
+        "curve.json",
+        &serde_json::to_string_pretty(&trained.curve).into_diagnostic()?,
+    )?;
+    dvg_train::plot::curve(&dir.join("curve.png"), &stem, &trained.curve).into_diagnostic()?;
+    let report = dvg_train::eval::evaluate(
+        &spec,
+        &dvg,
+        &trained.checkpoint,
+        256,
+        dvg_train::eval::EVAL_SEED,
+        cfg.threads,
+    )
+    .into_diagnostic()?;
+    write(
+        "eval.json",
+        &serde_json::to_string_pretty(&report).into_diagnostic()?,
+    )?;
+    dvg_train::plot::histogram(&dir.join("robustness.png"), &stem, &report).into_diagnostic()?;
+    println!(
+        "trained {} env steps in {:.1} s ({:.0} steps/s); success {:.1} % on 256 initial conditions",
+        trained.checkpoint.env_steps,
+        trained.wall_s,
+        trained.env_steps_per_s,
+        100.0 * report.success_rate
+    );
+    println!(
+        "wrote {} (and curve.json, curve.png, eval.json, robustness.png)",
+        ck.display()
+    );
+    Ok(())
+}
+
+pub(crate) fn read_checkpoint(
+    path: &Path,
+    spec: &dvgc::Spec,
+    dvg: &dvgc::Dvg,
+) -> miette::Result<dvg_train::Checkpoint> {
+    let text = std::fs::read_to_string(path)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("cannot read checkpoint `{}`", path.display()))?;
+    dvg_train::Checkpoint::from_json(&text, spec, dvg)
+        .into_diagnostic()
+        .wrap_err_with(|| format!("`{}`", path.display()))
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn eval(
+    file: &Path,
+    policy: &Path,
+    episodes: usize,
+    seed: u64,
+    json: bool,
+    [plot, paths, values]: [Option<PathBuf>; 3],
+    int8: bool,
+) -> miette::Result<()> {
+    if episodes == 0 {
+        return Err(miette::miette!(
+            help = "pass e.g. `--episodes 256`",
+            "`--episodes` must be at least 1"
+        ));
+    }
+    let source = read_source(file)?;
+    let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
+    let ck = read_checkpoint(policy, &spec, &dvg)?;
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let r = if int8 {
+        dvg_train::eval::evaluate_int8(&spec, &dvg, &ck, episodes, seed, threads)
+    } else {
+        dvg_train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
+    }
+    .into_diagnostic()?;
+    if let Some(p) = &plot {
+        dvg_train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
+    }
+    let centres = match spec.env.kind {
+        dvgc::spec::EnvKind::DoubleInt { targets, .. } => {
+            dvg_sim::double_int::target_centres(targets)
+        }
+        _ => Vec::new(),
+    };
+    if let Some(p) = &paths {
+        dvg_train::plot::paths(p, &file.display().to_string(), &r, &centres, 16)
+            .into_diagnostic()?;
+    }
+    if let Some(p) = &values {
+        let maps = dvg_train::eval::value_maps(&spec, &dvg, &ck, 60).into_diagnostic()?;
+        dvg_train::plot::values(p, &file.display().to_string(), &maps, &centres)
+            .into_diagnostic()?;
+    }
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r).into_diagnostic()?);
+        return Ok(());
+    }
+    println!(
+        "{:?} policy trained for {} env steps ({}); {} initial conditions (seed {seed}), horizon {}",
+        r.algo,
+        r.trained_env_steps,
+        if int8 { "int8 blob through the runtime" } else { "float networks through the executive" },
+        r.episodes,
+        r.horizon
+    );
+    println!(
+        "success rate {:.1} %   mean robustness {:.3}   terminated {}   mean length {:.1}",
+        100.0 * r.success_rate,
+        r.mean_robustness,
+        r.terminated,
+        r.mean_length
+    );
+    println!("satisfaction per conjunct:");
+    for c in &r.conjuncts {
+        println!("  {:>6.1} %  {}", 100.0 * c.satisfaction_rate, c.formula);
+    }
+    println!("robustness histogram:");
+    let top = r
+        .histogram
+        .iter()
+        .map(|b| b.count)
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    for b in &r.histogram {
+        println!(
+            "  [{:+.1}, {:+.1})  {:>4}  {}",
+            b.lo,
+            b.hi,
+            b.count,
+            "#".repeat(b.count * 40 / top)
+        );
+    }
+    Ok(())
+}
