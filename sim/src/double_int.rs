@@ -1,4 +1,4 @@
-//! The authors' double-integrator environment (ENVIRONMENTS.md, "Common
+//! The authors' double-integrator environment (docs/design.md, "Environments": common
 //! agent dynamics" and "DoubleInt"): N agents with velocity-tracking
 //! double-integrator dynamics in `[-5, 5]²`, ten targets, five box
 //! obstacles, sparse ±1 predicates and dense target predicates.
@@ -31,7 +31,7 @@ pub const TARGET_REACH: f32 = 0.3;
 pub const COLLIDE: f32 = 0.4;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 100;
-/// Steps per evaluation episode. ENVIRONMENTS.md gives none for DoubleInt;
+/// Steps per evaluation episode. The authors give none for DoubleInt;
 /// a chain of 8 targets is ≈ 40 units of path (200 steps at full speed),
 /// so we use Herding's 512.
 pub const EVAL_HORIZON: usize = 512;
@@ -412,7 +412,7 @@ impl DoubleInt {
     }
 }
 
-/// The velocity-tracking double integrator of ENVIRONMENTS.md, per axis:
+/// The velocity-tracking double integrator of docs/design.md, per axis:
 /// `acc = clip(kp (cmd − v), ±acc_max)`, `p' = p + v dt + ½ acc dt²`,
 /// `v' = clip(v + acc dt, ±vel_max)`, `cmd = a · acc_max`.
 pub fn step_agents(px: &mut [f32], py: &mut [f32], vx: &mut [f32], vy: &mut [f32], a: &[u8]) {

@@ -1,5 +1,5 @@
-//! Evaluation of a trained policy (DESIGN §11, ENVIRONMENTS.md "Evaluation
-//! as the authors do it"): initial conditions from a fixed seed, safe at
+//! Evaluation of a trained policy (docs/design.md, "Environments",
+//! evaluation): initial conditions from a fixed seed, safe at
 //! t = 0; VDPPO policies run through the runtime's executive (node
 //! switching) on the float networks, PPO policies act directly; each trace
 //! stops at its first terminating event or the evaluation horizon and is

@@ -6,7 +6,7 @@
 //! (2 cores, AVX2) one training step of a 32→128→128→4 tanh MLP on 4096
 //! rows (forward + backward + AdamW) took 61 ms with candle 0.11 and 33 ms
 //! with a small sgemm MLP, 13 ms once `f32::tanh` (≈ 20 ns an element, the
-//! largest cost) is replaced by a rational approximation (DESIGN §6); our
+//! largest cost) is replaced by a rational approximation (docs/design.md, "Training"); our
 //! own measurement of the real step is `cargo run --release -p dvg-bench
 //! --bin train_step` (bench/results/train_step.json, exact vs rational
 //! tanh, one and two threads). The approximation [`tanh`] is within

@@ -8,7 +8,7 @@
 //! both give the same Values. For least fixed points each state keeps a
 //! stamp of its last change: among successors of maximal Value, one with a
 //! smaller stamp makes progress towards the trigger, which is how the
-//! executive breaks ties (DESIGN §7).
+//! executive breaks ties (docs/design.md, "Bellman equations").
 
 #[cfg(feature = "plot")]
 pub mod plot;

@@ -1,4 +1,4 @@
-//! The outputs of `dvgc solve`: the JSON document of DESIGN §5 and a
+//! The outputs of `dvgc solve`: the JSON document of docs/solve.md and a
 //! plain-text table of the root Value over the map.
 
 use std::fmt::Write as _;

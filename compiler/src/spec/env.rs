@@ -141,7 +141,7 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
 
 /// The signals and functions of an environment. The double integrator's
 /// come from its simulator (`dvg_sim::double_int`), in the order it writes
-/// them; Herding and Delivery declare ENVIRONMENTS.md's signals ahead of
+/// them; Herding and Delivery declare the authors' signals (docs/design.md, "Environments") ahead of
 /// their simulators.
 fn schema_of(kind: &EnvKind) -> Schema {
     let mut s = Schema::default();

@@ -11,7 +11,7 @@ use super::rollout::{End, Rollout, Row};
 use crate::task::{Reader, Task};
 
 /// The λ-return of one node's Bellman operator over a sequence of
-/// transitions, computed backwards (DESIGN §6). `r[t]`, `q[t]` are the
+/// transitions, computed backwards (docs/design.md, "Training"). `r[t]`, `q[t]` are the
 /// node's reach and avoid values at `x_t`, `v[t]` the critic at `x_t`
 /// (`v[T]` at the last state), `vnext[t]` the next loop member's Value at
 /// `x_{t+1}` (loops only), `end[t]` how transition `t` ended with, for
