@@ -240,13 +240,7 @@ pub(crate) fn eval(
         println!("  {:>6.1} %  {}", 100.0 * c.satisfaction_rate, c.formula);
     }
     println!("robustness histogram:");
-    let top = r
-        .histogram
-        .iter()
-        .map(|b| b.count)
-        .max()
-        .unwrap_or(1)
-        .max(1);
+    let top = r.tallest_bin();
     for b in &r.histogram {
         println!(
             "  [{:+.1}, {:+.1})  {:>4}  {}",

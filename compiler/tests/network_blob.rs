@@ -17,6 +17,19 @@ fn herding() -> (dvgc::Spec, dvgc::Dvg) {
     dvgc::spec_to_dvg(&Source::new("herding.tl", text)).unwrap()
 }
 
+/// The networks section of a blob, each network decoded against the shape
+/// the test expects (`inputs` in; `logits` actor outputs, one critic output).
+fn decode_networks<'a>(parsed: &Blob<'a>, inputs: usize, logits: usize) -> Networks<'a> {
+    let OracleSection::Networks(t) = parsed.payload.oracle else {
+        panic!("networks blob")
+    };
+    Networks {
+        tables: t,
+        actor: Net::parse(t.actor, inputs, logits).unwrap(),
+        critic: Net::parse(t.critic, inputs, 1).unwrap(),
+    }
+}
+
 #[test]
 fn runtime_networks_equal_the_int8_reference() {
     let (spec, dvg) = herding();
@@ -30,16 +43,9 @@ fn runtime_networks_equal_the_int8_reference() {
         blob.len()
     );
     let parsed = Blob::parse(&blob).unwrap();
-    let OracleSection::Networks(t) = parsed.payload.oracle else {
-        panic!("networks blob")
-    };
     let nodes = parsed.graph.num_nodes();
     let dim = policy.layout.dim;
-    let nets = Networks {
-        tables: t,
-        actor: Net::parse(t.actor, dim + nodes, 18).unwrap(),
-        critic: Net::parse(t.critic, dim + nodes, 1).unwrap(),
-    };
+    let nets = decode_networks(&parsed, dim + nodes, 18);
     let mut rng = SplitMix64(3);
     for _ in 0..300 {
         let state: Vec<f32> = (0..dim).map(|_| rng.symmetric() * 5.0).collect();
@@ -98,16 +104,9 @@ fn three_agents_decode_into_per_agent_actions() {
     let policy = random_policy(&spec, &dvg, 4).unwrap();
     let blob = network_blob(&spec, &dvg, &policy).unwrap();
     let parsed = Blob::parse(&blob).unwrap();
-    let OracleSection::Networks(t) = parsed.payload.oracle else {
-        panic!("networks blob")
-    };
     let nodes = parsed.graph.num_nodes();
     let dim = policy.layout.dim;
-    let nets = Networks {
-        tables: t,
-        actor: Net::parse(t.actor, dim + nodes, 27).unwrap(),
-        critic: Net::parse(t.critic, dim + nodes, 1).unwrap(),
-    };
+    let nets = decode_networks(&parsed, dim + nodes, 27);
     let mut rt = Runtime::new(&blob).unwrap();
     let mut rng = SplitMix64(8);
     let mut seen = std::collections::HashSet::new();

@@ -548,15 +548,15 @@ mod tests {
         let b = two_nodes();
         let g = Graph::new(&b.nodes, &b.ops, &b.args, 0, 1).unwrap();
         let mut exec = Executive::new(&g);
-        let stay = exec.step(&g, &oracle(0.4, [0.5, 0.8], false), &()).unwrap();
-        assert_eq!((stay.action, stay.node), (1, Some(0)));
-        assert_eq!(exec.mode(), Mode::Node(0));
-        let go = exec.step(&g, &oracle(0.6, [0.5, 0.8], false), &()).unwrap();
-        assert_eq!((go.action, go.node), (11, Some(1)));
-        assert_eq!(exec.mode(), Mode::Node(1));
+        let mut step = |p0: f32, on_satisfaction: bool| {
+            let d = exec.step(&g, &oracle(p0, [0.5, 0.8], on_satisfaction), &());
+            d.map(|d| (d.action, d.node)).unwrap()
+        };
+        assert_eq!(step(0.4, false), (1, Some(0)));
+        assert_eq!(step(0.6, false), (11, Some(1)));
         // An Avoid node never switches.
-        let again = exec.step(&g, &oracle(0.6, [0.5, 0.8], false), &()).unwrap();
-        assert_eq!((again.action, again.node), (11, Some(1)));
+        assert_eq!(step(0.6, false), (11, Some(1)));
+        assert_eq!(exec.mode(), Mode::Node(1));
     }
 
     /// Switching upon satisfaction: `p0 > 0` fires even though
@@ -566,10 +566,11 @@ mod tests {
         let b = two_nodes();
         let g = Graph::new(&b.nodes, &b.ops, &b.args, 0, 1).unwrap();
         let mut exec = Executive::new(&g);
-        let stay = exec.step(&g, &oracle(-0.1, [0.5, 0.8], true), &()).unwrap();
-        assert_eq!(stay.node, Some(0));
-        let go = exec.step(&g, &oracle(0.1, [0.5, 0.8], true), &()).unwrap();
-        assert_eq!((go.action, go.node), (11, Some(1)));
+        let d = exec.step(&g, &oracle(-0.1, [0.5, 0.8], true), &()).unwrap();
+        assert_eq!(d.node, Some(0));
+        assert_eq!(exec.mode(), Mode::Node(0));
+        let d = exec.step(&g, &oracle(0.1, [0.5, 0.8], true), &()).unwrap();
+        assert_eq!((d.action, d.node), (11, Some(1)));
     }
 
     /// A minimum whose proposition is below the threshold is below it

@@ -213,8 +213,14 @@ impl QLayer<'_> {
         }
     }
 
-    /// One layer: `out[o] = act(requant(bias[o] + Σ w[o,i] · x[i]))`.
-    pub fn forward(&self, x: &[i16], out: &mut [i16]) -> Result<(), MlpError> {
+    /// The layer's input and output slices of `x` and `out`, checked
+    /// against its shape.
+    #[inline(always)]
+    fn operands<'x, 'o, T>(
+        &self,
+        x: &'x [i16],
+        out: &'o mut [T],
+    ) -> Result<(&'x [i16], &'o mut [T]), MlpError> {
         let (n_in, n_out) = (usize::from(self.inputs), usize::from(self.outputs));
         let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
             return Err(MlpError::Shape(0));
@@ -222,6 +228,13 @@ impl QLayer<'_> {
         if self.weights.len() != n_in.saturating_mul(n_out) || n_in == 0 {
             return Err(MlpError::Shape(0));
         }
+        Ok((x, out))
+    }
+
+    /// One layer: `out[o] = act(requant(bias[o] + Σ w[o,i] · x[i]))`.
+    pub fn forward(&self, x: &[i16], out: &mut [i16]) -> Result<(), MlpError> {
+        let (x, out) = self.operands(x, out)?;
+        let n_in = x.len();
         let prep = Prepared::new(x);
         let params = self
             .bias
@@ -328,13 +341,8 @@ impl QLayer<'_> {
     /// calibrated int8-sized step, which keeps logits and Values free of
     /// the last rounding.
     pub fn forward_wide(&self, x: &[i16], out: &mut [i32]) -> Result<(), MlpError> {
-        let (n_in, n_out) = (usize::from(self.inputs), usize::from(self.outputs));
-        let (Some(x), Some(out)) = (x.get(..n_in), out.get_mut(..n_out)) else {
-            return Err(MlpError::Shape(0));
-        };
-        if self.weights.len() != n_in.saturating_mul(n_out) || n_in == 0 {
-            return Err(MlpError::Shape(0));
-        }
+        let (x, out) = self.operands(x, out)?;
+        let (n_in, n_out) = (x.len(), out.len());
         let prep = Prepared::new(x);
         let mut emit = |o: usize, d: i32| {
             let acc = d.wrapping_add(le::i32_item(self.bias, o).unwrap_or(0));

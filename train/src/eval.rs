@@ -75,6 +75,19 @@ pub struct EvalReport {
     pub paths: Vec<Path>,
 }
 
+impl EvalReport {
+    /// The count of the fullest histogram bin (at least 1, so it scales
+    /// bars and axes).
+    pub fn tallest_bin(&self) -> usize {
+        self.histogram
+            .iter()
+            .map(|b| b.count)
+            .max()
+            .unwrap_or(1)
+            .max(1)
+    }
+}
+
 /// A float network as the executive's oracle runs it on one input.
 pub trait Forward {
     fn run(&self, x: &[f32]) -> Vec<f32>;

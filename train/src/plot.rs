@@ -18,6 +18,18 @@ fn err(path: &Path, e: impl std::fmt::Display) -> PlotError {
     PlotError::Draw(path.to_path_buf(), e.to_string())
 }
 
+/// Draws a chart's legend in the figures' one style.
+fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
+    c: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    path: &Path,
+) -> Result<(), PlotError> {
+    c.configure_series_labels()
+        .label_font((FONT, 14))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(path, e))
+}
+
 /// Writes the training curve to `path`.
 pub fn curve(path: &Path, title: &str, points: &[CurvePoint]) -> Result<(), PlotError> {
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
@@ -80,11 +92,7 @@ pub fn curve(path: &Path, title: &str, points: &[CurvePoint]) -> Result<(), Plot
     .map_err(|e| err(path, e))?
     .label("crash rate (scaled to the axis)")
     .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
-    c.configure_series_labels()
-        .label_font((FONT, 14))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(path, e))?;
+    legend(&mut c, path)?;
     root.present().map_err(|e| err(path, e))?;
     Ok(())
 }
@@ -94,13 +102,7 @@ pub fn histogram(path: &Path, title: &str, r: &EvalReport) -> Result<(), PlotErr
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
     let root = BitMapBackend::new(path, (800, 450)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let top = r
-        .histogram
-        .iter()
-        .map(|b| b.count)
-        .max()
-        .unwrap_or(1)
-        .max(1);
+    let top = r.tallest_bin();
     let mut c = ChartBuilder::on(&root)
         .caption(
             format!(
@@ -206,11 +208,7 @@ pub fn ablation(path: &Path, runs: &[AblationRun]) -> Result<(), PlotError> {
             c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))
                 .map_err(|e| err(path, e))?;
         }
-        c.configure_series_labels()
-            .label_font((FONT, 14))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| err(path, e))?;
+        legend(&mut c, path)?;
     }
     root.present().map_err(|e| err(path, e))?;
     Ok(())

@@ -547,7 +547,10 @@ fn safety_bound_floor_limits_the_bound() {
 /// recorded, and the figure draws from them.
 #[test]
 fn ablation_figure_reads_the_recorded_runs() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/results/breadth_depth.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../bench/results/breadth_depth.json"
+    );
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let records = doc["runs"].as_array().unwrap();

@@ -28,6 +28,16 @@ pub(crate) enum Row {
     Final { env: usize, t: usize },
 }
 
+/// What one transition recorded besides its states and actions.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Transition {
+    /// The behaviour policy's log-probability of the joint action.
+    pub logp: f32,
+    pub end: End,
+    /// The PPO baseline's reward (unused by VDPPO).
+    pub reward: f32,
+}
+
 /// One iteration's experience.
 pub(crate) struct Rollout {
     pub envs: usize,
@@ -40,11 +50,7 @@ pub(crate) struct Rollout {
     signals: Vec<f32>,
     /// Per transition, each agent's action.
     actions: Vec<u8>,
-    /// Per transition, the behaviour policy's log-probability of the joint action.
-    logp: Vec<f32>,
-    end: Vec<End>,
-    /// Per transition, the PPO baseline's reward (unused by VDPPO).
-    reward: Vec<f32>,
+    transitions: Vec<Transition>,
 }
 
 impl Rollout {
@@ -57,9 +63,14 @@ impl Rollout {
             agents,
             signals: vec![0.0; rows * dim],
             actions: vec![0; envs * steps * agents],
-            logp: vec![0.0; envs * steps],
-            end: vec![End::No; envs * steps],
-            reward: vec![0.0; envs * steps],
+            transitions: vec![
+                Transition {
+                    logp: 0.0,
+                    end: End::No,
+                    reward: 0.0,
+                };
+                envs * steps
+            ],
         }
     }
 
@@ -73,7 +84,8 @@ impl Rollout {
         (i / self.steps, i % self.steps)
     }
 
-    fn transition(&self, env: usize, t: usize) -> usize {
+    /// The sample index `e·T + t` of a transition.
+    fn sample_index(&self, env: usize, t: usize) -> usize {
         env * self.steps + t
     }
 
@@ -86,7 +98,7 @@ impl Rollout {
     pub fn row_index(&self, row: Row) -> usize {
         match row {
             Row::State { env, t } => env * (self.steps + 1) + t,
-            Row::Final { env, t } => self.envs * (self.steps + 1) + self.transition(env, t),
+            Row::Final { env, t } => self.envs * (self.steps + 1) + self.sample_index(env, t),
         }
     }
 
@@ -114,11 +126,11 @@ impl Rollout {
     }
 
     pub fn actions(&self, env: usize, t: usize) -> &[u8] {
-        &self.actions[self.transition(env, t) * self.agents..][..self.agents]
+        &self.actions[self.sample_index(env, t) * self.agents..][..self.agents]
     }
 
     pub fn actions_mut(&mut self, env: usize, t: usize) -> &mut [u8] {
-        let at = self.transition(env, t) * self.agents;
+        let at = self.sample_index(env, t) * self.agents;
         &mut self.actions[at..][..self.agents]
     }
 
@@ -130,37 +142,29 @@ impl Rollout {
             .collect()
     }
 
-    pub fn logp(&self, env: usize, t: usize) -> f32 {
-        self.logp[self.transition(env, t)]
+    pub fn transition(&self, env: usize, t: usize) -> &Transition {
+        &self.transitions[self.sample_index(env, t)]
     }
 
-    pub fn set_logp(&mut self, env: usize, t: usize, v: f32) {
-        let k = self.transition(env, t);
-        self.logp[k] = v;
-    }
-
-    /// How every transition of environment `env` ended, in order.
-    pub fn ends(&self, env: usize) -> &[End] {
-        &self.end[self.transition(env, 0)..][..self.steps]
+    pub fn transition_mut(&mut self, env: usize, t: usize) -> &mut Transition {
+        let k = self.sample_index(env, t);
+        &mut self.transitions[k]
     }
 
     pub fn end(&self, env: usize, t: usize) -> End {
-        self.end[self.transition(env, t)]
+        self.transition(env, t).end
     }
 
-    pub fn set_end(&mut self, env: usize, t: usize, end: End) {
-        let k = self.transition(env, t);
-        self.end[k] = end;
+    /// How every transition of environment `env` ended, in order.
+    pub fn ends(&self, env: usize) -> Vec<End> {
+        (0..self.steps).map(|t| self.end(env, t)).collect()
     }
 
     /// The rewards of environment `env`'s transitions, in order.
-    pub fn rewards(&self, env: usize) -> &[f32] {
-        &self.reward[self.transition(env, 0)..][..self.steps]
-    }
-
-    pub fn set_reward(&mut self, env: usize, t: usize, r: f32) {
-        let k = self.transition(env, t);
-        self.reward[k] = r;
+    pub fn rewards(&self, env: usize) -> Vec<f32> {
+        (0..self.steps)
+            .map(|t| self.transition(env, t).reward)
+            .collect()
     }
 }
 

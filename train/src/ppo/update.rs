@@ -1,0 +1,204 @@
+//! Phases 4 and 5 of an iteration: advantages from the targets, and the
+//! clipped-PPO epochs that update actor and critic.
+
+use dvg_runtime::MAX_AGENTS;
+use dvg_sim::double_int::ACTIONS_PER_AGENT;
+use dvg_sim::rng::SplitMix64;
+
+use super::rollout::{Rollout, Row};
+use super::{log_softmax, one_hot_inputs, write_input, Learner, Targets};
+use crate::mlp::par_grad;
+use crate::task::Task;
+use crate::{Algo, Config};
+
+impl Learner {
+    /// Phase 4: returns minus the critic, normalised over the batch, or
+    /// with `node_advantages` per node with the node's spread floored at
+    /// a share of the batch's: a node with nothing left to learn (a
+    /// safety node far from danger) has near-zero advantages, and scaling
+    /// those to unit variance would train its policy on critic noise.
+    pub(super) fn advantages(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        targets: &Targets,
+        cfg: &Config,
+    ) -> Vec<f32> {
+        let mut adv: Vec<f32> = targets
+            .returns
+            .iter()
+            .zip(&targets.baseline)
+            .map(|(g, v)| g - v)
+            .collect();
+        let per_node = cfg.algo == Algo::Vdppo && cfg.node_advantages;
+        let groups = if per_node { task.nodes.len() } else { 1 };
+        let group_of = |i: usize| {
+            if groups > 1 {
+                self.env_node[batch.sample(i).0]
+            } else {
+                0
+            }
+        };
+        let mut sum = vec![0.0f64; groups];
+        let mut sq = vec![0.0f64; groups];
+        let mut count = vec![0usize; groups];
+        for (i, &a) in adv.iter().enumerate() {
+            let g = group_of(i);
+            sum[g] += f64::from(a);
+            sq[g] += f64::from(a) * f64::from(a);
+            count[g] += 1;
+        }
+        let total_n = count.iter().sum::<usize>().max(1) as f64;
+        let total_mean = sum.iter().sum::<f64>() / total_n;
+        let total_sd = (sq.iter().sum::<f64>() / total_n - total_mean * total_mean)
+            .max(0.0)
+            .sqrt();
+        let floor = if groups > 1 {
+            f64::from(cfg.node_advantage_floor) * total_sd
+        } else {
+            0.0
+        };
+        let norm: Vec<(f32, f32)> = (0..groups)
+            .map(|g| {
+                let n = count[g].max(1) as f64;
+                let mean = sum[g] / n;
+                let var = (sq[g] / n - mean * mean).max(0.0);
+                (mean as f32, var.sqrt().max(floor) as f32 + 1e-8)
+            })
+            .collect();
+        for (i, a) in adv.iter_mut().enumerate() {
+            let (m, sd) = norm[group_of(i)];
+            *a = (*a - m) / sd;
+        }
+        adv
+    }
+
+    /// Phase 5: `cfg.epochs` passes over the batch in shuffled minibatches,
+    /// each a clipped-PPO step of the actor (with the entropy bonus) and a
+    /// squared-error step of the critic. Returns the mean entropy per agent.
+    pub(super) fn update(
+        &mut self,
+        task: &Task,
+        batch: &Rollout,
+        targets: &Targets,
+        adv: &[f32],
+        cfg: &Config,
+    ) -> f64 {
+        let samples = batch.samples();
+        let mut order: Vec<usize> = (0..samples).collect();
+        let mut rng = SplitMix64(cfg.seed ^ self.env_steps);
+        let mb = samples.div_ceil(cfg.minibatches.max(1));
+        let mut entropy = 0.0f64;
+        let mut entropy_n = 0usize;
+        for _ in 0..cfg.epochs {
+            for k in (1..samples).rev() {
+                order.swap(k, rng.below(k + 1));
+            }
+            for chunk in order.chunks(mb) {
+                let (ga, h) = par_grad(chunk.len(), cfg.threads, |a, b| {
+                    self.actor_gradient(task, batch, adv, cfg, &chunk[a..b], chunk.len())
+                });
+                entropy += h;
+                entropy_n += chunk.len();
+                self.actor_opt.step(&mut self.actor.params, &ga);
+                let (gc, _) = par_grad(chunk.len(), cfg.threads, |a, b| {
+                    self.critic_gradient(task, batch, targets, cfg, &chunk[a..b], chunk.len())
+                });
+                self.critic_opt.step(&mut self.critic.params, &gc);
+            }
+        }
+        entropy / entropy_n.max(1) as f64 / batch.agents as f64
+    }
+
+    /// The network inputs of a minibatch's samples.
+    fn inputs_of(&self, task: &Task, batch: &Rollout, cfg: &Config, samples: &[usize]) -> Vec<f32> {
+        let inputs = one_hot_inputs(task, cfg.algo);
+        let mut x = vec![0.0f32; samples.len() * inputs];
+        for (xi, &i) in x.chunks_exact_mut(inputs).zip(samples) {
+            let (env, t) = batch.sample(i);
+            let node = self.node_of(cfg, env).map(|n| (n, cfg.node_input));
+            write_input(xi, batch.signals(Row::State { env, t }), &task.scales, node);
+        }
+        x
+    }
+
+    /// The clipped-PPO loss's gradient (plus the entropy bonus's) over
+    /// `samples`, part of a minibatch of `minibatch` samples; and the sum
+    /// of the agents' entropies.
+    fn actor_gradient(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        adv: &[f32],
+        cfg: &Config,
+        samples: &[usize],
+        minibatch: usize,
+    ) -> (Vec<f32>, f64) {
+        const A: usize = ACTIONS_PER_AGENT;
+        let n = minibatch as f32;
+        let out = task.actor_outputs();
+        let x = self.inputs_of(task, batch, cfg, samples);
+        let tape = self.actor.forward(&x, samples.len());
+        let mut dz = vec![0.0f32; samples.len() * out];
+        let mut lp = vec![0.0f32; A];
+        let mut probs = vec![0.0f32; out];
+        let mut ent = 0.0f64;
+        for ((z, dz), &i) in tape
+            .output()
+            .chunks_exact(out)
+            .zip(dz.chunks_exact_mut(out))
+            .zip(samples)
+        {
+            let (env, t) = batch.sample(i);
+            let actions = batch.actions(env, t);
+            let mut new_logp = 0.0;
+            let mut hs = [0.0f32; MAX_AGENTS];
+            for (ag, zz) in z.chunks_exact(A).enumerate() {
+                hs[ag] = log_softmax(zz, &mut lp);
+                new_logp += lp[usize::from(actions[ag])];
+                for (p, l) in probs[ag * A..][..A].iter_mut().zip(&lp) {
+                    *p = l.exp();
+                }
+            }
+            let ratio = (new_logp - batch.transition(env, t).logp).exp();
+            let a_i = adv[i];
+            let clipped =
+                (a_i >= 0.0 && ratio > 1.0 + cfg.clip) || (a_i < 0.0 && ratio < 1.0 - cfg.clip);
+            let coef = if clipped { 0.0 } else { -ratio * a_i / n };
+            for (ag, &act) in actions.iter().enumerate() {
+                let h = hs[ag];
+                ent += f64::from(h);
+                for c in 0..A {
+                    let p = probs[ag * A + c];
+                    let ind = if c == usize::from(act) { 1.0 } else { 0.0 };
+                    // dH/dz_c = −p_c (log p_c + H).
+                    let dh = -p * (p.max(1e-30).ln() + h);
+                    dz[ag * A + c] = coef * (ind - p) - cfg.entropy * dh / n;
+                }
+            }
+        }
+        (self.actor.backward(&tape, &dz), ent)
+    }
+
+    /// The critic's squared-error gradient over `samples` of a minibatch
+    /// of `minibatch`.
+    fn critic_gradient(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        targets: &Targets,
+        cfg: &Config,
+        samples: &[usize],
+        minibatch: usize,
+    ) -> (Vec<f32>, f64) {
+        let n = minibatch as f32;
+        let x = self.inputs_of(task, batch, cfg, samples);
+        let tape = self.critic.forward(&x, samples.len());
+        let dv: Vec<f32> = samples
+            .iter()
+            .zip(tape.output())
+            .map(|(&i, &v)| (v - targets.returns[i]) / n)
+            .collect();
+        (self.critic.backward(&tape, &dv), 0.0)
+    }
+}
