@@ -187,7 +187,8 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         gamma: f64,
     },
-    /// Write a benchmark spec: N goals in any order (breadth) or a chain (depth).
+    /// Write a benchmark spec: N goals in any order (breadth), a chain (depth),
+    /// or N agents and N goals without collisions (agents).
     Gen {
         #[arg(value_enum)]
         family: GenFamily,
@@ -212,6 +213,8 @@ enum GenFamily {
     Breadth,
     /// N goals in a chain.
     Depth,
+    /// N agents, N goals in any order, no collisions.
+    Agents,
 }
 
 impl From<GenFamily> for Family {
@@ -219,6 +222,7 @@ impl From<GenFamily> for Family {
         match f {
             GenFamily::Breadth => Family::Breadth,
             GenFamily::Depth => Family::Depth,
+            GenFamily::Agents => Family::Agents,
         }
     }
 }

@@ -568,3 +568,155 @@ fn ablation_figure_reads_the_recorded_runs() {
     assert!(std::fs::metadata(&out).unwrap().len() > 1000);
     std::fs::remove_file(&out).ok();
 }
+
+/// `dvgc gen agents 3`: the dense `obstacles` and `collide` propositions
+/// have the signs of the simulator's sparse signals (any agent in a box;
+/// any pair closer than 0.4), and take the dense value of the closest
+/// call, computed here from the positions.
+#[test]
+fn generated_agent_propositions_have_the_sparse_signs() {
+    use dvg_sim::double_int::{obstacle_clearance, Batch, DoubleInt, COLLIDE};
+    use dvg_train::task::Task;
+    use dvgc::gen::{spec_text, Family, COLLIDE_SCALE};
+    let text = spec_text(Family::Agents, 3).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents 3", text)).unwrap();
+    let task = Task::new(&spec, &dvg).unwrap();
+    assert_eq!(task.agents, 3);
+    let env = DoubleInt::new(3, 3);
+    let layout = DoubleInt::signal_layout(3, 3);
+    let offset = |name: &str| {
+        let mut at = 0;
+        for s in &layout {
+            if s.name == name {
+                return at;
+            }
+            at += s.width;
+        }
+        panic!("no signal {name}");
+    };
+    let ap = |name: &str| spec.aps.iter().position(|a| a.name == name).unwrap();
+    let mut rng = dvgc::quant::SplitMix64(5);
+    let mut sig = vec![0.0f32; env.signal_dim()];
+    let (mut collisions, mut in_boxes) = (0, 0);
+    for _ in 0..20_000 {
+        // Agents 1 and 2 near agent 0, so pairs straddle the collision distance.
+        let (x0, y0) = (rng.symmetric() * 4.5, rng.symmetric() * 4.5);
+        let px = vec![x0, x0 + rng.symmetric() * 0.8, x0 + rng.symmetric() * 1.5];
+        let py = vec![y0, y0 + rng.symmetric() * 0.8, y0 + rng.symmetric() * 1.5];
+        let b = Batch {
+            envs: 1,
+            px: px.clone(),
+            py: py.clone(),
+            vx: vec![0.0; 3],
+            vy: vec![0.0; 3],
+        };
+        env.signals(&b, 0, &mut sig);
+        let collide = dvg_runtime::vm::run(&task.aps[ap("collide")], &sig);
+        assert_eq!(collide > 0.0, sig[offset("collide")] > 0.0, "{px:?} {py:?}");
+        let closest = [(0, 1), (0, 2), (1, 2)]
+            .iter()
+            .map(|&(i, k)| (px[i] - px[k]).hypot(py[i] - py[k]))
+            .fold(f32::INFINITY, f32::min);
+        if closest < COLLIDE {
+            collisions += 1;
+            assert_eq!(collide, 1.0);
+        } else {
+            let want = -0.1 - 0.9 * ((closest - COLLIDE) / COLLIDE_SCALE).clamp(0.0, 1.0);
+            assert!((collide - want).abs() < 1e-5, "{collide} vs {want}");
+        }
+        let obstacles = dvg_runtime::vm::run(&task.aps[ap("obstacles")], &sig);
+        assert_eq!(obstacles > 0.0, sig[offset("obstacles")] > 0.0);
+        let worst = (0..3)
+            .map(|i| obstacle_clearance(px[i], py[i]))
+            .fold(f32::INFINITY, f32::min);
+        in_boxes += usize::from(worst < 0.0);
+        assert_eq!(
+            obstacles == 1.0,
+            worst < 0.0,
+            "clearance {worst}: {obstacles}"
+        );
+    }
+    assert!(
+        collisions > 500 && in_boxes > 500,
+        "{collisions} {in_boxes}"
+    );
+}
+
+/// Two agents through the whole pipeline: a short VDPPO run on `dvgc gen
+/// agents 2`, its checkpoint exported to an int8 blob that names 2 agents
+/// × 9 lattice actions, and that blob driving the simulator through
+/// `dvg_runtime::Runtime` as `dvgc eval --int8` does, episode by episode
+/// in step with the float networks on the same initial states.
+#[test]
+fn two_agents_train_compile_and_fly_through_the_runtime() {
+    use dvg_train::eval::{evaluate, evaluate_int8, EVAL_SEED};
+    use dvg_train::{train, Config};
+    use dvgc::gen::{spec_text, Family};
+    let text = spec_text(Family::Agents, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents 2", text)).unwrap();
+    let cfg = Config {
+        steps: 150_000,
+        envs: 256,
+        rollout: 30,
+        hidden: vec![32, 32],
+        threads: 2,
+        eval_every: 0,
+        ..Config::default()
+    };
+    let trained = train(&spec, &dvg, &cfg, &mut ()).unwrap();
+    // The actor reads the state and the node and writes 2 × 9 logits.
+    let ck = &trained.checkpoint;
+    assert_eq!(ck.actor.outputs(), 18);
+    let policy = dvg_train::export(&spec, &dvg, ck).unwrap();
+    let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
+    let mut rt = dvg_runtime::Runtime::new(&blob).unwrap();
+    let p = rt.blob().payload;
+    assert_eq!((p.agents, p.actions.count()), (2, 9));
+    let env = dvg_sim::double_int::DoubleInt::new(2, 2);
+    let states = env.initial(64, 3);
+    let mut sig = vec![0.0f32; env.signal_dim()];
+    for e in 0..64 {
+        env.signals(&states, e, &mut sig);
+        rt.reset();
+        let step = rt.step(&sig).unwrap();
+        assert_eq!(step.agent_actions().len(), 2);
+        assert!(step.agent_actions().iter().all(|&a| a < 9));
+    }
+    let float = evaluate(&spec, &dvg, ck, 64, EVAL_SEED, 2).unwrap();
+    let int8 = evaluate_int8(&spec, &dvg, ck, 64, EVAL_SEED, 2).unwrap();
+    // On the same initial states, the int8 blob through the runtime moves
+    // both agents as the float networks do: the positions after the first
+    // step agree (they depend on both agents' actions), but where the
+    // quantised actor flips a near-tie of this barely trained one.
+    let first_same = float
+        .paths
+        .iter()
+        .zip(&int8.paths)
+        .filter(|(a, b)| a.positions.len() > 1 && a.positions.get(1) == b.positions.get(1))
+        .count();
+    let nodes_same: usize = float
+        .paths
+        .iter()
+        .zip(&int8.paths)
+        .map(|(a, b)| {
+            a.nodes
+                .iter()
+                .zip(&b.nodes)
+                .take_while(|(x, y)| x == y)
+                .count()
+        })
+        .sum();
+    let steps: usize = float.paths.iter().map(|a| a.nodes.len()).sum();
+    println!(
+        "agents 2 after {} steps: float {:.1} %, int8 {:.1} %; first step alike on {first_same}/64, node sequences alike for {nodes_same}/{steps} steps",
+        ck.env_steps,
+        100.0 * float.success_rate,
+        100.0 * int8.success_rate
+    );
+    assert_eq!(float.paths.len(), 64);
+    assert!(
+        first_same >= 56,
+        "first steps differ on {} of 64",
+        64 - first_same
+    );
+}

@@ -62,6 +62,7 @@ fn name(f: Family) -> &'static str {
     match f {
         Family::Breadth => "breadth",
         Family::Depth => "depth",
+        Family::Agents => "agents",
     }
 }
 
@@ -167,6 +168,7 @@ fn setup_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
 fn current_key(v: &Value, base: &Config) -> Option<String> {
     let family = match v["family"].as_str()? {
         "depth" => Family::Depth,
+        "agents" => Family::Agents,
         _ => Family::Breadth,
     };
     let text = gen::spec_text(family, v["n"].as_u64()? as usize).ok()?;
@@ -229,6 +231,7 @@ struct Args {
 enum FamilyArg {
     Breadth,
     Depth,
+    Agents,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -264,6 +267,7 @@ fn main() {
             family: match args.family {
                 FamilyArg::Breadth => Family::Breadth,
                 FamilyArg::Depth => Family::Depth,
+                FamilyArg::Agents => Family::Agents,
             },
             n: args.n as usize,
             algo: match args.algo {
@@ -363,6 +367,7 @@ fn main() {
                 .filter_map(|p| p.success_rate.map(|s| json!([p.env_steps, s])))
                 .collect::<Vec<_>>(),
             "config": cfg,
+            "revision": dvg_bench::revision(),
             "setup": key,
         }));
         save(&all);
