@@ -363,25 +363,12 @@ fn safety_bound_pairs_nodes_with_their_avoid_obligations() {
 /// clearance kept, as its definition says.
 #[test]
 fn generated_dense_propositions_have_the_sparse_signs() {
-    use dvg_sim::double_int::{obstacle_clearance, Batch, DoubleInt};
-    use dvg_train::task::Task;
-    use dvgc::gen::{spec_text, Family, OBSTACLE_SCALE};
-    let text = spec_text(Family::Breadth, 3).unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 3", text)).unwrap();
-    let task = Task::new(&spec, &dvg).unwrap();
-    let env = DoubleInt::new(1, 3);
-    let layout = DoubleInt::signal_layout(1, 3);
-    let offset = |name: &str| {
-        let mut at = 0;
-        for signal in &layout {
-            if signal.name == name {
-                return at;
-            }
-            at += signal.width;
-        }
-        panic!("no signal {name}");
-    };
-    let ap = |name: &str| spec.aps.iter().position(|a| a.name == name).unwrap();
+    use dvg_sim::double_int::{obstacle_clearance, Batch};
+    use dvgc::gen::{Family, OBSTACLE_SCALE};
+    let g = Generated::new(Family::Breadth, 3);
+    let (task, env) = (&g.task, &g.env);
+    let offset = |name: &str| g.offset(name);
+    let ap = |name: &str| g.ap(name);
     let mut rng = dvgc::quant::SplitMix64(77);
     let mut sig = vec![0.0f32; env.signal_dim()];
     let mut inside = 0;
@@ -575,26 +562,13 @@ fn ablation_figure_reads_the_recorded_runs() {
 /// call, computed here from the positions.
 #[test]
 fn generated_agent_propositions_have_the_sparse_signs() {
-    use dvg_sim::double_int::{obstacle_clearance, Batch, DoubleInt, COLLIDE};
-    use dvg_train::task::Task;
-    use dvgc::gen::{spec_text, Family, COLLIDE_SCALE};
-    let text = spec_text(Family::Agents, 3).unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents 3", text)).unwrap();
-    let task = Task::new(&spec, &dvg).unwrap();
+    use dvg_sim::double_int::{obstacle_clearance, Batch, COLLIDE};
+    use dvgc::gen::{Family, COLLIDE_SCALE};
+    let g = Generated::new(Family::Agents, 3);
+    let (task, env) = (&g.task, &g.env);
     assert_eq!(task.agents, 3);
-    let env = DoubleInt::new(3, 3);
-    let layout = DoubleInt::signal_layout(3, 3);
-    let offset = |name: &str| {
-        let mut at = 0;
-        for s in &layout {
-            if s.name == name {
-                return at;
-            }
-            at += s.width;
-        }
-        panic!("no signal {name}");
-    };
-    let ap = |name: &str| spec.aps.iter().position(|a| a.name == name).unwrap();
+    let offset = |name: &str| g.offset(name);
+    let ap = |name: &str| g.ap(name);
     let mut rng = dvgc::quant::SplitMix64(5);
     let mut sig = vec![0.0f32; env.signal_dim()];
     let (mut collisions, mut in_boxes) = (0, 0);
@@ -719,4 +693,46 @@ fn two_agents_train_compile_and_fly_through_the_runtime() {
         "first steps differ on {} of 64",
         64 - first_same
     );
+}
+
+/// A generated spec with its trainable task and simulator, and where its
+/// signals and propositions are.
+struct Generated {
+    spec: dvgc::Spec,
+    task: dvg_train::task::Task,
+    env: dvg_sim::double_int::DoubleInt,
+    layout: Vec<dvg_sim::double_int::Signal>,
+}
+
+impl Generated {
+    fn new(family: dvgc::gen::Family, n: usize) -> Self {
+        use dvg_sim::double_int::DoubleInt;
+        let text = dvgc::gen::spec_text(family, n).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("generated", text)).unwrap();
+        let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+        let agents = task.agents;
+        Generated {
+            spec,
+            task,
+            env: DoubleInt::new(agents, n),
+            layout: DoubleInt::signal_layout(agents, n),
+        }
+    }
+
+    /// The offset of a signal in the state vector.
+    fn offset(&self, name: &str) -> usize {
+        let mut at = 0;
+        for signal in &self.layout {
+            if signal.name == name {
+                return at;
+            }
+            at += signal.width;
+        }
+        panic!("no signal {name}");
+    }
+
+    /// The index of a proposition in the task's programs.
+    fn ap(&self, name: &str) -> usize {
+        self.spec.aps.iter().position(|a| a.name == name).unwrap()
+    }
 }

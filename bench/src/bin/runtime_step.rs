@@ -39,22 +39,26 @@ fn states(kind: &str, dim: usize, n: usize) -> Vec<Vec<f32>> {
 }
 
 /// Runs `steps` steps of one path; used directly and under callgrind.
-fn run_steps(mode: &str, steps: usize) -> u64 {
+/// Returns a checksum of the decisions and the seconds the steps took
+/// (setup excluded).
+fn run_steps(mode: &str, steps: usize) -> (u64, f64) {
     let (spec, dvg, policy, blob) = setup();
     let (mode, kind) = mode.split_once(':').unwrap_or((mode, "trajectory"));
     // The same states whatever `steps` is, so that subtracting a 0-step
     // run leaves only the steps.
     let xs = states(kind, policy.layout.dim, steps.max(2000));
     let mut checksum = 0u64;
-    match mode {
+    let seconds = match mode {
         "int8" => {
             let mut rt = Runtime::new(&blob).expect("valid blob");
+            let start = std::time::Instant::now();
             for x in xs.iter().take(steps) {
                 rt.reset();
                 if let Ok(s) = rt.step(x) {
                     checksum += u64::from(s.actions[0]) + u64::from(s.node.unwrap_or(99));
                 }
             }
+            start.elapsed().as_secs_f64()
         }
         _ => {
             let flat = dvg.lower().expect("lowered");
@@ -71,6 +75,7 @@ fn run_steps(mode: &str, steps: usize) -> u64 {
                         .expect("program")
                 })
                 .collect();
+            let start = std::time::Instant::now();
             for x in xs.iter().take(steps) {
                 let oracle = dvg_train::eval::FloatOracle::new(
                     &policy.actor,
@@ -85,9 +90,10 @@ fn run_steps(mode: &str, steps: usize) -> u64 {
                     checksum += u64::from(d.action) + u64::from(d.node.unwrap_or(99));
                 }
             }
+            start.elapsed().as_secs_f64()
         }
-    }
-    checksum
+    };
+    (std::hint::black_box(checksum), seconds)
 }
 
 /// Total instructions of `runtime_step --child MODE STEPS` under callgrind.
@@ -133,9 +139,10 @@ fn main() {
         let mut ir = Vec::new();
         for kernel in ["int8", "float"] {
             let mode = format!("{kernel}:{kind}");
-            let (median, _) = dvg_bench::time(5, || run_steps(&mode, n));
-            let (setup_only, _) = dvg_bench::time(5, || run_steps(&mode, 0));
-            let ns = (median - setup_only).max(0.0) / n as f64 * 1e9;
+            // The steps alone are timed (inside `run_steps`), median of 5.
+            let mut loops: Vec<f64> = (0..5).map(|_| run_steps(&mode, n).1).collect();
+            loops.sort_by(f64::total_cmp);
+            let ns = loops[loops.len() / 2] / n as f64 * 1e9;
             let per_step_ir = match (instructions(&mode, 200), instructions(&mode, 0)) {
                 (Some(a), Some(b)) => Some((a.saturating_sub(b)) as f64 / 200.0),
                 _ => None,
