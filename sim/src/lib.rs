@@ -1,6 +1,8 @@
-//! dvg-sim: the environments specs run in. The same code serves exact
-//! dynamic programming, training, rollouts and tests.
+//! dvg-sim: the environments specs run in — grid worlds, the double
+//! integrator and Delivery (docs/design.md, "Environments"). The same
+//! code serves exact dynamic programming, training, rollouts and tests.
 
+pub mod delivery;
 pub mod double_int;
 pub mod grid;
 pub mod rng;

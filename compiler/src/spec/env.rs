@@ -177,23 +177,13 @@ fn schema_of(kind: &EnvKind) -> Schema {
             }
         }
         EnvKind::Delivery => {
-            for i in 0..3 {
-                s.add(format!("agent{i}.pos"), Shape::Vector(2));
-                s.add(format!("agent{i}.vel"), Shape::Vector(2));
-            }
-            for i in 0..2 {
-                s.add(format!("target{i}.pos"), Shape::Vector(2));
-            }
-            for p in [
-                "ag0_target0",
-                "ag1_target1",
-                "ag0_base",
-                "ag1_base",
-                "obstacles",
-                "oob",
-                "aerial_collide",
-            ] {
-                s.add(p, Shape::Scalar);
+            for signal in dvg_sim::delivery::Delivery::signal_layout() {
+                let shape = if signal.width == 1 {
+                    Shape::Scalar
+                } else {
+                    Shape::Vector(signal.width)
+                };
+                s.add(signal.name, shape);
             }
         }
     }

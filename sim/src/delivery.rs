@@ -1,0 +1,457 @@
+//! The authors' Delivery environment (docs/design.md, "Environments"):
+//! two drones recurrently deliver to their own targets and resupply at a
+//! slow truck, in the double integrator's arena with its five boxes.
+//!
+//! - Agents 0 and 1 are drones (`acc_max 2`, `vel_max 1`), agent 2 the
+//!   truck (`acc_max 1`, `vel_max 0.1`); radius 0.2; the same velocity
+//!   tracking as [`crate::double_int`] with each agent's own limits.
+//! - Target `i` belongs to drone `i` (radius 0.5): when the drone is within
+//!   0.3 of its centre at the start of a step, the target jumps to a new
+//!   centre uniform in ±4.8 outside the boxes. Each environment draws its
+//!   jumps from its own stream (the authors draw one jump per step number
+//!   for the whole batch), so a run is the same whatever the thread split.
+//! - An episode ends when an agent enters a box or leaves the arena
+//!   (collisions are a predicate, not an end, as in the authors' code).
+//! - Initial states: agents uniform in ±4.7 at box margin ≥ 0.5,
+//!   velocities uniform in ±their `vel_max`; targets as after a jump.
+//!
+//! This module is the simulator only; the trainer reaches it through the
+//! spec schema ([`Delivery::signal_layout`]).
+
+use crate::double_int::{obstacle_margin, Signal, SignalKind, ARENA, DT};
+use crate::rng::SplitMix64;
+
+/// Drones, then the truck.
+pub const AGENTS: usize = 3;
+/// The agents with a target of their own.
+pub const DRONES: usize = 2;
+/// Radius of every agent.
+pub const RADIUS: f32 = 0.2;
+/// A drone is at its target within this distance of the centre
+/// (target radius 0.5 minus the agent radius).
+pub const TARGET_REACH: f32 = 0.3;
+/// A drone is at the truck within this distance.
+pub const BASE_REACH: f32 = RADIUS;
+/// Two drones closer than this collide.
+pub const AERIAL_COLLIDE: f32 = 2.0 * RADIUS;
+/// New target centres are uniform in ±this.
+pub const TARGET_SPAWN: f32 = ARENA - RADIUS;
+/// Steps per training episode.
+pub const TRAIN_HORIZON: usize = 100;
+/// Steps per evaluation episode.
+pub const EVAL_HORIZON: usize = 200;
+
+/// An agent's limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    pub acc_max: f32,
+    pub vel_max: f32,
+}
+
+/// The drones' and the truck's limits, in agent order.
+pub const LIMITS: [Limits; AGENTS] = [
+    Limits {
+        acc_max: 2.0,
+        vel_max: 1.0,
+    },
+    Limits {
+        acc_max: 2.0,
+        vel_max: 1.0,
+    },
+    Limits {
+        acc_max: 1.0,
+        vel_max: 0.1,
+    },
+];
+
+/// A batch of environments, struct of arrays (`[env · AGENTS + agent]`,
+/// targets `[env · DRONES + drone]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Batch {
+    pub envs: usize,
+    pub px: Vec<f32>,
+    pub py: Vec<f32>,
+    pub vx: Vec<f32>,
+    pub vy: Vec<f32>,
+    pub tx: Vec<f32>,
+    pub ty: Vec<f32>,
+    /// Per environment, the stream its targets' jumps come from.
+    pub jumps: Vec<SplitMix64>,
+}
+
+/// The Delivery environment (no parameters yet: the hardware variant's
+/// no-fly zone and ground boxes come with the team-task issue's second
+/// half).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Delivery;
+
+/// One step of one agent's velocity tracking on one axis.
+fn track(p: &mut f32, v: &mut f32, cmd: f32, l: Limits) {
+    let kp = 0.5 * l.acc_max / l.vel_max;
+    let acc = (kp * (cmd * l.acc_max - *v)).clamp(-l.acc_max, l.acc_max);
+    *p += *v * DT + 0.5 * acc * DT * DT;
+    *v = (*v + acc * DT).clamp(-l.vel_max, l.vel_max);
+}
+
+/// A target centre uniform in ±[`TARGET_SPAWN`] whose point is outside
+/// every box (the authors' test: the normalised L∞ distance at least the
+/// box size, i.e. margin ≥ the agent radius).
+pub fn spawn_target(rng: &mut SplitMix64) -> [f32; 2] {
+    loop {
+        let (x, y) = (
+            rng.symmetric() * TARGET_SPAWN,
+            rng.symmetric() * TARGET_SPAWN,
+        );
+        if obstacle_margin(x, y) >= RADIUS {
+            return [x, y];
+        }
+    }
+}
+
+fn sparse(holds: bool) -> f32 {
+    if holds {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+impl Delivery {
+    /// The signals, in the order [`Delivery::signals`] writes them (the
+    /// spec schema's order).
+    pub fn signal_layout() -> Vec<Signal> {
+        use SignalKind::{Position, Predicate, Velocity};
+        let mut s = Vec::new();
+        let mut push = |name: String, width: usize, kind: SignalKind| {
+            s.push(Signal { name, width, kind });
+        };
+        for i in 0..AGENTS {
+            push(format!("agent{i}.pos"), 2, Position);
+            push(format!("agent{i}.vel"), 2, Velocity);
+        }
+        for i in 0..DRONES {
+            push(format!("target{i}.pos"), 2, Position);
+        }
+        for p in [
+            "ag0_target0",
+            "ag1_target1",
+            "ag0_base",
+            "ag1_base",
+            "obstacles",
+            "oob",
+            "aerial_collide",
+        ] {
+            push(p.to_string(), 1, Predicate);
+        }
+        s
+    }
+
+    /// Width of the signal vector.
+    pub fn signal_dim() -> usize {
+        Self::signal_layout().iter().map(|s| s.width).sum()
+    }
+
+    /// Writes every signal of environment `e` into `out` (length
+    /// [`Delivery::signal_dim`]).
+    pub fn signals(&self, b: &Batch, e: usize, out: &mut [f32]) {
+        let a = |i: usize| e * AGENTS + i;
+        let t = |i: usize| e * DRONES + i;
+        let mut w = 0;
+        let mut push = |v: f32| {
+            out[w] = v;
+            w += 1;
+        };
+        for i in 0..AGENTS {
+            push(b.px[a(i)]);
+            push(b.py[a(i)]);
+            push(b.vx[a(i)]);
+            push(b.vy[a(i)]);
+        }
+        for i in 0..DRONES {
+            push(b.tx[t(i)]);
+            push(b.ty[t(i)]);
+        }
+        for i in 0..DRONES {
+            push(sparse(at_target(b, e, i)));
+        }
+        let truck = (b.px[a(AGENTS - 1)], b.py[a(AGENTS - 1)]);
+        for i in 0..DRONES {
+            let d = (b.px[a(i)] - truck.0).hypot(b.py[a(i)] - truck.1);
+            push(sparse(d < BASE_REACH));
+        }
+        push(sparse((0..AGENTS).any(|i| in_box(b.px[a(i)], b.py[a(i)]))));
+        push(sparse(
+            (0..AGENTS).any(|i| out_of_bounds(b.px[a(i)], b.py[a(i)])),
+        ));
+        let drones = (b.px[a(0)] - b.px[a(1)]).hypot(b.py[a(0)] - b.py[a(1)]);
+        push(sparse(drones < AERIAL_COLLIDE));
+    }
+
+    /// Whether environment `e` has ended: an agent in a box or out of bounds.
+    pub fn terminated(&self, b: &Batch, e: usize) -> bool {
+        (0..AGENTS).any(|i| {
+            let (x, y) = (b.px[e * AGENTS + i], b.py[e * AGENTS + i]);
+            in_box(x, y) || out_of_bounds(x, y)
+        })
+    }
+
+    /// A batch of `envs` initial states, environment `e` from its own
+    /// stream of `seed`.
+    pub fn initial(&self, envs: usize, seed: u64) -> Batch {
+        let mut b = Batch {
+            envs,
+            px: vec![0.0; envs * AGENTS],
+            py: vec![0.0; envs * AGENTS],
+            vx: vec![0.0; envs * AGENTS],
+            vy: vec![0.0; envs * AGENTS],
+            tx: vec![0.0; envs * DRONES],
+            ty: vec![0.0; envs * DRONES],
+            jumps: vec![SplitMix64(0); envs],
+        };
+        for e in 0..envs {
+            let mut rng = SplitMix64::stream(seed, e as u64);
+            self.reset(&mut b, e, &mut rng);
+        }
+        b
+    }
+
+    /// Draws environment `e` anew.
+    pub fn reset(&self, b: &mut Batch, e: usize, rng: &mut SplitMix64) {
+        for (i, l) in LIMITS.iter().enumerate() {
+            let k = e * AGENTS + i;
+            loop {
+                let (x, y) = (rng.symmetric() * 4.7, rng.symmetric() * 4.7);
+                if obstacle_margin(x, y) >= 0.5 {
+                    (b.px[k], b.py[k]) = (x, y);
+                    break;
+                }
+            }
+            b.vx[k] = rng.symmetric() * l.vel_max;
+            b.vy[k] = rng.symmetric() * l.vel_max;
+        }
+        b.jumps[e] = SplitMix64(rng.next_u64());
+        for i in 0..DRONES {
+            let [x, y] = spawn_target(&mut b.jumps[e]);
+            (b.tx[e * DRONES + i], b.ty[e * DRONES + i]) = (x, y);
+        }
+    }
+
+    /// One step of every environment under per-agent actions
+    /// (`actions[env · AGENTS + agent]`, lattice indices), on `threads`
+    /// threads: the targets whose drone is at them at the start of the
+    /// step jump, then the agents move.
+    pub fn step(&self, b: &mut Batch, actions: &[u8], threads: usize) {
+        let per = b.envs.div_ceil(threads.max(1)).max(1);
+        let envs = b.envs;
+        std::thread::scope(|s| {
+            let parts =
+                b.px.chunks_mut(per * AGENTS)
+                    .zip(b.py.chunks_mut(per * AGENTS))
+                    .zip(b.vx.chunks_mut(per * AGENTS))
+                    .zip(b.vy.chunks_mut(per * AGENTS))
+                    .zip(b.tx.chunks_mut(per * DRONES))
+                    .zip(b.ty.chunks_mut(per * DRONES))
+                    .zip(b.jumps.chunks_mut(per))
+                    .zip(actions.chunks(per * AGENTS));
+            for (((((((px, py), vx), vy), tx), ty), jumps), a) in parts {
+                let mut part = Batch {
+                    envs: jumps.len().min(envs),
+                    px: px.to_vec(),
+                    py: py.to_vec(),
+                    vx: vx.to_vec(),
+                    vy: vy.to_vec(),
+                    tx: tx.to_vec(),
+                    ty: ty.to_vec(),
+                    jumps: jumps.to_vec(),
+                };
+                s.spawn(move || {
+                    for e in 0..part.envs {
+                        step_env(&mut part, e, a);
+                    }
+                    px.copy_from_slice(&part.px);
+                    py.copy_from_slice(&part.py);
+                    vx.copy_from_slice(&part.vx);
+                    vy.copy_from_slice(&part.vy);
+                    tx.copy_from_slice(&part.tx);
+                    ty.copy_from_slice(&part.ty);
+                    jumps.clone_from_slice(&part.jumps);
+                });
+            }
+        });
+    }
+}
+
+/// Whether drone `i` of environment `e` is at its target.
+fn at_target(b: &Batch, e: usize, i: usize) -> bool {
+    let (k, t) = (e * AGENTS + i, e * DRONES + i);
+    (b.px[k] - b.tx[t]).hypot(b.py[k] - b.ty[t]) < TARGET_REACH
+}
+
+fn in_box(x: f32, y: f32) -> bool {
+    obstacle_margin(x, y) < 0.0
+}
+
+fn out_of_bounds(x: f32, y: f32) -> bool {
+    x.abs() > ARENA - RADIUS || y.abs() > ARENA - RADIUS
+}
+
+/// One step of environment `e` of a (part of a) batch.
+fn step_env(b: &mut Batch, e: usize, actions: &[u8]) {
+    for i in 0..DRONES {
+        if at_target(b, e, i) {
+            let [x, y] = spawn_target(&mut b.jumps[e]);
+            (b.tx[e * DRONES + i], b.ty[e * DRONES + i]) = (x, y);
+        }
+    }
+    for (i, &l) in LIMITS.iter().enumerate() {
+        let k = e * AGENTS + i;
+        let c = crate::double_int::command(actions.get(k).copied().unwrap_or(4));
+        track(&mut b.px[k], &mut b.vx[k], c[0], l);
+        track(&mut b.py[k], &mut b.vy[k], c[1], l);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One environment with the given agents at rest and targets.
+    fn at(agents: [[f32; 2]; AGENTS], targets: [[f32; 2]; DRONES]) -> Batch {
+        Batch {
+            envs: 1,
+            px: agents.iter().map(|p| p[0]).collect(),
+            py: agents.iter().map(|p| p[1]).collect(),
+            vx: vec![0.0; AGENTS],
+            vy: vec![0.0; AGENTS],
+            tx: targets.iter().map(|t| t[0]).collect(),
+            ty: targets.iter().map(|t| t[1]).collect(),
+            jumps: vec![SplitMix64(1)],
+        }
+    }
+
+    /// Each agent tracks its own limits. Drone, command +1 on x from rest:
+    /// kp = 0.5 · 2 / 1 = 1, acc = clip(1 · (2 − 0), ±2) = 2, p' = ½ · 2 ·
+    /// 0.04 = 0.04, v' = 0.4. Truck: kp = 0.5 · 1 / 0.1 = 5, acc =
+    /// clip(5 · (1 − 0), ±1) = 1, p' = 0.02, v' = clip(0.2, ±0.1) = 0.1.
+    #[test]
+    fn heterogeneous_dynamics_by_hand() {
+        let env = Delivery;
+        let mut b = at(
+            [[1.0, 4.0], [-1.0, 4.0], [4.0, -4.0]],
+            [[0.0, 3.0], [3.0, 1.0]],
+        );
+        // Lattice index 5 is (+1, 0).
+        env.step(&mut b, &[5, 4, 5], 1);
+        assert!((b.px[0] - 1.04).abs() < 1e-6 && (b.vx[0] - 0.4).abs() < 1e-6);
+        assert_eq!((b.px[1], b.vx[1]), (-1.0, 0.0));
+        assert!((b.px[2] - 4.02).abs() < 1e-6 && (b.vx[2] - 0.1).abs() < 1e-6);
+        // Moving at 0.1, no command: acc = clip(5 · (0 − 0.1), ±1) = −0.5,
+        // p' = 4.02 + 0.02 − 0.01 = 4.03, v' = 0.
+        env.step(&mut b, &[4, 4, 4], 1);
+        assert!((b.px[2] - 4.03).abs() < 1e-6 && b.vx[2].abs() < 1e-6);
+    }
+
+    /// A target jumps when its own drone is within 0.3 at the start of a
+    /// step, not when the other drone or the truck is; the new centre is
+    /// in ±4.8 and outside the boxes.
+    #[test]
+    fn targets_jump_when_their_drone_arrives() {
+        let env = Delivery;
+        // Drone 0 at 0.25 from target 0; drone 1 on target 0 too, but far
+        // from its own target 1; the truck on target 1.
+        let mut b = at(
+            [[0.25, 3.0], [0.0, 3.0], [3.0, 1.0]],
+            [[0.0, 3.0], [3.0, 1.1]],
+        );
+        let mut sig = vec![0.0; Delivery::signal_dim()];
+        env.signals(&b, 0, &mut sig);
+        let offset = |name: &str| {
+            let mut k = 0;
+            for s in Delivery::signal_layout() {
+                if s.name == name {
+                    return k;
+                }
+                k += s.width;
+            }
+            panic!("{name}");
+        };
+        assert_eq!(sig[offset("ag0_target0")], 1.0);
+        assert_eq!(sig[offset("ag1_target1")], -1.0);
+        env.step(&mut b, &[4, 4, 4], 1);
+        assert_ne!((b.tx[0], b.ty[0]), (0.0, 3.0), "target 0 jumped");
+        assert_eq!((b.tx[1], b.ty[1]), (3.0, 1.1), "target 1 stays");
+        assert!(b.tx[0].abs() <= TARGET_SPAWN && b.ty[0].abs() <= TARGET_SPAWN);
+        assert!(obstacle_margin(b.tx[0], b.ty[0]) >= RADIUS);
+        // Drone 0 just outside 0.3: no jump.
+        let mut b = at(
+            [[0.31, 3.0], [-3.0, 3.0], [3.0, 1.0]],
+            [[0.0, 3.0], [3.0, -4.0]],
+        );
+        env.step(&mut b, &[4, 4, 4], 1);
+        assert_eq!((b.tx[0], b.ty[0]), (0.0, 3.0));
+    }
+
+    /// Predicates at chosen states: base (drone within 0.2 of the truck),
+    /// aerial collision (drones closer than 0.4, the truck excluded),
+    /// boxes, bounds, and the end of an episode.
+    #[test]
+    fn predicates_at_chosen_states() {
+        let env = Delivery;
+        let layout = Delivery::signal_layout();
+        let value = |b: &Batch, name: &str| {
+            let mut sig = vec![0.0; Delivery::signal_dim()];
+            env.signals(b, 0, &mut sig);
+            let mut k = 0;
+            for s in &layout {
+                if s.name == name {
+                    return sig[k];
+                }
+                k += s.width;
+            }
+            panic!("{name}");
+        };
+        let t = [[-4.0, 4.0], [4.0, 4.0]];
+        let b = at([[3.0, -4.0], [3.3, -4.0], [3.15, -4.0]], t);
+        assert_eq!(value(&b, "ag0_base"), 1.0, "0.15 from the truck");
+        assert_eq!(value(&b, "ag1_base"), 1.0);
+        assert_eq!(value(&b, "aerial_collide"), 1.0, "drones 0.3 apart");
+        let b = at([[3.0, -4.0], [3.5, -4.0], [3.25, -4.0]], t);
+        assert_eq!(value(&b, "ag0_base"), -1.0, "0.25 from the truck");
+        assert_eq!(value(&b, "aerial_collide"), -1.0, "drones 0.5 apart");
+        // The truck next to a drone is not an aerial collision.
+        let b = at([[3.0, -4.0], [-3.0, -4.0], [3.1, -4.0]], t);
+        assert_eq!(value(&b, "aerial_collide"), -1.0);
+        assert!(!env.terminated(&b, 0));
+        // In a box (the centre of the fourth), and out of bounds.
+        let b = at([[0.3, 0.1], [-3.0, -4.0], [3.1, -4.0]], t);
+        assert_eq!(value(&b, "obstacles"), 1.0);
+        assert!(env.terminated(&b, 0));
+        let b = at([[4.85, 0.0], [-3.0, -4.0], [3.1, -4.0]], t);
+        assert_eq!(value(&b, "oob"), 1.0);
+        assert!(env.terminated(&b, 0));
+    }
+
+    /// The same seed gives the same episodes whatever the thread split.
+    #[test]
+    fn deterministic_across_thread_counts() {
+        let env = Delivery;
+        let mut rng = SplitMix64(3);
+        let mut one = env.initial(37, 9);
+        let mut two = one.clone();
+        for _ in 0..150 {
+            let a: Vec<u8> = (0..37 * AGENTS).map(|_| rng.below(9) as u8).collect();
+            env.step(&mut one, &a, 1);
+            env.step(&mut two, &a, 3);
+            for e in 0..37 {
+                if env.terminated(&one, e) {
+                    let mut r = SplitMix64::stream(5, e as u64);
+                    env.reset(&mut one, e, &mut r.clone());
+                    env.reset(&mut two, e, &mut r);
+                }
+            }
+        }
+        assert_eq!(one, two);
+        let jumped = (0..37 * DRONES).filter(|&k| one.tx[k] != env.initial(37, 9).tx[k]);
+        assert!(jumped.count() > 0, "some target jumped in 150 steps");
+    }
+}
