@@ -15,8 +15,8 @@
 //! - Initial states: agents uniform in ±4.7 at box margin ≥ 0.5,
 //!   velocities uniform in ±their `vel_max`; targets as after a jump.
 //!
-//! This module is the simulator only; the trainer reaches it through the
-//! spec schema ([`Delivery::signal_layout`]).
+//! The spec schema of `env delivery` is [`Delivery::signal_layout`]; the
+//! trainer reaches the simulator through [`crate::env::Env`].
 
 use crate::double_int::{obstacle_margin, Signal, SignalKind, ARENA, DT};
 use crate::rng::SplitMix64;
@@ -146,6 +146,20 @@ impl Delivery {
         s
     }
 
+    /// A scale per signal number that brings it to about ±1, for the
+    /// networks' inputs: positions over the arena's half-width, each
+    /// agent's velocity over its own `vel_max`, predicates as they are.
+    pub fn signal_scales(&self) -> Vec<f32> {
+        let mut scales = Vec::with_capacity(Self::signal_dim());
+        for l in LIMITS {
+            scales.extend([1.0 / ARENA, 1.0 / ARENA, 1.0 / l.vel_max, 1.0 / l.vel_max]);
+        }
+        for s in Self::signal_layout().iter().skip(2 * AGENTS) {
+            scales.extend(std::iter::repeat_n(s.kind.scale(), s.width));
+        }
+        scales
+    }
+
     /// Width of the signal vector.
     pub fn signal_dim() -> usize {
         Self::signal_layout().iter().map(|s| s.width).sum()
@@ -241,6 +255,12 @@ impl Delivery {
     /// threads: the targets whose drone is at them at the start of the
     /// step jump, then the agents move.
     pub fn step(&self, b: &mut Batch, actions: &[u8], threads: usize) {
+        if threads <= 1 {
+            for e in 0..b.envs {
+                step_env(b, e, actions);
+            }
+            return;
+        }
         let per = b.envs.div_ceil(threads.max(1)).max(1);
         let envs = b.envs;
         std::thread::scope(|s| {

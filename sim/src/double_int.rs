@@ -397,6 +397,9 @@ impl DoubleInt {
     /// One step of every environment under per-agent actions
     /// (`actions[env · agents + agent]`), on `threads` threads.
     pub fn step(&self, b: &mut Batch, actions: &[u8], threads: usize) {
+        if threads <= 1 {
+            return step_agents(&mut b.px, &mut b.py, &mut b.vx, &mut b.vy, actions);
+        }
         let chunk = b.px.len().div_ceil(threads.max(1)).max(1);
         std::thread::scope(|s| {
             for ((((px, py), vx), vy), a) in

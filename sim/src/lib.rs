@@ -4,5 +4,6 @@
 
 pub mod delivery;
 pub mod double_int;
+pub mod env;
 pub mod grid;
 pub mod rng;

@@ -9,7 +9,8 @@
 use std::cell::RefCell;
 
 use dvg_runtime::executive::{Executive, Oracle};
-use dvg_sim::double_int::{step_agents, ACTIONS_PER_AGENT, EVAL_HORIZON};
+use dvg_sim::double_int::ACTIONS_PER_AGENT;
+use dvg_sim::env::EnvBatch;
 use serde::Serialize;
 
 use super::mlp::Mlp;
@@ -214,33 +215,27 @@ fn episode(
     blob: Option<&[u8]>,
     graph: &dvg_runtime::graph::Graph,
     programs: &[Vec<u8>],
-    start: &dvg_sim::double_int::Batch,
+    start: &EnvBatch,
     e: usize,
 ) -> (Vec<f32>, usize, bool, Path) {
     let n = task.agents;
+    let horizon = task.env.eval_horizon();
     let mut path = Path::default();
-    let mut b = dvg_sim::double_int::Batch {
-        envs: 1,
-        px: start.px[e * n..][..n].to_vec(),
-        py: start.py[e * n..][..n].to_vec(),
-        vx: start.vx[e * n..][..n].to_vec(),
-        vy: start.vy[e * n..][..n].to_vec(),
-    };
+    let mut b = start.single(e);
     let mut exec = Executive::new(graph);
     let mut runtime = blob.and_then(|b| dvg_runtime::Runtime::new(b).ok());
     let mut sig = vec![0.0f32; task.dim];
     let mut trace = Vec::new();
     let mut actions = vec![4u8; n];
-    for t in 0..=EVAL_HORIZON {
+    for t in 0..=horizon {
         task.env.signals(&b, 0, &mut sig);
         trace.extend(task.aps.iter().map(|p| dvg_runtime::vm::run(p, &sig)));
-        path.positions
-            .push((0..n).map(|i| [b.px[i], b.py[i]]).collect());
+        path.positions.push(b.positions(0));
         if task.env.terminated(&b, 0) {
             path.nodes.push(None);
             return (trace, t + 1, true, path);
         }
-        if t == EVAL_HORIZON {
+        if t == horizon {
             break;
         }
         let joint = match (ck.algo, runtime.as_mut()) {
@@ -281,11 +276,10 @@ fn episode(
             };
             j /= ACTIONS_PER_AGENT;
         }
-        let (px, py, vx, vy) = (&mut b.px, &mut b.py, &mut b.vx, &mut b.vy);
-        step_agents(px, py, vx, vy, &actions);
+        task.env.step(&mut b, &actions, 1);
     }
     path.nodes.push(None);
-    (trace, EVAL_HORIZON + 1, false, path)
+    (trace, horizon + 1, false, path)
 }
 
 /// Evaluates a checkpoint on `episodes` initial conditions.
@@ -399,7 +393,7 @@ fn evaluate_with(
         algo: ck.algo,
         trained_env_steps: ck.env_steps,
         episodes: results.len(),
-        horizon: EVAL_HORIZON,
+        horizon: task.env.eval_horizon(),
         seed,
         success_rate: robustness.iter().filter(|&&r| r > 0.0).count() as f64 / n,
         mean_robustness: robustness.iter().sum::<f64>() / n,
@@ -444,6 +438,12 @@ pub fn value_maps(
     }
     let task = Task::new(spec, dvg)?;
     let env = &task.env;
+    if !matches!(env, dvg_sim::env::Env::DoubleInt(_)) {
+        return Err(TrainError::Checkpoint(
+            "Value maps are drawn for double_int tasks (every agent at one point of the arena)"
+                .into(),
+        ));
+    }
     let a = dvg_sim::double_int::ARENA;
     let cell = 2.0 * a / res as f32;
     let mut states = vec![0.0f32; res * res * task.dim];
@@ -452,14 +452,14 @@ pub fn value_maps(
             -a + cell * ((k % res) as f32 + 0.5),
             a - cell * ((k / res) as f32 + 0.5),
         );
-        let n = env.agents;
-        let b = dvg_sim::double_int::Batch {
+        let n = env.agents();
+        let b = EnvBatch::DoubleInt(dvg_sim::double_int::Batch {
             envs: 1,
             px: vec![x; n],
             py: vec![y; n],
             vx: vec![0.0; n],
             vy: vec![0.0; n],
-        };
+        });
         env.signals(&b, 0, &mut states[k * task.dim..][..task.dim]);
     }
     let inputs = task.dim + dvg.nodes.len();

@@ -21,7 +21,9 @@ use task::Task;
 /// Why training could not start or go on.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
-    #[error("environment `{0}` has no simulator yet; training runs on `double_int`")]
+    #[error(
+        "environment `{0}` has no simulator yet; training runs on `double_int` and `delivery`"
+    )]
     NoSimulator(String),
     #[error("the spec's state layout has {0} numbers but the simulator writes {1}")]
     Layout(usize, usize),

@@ -8,7 +8,6 @@ use plotters::prelude::*;
 
 use super::eval::EvalReport;
 use super::{Algo, CurvePoint};
-use dvg_sim::double_int::EVAL_HORIZON;
 use dvgc::gen::Family;
 use dvgc::solve::plot::PlotError;
 
@@ -304,7 +303,7 @@ pub fn paths(
                 c.draw_series([Circle::new(s, 4, BLACK.filled())])
                     .map_err(|e| err(path, e))?;
             }
-            let crashed = p.positions.len() <= EVAL_HORIZON;
+            let crashed = p.positions.len() <= r.horizon;
             if let (true, Some(&e)) = (crashed, pts.last()) {
                 c.draw_series([Cross::new(e, 7, BLACK.stroke_width(3))])
                     .map_err(|e| err(path, e))?;

@@ -3,7 +3,9 @@
 //! programs of the runtime's VM, and each DVG node's Bellman ingredients
 //! with node references resolved to indices.
 
+use dvg_sim::delivery::Delivery;
 use dvg_sim::double_int::DoubleInt;
+use dvg_sim::env::Env;
 
 use dvgc::blob::props::{ap_program, formula_program, StateLayout};
 use dvgc::dvg::{Dvg, NodeKind, VExpr};
@@ -84,7 +86,7 @@ pub struct TaskNode {
 /// A trainable task.
 #[derive(Clone, Debug)]
 pub struct Task {
-    pub env: DoubleInt,
+    pub env: Env,
     /// Width of the state vector.
     pub dim: usize,
     /// Per state number, the factor the networks' inputs are scaled by
@@ -102,7 +104,10 @@ pub struct Task {
 impl Task {
     pub fn new(spec: &Spec, dvg: &Dvg) -> Result<Self, TrainError> {
         let env = match &spec.env.kind {
-            EnvKind::DoubleInt { agents, targets } => DoubleInt::new(*agents, *targets),
+            EnvKind::DoubleInt { agents, targets } => {
+                Env::DoubleInt(DoubleInt::new(*agents, *targets))
+            }
+            EnvKind::Delivery => Env::Delivery(Delivery),
             _ => return Err(TrainError::NoSimulator(spec.env.name.clone())),
         };
         let layout = StateLayout::of(&spec.env.schema);
@@ -156,7 +161,7 @@ impl Task {
         Ok(Task {
             dim: layout.dim,
             scales: env.signal_scales(),
-            agents: env.agents,
+            agents: env.agents(),
             env,
             nodes,
             root: dvg.root.index(),

@@ -619,15 +619,31 @@ fn generated_agent_propositions_have_the_sparse_signs() {
 /// Two agents through the whole pipeline: a short VDPPO run on `dvgc gen
 /// agents 2`, its checkpoint exported to an int8 blob that names 2 agents
 /// × 9 lattice actions, and that blob driving the simulator through
-/// `dvg_runtime::Runtime` as `dvgc eval --int8` does, episode by episode
-/// in step with the float networks on the same initial states.
+/// `dvg_runtime::Runtime` as `dvgc eval --int8` does, in step with the
+/// float networks on the same initial states.
 #[test]
 fn two_agents_train_compile_and_fly_through_the_runtime() {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 2).unwrap();
+    through_the_runtime("agents 2", text, 2);
+}
+
+/// Delivery (two drones and the truck) through the same pipeline.
+#[test]
+fn delivery_trains_compiles_and_flies_through_the_runtime() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl");
+    through_the_runtime("delivery.tl", std::fs::read_to_string(path).unwrap(), 3);
+}
+
+/// A 150 k-step VDPPO run on `text`, exported, compiled and run through the
+/// runtime: the blob names `agents` × 9 actions, the runtime answers every
+/// agent, and on 64 initial states the int8 blob moves the agents as the
+/// float networks do after the first step (the positions depend on every
+/// agent's action), but where the quantised actor flips a near-tie of this
+/// barely trained one.
+fn through_the_runtime(name: &str, text: String, agents: u8) {
     use dvg_train::eval::{evaluate, evaluate_int8, EVAL_SEED};
     use dvg_train::{train, Config};
-    use dvgc::gen::{spec_text, Family};
-    let text = spec_text(Family::Agents, 2).unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents 2", text)).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(name, text)).unwrap();
     let cfg = Config {
         steps: 150_000,
         envs: 256,
@@ -638,30 +654,25 @@ fn two_agents_train_compile_and_fly_through_the_runtime() {
         ..Config::default()
     };
     let trained = train(&spec, &dvg, &cfg, &mut ()).unwrap();
-    // The actor reads the state and the node and writes 2 × 9 logits.
     let ck = &trained.checkpoint;
-    assert_eq!(ck.actor.outputs(), 18);
+    assert_eq!(ck.actor.outputs(), 9 * usize::from(agents));
     let policy = dvg_train::export(&spec, &dvg, ck).unwrap();
     let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
     let mut rt = dvg_runtime::Runtime::new(&blob).unwrap();
     let p = rt.blob().payload;
-    assert_eq!((p.agents, p.actions.count()), (2, 9));
-    let env = dvg_sim::double_int::DoubleInt::new(2, 2);
-    let states = env.initial(64, 3);
-    let mut sig = vec![0.0f32; env.signal_dim()];
+    assert_eq!((p.agents, p.actions.count()), (agents, 9));
+    let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+    let states = task.env.initial(64, 3);
+    let mut sig = vec![0.0f32; task.dim];
     for e in 0..64 {
-        env.signals(&states, e, &mut sig);
+        task.env.signals(&states, e, &mut sig);
         rt.reset();
         let step = rt.step(&sig).unwrap();
-        assert_eq!(step.agent_actions().len(), 2);
+        assert_eq!(step.agent_actions().len(), usize::from(agents));
         assert!(step.agent_actions().iter().all(|&a| a < 9));
     }
     let float = evaluate(&spec, &dvg, ck, 64, EVAL_SEED, 2).unwrap();
     let int8 = evaluate_int8(&spec, &dvg, ck, 64, EVAL_SEED, 2).unwrap();
-    // On the same initial states, the int8 blob through the runtime moves
-    // both agents as the float networks do: the positions after the first
-    // step agree (they depend on both agents' actions), but where the
-    // quantised actor flips a near-tie of this barely trained one.
     let first_same = float
         .paths
         .iter()
@@ -682,8 +693,9 @@ fn two_agents_train_compile_and_fly_through_the_runtime() {
         .sum();
     let steps: usize = float.paths.iter().map(|a| a.nodes.len()).sum();
     println!(
-        "agents 2 after {} steps: float {:.1} %, int8 {:.1} %; first step alike on {first_same}/64, node sequences alike for {nodes_same}/{steps} steps",
+        "{name} after {} steps ({:.0} steps/s): float {:.1} %, int8 {:.1} %; first step alike on {first_same}/64, node sequences alike for {nodes_same}/{steps} steps",
         ck.env_steps,
+        trained.env_steps_per_s,
         100.0 * float.success_rate,
         100.0 * int8.success_rate
     );

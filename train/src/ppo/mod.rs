@@ -20,7 +20,8 @@ mod update;
 pub use rollout::End;
 pub use targets::{bellman_targets, reward_targets, Sequence};
 
-use dvg_sim::double_int::{Batch, ACTIONS_PER_AGENT, TRAIN_HORIZON};
+use dvg_sim::double_int::ACTIONS_PER_AGENT;
+use dvg_sim::env::EnvBatch;
 use dvg_sim::rng::SplitMix64;
 use dvgc::logic::robustness::{on_lasso, Lasso};
 use dvgc::logic::{Arena, Fid};
@@ -37,7 +38,7 @@ pub struct Learner {
     pub critic: Mlp,
     actor_opt: AdamW,
     critic_opt: AdamW,
-    batch: Batch,
+    batch: EnvBatch,
     /// Node each environment trains (VDPPO), fixed.
     env_node: Vec<usize>,
     age: Vec<usize>,
@@ -190,7 +191,8 @@ impl Learner {
             .map(|e| SplitMix64::stream(cfg.seed ^ 0x5A3B, e as u64))
             .collect();
         // Stagger episode ages so resets spread over iterations.
-        let age = (0..cfg.envs).map(|e| e * 7 % TRAIN_HORIZON).collect();
+        let horizon = task.env.train_horizon();
+        let age = (0..cfg.envs).map(|e| e * 7 % horizon).collect();
         let optimiser = |params: usize, lr: f32| {
             AdamW::new(
                 params,
@@ -298,7 +300,7 @@ impl Learner {
                     let reward = self.robustness_reward(task, arena, formula, &batch, e, t);
                     batch.transition_mut(e, t).reward = reward;
                 }
-                if done || self.age[e] >= TRAIN_HORIZON {
+                if done || self.age[e] >= task.env.train_horizon() {
                     batch.transition_mut(e, t).end = if done { End::Done } else { End::Truncated };
                     episodes.ended += 1;
                     episodes.crashed += usize::from(done);
