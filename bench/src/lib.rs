@@ -26,17 +26,11 @@ pub fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, f64) {
     (times[times.len() / 2], times[0])
 }
 
-/// The code revision a record was measured at: `git describe --always
-/// --dirty` of the source tree (`unknown` outside a git checkout).
-pub fn revision() -> String {
-    std::process::Command::new("git")
-        .args(["describe", "--always", "--dirty"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .and_then(|o| String::from_utf8(o.stdout).ok())
-        .map_or_else(|| "unknown".into(), |s| s.trim().to_string())
+/// The code revision the benchmark binaries were built from (`git
+/// describe --always --dirty` at build time, `unknown` outside a git
+/// checkout; see build.rs).
+pub fn revision() -> &'static str {
+    env!("DVG_BENCH_REVISION")
 }
 
 /// `bench/results/<name>.json` in the source tree.
