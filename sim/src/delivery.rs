@@ -18,7 +18,7 @@
 //! The spec schema of `env delivery` is [`Delivery::signal_layout`]; the
 //! trainer reaches the simulator through [`crate::env::Env`].
 
-use crate::double_int::{obstacle_margin, Signal, SignalKind, ARENA, DT};
+use crate::double_int::{obstacle_margin, sparse, track, Signal, SignalKind, ARENA};
 use crate::rng::SplitMix64;
 
 /// Drones, then the truck.
@@ -85,14 +85,6 @@ pub struct Batch {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Delivery;
 
-/// One step of one agent's velocity tracking on one axis.
-fn track(p: &mut f32, v: &mut f32, cmd: f32, l: Limits) {
-    let kp = 0.5 * l.acc_max / l.vel_max;
-    let acc = (kp * (cmd * l.acc_max - *v)).clamp(-l.acc_max, l.acc_max);
-    *p += *v * DT + 0.5 * acc * DT * DT;
-    *v = (*v + acc * DT).clamp(-l.vel_max, l.vel_max);
-}
-
 /// A target centre uniform in ±[`TARGET_SPAWN`] whose point is outside
 /// every box (the authors' test: the normalised L∞ distance at least the
 /// box size, i.e. margin ≥ the agent radius).
@@ -105,14 +97,6 @@ pub fn spawn_target(rng: &mut SplitMix64) -> [f32; 2] {
         if obstacle_margin(x, y) >= RADIUS {
             return [x, y];
         }
-    }
-}
-
-fn sparse(holds: bool) -> f32 {
-    if holds {
-        1.0
-    } else {
-        -1.0
     }
 }
 
@@ -255,56 +239,82 @@ impl Delivery {
     /// threads: the targets whose drone is at them at the start of the
     /// step jump, then the agents move.
     pub fn step(&self, b: &mut Batch, actions: &[u8], threads: usize) {
+        let per = b.envs.div_ceil(threads.max(1)).max(1);
+        let parts =
+            b.px.chunks_mut(per * AGENTS)
+                .zip(b.py.chunks_mut(per * AGENTS))
+                .zip(b.vx.chunks_mut(per * AGENTS))
+                .zip(b.vy.chunks_mut(per * AGENTS))
+                .zip(b.tx.chunks_mut(per * DRONES))
+                .zip(b.ty.chunks_mut(per * DRONES))
+                .zip(b.jumps.chunks_mut(per))
+                .zip(actions.chunks(per * AGENTS))
+                .map(
+                    |(((((((px, py), vx), vy), tx), ty), jumps), actions)| Part {
+                        px,
+                        py,
+                        vx,
+                        vy,
+                        tx,
+                        ty,
+                        jumps,
+                        actions,
+                    },
+                );
         if threads <= 1 {
-            for e in 0..b.envs {
-                step_env(b, e, actions);
-            }
+            parts.for_each(Part::step);
             return;
         }
-        let per = b.envs.div_ceil(threads.max(1)).max(1);
-        let envs = b.envs;
         std::thread::scope(|s| {
-            let parts =
-                b.px.chunks_mut(per * AGENTS)
-                    .zip(b.py.chunks_mut(per * AGENTS))
-                    .zip(b.vx.chunks_mut(per * AGENTS))
-                    .zip(b.vy.chunks_mut(per * AGENTS))
-                    .zip(b.tx.chunks_mut(per * DRONES))
-                    .zip(b.ty.chunks_mut(per * DRONES))
-                    .zip(b.jumps.chunks_mut(per))
-                    .zip(actions.chunks(per * AGENTS));
-            for (((((((px, py), vx), vy), tx), ty), jumps), a) in parts {
-                let mut part = Batch {
-                    envs: jumps.len().min(envs),
-                    px: px.to_vec(),
-                    py: py.to_vec(),
-                    vx: vx.to_vec(),
-                    vy: vy.to_vec(),
-                    tx: tx.to_vec(),
-                    ty: ty.to_vec(),
-                    jumps: jumps.to_vec(),
-                };
-                s.spawn(move || {
-                    for e in 0..part.envs {
-                        step_env(&mut part, e, a);
-                    }
-                    px.copy_from_slice(&part.px);
-                    py.copy_from_slice(&part.py);
-                    vx.copy_from_slice(&part.vx);
-                    vy.copy_from_slice(&part.vy);
-                    tx.copy_from_slice(&part.tx);
-                    ty.copy_from_slice(&part.ty);
-                    jumps.clone_from_slice(&part.jumps);
-                });
+            for part in parts {
+                s.spawn(move || part.step());
             }
         });
+    }
+}
+
+/// Consecutive environments of a batch, stepped by one thread.
+struct Part<'a> {
+    px: &'a mut [f32],
+    py: &'a mut [f32],
+    vx: &'a mut [f32],
+    vy: &'a mut [f32],
+    tx: &'a mut [f32],
+    ty: &'a mut [f32],
+    jumps: &'a mut [SplitMix64],
+    actions: &'a [u8],
+}
+
+impl Part<'_> {
+    /// One step of every environment of the part: the targets whose drone
+    /// is at them jump, then the agents move.
+    fn step(self) {
+        for e in 0..self.jumps.len() {
+            for i in 0..DRONES {
+                let (k, t) = (e * AGENTS + i, e * DRONES + i);
+                if reached([self.px[k], self.py[k]], [self.tx[t], self.ty[t]]) {
+                    [self.tx[t], self.ty[t]] = spawn_target(&mut self.jumps[e]);
+                }
+            }
+            for (i, l) in LIMITS.iter().enumerate() {
+                let k = e * AGENTS + i;
+                let c = crate::double_int::command(self.actions.get(k).copied().unwrap_or(4));
+                track(&mut self.px[k], &mut self.vx[k], c[0], l.acc_max, l.vel_max);
+                track(&mut self.py[k], &mut self.vy[k], c[1], l.acc_max, l.vel_max);
+            }
+        }
     }
 }
 
 /// Whether drone `i` of environment `e` is at its target.
 fn at_target(b: &Batch, e: usize, i: usize) -> bool {
     let (k, t) = (e * AGENTS + i, e * DRONES + i);
-    (b.px[k] - b.tx[t]).hypot(b.py[k] - b.ty[t]) < TARGET_REACH
+    reached([b.px[k], b.py[k]], [b.tx[t], b.ty[t]])
+}
+
+/// Whether a drone at `p` is at the target centred at `c`.
+fn reached(p: [f32; 2], c: [f32; 2]) -> bool {
+    (p[0] - c[0]).hypot(p[1] - c[1]) < TARGET_REACH
 }
 
 fn in_box(x: f32, y: f32) -> bool {
@@ -313,22 +323,6 @@ fn in_box(x: f32, y: f32) -> bool {
 
 fn out_of_bounds(x: f32, y: f32) -> bool {
     x.abs() > ARENA - RADIUS || y.abs() > ARENA - RADIUS
-}
-
-/// One step of environment `e` of a (part of a) batch.
-fn step_env(b: &mut Batch, e: usize, actions: &[u8]) {
-    for i in 0..DRONES {
-        if at_target(b, e, i) {
-            let [x, y] = spawn_target(&mut b.jumps[e]);
-            (b.tx[e * DRONES + i], b.ty[e * DRONES + i]) = (x, y);
-        }
-    }
-    for (i, &l) in LIMITS.iter().enumerate() {
-        let k = e * AGENTS + i;
-        let c = crate::double_int::command(actions.get(k).copied().unwrap_or(4));
-        track(&mut b.px[k], &mut b.vx[k], c[0], l);
-        track(&mut b.py[k], &mut b.vy[k], c[1], l);
-    }
 }
 
 #[cfg(test)]

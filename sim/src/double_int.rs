@@ -168,7 +168,8 @@ pub fn dense_target(d: f32) -> f32 {
     }
 }
 
-fn sparse(holds: bool) -> f32 {
+/// A sparse predicate: +1 where it holds, −1 elsewhere.
+pub(crate) fn sparse(holds: bool) -> f32 {
     if holds {
         1.0
     } else {
@@ -419,17 +420,20 @@ impl DoubleInt {
 /// `acc = clip(kp (cmd − v), ±acc_max)`, `p' = p + v dt + ½ acc dt²`,
 /// `v' = clip(v + acc dt, ±vel_max)`, `cmd = a · acc_max`.
 pub fn step_agents(px: &mut [f32], py: &mut [f32], vx: &mut [f32], vy: &mut [f32], a: &[u8]) {
-    let kp = 0.5 * ACC_MAX / VEL_MAX;
-    let axis = |p: &mut f32, v: &mut f32, cmd: f32| {
-        let acc = (kp * (cmd * ACC_MAX - *v)).clamp(-ACC_MAX, ACC_MAX);
-        *p += *v * DT + 0.5 * acc * DT * DT;
-        *v = (*v + acc * DT).clamp(-VEL_MAX, VEL_MAX);
-    };
     for k in 0..px.len().min(a.len()) {
         let c = command(a[k]);
-        axis(&mut px[k], &mut vx[k], c[0]);
-        axis(&mut py[k], &mut vy[k], c[1]);
+        track(&mut px[k], &mut vx[k], c[0], ACC_MAX, VEL_MAX);
+        track(&mut py[k], &mut vy[k], c[1], ACC_MAX, VEL_MAX);
     }
+}
+
+/// One step of one axis of the velocity tracking, for an agent with the
+/// given limits (every continuous environment's agents move this way).
+pub fn track(p: &mut f32, v: &mut f32, cmd: f32, acc_max: f32, vel_max: f32) {
+    let kp = 0.5 * acc_max / vel_max;
+    let acc = (kp * (cmd * acc_max - *v)).clamp(-acc_max, acc_max);
+    *p += *v * DT + 0.5 * acc * DT * DT;
+    *v = (*v + acc * DT).clamp(-vel_max, vel_max);
 }
 
 #[cfg(test)]
