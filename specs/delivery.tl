@@ -1,6 +1,6 @@
 # The paper's Delivery task: each drone recurrently visits its target and
 # the truck (resupply), avoiding obstacles, the arena edge and each other.
-# `env delivery` declares its signals; its simulator comes with training.
+# Simulator: dvg_sim::delivery (docs/design.md).
 env delivery {}
 ap r1 = ag0_target0
 ap r2 = ag1_target1

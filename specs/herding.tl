@@ -1,6 +1,7 @@
-# The paper's Herding task (Sec. "Hardware Results"): drive the herd through
-# the two gates in order, then keep it in the pen forever, without collisions.
-# `env herding` declares its signals; its simulator comes with training.
+# The paper's Herding task: two herders (one slow, one twice as fast) drive
+# three sheep through the gap of a wall, through two gates in order, then
+# keep the herd in the pen forever, never touching a sheep, each other, the
+# wall or the arena's edge. Simulator: dvg_sim::herding (docs/design.md).
 env herding {}
 ap r0 = gate0
 ap r1 = gate1

@@ -396,7 +396,7 @@ fn train_eval_and_compile_a_policy_end_to_end() {
 }
 
 #[test]
-fn train_rejects_bad_settings_and_envs_without_a_simulator() {
+fn train_rejects_bad_settings_and_grid_worlds() {
     let dir = std::env::temp_dir().join(format!("dvgc-train-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("bad.toml");
@@ -416,8 +416,11 @@ fn train_rejects_bad_settings_and_envs_without_a_simulator() {
         cfg.to_str().unwrap(),
     ]);
     assert!(!ok && err.contains("256"), "{err}");
-    let (ok, _, err) = dvgc(&["train", "specs/herding.tl", "--steps", "10"]);
-    assert!(!ok && err.contains("no simulator"), "{err}");
+    let (ok, _, err) = dvgc(&["train", "specs/two_goals.tl", "--steps", "10"]);
+    assert!(
+        !ok && err.contains("no simulator") && err.contains("dvgc solve"),
+        "{err}"
+    );
     let (ok, _, err) = dvgc(&["eval", "specs/herding.tl", "--policy", "/nonexistent.json"]);
     assert!(!ok && err.contains("cannot read checkpoint"), "{err}");
     std::fs::remove_dir_all(&dir).ok();

@@ -319,6 +319,30 @@ fn reserved_names_and_bad_parameters() {
         "agents = 1",
     );
     assert!(e.message.contains("from 1 to 4"), "{}", e.message);
+    // Team tasks take a layout variant by name.
+    expect(
+        "env herding { variant = \"hardwar\" }\nspec true\n",
+        ErrorKind::BadParameter,
+        1,
+        25,
+        "\"hardwar\"",
+        "did you mean `hardware`?",
+    );
+    expect(
+        "env delivery { variant = 2 }\nspec true\n",
+        ErrorKind::BadParameter,
+        1,
+        26,
+        "2",
+        "",
+    );
+    let hw = "env delivery { variant = \"hardware\" }\nap n = no_fly\nspec G !n\n";
+    assert!(dvgc::spec_to_dvg(&Source::new("task.tl", hw)).is_ok());
+    let sim = "env delivery {}\nap n = no_fly\nspec G !n\n";
+    assert!(
+        dvgc::spec_to_dvg(&Source::new("task.tl", sim)).is_err(),
+        "no no-fly zone in the simulated layout"
+    );
 }
 
 #[test]

@@ -12,14 +12,22 @@
 //!   for the whole batch), so a run is the same whatever the thread split.
 //! - An episode ends when an agent enters a box or leaves the arena
 //!   (collisions are a predicate, not an end, as in the authors' code).
+//! - The hardware variant ([`Variant::Hardware`]) replaces the five boxes
+//!   by four ground boxes (half-size 1 at (±2.75, ±2.75)) that no agent
+//!   may touch, and adds a no-fly zone for the drones (half-size 2.2 at the
+//!   origin; the truck drives through it): the `no_fly` predicate, which
+//!   also ends an episode. Touching is the authors' test for these boxes:
+//!   the Euclidean distance from the agent's centre to the box below its
+//!   radius.
 //! - Initial states: agents uniform in ±4.7 at box margin ≥ 0.5,
 //!   velocities uniform in ±their `vel_max`; targets as after a jump.
 //!
 //! The spec schema of `env delivery` is [`Delivery::signal_layout`]; the
 //! trainer reaches the simulator through [`crate::env::Env`].
 
-use crate::double_int::{obstacle_margin, sparse, track, Signal, SignalKind, ARENA};
+use crate::double_int::{obstacle_margin, sparse, track, Limits, Signal, SignalKind, ARENA};
 use crate::rng::SplitMix64;
+pub use crate::variant::Variant;
 
 /// Drones, then the truck.
 pub const AGENTS: usize = 3;
@@ -40,13 +48,6 @@ pub const TARGET_SPAWN: f32 = ARENA - RADIUS;
 pub const TRAIN_HORIZON: usize = 100;
 /// Steps per evaluation episode.
 pub const EVAL_HORIZON: usize = 200;
-
-/// An agent's limits.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Limits {
-    pub acc_max: f32,
-    pub vel_max: f32,
-}
 
 /// The drones' and the truck's limits, in agent order.
 pub const LIMITS: [Limits; AGENTS] = [
@@ -79,31 +80,87 @@ pub struct Batch {
     pub jumps: Vec<SplitMix64>,
 }
 
-/// The Delivery environment (no parameters yet: the hardware variant's
-/// no-fly zone and ground boxes come with the team-task issue's second
-/// half).
+/// The Delivery environment in one of its layouts.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Delivery;
+pub struct Delivery {
+    pub variant: Variant,
+}
 
-/// A target centre uniform in ±[`TARGET_SPAWN`] whose point is outside
-/// every box (the authors' test: the normalised L∞ distance at least the
-/// box size, i.e. margin ≥ the agent radius).
-pub fn spawn_target(rng: &mut SplitMix64) -> [f32; 2] {
-    loop {
-        let (x, y) = (
-            rng.symmetric() * TARGET_SPAWN,
-            rng.symmetric() * TARGET_SPAWN,
-        );
-        if obstacle_margin(x, y) >= RADIUS {
-            return [x, y];
-        }
-    }
+/// The hardware layout's ground boxes: centre and half-size.
+pub const GROUND_BOXES: [([f32; 2], f32); 4] = [
+    ([-2.75, -2.75], 1.0),
+    ([-2.75, 2.75], 1.0),
+    ([2.75, -2.75], 1.0),
+    ([2.75, 2.75], 1.0),
+];
+/// The hardware layout's no-fly zone for the drones: centre and half-size.
+pub const NO_FLY: ([f32; 2], f32) = ([0.0, 0.0], 2.2);
+
+/// Euclidean distance from `(x, y)` to the square of half-size `h` about
+/// `c`, negative inside (the box's signed distance).
+fn box_distance(c: [f32; 2], h: f32, x: f32, y: f32) -> f32 {
+    let qx = (x - c[0]).abs() - h;
+    let qy = (y - c[1]).abs() - h;
+    qx.max(0.0).hypot(qy.max(0.0)) + qx.max(qy).min(0.0)
 }
 
 impl Delivery {
+    pub fn new(variant: Variant) -> Self {
+        Delivery { variant }
+    }
+
+    /// A target centre uniform in ±[`TARGET_SPAWN`] outside every box
+    /// (simulated layout, the authors' test: normalised margin ≥ the agent
+    /// radius) or a radius clear of the ground boxes and the no-fly zone
+    /// (hardware).
+    pub fn spawn_target(&self, rng: &mut SplitMix64) -> [f32; 2] {
+        loop {
+            let (x, y) = (
+                rng.symmetric() * TARGET_SPAWN,
+                rng.symmetric() * TARGET_SPAWN,
+            );
+            if self.clear(x, y, true, RADIUS) {
+                return [x, y];
+            }
+        }
+    }
+
+    /// Whether an agent at `(x, y)` (a drone or the truck) is at least
+    /// `margin` clear of what it must avoid: the boxes' normalised margin
+    /// in the simulated layout, the Euclidean distance to the ground boxes
+    /// and (drones) the no-fly zone in the hardware one.
+    pub fn clear(&self, x: f32, y: f32, drone: bool, margin: f32) -> bool {
+        match self.variant {
+            Variant::Sim => obstacle_margin(x, y) >= margin,
+            Variant::Hardware => {
+                GROUND_BOXES
+                    .iter()
+                    .all(|&(c, h)| box_distance(c, h, x, y) >= margin)
+                    && (!drone || box_distance(NO_FLY.0, NO_FLY.1, x, y) >= margin)
+            }
+        }
+    }
+
+    /// Whether an agent at `(x, y)` is in a box (hardware: touches a
+    /// ground box).
+    pub fn in_box(&self, x: f32, y: f32) -> bool {
+        match self.variant {
+            Variant::Sim => obstacle_margin(x, y) < 0.0,
+            Variant::Hardware => GROUND_BOXES
+                .iter()
+                .any(|&(c, h)| box_distance(c, h, x, y) < RADIUS),
+        }
+    }
+
+    /// Whether a drone at `(x, y)` touches the no-fly zone (never in the
+    /// simulated layout).
+    pub fn in_no_fly(&self, x: f32, y: f32) -> bool {
+        self.variant == Variant::Hardware && box_distance(NO_FLY.0, NO_FLY.1, x, y) < RADIUS
+    }
+
     /// The signals, in the order [`Delivery::signals`] writes them (the
     /// spec schema's order).
-    pub fn signal_layout() -> Vec<Signal> {
+    pub fn signal_layout(&self) -> Vec<Signal> {
         use SignalKind::{Position, Predicate, Velocity};
         let mut s = Vec::new();
         let mut push = |name: String, width: usize, kind: SignalKind| {
@@ -122,9 +179,13 @@ impl Delivery {
             "ag0_base",
             "ag1_base",
             "obstacles",
-            "oob",
-            "aerial_collide",
         ] {
+            push(p.to_string(), 1, Predicate);
+        }
+        if self.variant == Variant::Hardware {
+            push("no_fly".to_string(), 1, Predicate);
+        }
+        for p in ["oob", "aerial_collide"] {
             push(p.to_string(), 1, Predicate);
         }
         s
@@ -134,19 +195,19 @@ impl Delivery {
     /// networks' inputs: positions over the arena's half-width, each
     /// agent's velocity over its own `vel_max`, predicates as they are.
     pub fn signal_scales(&self) -> Vec<f32> {
-        let mut scales = Vec::with_capacity(Self::signal_dim());
+        let mut scales = Vec::with_capacity(self.signal_dim());
         for l in LIMITS {
             scales.extend([1.0 / ARENA, 1.0 / ARENA, 1.0 / l.vel_max, 1.0 / l.vel_max]);
         }
-        for s in Self::signal_layout().iter().skip(2 * AGENTS) {
+        for s in self.signal_layout().iter().skip(2 * AGENTS) {
             scales.extend(std::iter::repeat_n(s.kind.scale(), s.width));
         }
         scales
     }
 
     /// Width of the signal vector.
-    pub fn signal_dim() -> usize {
-        Self::signal_layout().iter().map(|s| s.width).sum()
+    pub fn signal_dim(&self) -> usize {
+        self.signal_layout().iter().map(|s| s.width).sum()
     }
 
     /// Writes every signal of environment `e` into `out` (length
@@ -177,7 +238,14 @@ impl Delivery {
             let d = (b.px[a(i)] - truck.0).hypot(b.py[a(i)] - truck.1);
             push(sparse(d < BASE_REACH));
         }
-        push(sparse((0..AGENTS).any(|i| in_box(b.px[a(i)], b.py[a(i)]))));
+        push(sparse(
+            (0..AGENTS).any(|i| self.in_box(b.px[a(i)], b.py[a(i)])),
+        ));
+        if self.variant == Variant::Hardware {
+            push(sparse(
+                (0..DRONES).any(|i| self.in_no_fly(b.px[a(i)], b.py[a(i)])),
+            ));
+        }
         push(sparse(
             (0..AGENTS).any(|i| out_of_bounds(b.px[a(i)], b.py[a(i)])),
         ));
@@ -185,11 +253,12 @@ impl Delivery {
         push(sparse(drones < AERIAL_COLLIDE));
     }
 
-    /// Whether environment `e` has ended: an agent in a box or out of bounds.
+    /// Whether environment `e` has ended: an agent in a box or out of
+    /// bounds, or a drone in the no-fly zone.
     pub fn terminated(&self, b: &Batch, e: usize) -> bool {
         (0..AGENTS).any(|i| {
             let (x, y) = (b.px[e * AGENTS + i], b.py[e * AGENTS + i]);
-            in_box(x, y) || out_of_bounds(x, y)
+            self.in_box(x, y) || out_of_bounds(x, y) || (i < DRONES && self.in_no_fly(x, y))
         })
     }
 
@@ -219,7 +288,7 @@ impl Delivery {
             let k = e * AGENTS + i;
             loop {
                 let (x, y) = (rng.symmetric() * 4.7, rng.symmetric() * 4.7);
-                if obstacle_margin(x, y) >= 0.5 {
+                if self.clear(x, y, i < DRONES, 0.5) {
                     (b.px[k], b.py[k]) = (x, y);
                     break;
                 }
@@ -229,7 +298,7 @@ impl Delivery {
         }
         b.jumps[e] = SplitMix64(rng.next_u64());
         for i in 0..DRONES {
-            let [x, y] = spawn_target(&mut b.jumps[e]);
+            let [x, y] = self.spawn_target(&mut b.jumps[e]);
             (b.tx[e * DRONES + i], b.ty[e * DRONES + i]) = (x, y);
         }
     }
@@ -251,6 +320,7 @@ impl Delivery {
                 .zip(actions.chunks(per * AGENTS))
                 .map(
                     |(((((((px, py), vx), vy), tx), ty), jumps), actions)| Part {
+                        env: self,
                         px,
                         py,
                         vx,
@@ -275,6 +345,7 @@ impl Delivery {
 
 /// Consecutive environments of a batch, stepped by one thread.
 struct Part<'a> {
+    env: &'a Delivery,
     px: &'a mut [f32],
     py: &'a mut [f32],
     vx: &'a mut [f32],
@@ -293,7 +364,7 @@ impl Part<'_> {
             for i in 0..DRONES {
                 let (k, t) = (e * AGENTS + i, e * DRONES + i);
                 if reached([self.px[k], self.py[k]], [self.tx[t], self.ty[t]]) {
-                    [self.tx[t], self.ty[t]] = spawn_target(&mut self.jumps[e]);
+                    [self.tx[t], self.ty[t]] = self.env.spawn_target(&mut self.jumps[e]);
                 }
             }
             for (i, l) in LIMITS.iter().enumerate() {
@@ -315,10 +386,6 @@ fn at_target(b: &Batch, e: usize, i: usize) -> bool {
 /// Whether a drone at `p` is at the target centred at `c`.
 fn reached(p: [f32; 2], c: [f32; 2]) -> bool {
     (p[0] - c[0]).hypot(p[1] - c[1]) < TARGET_REACH
-}
-
-fn in_box(x: f32, y: f32) -> bool {
-    obstacle_margin(x, y) < 0.0
 }
 
 fn out_of_bounds(x: f32, y: f32) -> bool {
@@ -349,7 +416,7 @@ mod tests {
     /// clip(5 · (1 − 0), ±1) = 1, p' = 0.02, v' = clip(0.2, ±0.1) = 0.1.
     #[test]
     fn heterogeneous_dynamics_by_hand() {
-        let env = Delivery;
+        let env = Delivery::default();
         let mut b = at(
             [[1.0, 4.0], [-1.0, 4.0], [4.0, -4.0]],
             [[0.0, 3.0], [3.0, 1.0]],
@@ -370,18 +437,18 @@ mod tests {
     /// in ±4.8 and outside the boxes.
     #[test]
     fn targets_jump_when_their_drone_arrives() {
-        let env = Delivery;
+        let env = Delivery::default();
         // Drone 0 at 0.25 from target 0; drone 1 on target 0 too, but far
         // from its own target 1; the truck on target 1.
         let mut b = at(
             [[0.25, 3.0], [0.0, 3.0], [3.0, 1.0]],
             [[0.0, 3.0], [3.0, 1.1]],
         );
-        let mut sig = vec![0.0; Delivery::signal_dim()];
+        let mut sig = vec![0.0; env.signal_dim()];
         env.signals(&b, 0, &mut sig);
         let offset = |name: &str| {
             let mut k = 0;
-            for s in Delivery::signal_layout() {
+            for s in env.signal_layout() {
                 if s.name == name {
                     return k;
                 }
@@ -410,10 +477,10 @@ mod tests {
     /// boxes, bounds, and the end of an episode.
     #[test]
     fn predicates_at_chosen_states() {
-        let env = Delivery;
-        let layout = Delivery::signal_layout();
+        let env = Delivery::default();
+        let layout = env.signal_layout();
         let value = |b: &Batch, name: &str| {
-            let mut sig = vec![0.0; Delivery::signal_dim()];
+            let mut sig = vec![0.0; env.signal_dim()];
             env.signals(b, 0, &mut sig);
             let mut k = 0;
             for s in &layout {
@@ -445,10 +512,78 @@ mod tests {
         assert!(env.terminated(&b, 0));
     }
 
+    /// The hardware layout at chosen states: a drone 0.1 inside the no-fly
+    /// zone's edge (x = 2.3 is 0.1 from the square of half-size 2.2, under
+    /// a radius) is `no_fly` and ends the episode, the truck there is not;
+    /// an agent 0.15 from a ground box's corner touches it; the simulated
+    /// layout's boxes are gone; targets spawn clear of both.
+    #[test]
+    fn hardware_layout_at_chosen_states() {
+        let env = Delivery::new(Variant::Hardware);
+        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        let tail = &names[names.len() - 4..];
+        assert_eq!(tail, ["obstacles", "no_fly", "oob", "aerial_collide"]);
+        assert!(!Delivery::default()
+            .signal_layout()
+            .iter()
+            .any(|s| s.name == "no_fly"));
+        let value = |b: &Batch, name: &str| {
+            let mut sig = vec![0.0; env.signal_dim()];
+            env.signals(b, 0, &mut sig);
+            let mut k = 0;
+            for s in env.signal_layout() {
+                if s.name == name {
+                    return sig[k];
+                }
+                k += s.width;
+            }
+            panic!("{name}");
+        };
+        let t = [[-4.0, 4.0], [4.0, 4.0]];
+        let b = at([[2.3, 0.0], [-4.0, 0.0], [4.5, 0.0]], t);
+        assert_eq!(value(&b, "no_fly"), 1.0);
+        assert!(env.terminated(&b, 0));
+        let b = at([[2.5, 0.0], [-4.0, 0.0], [0.0, 0.0]], t);
+        assert_eq!(
+            value(&b, "no_fly"),
+            -1.0,
+            "a drone 0.3 out; the truck inside"
+        );
+        assert_eq!(value(&b, "obstacles"), -1.0);
+        assert!(!env.terminated(&b, 0));
+        // Ground box at (2.75, 2.75), corner (1.75, 1.75): 0.15 · √2 = 0.212
+        // from (1.6, 1.6) is over a radius; (1.65, 1.65) is 0.141.
+        let b = at([[2.5, 0.0], [-4.0, 0.0], [1.6, 1.6]], t);
+        assert_eq!(value(&b, "obstacles"), -1.0);
+        let b = at([[2.5, 0.0], [-4.0, 0.0], [1.65, 1.65]], t);
+        assert_eq!(value(&b, "obstacles"), 1.0);
+        assert!(env.terminated(&b, 0));
+        // The simulated layout's fourth box (centre (0.3, 0.1)) is free
+        // ground for the truck here.
+        let b = at([[2.5, 0.0], [-4.0, 0.0], [0.3, 0.1]], t);
+        assert_eq!(value(&b, "obstacles"), -1.0);
+        let mut rng = SplitMix64(8);
+        for _ in 0..500 {
+            let [x, y] = env.spawn_target(&mut rng);
+            assert!(
+                x.abs().max(y.abs()) >= 2.2 + RADIUS,
+                "({x}, {y}) in the no-fly zone"
+            );
+            for (c, h) in GROUND_BOXES {
+                let (dx, dy) = ((x - c[0]).abs() - h, (y - c[1]).abs() - h);
+                assert!(dx.max(0.0).hypot(dy.max(0.0)) >= RADIUS);
+            }
+        }
+        let b = env.initial(100, 2);
+        for e in 0..100 {
+            assert!(!env.terminated(&b, e));
+        }
+    }
+
     /// The same seed gives the same episodes whatever the thread split.
     #[test]
     fn deterministic_across_thread_counts() {
-        let env = Delivery;
+        let env = Delivery::default();
         let mut rng = SplitMix64(3);
         let mut one = env.initial(37, 9);
         let mut two = one.clone();

@@ -427,6 +427,13 @@ pub fn step_agents(px: &mut [f32], py: &mut [f32], vx: &mut [f32], vy: &mut [f32
     }
 }
 
+/// An agent's limits, for the velocity tracking of [`track`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    pub acc_max: f32,
+    pub vel_max: f32,
+}
+
 /// One step of one axis of the velocity tracking, for an agent with the
 /// given limits (every continuous environment's agents move this way).
 pub fn track(p: &mut f32, v: &mut f32, cmd: f32, acc_max: f32, vel_max: f32) {

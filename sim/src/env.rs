@@ -6,6 +6,7 @@
 
 use crate::delivery::{self, Delivery};
 use crate::double_int::{self, DoubleInt};
+use crate::herding::{self, Herding};
 use crate::rng::SplitMix64;
 
 /// A continuous simulator.
@@ -13,6 +14,7 @@ use crate::rng::SplitMix64;
 pub enum Env {
     DoubleInt(DoubleInt),
     Delivery(Delivery),
+    Herding(Herding),
 }
 
 /// A batch of environments of one [`Env`].
@@ -20,6 +22,7 @@ pub enum Env {
 pub enum EnvBatch {
     DoubleInt(double_int::Batch),
     Delivery(delivery::Batch),
+    Herding(herding::Batch),
 }
 
 impl Env {
@@ -27,6 +30,7 @@ impl Env {
         match self {
             Env::DoubleInt(d) => d.agents,
             Env::Delivery(_) => delivery::AGENTS,
+            Env::Herding(_) => herding::HERDERS,
         }
     }
 
@@ -34,7 +38,8 @@ impl Env {
     pub fn signal_dim(&self) -> usize {
         match self {
             Env::DoubleInt(d) => d.signal_dim(),
-            Env::Delivery(_) => Delivery::signal_dim(),
+            Env::Delivery(d) => d.signal_dim(),
+            Env::Herding(_) => Herding::signal_dim(),
         }
     }
 
@@ -43,6 +48,7 @@ impl Env {
         match self {
             Env::DoubleInt(d) => d.signal_scales(),
             Env::Delivery(d) => d.signal_scales(),
+            Env::Herding(h) => h.signal_scales(),
         }
     }
 
@@ -51,6 +57,7 @@ impl Env {
         match self {
             Env::DoubleInt(_) => double_int::TRAIN_HORIZON,
             Env::Delivery(_) => delivery::TRAIN_HORIZON,
+            Env::Herding(_) => herding::TRAIN_HORIZON,
         }
     }
 
@@ -59,13 +66,27 @@ impl Env {
         match self {
             Env::DoubleInt(_) => double_int::EVAL_HORIZON,
             Env::Delivery(_) => delivery::EVAL_HORIZON,
+            Env::Herding(_) => herding::EVAL_HORIZON,
         }
     }
 
+    /// Evaluation initial states: the task as posed, environment `e` from
+    /// its own stream of `seed`.
     pub fn initial(&self, envs: usize, seed: u64) -> EnvBatch {
         match self {
             Env::DoubleInt(d) => EnvBatch::DoubleInt(d.initial(envs, seed)),
             Env::Delivery(d) => EnvBatch::Delivery(d.initial(envs, seed)),
+            Env::Herding(h) => EnvBatch::Herding(h.initial(envs, seed)),
+        }
+    }
+
+    /// Training initial states, drawn as [`Env::reset`] draws them: the
+    /// same as [`Env::initial`] except for Herding, which trains from a
+    /// mixture of starts at every stage of its task.
+    pub fn training_initial(&self, envs: usize, seed: u64) -> EnvBatch {
+        match self {
+            Env::Herding(h) => EnvBatch::Herding(h.training_initial(envs, seed)),
+            _ => self.initial(envs, seed),
         }
     }
 
@@ -73,6 +94,7 @@ impl Env {
         match (self, b) {
             (Env::DoubleInt(d), EnvBatch::DoubleInt(b)) => d.reset(b, e, rng),
             (Env::Delivery(d), EnvBatch::Delivery(b)) => d.reset(b, e, rng),
+            (Env::Herding(h), EnvBatch::Herding(b)) => h.reset(b, e, rng),
             _ => mismatch(),
         }
     }
@@ -82,6 +104,7 @@ impl Env {
         match (self, b) {
             (Env::DoubleInt(d), EnvBatch::DoubleInt(b)) => d.step(b, actions, threads),
             (Env::Delivery(d), EnvBatch::Delivery(b)) => d.step(b, actions, threads),
+            (Env::Herding(h), EnvBatch::Herding(b)) => h.step(b, actions, threads),
             _ => mismatch(),
         }
     }
@@ -90,6 +113,7 @@ impl Env {
         match (self, b) {
             (Env::DoubleInt(d), EnvBatch::DoubleInt(b)) => d.signals(b, e, out),
             (Env::Delivery(d), EnvBatch::Delivery(b)) => d.signals(b, e, out),
+            (Env::Herding(h), EnvBatch::Herding(b)) => h.signals(b, e, out),
             _ => mismatch(),
         }
     }
@@ -98,6 +122,7 @@ impl Env {
         match (self, b) {
             (Env::DoubleInt(d), EnvBatch::DoubleInt(b)) => d.terminated(b, e),
             (Env::Delivery(d), EnvBatch::Delivery(b)) => d.terminated(b, e),
+            (Env::Herding(h), EnvBatch::Herding(b)) => h.terminated(b, e),
             _ => mismatch(),
         }
     }
@@ -133,16 +158,42 @@ impl EnvBatch {
                     jumps: rows(&b.jumps, e, 1),
                 })
             }
+            EnvBatch::Herding(b) => {
+                let (n, k) = (herding::HERDERS, herding::SHEEP);
+                EnvBatch::Herding(herding::Batch {
+                    envs: 1,
+                    sx: rows(&b.sx, e, k),
+                    sy: rows(&b.sy, e, k),
+                    px: rows(&b.px, e, n),
+                    py: rows(&b.py, e, n),
+                    vx: rows(&b.vx, e, n),
+                    vy: rows(&b.vy, e, n),
+                })
+            }
         }
     }
 
-    /// Each agent's position in environment `e`.
+    /// Each agent's position in environment `e` (the agents the policy
+    /// commands; Herding's sheep are in [`EnvBatch::others`]).
     pub fn positions(&self, e: usize) -> Vec<[f32; 2]> {
         let (px, py, n) = match self {
             EnvBatch::DoubleInt(b) => (&b.px, &b.py, b.px.len() / b.envs.max(1)),
             EnvBatch::Delivery(b) => (&b.px, &b.py, delivery::AGENTS),
+            EnvBatch::Herding(b) => (&b.px, &b.py, herding::HERDERS),
         };
         (0..n).map(|i| [px[e * n + i], py[e * n + i]]).collect()
+    }
+
+    /// What else moves in environment `e`, for pictures: Herding's sheep,
+    /// Delivery's target centres (they jump), nothing for the double
+    /// integrator.
+    pub fn others(&self, e: usize) -> Vec<[f32; 2]> {
+        let (x, y, n) = match self {
+            EnvBatch::DoubleInt(_) => return Vec::new(),
+            EnvBatch::Delivery(b) => (&b.tx, &b.ty, delivery::DRONES),
+            EnvBatch::Herding(b) => (&b.sx, &b.sy, herding::SHEEP),
+        };
+        (0..n).map(|k| [x[e * n + k], y[e * n + k]]).collect()
     }
 }
 

@@ -22,7 +22,7 @@ use task::Task;
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
     #[error(
-        "environment `{0}` has no simulator yet; training runs on `double_int` and `delivery`"
+        "environment `{0}` is a grid world, which has no simulator to train on: `dvgc solve` computes its Values exactly"
     )]
     NoSimulator(String),
     #[error("the spec's state layout has {0} numbers but the simulator writes {1}")]

@@ -6,6 +6,7 @@
 use dvg_sim::delivery::Delivery;
 use dvg_sim::double_int::DoubleInt;
 use dvg_sim::env::Env;
+use dvg_sim::herding::Herding;
 
 use dvgc::blob::props::{ap_program, formula_program, StateLayout};
 use dvgc::dvg::{Dvg, NodeKind, VExpr};
@@ -107,8 +108,9 @@ impl Task {
             EnvKind::DoubleInt { agents, targets } => {
                 Env::DoubleInt(DoubleInt::new(*agents, *targets))
             }
-            EnvKind::Delivery => Env::Delivery(Delivery),
-            _ => return Err(TrainError::NoSimulator(spec.env.name.clone())),
+            EnvKind::Delivery { variant } => Env::Delivery(Delivery::new(*variant)),
+            EnvKind::Herding { variant } => Env::Herding(Herding::new(*variant)),
+            EnvKind::Grid(_) => return Err(TrainError::NoSimulator(spec.env.name.clone())),
         };
         let layout = StateLayout::of(&spec.env.schema);
         if layout.dim != env.signal_dim() {

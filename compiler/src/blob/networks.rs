@@ -26,8 +26,8 @@ pub fn agents(env: &EnvKind) -> Option<u8> {
     match env {
         EnvKind::Grid(_) => None,
         EnvKind::DoubleInt { agents, .. } => Some(*agents as u8),
-        EnvKind::Herding => Some(2),
-        EnvKind::Delivery => Some(3),
+        EnvKind::Herding { .. } => Some(dvg_sim::herding::HERDERS as u8),
+        EnvKind::Delivery { .. } => Some(dvg_sim::delivery::AGENTS as u8),
     }
 }
 

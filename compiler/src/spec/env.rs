@@ -63,14 +63,15 @@ impl Schema {
 }
 
 pub use dvg_sim::grid::{Cell, GridMap};
+pub use dvg_sim::variant::Variant;
 
 /// Which simulator, with its parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub enum EnvKind {
     Grid(GridMap),
     DoubleInt { agents: usize, targets: usize },
-    Herding,
-    Delivery,
+    Herding { variant: Variant },
+    Delivery { variant: Variant },
 }
 
 /// A checked `env` block.
@@ -108,12 +109,16 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
             }
         }
         "herding" => {
-            params.only(&[])?;
-            EnvKind::Herding
+            params.only(&["variant"])?;
+            EnvKind::Herding {
+                variant: params.variant()?,
+            }
         }
         "delivery" => {
-            params.only(&[])?;
-            EnvKind::Delivery
+            params.only(&["variant"])?;
+            EnvKind::Delivery {
+                variant: params.variant()?,
+            }
         }
         other => {
             return Err(rep.error(
@@ -139,10 +144,9 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
     })
 }
 
-/// The signals and functions of an environment. The double integrator's
-/// come from its simulator (`dvg_sim::double_int`), in the order it writes
-/// them; Herding and Delivery declare the authors' signals (docs/design.md, "Environments") ahead of
-/// their simulators.
+/// The signals and functions of an environment. The continuous ones come
+/// from their simulators (`dvg_sim::double_int`, `herding`, `delivery`),
+/// in the order each writes them.
 fn schema_of(kind: &EnvKind) -> Schema {
     let mut s = Schema::default();
     match kind {
@@ -155,39 +159,33 @@ fn schema_of(kind: &EnvKind) -> Schema {
             });
         }
         EnvKind::DoubleInt { agents, targets } => {
-            for signal in dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets) {
-                let shape = if signal.width == 1 {
-                    Shape::Scalar
-                } else {
-                    Shape::Vector(signal.width)
-                };
-                s.add(signal.name, shape);
-            }
+            add_signals(
+                &mut s,
+                dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets),
+            );
         }
-        EnvKind::Herding => {
-            for k in 0..3 {
-                s.add(format!("sheep{k}.pos"), Shape::Vector(2));
-            }
-            for i in 0..2 {
-                s.add(format!("herder{i}.pos"), Shape::Vector(2));
-                s.add(format!("herder{i}.vel"), Shape::Vector(2));
-            }
-            for p in ["gate0", "gate1", "herded", "unsafe"] {
-                s.add(p, Shape::Scalar);
-            }
+        EnvKind::Herding { .. } => {
+            add_signals(&mut s, dvg_sim::herding::Herding::signal_layout());
         }
-        EnvKind::Delivery => {
-            for signal in dvg_sim::delivery::Delivery::signal_layout() {
-                let shape = if signal.width == 1 {
-                    Shape::Scalar
-                } else {
-                    Shape::Vector(signal.width)
-                };
-                s.add(signal.name, shape);
-            }
+        EnvKind::Delivery { variant } => {
+            add_signals(
+                &mut s,
+                dvg_sim::delivery::Delivery::new(*variant).signal_layout(),
+            );
         }
     }
     s
+}
+
+fn add_signals(s: &mut Schema, signals: Vec<dvg_sim::double_int::Signal>) {
+    for signal in signals {
+        let shape = if signal.width == 1 {
+            Shape::Scalar
+        } else {
+            Shape::Vector(signal.width)
+        };
+        s.add(signal.name, shape);
+    }
 }
 
 struct Params<'a> {
@@ -254,6 +252,28 @@ impl Params<'_> {
             }) => Ok(Some((s.as_str(), *value_span))),
             Some(p) => Err(self.wrong_type(p, "a string")),
         }
+    }
+
+    /// The `variant` parameter: `"sim"` (the default) or `"hardware"`.
+    fn variant(&self) -> Result<Variant, SpecError> {
+        let Some((name, span)) = self.string("variant")? else {
+            return Ok(Variant::Sim);
+        };
+        Variant::from_name(name).ok_or_else(|| {
+            self.rep.error(
+                ErrorKind::BadParameter,
+                span,
+                format!("unknown variant `{name}` for `env {}`", self.block.name),
+                "no such variant",
+                Some(format!(
+                    "{}the variants are {}",
+                    did_you_mean(name, Variant::NAMES.iter().copied())
+                        .map(|s| format!("did you mean `{s}`? "))
+                        .unwrap_or_default(),
+                    Variant::NAMES.map(|n| format!("`\"{n}\"`")).join(", ")
+                )),
+            )
+        })
     }
 
     fn count(&self, key: &str, default: usize, min: usize, max: usize) -> Result<usize, SpecError> {

@@ -182,7 +182,7 @@ impl Learner {
         sizes.push(1);
         let actor = Mlp::new(&actor_sizes, 0.01, cfg.seed ^ 0xAC70);
         let critic = Mlp::new(&sizes, 1.0, cfg.seed ^ 0xC217);
-        let batch = task.env.initial(cfg.envs, cfg.seed);
+        let batch = task.env.training_initial(cfg.envs, cfg.seed);
         let nodes = match cfg.algo {
             Algo::Vdppo => task.nodes.len(),
             Algo::Ppo => 1,
