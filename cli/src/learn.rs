@@ -208,7 +208,8 @@ pub(crate) fn eval(
         _ => Vec::new(),
     };
     if let Some(p) = &paths {
-        dvg_train::plot::paths(p, &file.display().to_string(), &r, &centres, 16)
+        let task = dvg_train::task::Task::new(&spec, &dvg).into_diagnostic()?;
+        dvg_train::plot::paths(p, &file.display().to_string(), &r, &task.env, 16)
             .into_diagnostic()?;
     }
     if let Some(p) = &values {

@@ -44,11 +44,13 @@ pub struct Bin {
     pub count: usize,
 }
 
-/// One evaluation episode's path: per step, each agent's position and
-/// the node acted in (`None` once done or on a fault).
+/// One evaluation episode's path: per step, each agent's position, what
+/// else moves (Herding's sheep, Delivery's target centres) and the node
+/// acted in (`None` once done or on a fault).
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Path {
     pub positions: Vec<Vec<[f32; 2]>>,
+    pub others: Vec<Vec<[f32; 2]>>,
     pub nodes: Vec<Option<u16>>,
     pub robustness: f64,
 }
@@ -231,6 +233,7 @@ fn episode(
         task.env.signals(&b, 0, &mut sig);
         trace.extend(task.aps.iter().map(|p| dvg_runtime::vm::run(p, &sig)));
         path.positions.push(b.positions(0));
+        path.others.push(b.others(0));
         if task.env.terminated(&b, 0) {
             path.nodes.push(None);
             return (trace, t + 1, true, path);

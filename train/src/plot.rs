@@ -8,6 +8,8 @@ use plotters::prelude::*;
 
 use super::eval::EvalReport;
 use super::{Algo, CurvePoint};
+use dvg_sim::env::Env;
+use dvg_sim::variant::Variant;
 use dvgc::gen::Family;
 use dvgc::solve::plot::PlotError;
 
@@ -213,35 +215,141 @@ pub fn ablation(path: &Path, runs: &[AblationRun]) -> Result<(), PlotError> {
     Ok(())
 }
 
-/// Draws the arena (obstacles grey, targets numbered) and the first
-/// `count` evaluation paths, each segment coloured by the node the
-/// executive acted in; a black dot marks each start, a black cross where a path
-/// ended in a terminating event.
+/// What a panel of paths shows besides the paths.
+enum Scenery {
+    /// Boxes (grey), targets (numbered, fixed).
+    DoubleInt {
+        boxes: Vec<[(f64, f64); 2]>,
+        centres: Vec<[f32; 2]>,
+    },
+    /// Boxes, the drones' no-fly zone (pink), targets where they were.
+    Delivery {
+        boxes: Vec<[(f64, f64); 2]>,
+        no_fly: Option<[(f64, f64); 2]>,
+    },
+    /// The wall (black), the gates (numbered) and the pen.
+    Herding { walls: Vec<[(f64, f64); 2]> },
+}
+
+impl Scenery {
+    fn of(env: &Env) -> Self {
+        match env {
+            Env::DoubleInt(d) => Scenery::DoubleInt {
+                boxes: box_corners(),
+                centres: d.centres.clone(),
+            },
+            Env::Delivery(d) => {
+                use dvg_sim::delivery::{GROUND_BOXES, NO_FLY};
+                let square = |c: [f32; 2], h: f32| {
+                    let (cx, cy, h) = (f64::from(c[0]), f64::from(c[1]), f64::from(h));
+                    [(cx - h, cy - h), (cx + h, cy + h)]
+                };
+                match d.variant {
+                    Variant::Sim => Scenery::Delivery {
+                        boxes: box_corners(),
+                        no_fly: None,
+                    },
+                    Variant::Hardware => Scenery::Delivery {
+                        boxes: GROUND_BOXES.iter().map(|&(c, h)| square(c, h)).collect(),
+                        no_fly: Some(square(NO_FLY.0, NO_FLY.1)),
+                    },
+                }
+            }
+            Env::Herding(h) => Scenery::Herding {
+                walls: h
+                    .walls()
+                    .iter()
+                    .map(|r| {
+                        let f = |p: [f32; 2]| (f64::from(p[0]), f64::from(p[1]));
+                        [f(r.lo), f(r.hi)]
+                    })
+                    .collect(),
+            },
+        }
+    }
+
+    /// Whether one episode is drawn per panel (team tasks: agents and the
+    /// moving things would hide each other over many episodes).
+    fn one_per_panel(&self) -> bool {
+        !matches!(self, Scenery::DoubleInt { .. })
+    }
+}
+
+/// Draws evaluation paths over the task's arena, each agent's segments
+/// coloured by the node the executive acted in; a black dot marks each
+/// start, a black cross where a path ended in a terminating event. The
+/// double integrator: the first `count` paths in one panel, boxes grey,
+/// targets numbered. Team tasks: the first four episodes in four panels,
+/// with Herding's sheep (brown, their end a disc of their size), wall,
+/// gates and pen, or Delivery's targets at every place they jumped to
+/// (green, numbered by drone) and the hardware layout's no-fly zone.
 pub fn paths(
     path: &Path,
     title: &str,
     r: &EvalReport,
-    centres: &[[f32; 2]],
+    env: &Env,
     count: usize,
 ) -> Result<(), PlotError> {
-    use dvg_sim::double_int::{ARENA, TARGET_REACH};
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
-    let root = BitMapBackend::new(path, (800, 840)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let a = f64::from(ARENA);
-    let shown = r.paths.len().min(count);
+    let scenery = Scenery::of(env);
+    let shown = if scenery.one_per_panel() {
+        r.paths.len().min(4)
+    } else {
+        r.paths.len().min(count)
+    };
     let ok = r
         .paths
         .iter()
         .take(shown)
         .filter(|p| p.robustness > 0.0)
         .count();
-    let mut c = ChartBuilder::on(&root)
-        .caption(
-            format!("{title}: {shown} evaluation paths, {ok} satisfy the spec"),
+    let size = if scenery.one_per_panel() {
+        (1200, 1240)
+    } else {
+        (800, 840)
+    };
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let root = root
+        .titled(
+            &format!("{title}: {shown} evaluation paths, {ok} satisfy the spec"),
             (FONT, 20),
         )
-        .margin(12)
+        .map_err(|e| err(path, e))?;
+    if scenery.one_per_panel() {
+        for (k, panel) in root.split_evenly((2, 2)).iter().enumerate().take(shown) {
+            let p = &r.paths[k];
+            let caption = format!("episode {k}: robustness {:+.2}", p.robustness);
+            draw_panel(
+                panel,
+                path,
+                &caption,
+                &scenery,
+                std::slice::from_ref(p),
+                r.horizon,
+            )?;
+        }
+    } else {
+        draw_panel(&root, path, "", &scenery, &r.paths[..shown], r.horizon)?;
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
+/// One panel of [`paths`].
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    path: &Path,
+    caption: &str,
+    scenery: &Scenery,
+    episodes: &[super::eval::Path],
+    horizon: usize,
+) -> Result<(), PlotError> {
+    use dvg_sim::double_int::ARENA;
+    let a = f64::from(ARENA);
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, (FONT, 16))
+        .margin(10)
         .x_label_area_size(30)
         .y_label_area_size(35)
         .build_cartesian_2d(-a..a, -a..a)
@@ -251,29 +359,89 @@ pub fn paths(
         .disable_mesh()
         .draw()
         .map_err(|e| err(path, e))?;
-    c.draw_series(
-        box_corners()
-            .into_iter()
-            .map(|b| Rectangle::new(b, RGBColor(150, 150, 150).filled())),
-    )
-    .map_err(|e| err(path, e))?;
-    for (j, t) in centres.iter().enumerate() {
-        let p = (f64::from(t[0]), f64::from(t[1]));
-        // The reach radius in pixels (the plot is square).
-        let scale = f64::from(c.backend_coord(&(a, 0.0)).0 - c.backend_coord(&(0.0, 0.0)).0) / a;
-        let radius = (f64::from(TARGET_REACH) * scale).round().max(3.0) as i32;
-        c.draw_series([Circle::new(
-            p,
-            radius,
-            RGBColor(40, 160, 60).mix(0.5).filled(),
-        )])
-        .map_err(|e| err(path, e))?;
-        c.draw_series([Text::new(
-            format!("{j}"),
-            (p.0 + 0.2, p.1 + 0.2),
-            (FONT, 15),
-        )])
-        .map_err(|e| err(path, e))?;
+    // Metres to pixels (the plot is square).
+    let scale = f64::from(c.backend_coord(&(a, 0.0)).0 - c.backend_coord(&(0.0, 0.0)).0) / a;
+    let px = |m: f32| (f64::from(m) * scale).round().max(3.0) as i32;
+    let grey = RGBColor(150, 150, 150);
+    let green = RGBColor(40, 160, 60);
+    let circle = |c: &mut ChartContext<DB, _>,
+                  at: [f32; 2],
+                  radius: f32,
+                  colour: RGBAColor,
+                  label: String| {
+        let p = (f64::from(at[0]), f64::from(at[1]));
+        c.draw_series([Circle::new(p, px(radius), colour.filled())])
+            .map_err(|e| err(path, e))?;
+        c.draw_series([Text::new(label, (p.0 + 0.15, p.1 + 0.15), (FONT, 15))])
+            .map_err(|e| err(path, e))
+            .map(|_| ())
+    };
+    match scenery {
+        Scenery::DoubleInt { boxes, centres } => {
+            c.draw_series(boxes.iter().map(|b| Rectangle::new(*b, grey.filled())))
+                .map_err(|e| err(path, e))?;
+            for (j, t) in centres.iter().enumerate() {
+                let r = dvg_sim::double_int::TARGET_REACH;
+                circle(&mut c, *t, r, green.mix(0.5), format!("{j}"))?;
+            }
+        }
+        Scenery::Delivery { boxes, no_fly } => {
+            if let Some(b) = no_fly {
+                c.draw_series([Rectangle::new(
+                    *b,
+                    RGBColor(240, 170, 190).mix(0.5).filled(),
+                )])
+                .map_err(|e| err(path, e))?;
+            }
+            c.draw_series(boxes.iter().map(|b| Rectangle::new(*b, grey.filled())))
+                .map_err(|e| err(path, e))?;
+            for p in episodes {
+                let mut seen: Vec<[f32; 2]> = Vec::new();
+                for step in &p.others {
+                    for (d, t) in step.iter().enumerate() {
+                        if !seen.contains(t) {
+                            seen.push(*t);
+                            circle(&mut c, *t, 0.5, green.mix(0.35), format!("{d}"))?;
+                        }
+                    }
+                }
+            }
+        }
+        Scenery::Herding { walls } => {
+            use dvg_sim::herding::{CIRCLE, GATES, PEN};
+            for (j, g) in GATES.iter().enumerate() {
+                circle(&mut c, *g, CIRCLE, grey.mix(0.25), format!("gate {j}"))?;
+            }
+            circle(
+                &mut c,
+                PEN,
+                CIRCLE,
+                RGBColor(255, 160, 60).mix(0.3),
+                "pen".into(),
+            )?;
+            c.draw_series(walls.iter().map(|b| Rectangle::new(*b, BLACK.filled())))
+                .map_err(|e| err(path, e))?;
+            let brown = RGBColor(140, 86, 75);
+            for p in episodes {
+                let sheep = p.others.first().map_or(0, |v| v.len());
+                for k in 0..sheep {
+                    let pts: Vec<(f64, f64)> = p
+                        .others
+                        .iter()
+                        .map(|v| (f64::from(v[k][0]), f64::from(v[k][1])))
+                        .collect();
+                    c.draw_series([PathElement::new(pts.clone(), brown.stroke_width(2))])
+                        .map_err(|e| err(path, e))?;
+                    if let (Some(&s), Some(&e)) = (pts.first(), pts.last()) {
+                        c.draw_series([Circle::new(s, 4, brown.filled())])
+                            .map_err(|e| err(path, e))?;
+                        let r = px(dvg_sim::herding::RADIUS);
+                        c.draw_series([Circle::new(e, r, brown.mix(0.5).filled())])
+                            .map_err(|e| err(path, e))?;
+                    }
+                }
+            }
+        }
     }
     let palette = [
         RGBColor(31, 119, 180),
@@ -285,7 +453,7 @@ pub fn paths(
         RGBColor(227, 119, 194),
         RGBColor(188, 189, 34),
     ];
-    for p in r.paths.iter().take(shown) {
+    for p in episodes {
         let agents = p.positions.first().map_or(0, |v| v.len());
         for i in 0..agents {
             let pts: Vec<(f64, f64)> = p
@@ -302,15 +470,20 @@ pub fn paths(
             if let Some(&s) = pts.first() {
                 c.draw_series([Circle::new(s, 4, BLACK.filled())])
                     .map_err(|e| err(path, e))?;
+                c.draw_series([Text::new(
+                    format!("{i}"),
+                    (s.0 + 0.12, s.1 - 0.12),
+                    (FONT, 14),
+                )])
+                .map_err(|e| err(path, e))?;
             }
-            let crashed = p.positions.len() <= r.horizon;
+            let crashed = p.positions.len() <= horizon;
             if let (true, Some(&e)) = (crashed, pts.last()) {
                 c.draw_series([Cross::new(e, 7, BLACK.stroke_width(3))])
                     .map_err(|e| err(path, e))?;
             }
         }
     }
-    root.present().map_err(|e| err(path, e))?;
     Ok(())
 }
 

@@ -634,6 +634,39 @@ fn delivery_trains_compiles_and_flies_through_the_runtime() {
     through_the_runtime("delivery.tl", std::fs::read_to_string(path).unwrap(), 3);
 }
 
+/// Herding (two herders, three sheep moved by their own policy) through
+/// the same pipeline.
+#[test]
+fn herding_trains_compiles_and_flies_through_the_runtime() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/herding.tl");
+    through_the_runtime("herding.tl", std::fs::read_to_string(path).unwrap(), 2);
+}
+
+/// The hardware layouts build trainable tasks whose propositions read the
+/// simulators' own predicates: at 256 evaluation starts each proposition's
+/// program gives the sign of its signal, and no start is already unsafe.
+#[test]
+fn hardware_variants_build_their_tasks() {
+    for (file, unsafe_ap) in [("delivery_hardware.tl", "nf"), ("herding_hardware.tl", "c")] {
+        let path = format!("{}/../specs/{file}", env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(path).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(file, text)).unwrap();
+        let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+        assert_eq!(task.dim, task.env.signal_dim());
+        let ap = spec.aps.iter().position(|a| a.name == unsafe_ap).unwrap();
+        let states = task.env.initial(256, 11);
+        let mut sig = vec![0.0f32; task.dim];
+        for e in 0..256 {
+            task.env.signals(&states, e, &mut sig);
+            assert!(
+                dvg_runtime::vm::run(&task.aps[ap], &sig) < 0.0,
+                "{file}: start {e}"
+            );
+            assert!(!task.env.terminated(&states, e));
+        }
+    }
+}
+
 /// A 150 k-step VDPPO run on `text`, exported, compiled and run through the
 /// runtime: the blob names `agents` × 9 actions, the runtime answers every
 /// agent, and on 64 initial states the int8 blob moves the agents as the
