@@ -1,5 +1,7 @@
 //! Shared helpers of the benchmark binaries: timing and result files.
 
+pub mod records;
+
 use std::path::PathBuf;
 use std::time::Instant;
 

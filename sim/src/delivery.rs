@@ -44,6 +44,10 @@ pub const BASE_REACH: f32 = RADIUS;
 pub const AERIAL_COLLIDE: f32 = 2.0 * RADIUS;
 /// New target centres are uniform in ±this.
 pub const TARGET_SPAWN: f32 = ARENA - RADIUS;
+/// Bumped whenever a change here changes what a policy trained on this
+/// simulator learns (signals, dynamics, resets), so that benchmarks can
+/// tell results of different versions apart.
+pub const VERSION: u32 = 1;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 100;
 /// Steps per evaluation episode.

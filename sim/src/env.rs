@@ -34,6 +34,16 @@ impl Env {
         }
     }
 
+    /// The simulator and its version (its `VERSION`), for benchmark
+    /// records: results of different versions are not comparable.
+    pub fn version(&self) -> String {
+        match self {
+            Env::DoubleInt(_) => format!("double_int v{}", double_int::VERSION),
+            Env::Delivery(d) => format!("delivery {} v{}", d.variant.name(), delivery::VERSION),
+            Env::Herding(h) => format!("herding {} v{}", h.variant.name(), herding::VERSION),
+        }
+    }
+
     /// Width of the signal vector.
     pub fn signal_dim(&self) -> usize {
         match self {

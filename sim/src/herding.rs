@@ -48,6 +48,10 @@ pub const SHEEP_SPEED: f32 = 0.4;
 pub const SHEEP_SELF_SPEED: f32 = 0.05;
 /// Headings a sheep tries each step.
 pub const HEADINGS: usize = 16;
+/// Bumped whenever a change here changes what a policy trained on this
+/// simulator learns (signals, dynamics, resets), so that benchmarks can
+/// tell results of different versions apart.
+pub const VERSION: u32 = 1;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 150;
 /// Steps per evaluation episode.

@@ -215,6 +215,94 @@ pub fn ablation(path: &Path, runs: &[AblationRun]) -> Result<(), PlotError> {
     Ok(())
 }
 
+/// One recorded team-task run, as the tasks figure needs it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TaskRun {
+    pub task: String,
+    /// The bar it belongs to: "VDPPO", "VDPPO int8" or "PPO".
+    pub label: String,
+    pub success_rate: f64,
+}
+
+/// Success per task at the recorded budgets: a bar per method at the
+/// mean over seeds, a dot per seed.
+pub fn tasks(path: &Path, title: &str, runs: &[TaskRun]) -> Result<(), PlotError> {
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let mut names: Vec<&str> = Vec::new();
+    for r in runs {
+        if !names.contains(&r.task.as_str()) {
+            names.push(&r.task);
+        }
+    }
+    let methods = [
+        ("VDPPO", BLUE),
+        ("VDPPO int8", RGBColor(120, 170, 240)),
+        ("PPO", RED),
+    ];
+    let width = (160 * names.len().max(1) + 120) as u32;
+    let root = BitMapBackend::new(path, (width, 480)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let mut c = ChartBuilder::on(&root)
+        .caption(title, (FONT, 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(45)
+        .build_cartesian_2d(0.0..names.len() as f64, 0.0..1.05)
+        .map_err(|e| err(path, e))?;
+    let labels = names.clone();
+    c.configure_mesh()
+        .disable_x_mesh()
+        .x_labels(names.len() * 2 + 1)
+        .x_label_formatter(&move |x| {
+            let k = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.01 && k < labels.len() {
+                labels[k].to_string()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("success rate")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    for (m, (label, colour)) in methods.iter().enumerate() {
+        let mut first = true;
+        for (k, name) in names.iter().enumerate() {
+            let v: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.task == *name && r.label == *label)
+                .map(|r| r.success_rate)
+                .collect();
+            if v.is_empty() {
+                continue;
+            }
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let x0 = k as f64 + 0.12 + 0.26 * m as f64;
+            let bar = c
+                .draw_series([Rectangle::new(
+                    [(x0, 0.0), (x0 + 0.22, mean)],
+                    colour.filled(),
+                )])
+                .map_err(|e| err(path, e))?;
+            if first {
+                let colour = *colour;
+                bar.label(*label).legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 15, y + 5)], colour.filled())
+                });
+                first = false;
+            }
+            c.draw_series(
+                v.iter()
+                    .map(|&s| Circle::new((x0 + 0.11, s), 4, BLACK.filled())),
+            )
+            .map_err(|e| err(path, e))?;
+        }
+    }
+    legend(&mut c, path)?;
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
 /// What a panel of paths shows besides the paths.
 enum Scenery {
     /// Boxes (grey), targets (numbered, fixed).

@@ -23,33 +23,10 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
+use dvg_bench::records::{load, Every};
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
-
-/// Prints a line every 2 M environment steps and at every validation.
-struct Every(u64);
-
-impl train::Progress for Every {
-    fn iteration(&mut self, p: &train::CurvePoint, _: &[f64]) {
-        if p.env_steps >= self.0 || p.success_rate.is_some() {
-            while self.0 <= p.env_steps {
-                self.0 += 2_000_000;
-            }
-            let validation = p.success_rate.map_or(String::new(), |s| {
-                format!(", validation {:.1} %", 100.0 * s)
-            });
-            eprintln!(
-                "  {:>9} steps, {:.0} s, {:.0} steps/s, value loss {:.4}, crash rate {:.3}{validation}",
-                p.env_steps,
-                p.wall_s,
-                p.env_steps as f64 / p.wall_s.max(1e-9),
-                p.value_loss,
-                p.crash_rate
-            );
-        }
-    }
-}
 
 struct Run {
     family: Family,
@@ -100,39 +77,6 @@ fn plan() -> Vec<Run> {
         }
     }
     runs
-}
-
-/// A lock file next to the results (`…json.lock`) held while a run loads,
-/// appends and saves, so runs in parallel never lose each other's records.
-/// A lock still there after a minute is taken to be left by a killed run.
-struct Lock(PathBuf);
-
-impl Lock {
-    fn take(results: &std::path::Path) -> Lock {
-        let lock = results.with_extension("json.lock");
-        for _ in 0..600 {
-            if std::fs::File::create_new(&lock).is_ok() {
-                return Lock(lock);
-            }
-            std::thread::sleep(std::time::Duration::from_millis(100));
-        }
-        eprintln!("taking the stale lock {}", lock.display());
-        Lock(lock)
-    }
-}
-
-impl Drop for Lock {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-fn load(path: &PathBuf) -> Vec<Value> {
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .and_then(|v| v.get("runs").and_then(|r| r.as_array().cloned()))
-        .unwrap_or_default()
 }
 
 /// What makes two runs of a case comparable: the simulator's version, the
@@ -341,9 +285,10 @@ fn main() {
         );
         // Load again under the lock: another run may have appended while
         // this one trained, and two runs can finish in the same second.
-        let lock = Lock::take(&path);
-        let mut all = load(&path);
-        all.push(json!({
+        dvg_bench::records::append(
+            "breadth_depth",
+            header(),
+            json!({
             "family": name(r.family),
             "n": r.n,
             "algo": algo_name(r.algo),
@@ -369,9 +314,8 @@ fn main() {
             "config": cfg,
             "revision": dvg_bench::revision(),
             "setup": key,
-        }));
-        save(&all);
-        drop(lock);
+            }),
+        );
         plot(&current(&load(&path), &base));
     }
     plot(&current(&load(&path), &base));
@@ -386,7 +330,7 @@ fn checkpoint_dir(setup: &str, family: &str, n: usize, algo: &str, seed: u64) ->
         .join(format!("{family}{n}-{algo}-s{seed}"))
 }
 
-fn reeval(path: &PathBuf, base: &Config) {
+fn reeval(path: &std::path::Path, base: &Config) {
     let mut all = load(path);
     for v in all.iter_mut() {
         if current_key(v, base).is_none_or(|k| v["setup"] != k.as_str()) {
@@ -433,16 +377,18 @@ fn reeval(path: &PathBuf, base: &Config) {
 }
 
 /// Writes every recorded run to bench/results/breadth_depth.json.
+fn header() -> Value {
+    json!({
+        "benchmark": "breadth_depth",
+        "what": "VDPPO vs PPO (robustness reward), same env-step budget, success over 256 initial conditions (finite-trace robustness > 0)",
+        "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan",
+    })
+}
+
 fn save(runs: &[Value]) {
-    dvg_bench::write_results(
-        "breadth_depth",
-        &json!({
-            "benchmark": "breadth_depth",
-            "what": "VDPPO vs PPO (robustness reward), same env-step budget, success over 256 initial conditions (finite-trace robustness > 0)",
-            "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan",
-            "runs": runs,
-        }),
-    );
+    let mut doc = header();
+    doc["runs"] = Value::Array(runs.to_vec());
+    dvg_bench::write_results("breadth_depth", &doc);
 }
 
 fn plot(runs: &[Value]) {

@@ -1,0 +1,475 @@
+//! The team tasks and the agents ablation: VDPPO against the PPO baseline
+//! on Herding, Delivery (and their hardware layouts) and `dvgc gen agents
+//! N`, each with a stated budget of environment steps; and the simulators'
+//! own speed. Records append to bench/results/tasks.json, and the figure
+//! bench/results/tasks.png is redrawn from the current setup's runs.
+//!
+//! `cargo run --release -p dvg-bench --bin tasks -- --task T --algo A
+//!  --seed S [--steps N] [--config FILE.toml]` trains one run,
+//! `-- --plan` every task with both algorithms on seeds 0, 1, 2 (skipping
+//! runs already recorded with the same budget and setup), `-- --speed`
+//! measures the simulators.
+//!
+//! A training run is evaluated on 256 evaluation initial states (the
+//! evaluator's seed, never trained or validated on) with the float
+//! networks and, for VDPPO, with the int8 blob through
+//! `dvg_runtime::Runtime`; the record has both successes, every top-level
+//! conjunct's rate, and how often the int8 policy acted in the same DVG
+//! node as the float one. The paths of the int8 evaluation are drawn to
+//! bench/results/tasks/<task>-<algo>-s<seed>.png.
+//!
+//! Tuning: the settings are bench/configs/budget_20m.toml, tuned on
+//! double-integrator breadth and depth runs; no setting was chosen by
+//! looking at these tasks' evaluations.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::{Parser, ValueEnum};
+
+use dvg_bench::records::{load, Every};
+use dvg_train::eval::{evaluate, evaluate_int8, EvalReport, EVAL_SEED};
+use dvg_train::{self as train, Algo, Config};
+use dvgc::gen::{self, Family};
+use serde_json::{json, Value};
+
+/// The tasks, by the name records carry.
+const TASKS: [&str; 8] = [
+    "agents1",
+    "agents2",
+    "agents3",
+    "agents4",
+    "delivery",
+    "herding",
+    "delivery_hardware",
+    "herding_hardware",
+];
+
+/// Evaluation initial states per run.
+const EPISODES: usize = 256;
+
+/// One task's spec text: `dvgc gen agents N` or the shipped spec.
+fn spec_text(task: &str) -> Result<String, String> {
+    if let Some(n) = task.strip_prefix("agents") {
+        let n: usize = n.parse().map_err(|_| format!("bad task `{task}`"))?;
+        return gen::spec_text(Family::Agents, n).map_err(|e| e.to_string());
+    }
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{task}.tl"));
+    std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn algo_name(a: Algo) -> &'static str {
+    match a {
+        Algo::Vdppo => "vdppo",
+        Algo::Ppo => "ppo",
+    }
+}
+
+/// What makes two runs of a task comparable: the simulator's version,
+/// the spec text and every training setting but the algorithm, seed,
+/// budget and thread count (FNV-1a, in hex); `safety_bound` enters VDPPO
+/// keys only (PPO never reads it).
+fn setup_key(spec_text: &str, sim: &str, cfg: &Config, algo: Algo) -> String {
+    let norm = Config {
+        algo: Algo::Vdppo,
+        seed: 0,
+        steps: 0,
+        threads: 1,
+        safety_bound: cfg.safety_bound && algo == Algo::Vdppo,
+        safety_bound_floor: cfg.safety_bound_floor.filter(|_| algo == Algo::Vdppo),
+        ..cfg.clone()
+    };
+    let settings = serde_json::to_string(&norm).expect("settings serialise");
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let text = spec_text.bytes().chain([0]).chain(sim.bytes()).chain([0]);
+    for b in text.chain(settings.bytes()) {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Steps where the int8 policy acted in the same node as the float one,
+/// over all steps either took (a step one of them did not take counts as
+/// a difference).
+fn node_agreement(float: &EvalReport, int8: &EvalReport) -> f64 {
+    let (mut same, mut all) = (0usize, 0usize);
+    for (a, b) in float.paths.iter().zip(&int8.paths) {
+        same += a.nodes.iter().zip(&b.nodes).filter(|(x, y)| x == y).count();
+        all += a.nodes.len().max(b.nodes.len());
+    }
+    same as f64 / all.max(1) as f64
+}
+
+fn summary(r: &EvalReport) -> Value {
+    json!({
+        "success_rate": r.success_rate,
+        "mean_robustness": r.mean_robustness,
+        "terminated": r.terminated,
+        "mean_length": r.mean_length,
+        "conjuncts": r.conjuncts,
+    })
+}
+
+fn header() -> Value {
+    json!({
+        "benchmark": "tasks",
+        "what": "team tasks and the agents ablation: VDPPO (float and int8 through the runtime) vs PPO at the same env-step budget, success over 256 evaluation initial states (finite-trace robustness > 0); simulator speed records have kind \"simulator\"",
+        "command": "cargo run --release -p dvg-bench --bin tasks -- --plan | --task T --algo A --seed S | --speed",
+        "tuning": "bench/configs/budget_20m.toml, tuned on double-integrator breadth/depth runs, never on these tasks",
+    })
+}
+
+struct Run {
+    task: &'static str,
+    algo: Algo,
+    seed: u64,
+}
+
+fn plan() -> Vec<Run> {
+    let mut runs = Vec::new();
+    for seed in 0..3 {
+        for task in TASKS {
+            for algo in [Algo::Vdppo, Algo::Ppo] {
+                runs.push(Run { task, algo, seed });
+            }
+        }
+    }
+    runs
+}
+
+fn train_one(r: &Run, base: &Config, budget: u64) {
+    let text = spec_text(r.task).unwrap_or_else(|e| fail(&e));
+    let source = dvgc::Source::new(format!("{}.tl", r.task), text.clone());
+    let (spec, dvg) = dvgc::spec_to_dvg(&source).unwrap_or_else(|e| fail(&e.render()));
+    let task = train::task::Task::new(&spec, &dvg).unwrap_or_else(|e| fail(&e.to_string()));
+    let key = setup_key(&text, &task.env.version(), base, r.algo);
+    let path = dvg_bench::results_path("tasks");
+    let done = load(&path).iter().any(|v| {
+        v["kind"] == "training"
+            && v["task"] == r.task
+            && v["algo"] == algo_name(r.algo)
+            && v["seed"] == r.seed
+            && v["budget_env_steps"] == budget
+            && v["setup"] == key.as_str()
+    });
+    if done {
+        eprintln!(
+            "skip {} {} seed {} (recorded)",
+            r.task,
+            algo_name(r.algo),
+            r.seed
+        );
+        return;
+    }
+    let cfg = Config {
+        algo: r.algo,
+        seed: r.seed,
+        steps: budget,
+        ..base.clone()
+    };
+    eprintln!(
+        "{} ({} nodes, {}) {} seed {}: {budget} env steps",
+        r.task,
+        dvg.nodes.len(),
+        task.env.version(),
+        algo_name(r.algo),
+        r.seed
+    );
+    let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000))
+        .unwrap_or_else(|e| fail(&e.to_string()));
+    let ck = &trained.checkpoint;
+    // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
+    let run_name = format!("{}-{}-s{}", r.task, algo_name(r.algo), r.seed);
+    let ck_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../out/bench/tasks")
+        .join(&key)
+        .join(&run_name);
+    let kept = std::fs::create_dir_all(&ck_dir)
+        .map_err(|e| e.to_string())
+        .and_then(|()| ck.to_json().map_err(|e| e.to_string()))
+        .and_then(|t| std::fs::write(ck_dir.join("checkpoint.json"), t).map_err(|e| e.to_string()));
+    if let Err(e) = kept {
+        eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
+    }
+    let float = evaluate(&spec, &dvg, ck, EPISODES, EVAL_SEED, cfg.threads)
+        .unwrap_or_else(|e| fail(&e.to_string()));
+    let int8 = match r.algo {
+        Algo::Vdppo => Some(
+            evaluate_int8(&spec, &dvg, ck, EPISODES, EVAL_SEED, cfg.threads)
+                .unwrap_or_else(|e| fail(&e.to_string())),
+        ),
+        Algo::Ppo => None,
+    };
+    let agreement = int8.as_ref().map(|q| node_agreement(&float, q));
+    eprintln!(
+        "  success {:.1} % float{}, {:.0} s, {:.0} env steps/s",
+        100.0 * float.success_rate,
+        int8.as_ref().map_or(String::new(), |q| format!(
+            ", {:.1} % int8, nodes alike on {:.2} % of steps",
+            100.0 * q.success_rate,
+            100.0 * agreement.unwrap_or(0.0)
+        )),
+        trained.wall_s,
+        trained.env_steps_per_s
+    );
+    let pictures = dvg_bench::results_path("tasks").with_extension("");
+    let picture = pictures.join(format!("{run_name}.png"));
+    let drawn = std::fs::create_dir_all(&pictures)
+        .map_err(|e| e.to_string())
+        .and_then(|()| {
+            train::plot::paths(
+                &picture,
+                &format!("{run_name}, {} steps", ck.env_steps),
+                int8.as_ref().unwrap_or(&float),
+                &task.env,
+                16,
+            )
+            .map_err(|e| e.to_string())
+        });
+    if let Err(e) = drawn {
+        eprintln!("cannot draw {}: {e}", picture.display());
+    }
+    dvg_bench::records::append(
+        "tasks",
+        header(),
+        json!({
+            "kind": "training",
+            "task": r.task,
+            "algo": algo_name(r.algo),
+            "seed": r.seed,
+            "nodes": dvg.nodes.len(),
+            "simulator": task.env.version(),
+            "budget_env_steps": budget,
+            "env_steps": ck.env_steps,
+            "wall_s": trained.wall_s,
+            "env_steps_per_s": trained.env_steps_per_s,
+            "threads": cfg.threads,
+            "eval_episodes": float.episodes,
+            "eval_horizon": float.horizon,
+            "eval_seed": EVAL_SEED,
+            "success_rate": float.success_rate,
+            "float": summary(&float),
+            "int8": int8.as_ref().map(summary),
+            "node_agreement": agreement,
+            "validation": trained
+                .curve
+                .iter()
+                .filter_map(|p| p.success_rate.map(|s| json!([p.env_steps, s])))
+                .collect::<Vec<_>>(),
+            "config": cfg,
+            "revision": dvg_bench::revision(),
+            "setup": key,
+        }),
+    );
+}
+
+/// Each task's simulator alone: env steps per second over a batch of 4096
+/// environments under random lattice commands, on one thread and on two,
+/// and for Herding the share of a step the sheep's policy takes.
+fn speed() {
+    const ENVS: usize = 4096;
+    const STEPS: usize = 40;
+    for task_name in ["agents2", "agents4", "delivery", "herding"] {
+        let text = spec_text(task_name).unwrap_or_else(|e| fail(&e));
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(task_name, text))
+            .unwrap_or_else(|e| fail(&e.render()));
+        let task = train::task::Task::new(&spec, &dvg).unwrap_or_else(|e| fail(&e.to_string()));
+        let env = &task.env;
+        let mut rng = dvg_sim::rng::SplitMix64(7);
+        let actions: Vec<Vec<u8>> = (0..STEPS)
+            .map(|_| {
+                (0..ENVS * task.agents)
+                    .map(|_| rng.below(9) as u8)
+                    .collect()
+            })
+            .collect();
+        // The best of three passes, resets left out of the timing.
+        let rate = |threads: usize| {
+            let mut best = f64::INFINITY;
+            for _ in 0..3 {
+                let mut b = env.training_initial(ENVS, 1);
+                let t = Instant::now();
+                for a in &actions {
+                    env.step(&mut b, a, threads);
+                }
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+            (ENVS * STEPS) as f64 / best
+        };
+        let (one, two) = (rate(1), rate(2));
+        let sheep_share = match env {
+            dvg_sim::env::Env::Herding(h) => {
+                let b = h.training_initial(ENVS, 1);
+                let mut best = f64::INFINITY;
+                for _ in 0..3 {
+                    let t = Instant::now();
+                    for e in 0..ENVS {
+                        let s = dvg_sim::herding::Herding::scene(&b, e);
+                        for k in 0..dvg_sim::herding::SHEEP {
+                            std::hint::black_box(h.sheep_velocity(&s, k));
+                        }
+                    }
+                    best = best.min(t.elapsed().as_secs_f64());
+                }
+                // Per environment step, against one thread's whole step.
+                Some((best / ENVS as f64) * one)
+            }
+            _ => None,
+        };
+        eprintln!(
+            "{task_name}: {one:.0} env steps/s on 1 thread, {two:.0} on 2{}",
+            sheep_share.map_or(String::new(), |s| format!(
+                ", sheep policy {:.0} % of a step",
+                100.0 * s
+            ))
+        );
+        dvg_bench::records::append(
+            "tasks",
+            header(),
+            json!({
+                "kind": "simulator",
+                "task": task_name,
+                "simulator": env.version(),
+                "envs": ENVS,
+                "steps": STEPS,
+                "env_steps_per_s_1_thread": one,
+                "env_steps_per_s_2_threads": two,
+                "sheep_policy_share": sheep_share,
+                "machine_cores": std::thread::available_parallelism().map_or(0, |n| n.get()),
+                "revision": dvg_bench::revision(),
+            }),
+        );
+    }
+}
+
+/// Redraws bench/results/tasks.png from the training runs of the current
+/// setup (each task's key under `base`).
+fn figure(base: &Config, budget: u64) {
+    let mut bars = Vec::new();
+    let runs = load(&dvg_bench::results_path("tasks"));
+    for task_name in TASKS {
+        let Ok(text) = spec_text(task_name) else {
+            continue;
+        };
+        let Ok((spec, dvg)) = dvgc::spec_to_dvg(&dvgc::Source::new(task_name, text.clone())) else {
+            continue;
+        };
+        let Ok(task) = train::task::Task::new(&spec, &dvg) else {
+            continue;
+        };
+        for algo in [Algo::Vdppo, Algo::Ppo] {
+            let key = setup_key(&text, &task.env.version(), base, algo);
+            for v in runs.iter().filter(|v| {
+                v["kind"] == "training"
+                    && v["task"] == task_name
+                    && v["algo"] == algo_name(algo)
+                    && v["setup"] == key.as_str()
+                    && v["budget_env_steps"] == budget
+            }) {
+                let mut push = |label: &str, s: Option<f64>| {
+                    if let Some(s) = s {
+                        bars.push(train::plot::TaskRun {
+                            task: task_name.to_string(),
+                            label: label.to_string(),
+                            success_rate: s,
+                        });
+                    }
+                };
+                match algo {
+                    Algo::Vdppo => {
+                        push("VDPPO", v["success_rate"].as_f64());
+                        push("VDPPO int8", v["int8"]["success_rate"].as_f64());
+                    }
+                    Algo::Ppo => push("PPO", v["success_rate"].as_f64()),
+                }
+            }
+        }
+    }
+    if bars.is_empty() {
+        return;
+    }
+    let out = dvg_bench::results_path("tasks").with_extension("png");
+    let title = format!(
+        "success on 256 evaluation starts, {} M env steps per run",
+        budget / 1_000_000
+    );
+    match train::plot::tasks(&out, &title, &bars) {
+        Ok(()) => eprintln!("wrote {}", out.display()),
+        Err(e) => eprintln!("cannot draw {}: {e}", out.display()),
+    }
+}
+
+fn fail(msg: &str) -> ! {
+    eprintln!("error: {msg}");
+    std::process::exit(2)
+}
+
+/// Team tasks: one run, the plan, or the simulators' speed.
+#[derive(Parser)]
+struct Args {
+    /// Every task, both algorithms, seeds 0..3, skipping recorded runs.
+    #[arg(long, conflicts_with_all = ["task", "algo", "seed", "speed"])]
+    plan: bool,
+    /// Measure the simulators alone.
+    #[arg(long)]
+    speed: bool,
+    /// The task of a single run.
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(TASKS))]
+    task: Option<String>,
+    /// The algorithm of a single run.
+    #[arg(long, value_enum, default_value = "vdppo")]
+    algo: AlgoArg,
+    /// The seed of a single run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Environment steps per run.
+    #[arg(long, default_value_t = 20_000_000)]
+    steps: u64,
+    /// Training settings (default bench/configs/budget_20m.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum AlgoArg {
+    Vdppo,
+    Ppo,
+}
+
+fn main() {
+    let args = Args::parse();
+    if args.speed {
+        speed();
+        return;
+    }
+    let config_path = args.config.clone().unwrap_or_else(|| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
+    });
+    let text = std::fs::read_to_string(&config_path)
+        .unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", config_path.display())));
+    let base = Config::from_toml(&text)
+        .unwrap_or_else(|e| fail(&format!("{}: {e}", config_path.display())));
+    let runs = if args.plan {
+        plan()
+    } else {
+        let Some(task) = args.task.as_deref() else {
+            fail("name a --task (or --plan, or --speed)")
+        };
+        let task = TASKS
+            .into_iter()
+            .find(|t| *t == task)
+            .unwrap_or_else(|| fail("unknown task"));
+        vec![Run {
+            task,
+            algo: match args.algo {
+                AlgoArg::Vdppo => Algo::Vdppo,
+                AlgoArg::Ppo => Algo::Ppo,
+            },
+            seed: args.seed,
+        }]
+    };
+    for r in &runs {
+        train_one(r, &base, args.steps);
+        figure(&base, args.steps);
+    }
+}
