@@ -1,11 +1,14 @@
 # Delivery in the layout of the paper's hardware run: four ground boxes
 # no agent may touch and a no-fly zone in the middle that the drones must
 # keep out of, while the truck (the Go2) may drive through it.
+# The reach propositions are the dense ones: they have the sparse ones'
+# sign, so a trace satisfies the spec exactly when it does with the sparse
+# predicates, and their slope outside tells the critic which way is closer.
 env delivery { variant = "hardware" }
-ap r1 = ag0_target0
-ap r2 = ag1_target1
-ap rs1 = ag0_base
-ap rs2 = ag1_base
+ap r1 = ag0_target0_dense
+ap r2 = ag1_target1_dense
+ap rs1 = ag0_base_dense
+ap rs2 = ag1_base_dense
 ap ob = obstacles
 ap nf = no_fly
 ap oob = oob

@@ -46,8 +46,9 @@ pub const AERIAL_COLLIDE: f32 = 2.0 * RADIUS;
 pub const TARGET_SPAWN: f32 = ARENA - RADIUS;
 /// Bumped whenever a change here changes what a policy trained on this
 /// simulator learns (signals, dynamics, resets), so that benchmarks can
-/// tell results of different versions apart.
-pub const VERSION: u32 = 1;
+/// tell results of different versions apart. 2: dense target and base
+/// predicates.
+pub const VERSION: u32 = 2;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 100;
 /// Steps per evaluation episode.
@@ -182,6 +183,10 @@ impl Delivery {
             "ag1_target1",
             "ag0_base",
             "ag1_base",
+            "ag0_target0_dense",
+            "ag1_target1_dense",
+            "ag0_base_dense",
+            "ag1_base_dense",
             "obstacles",
         ] {
             push(p.to_string(), 1, Predicate);
@@ -238,9 +243,16 @@ impl Delivery {
             push(sparse(at_target(b, e, i)));
         }
         let truck = (b.px[a(AGENTS - 1)], b.py[a(AGENTS - 1)]);
+        let to_truck = |i: usize| (b.px[a(i)] - truck.0).hypot(b.py[a(i)] - truck.1);
         for i in 0..DRONES {
-            let d = (b.px[a(i)] - truck.0).hypot(b.py[a(i)] - truck.1);
-            push(sparse(d < BASE_REACH));
+            push(sparse(to_truck(i) < BASE_REACH));
+        }
+        for i in 0..DRONES {
+            let d = (b.px[a(i)] - b.tx[t(i)]).hypot(b.py[a(i)] - b.ty[t(i)]);
+            push(dense(d, TARGET_REACH));
+        }
+        for i in 0..DRONES {
+            push(dense(to_truck(i), BASE_REACH));
         }
         push(sparse(
             (0..AGENTS).any(|i| self.in_box(b.px[a(i)], b.py[a(i)])),
@@ -381,6 +393,17 @@ impl Part<'_> {
     }
 }
 
+/// A dense predicate with a sparse one's sign (the authors' dense target
+/// shape): +1 within `reach`, else from −0.1 down by 0.9 per 9.5 m
+/// further, clipped at −1.
+fn dense(d: f32, reach: f32) -> f32 {
+    if d < reach {
+        1.0
+    } else {
+        (-0.1 - 0.9 * (d - reach) / 9.5).max(-1.0)
+    }
+}
+
 /// Whether drone `i` of environment `e` is at its target.
 fn at_target(b: &Batch, e: usize, i: usize) -> bool {
     let (k, t) = (e * AGENTS + i, e * DRONES + i);
@@ -502,6 +525,14 @@ mod tests {
         assert_eq!(value(&b, "aerial_collide"), 1.0, "drones 0.3 apart");
         let b = at([[3.0, -4.0], [3.5, -4.0], [3.25, -4.0]], t);
         assert_eq!(value(&b, "ag0_base"), -1.0, "0.25 from the truck");
+        // Dense: 0.05 past the reach: −0.1 − 0.9 · 0.05 / 9.5 = −0.104737.
+        assert!((value(&b, "ag0_base_dense") + 0.104_737).abs() < 1e-5);
+        assert!((value(&b, "ag1_base_dense") + 0.104_737).abs() < 1e-5);
+        // Drone 1 at (3.5, −4) is √(0.5² + 8²) = 8.015610 from target 1 at
+        // (4, 4): −0.1 − 0.9 · 7.715610 / 9.5 = −0.830953; drone 0 is
+        // 10.63 from target 0, past the clip at −1.
+        assert!((value(&b, "ag1_target1_dense") + 0.830_953).abs() < 1e-5);
+        assert_eq!(value(&b, "ag0_target0_dense"), -1.0);
         assert_eq!(value(&b, "aerial_collide"), -1.0, "drones 0.5 apart");
         // The truck next to a drone is not an aerial collision.
         let b = at([[3.0, -4.0], [-3.0, -4.0], [3.1, -4.0]], t);

@@ -50,8 +50,8 @@ pub const SHEEP_SELF_SPEED: f32 = 0.05;
 pub const HEADINGS: usize = 16;
 /// Bumped whenever a change here changes what a policy trained on this
 /// simulator learns (signals, dynamics, resets), so that benchmarks can
-/// tell results of different versions apart.
-pub const VERSION: u32 = 1;
+/// tell results of different versions apart. 2: dense gate predicates.
+pub const VERSION: u32 = 2;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 150;
 /// Steps per evaluation episode.
@@ -221,7 +221,14 @@ impl Herding {
             push(format!("herder{i}.pos"), 2, Position);
             push(format!("herder{i}.vel"), 2, Velocity);
         }
-        for p in ["gate0", "gate1", "herded", "unsafe"] {
+        for p in [
+            "gate0",
+            "gate1",
+            "gate0_dense",
+            "gate1_dense",
+            "herded",
+            "unsafe",
+        ] {
             push(p.to_string(), 1, Predicate);
         }
         s
@@ -240,7 +247,7 @@ impl Herding {
         for l in self.limits {
             scales.extend([1.0 / ARENA, 1.0 / ARENA, 1.0 / l.vel_max, 1.0 / l.vel_max]);
         }
-        scales.extend([1.0; 4]);
+        scales.extend([1.0; 6]);
         scales
     }
 
@@ -274,6 +281,8 @@ impl Herding {
         }
         push(sparse(in_circle(&s, GATES[0])));
         push(sparse(in_circle(&s, GATES[1])));
+        push(circle_dense(&s, GATES[0]));
+        push(circle_dense(&s, GATES[1]));
         push(herded(&s));
         push(self.unsafe_(&s));
     }
@@ -646,7 +655,15 @@ fn in_circle(s: &Scene, c: [f32; 2]) -> bool {
 /// otherwise from −0.1 to −1 as the soft maximum of how far the sheep
 /// stick out grows to the arena's half-width.
 pub fn herded(s: &Scene) -> f32 {
-    let out: [f32; SHEEP] = std::array::from_fn(|k| dist(s.sheep[k], PEN) + RADIUS - CIRCLE);
+    circle_dense(s, PEN)
+}
+
+/// The authors' dense "every sheep inside the circle about `c`" (their
+/// `herded`; `gate<i>_dense` is the same about a gate, with the sparse
+/// `gate<i>`'s sign): +1 inside, else from −0.1 to −1 as the soft maximum
+/// of how far the sheep stick out grows to the arena's half-width.
+pub fn circle_dense(s: &Scene, c: [f32; 2]) -> f32 {
+    let out: [f32; SHEEP] = std::array::from_fn(|k| dist(s.sheep[k], c) + RADIUS - CIRCLE);
     if out.iter().all(|&d| d <= 0.0) {
         return 1.0;
     }
@@ -813,6 +830,9 @@ mod tests {
             "{}",
             herded(&sticking)
         );
+        // The dense gate has the sparse gate's sign.
+        assert_eq!(circle_dense(&inside, GATES[0]), 1.0);
+        assert!(circle_dense(&out, GATES[0]) < 0.0 && circle_dense(&inside, GATES[1]) < 0.0);
         let far = scene([[-4.5, 4.5]; 3], [[0.5, 0.0], [0.5, 1.0]]);
         // ‖(−7.3, 7.3)‖ + 0.41 − 1.8 = 8.934 > 5: clipped to −1.
         assert!((herded(&far) + 1.0).abs() < 1e-6);
