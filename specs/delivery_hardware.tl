@@ -1,16 +1,17 @@
 # Delivery in the layout of the paper's hardware run: four ground boxes
 # no agent may touch and a no-fly zone in the middle that the drones must
 # keep out of, while the truck (the Go2) may drive through it.
-# The reach propositions are the dense ones: they have the sparse ones'
-# sign, so a trace satisfies the spec exactly when it does with the sparse
-# predicates, and their slope outside tells the critic which way is closer.
+# Every proposition but `oob` reads a dense predicate: each has its sparse
+# predicate's sign, so a trace satisfies the spec exactly when it does with
+# the sparse ones, and its slope tells the critic which way is closer (to a
+# target) or safer (from a box or the other drone).
 env delivery { variant = "hardware" }
 ap r1 = ag0_target0_dense
 ap r2 = ag1_target1_dense
 ap rs1 = ag0_base_dense
 ap rs2 = ag1_base_dense
-ap ob = obstacles
-ap nf = no_fly
+ap ob = obstacles_dense
+ap nf = no_fly_dense
 ap oob = oob
-ap ac = aerial_collide
+ap ac = aerial_collide_dense
 spec G(F r1 & F r2) & G F rs1 & G F rs2 & G !(ac | ob | nf | oob)

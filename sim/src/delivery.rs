@@ -25,7 +25,10 @@
 //! The spec schema of `env delivery` is [`Delivery::signal_layout`]; the
 //! trainer reaches the simulator through [`crate::env::Env`].
 
-use crate::double_int::{obstacle_margin, sparse, track, Limits, Signal, SignalKind, ARENA};
+use crate::double_int::{
+    dense_safety, obstacle_clearance, obstacle_margin, sparse, track, Limits, Signal, SignalKind,
+    ARENA,
+};
 use crate::rng::SplitMix64;
 pub use crate::variant::Variant;
 
@@ -47,8 +50,8 @@ pub const TARGET_SPAWN: f32 = ARENA - RADIUS;
 /// Bumped whenever a change here changes what a policy trained on this
 /// simulator learns (signals, dynamics, resets), so that benchmarks can
 /// tell results of different versions apart. 2: dense target and base
-/// predicates.
-pub const VERSION: u32 = 2;
+/// predicates. 3: dense obstacle, no-fly and collision predicates.
+pub const VERSION: u32 = 3;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 100;
 /// Steps per evaluation episode.
@@ -157,6 +160,29 @@ impl Delivery {
         }
     }
 
+    /// An agent's clearance to the boxes in metres, negative exactly where
+    /// [`Delivery::in_box`] holds: the metric L∞ clearance of the double
+    /// integrator's boxes (simulated layout), the distance to the nearest
+    /// ground box less a radius (hardware).
+    pub fn box_clearance(&self, x: f32, y: f32) -> f32 {
+        match self.variant {
+            Variant::Sim => obstacle_clearance(x, y),
+            Variant::Hardware => GROUND_BOXES
+                .iter()
+                .map(|&(c, h)| box_distance(c, h, x, y) - RADIUS)
+                .fold(f32::INFINITY, f32::min),
+        }
+    }
+
+    /// A drone's clearance to the no-fly zone, negative exactly where
+    /// [`Delivery::in_no_fly`] holds (infinite in the simulated layout).
+    pub fn no_fly_clearance(&self, x: f32, y: f32) -> f32 {
+        match self.variant {
+            Variant::Sim => f32::INFINITY,
+            Variant::Hardware => box_distance(NO_FLY.0, NO_FLY.1, x, y) - RADIUS,
+        }
+    }
+
     /// Whether a drone at `(x, y)` touches the no-fly zone (never in the
     /// simulated layout).
     pub fn in_no_fly(&self, x: f32, y: f32) -> bool {
@@ -194,9 +220,13 @@ impl Delivery {
         if self.variant == Variant::Hardware {
             push("no_fly".to_string(), 1, Predicate);
         }
-        for p in ["oob", "aerial_collide"] {
+        for p in ["oob", "aerial_collide", "obstacles_dense"] {
             push(p.to_string(), 1, Predicate);
         }
+        if self.variant == Variant::Hardware {
+            push("no_fly_dense".to_string(), 1, Predicate);
+        }
+        push("aerial_collide_dense".to_string(), 1, Predicate);
         s
     }
 
@@ -267,6 +297,17 @@ impl Delivery {
         ));
         let drones = (b.px[a(0)] - b.px[a(1)]).hypot(b.py[a(0)] - b.py[a(1)]);
         push(sparse(drones < AERIAL_COLLIDE));
+        // The dense ones: the most endangered agent's.
+        let worst = |f: &dyn Fn(f32, f32) -> f32, n: usize| {
+            (0..n)
+                .map(|i| dense_safety(f(b.px[a(i)], b.py[a(i)])))
+                .fold(-1.0f32, f32::max)
+        };
+        push(worst(&|x, y| self.box_clearance(x, y), AGENTS));
+        if self.variant == Variant::Hardware {
+            push(worst(&|x, y| self.no_fly_clearance(x, y), DRONES));
+        }
+        push(dense_safety(drones - AERIAL_COLLIDE));
     }
 
     /// Whether environment `e` has ended: an agent in a box or out of
@@ -556,8 +597,17 @@ mod tests {
     fn hardware_layout_at_chosen_states() {
         let env = Delivery::new(Variant::Hardware);
         let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
-        let tail = &names[names.len() - 4..];
-        assert_eq!(tail, ["obstacles", "no_fly", "oob", "aerial_collide"]);
+        let tail = &names[names.len() - 7..];
+        let want = [
+            "obstacles",
+            "no_fly",
+            "oob",
+            "aerial_collide",
+            "obstacles_dense",
+            "no_fly_dense",
+            "aerial_collide_dense",
+        ];
+        assert_eq!(tail, want);
         assert!(!Delivery::default()
             .signal_layout()
             .iter()
@@ -590,8 +640,15 @@ mod tests {
         // from (1.6, 1.6) is over a radius; (1.65, 1.65) is 0.141.
         let b = at([[2.5, 0.0], [-4.0, 0.0], [1.6, 1.6]], t);
         assert_eq!(value(&b, "obstacles"), -1.0);
+        // Dense: the truck 0.212 − 0.2 = 0.0121 clear of the box, both
+        // drones over 1.5 m: −0.1 − 0.9 · 0.0121 / 0.5 = −0.12184.
+        assert!((value(&b, "obstacles_dense") + 0.121_84).abs() < 1e-4);
+        // Drone 0 0.1 m clear of the no-fly zone (x = 2.5 is 0.3 from its
+        // edge, less a radius): −0.1 − 0.9 · 0.2 = −0.28.
+        assert!((value(&b, "no_fly_dense") + 0.28).abs() < 1e-5);
         let b = at([[2.5, 0.0], [-4.0, 0.0], [1.65, 1.65]], t);
         assert_eq!(value(&b, "obstacles"), 1.0);
+        assert_eq!(value(&b, "obstacles_dense"), 1.0);
         assert!(env.terminated(&b, 0));
         // The simulated layout's fourth box (centre (0.3, 0.1)) is free
         // ground for the truck here.
@@ -612,6 +669,50 @@ mod tests {
         let b = env.initial(100, 2);
         for e in 0..100 {
             assert!(!env.terminated(&b, e));
+        }
+    }
+
+    /// The dense safety predicates have the sparse ones' signs on 20 000
+    /// random states of both layouts (box edges and corners included: the
+    /// sparse test and the clearance are computed apart).
+    #[test]
+    fn dense_safety_predicates_have_the_sparse_signs() {
+        let mut rng = SplitMix64(21);
+        for env in [Delivery::default(), Delivery::new(Variant::Hardware)] {
+            let layout = env.signal_layout();
+            let at = |name: &str| {
+                let mut k = 0;
+                for s in &layout {
+                    if s.name == name {
+                        return Some(k);
+                    }
+                    k += s.width;
+                }
+                None
+            };
+            let mut sig = vec![0.0; env.signal_dim()];
+            let mut inside = 0;
+            for _ in 0..20_000 {
+                let mut b = env.initial(1, 0);
+                for k in 0..AGENTS {
+                    b.px[k] = rng.symmetric() * 5.0;
+                    b.py[k] = rng.symmetric() * 5.0;
+                }
+                env.signals(&b, 0, &mut sig);
+                let mut pairs = vec![
+                    ("obstacles", "obstacles_dense"),
+                    ("aerial_collide", "aerial_collide_dense"),
+                ];
+                if env.variant == Variant::Hardware {
+                    pairs.push(("no_fly", "no_fly_dense"));
+                }
+                for (sparse, dense) in pairs {
+                    let (s, d) = (sig[at(sparse).unwrap()], sig[at(dense).unwrap()]);
+                    assert_eq!(s > 0.0, d > 0.0, "{sparse} {s} vs {dense} {d}");
+                    inside += usize::from(s > 0.0);
+                }
+            }
+            assert!(inside > 1000, "{inside}");
         }
     }
 

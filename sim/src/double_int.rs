@@ -168,6 +168,18 @@ pub fn dense_target(d: f32) -> f32 {
     }
 }
 
+/// A dense safety predicate from a clearance in metres (negative where
+/// the sparse predicate holds), in the shape of the authors' dense ones and
+/// of `dvgc gen`'s dense obstacles: +1 where the clearance is negative,
+/// else from −0.1 at contact to −1 at half a metre of clearance.
+pub fn dense_safety(clearance: f32) -> f32 {
+    if clearance < 0.0 {
+        1.0
+    } else {
+        -0.1 - 0.9 * (clearance / 0.5).min(1.0)
+    }
+}
+
 /// A sparse predicate: +1 where it holds, −1 elsewhere.
 pub(crate) fn sparse(holds: bool) -> f32 {
     if holds {

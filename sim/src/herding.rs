@@ -21,7 +21,7 @@
 //! [`Herding::signal_layout`]; the trainer reaches the simulator through
 //! [`crate::env::Env`].
 
-use crate::double_int::{sparse, track, Limits, Signal, SignalKind, ARENA, DT};
+use crate::double_int::{dense_safety, sparse, track, Limits, Signal, SignalKind, ARENA, DT};
 use crate::rng::SplitMix64;
 pub use crate::variant::Variant;
 
@@ -51,7 +51,8 @@ pub const HEADINGS: usize = 16;
 /// Bumped whenever a change here changes what a policy trained on this
 /// simulator learns (signals, dynamics, resets), so that benchmarks can
 /// tell results of different versions apart. 2: dense gate predicates.
-pub const VERSION: u32 = 2;
+/// 3: a dense `unsafe_dense`.
+pub const VERSION: u32 = 3;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 150;
 /// Steps per evaluation episode.
@@ -228,6 +229,7 @@ impl Herding {
             "gate1_dense",
             "herded",
             "unsafe",
+            "unsafe_dense",
         ] {
             push(p.to_string(), 1, Predicate);
         }
@@ -247,7 +249,7 @@ impl Herding {
         for l in self.limits {
             scales.extend([1.0 / ARENA, 1.0 / ARENA, 1.0 / l.vel_max, 1.0 / l.vel_max]);
         }
-        scales.extend([1.0; 6]);
+        scales.extend([1.0; 7]);
         scales
     }
 
@@ -285,6 +287,7 @@ impl Herding {
         push(circle_dense(&s, GATES[1]));
         push(herded(&s));
         push(self.unsafe_(&s));
+        push(self.unsafe_dense(&s));
     }
 
     /// Whether environment `e` has ended: a herder at the arena's edge or
@@ -311,6 +314,34 @@ impl Herding {
         if self.herder_out(s) || dist(a, b) < 2.0 * RADIUS {
             return 1.0;
         }
+        self.sheep_contact(s)
+    }
+
+    /// `unsafe` with every part dense (ours; the same sign): the largest
+    /// of the herder–sheep part of [`Herding::unsafe_`] and the dense
+    /// safety shape ([`crate::double_int::dense_safety`]) of each herder's
+    /// clearance to the edge and the wall and of the herders' clearance to
+    /// each other, so that a herder learns to keep off the wall before it
+    /// first hits it.
+    pub fn unsafe_dense(&self, s: &Scene) -> f32 {
+        let [a, b] = s.herders;
+        let walls = self.walls();
+        let out = s
+            .herders
+            .iter()
+            .map(|&p| {
+                let edge = (ARENA - p[0].abs()).min(ARENA - p[1].abs());
+                let wall = walls[0].distance(p).min(walls[1].distance(p));
+                dense_safety(edge.min(wall) - RADIUS)
+            })
+            .fold(-1.0f32, f32::max);
+        out.max(dense_safety(dist(a, b) - 2.0 * RADIUS))
+            .max(self.sheep_contact(s))
+    }
+
+    /// +1 when a herder touches a sheep, else the soft minimum of the
+    /// herder–sheep gaps from −0.1 at touching to −1 at a radius.
+    fn sheep_contact(&self, s: &Scene) -> f32 {
         let mut gaps = [0.0f32; SHEEP * HERDERS];
         for (k, sheep) in s.sheep.iter().enumerate() {
             for (i, herder) in s.herders.iter().enumerate() {
@@ -856,7 +887,14 @@ mod tests {
             }
             let mut sig = vec![0.0; Herding::signal_dim()];
             env.signals(&b, 0, &mut sig);
-            (sig[Herding::signal_dim() - 1], env.terminated(&b, 0))
+            let n = Herding::signal_dim();
+            let (sparse_part, dense) = (sig[n - 2], sig[n - 1]);
+            assert_eq!(
+                sparse_part > 0.0,
+                dense > 0.0,
+                "unsafe_dense has unsafe's sign"
+            );
+            (sparse_part, env.terminated(&b, 0))
         };
         assert_eq!(
             at([[-2.2, 0.0], [3.0, 3.0]]),
@@ -880,6 +918,14 @@ mod tests {
         );
         let (v, ended) = at([[0.0, 2.5], [2.0, -2.0]]);
         assert!(!ended && v < 0.0, "in the middle of the gap");
+        let mut b = env.empty(1);
+        for (k, p) in sheep.iter().enumerate() {
+            (b.sx[k], b.sy[k]) = (p[0], p[1]);
+        }
+        (b.px[0], b.py[0], b.px[1], b.py[1]) = (0.7, 0.0, 2.0, -2.0);
+        // unsafe_dense: herder 0 0.675 from the wall, 0.265 clear:
+        // −0.1 − 0.9 · 0.53 = −0.577; everything else over 0.5 m clear.
+        assert!((env.unsafe_dense(&Herding::scene(&b, 0)) + 0.577).abs() < 1e-5);
         let (v, _) = at([[-3.0, 1.02], [3.0, 3.0]]);
         assert!((v - (-0.539_024)).abs() < 1e-4, "{v}");
         // The hardware wall is 0.95 thick: 0.9 from its centre line is
