@@ -123,6 +123,9 @@ struct Run {
     task: &'static str,
     algo: Algo,
     seed: u64,
+    /// A development spec for the task's simulator instead of the shipped
+    /// one (bench/specs/), recorded by path and text.
+    spec: Option<PathBuf>,
 }
 
 fn plan() -> Vec<Run> {
@@ -130,7 +133,12 @@ fn plan() -> Vec<Run> {
     for seed in 0..3 {
         for task in TASKS {
             for algo in [Algo::Vdppo, Algo::Ppo] {
-                runs.push(Run { task, algo, seed });
+                runs.push(Run {
+                    task,
+                    algo,
+                    seed,
+                    spec: None,
+                });
             }
         }
     }
@@ -138,7 +146,12 @@ fn plan() -> Vec<Run> {
 }
 
 fn train_one(r: &Run, base: &Config, budget: u64) {
-    let text = spec_text(r.task).unwrap_or_else(|e| fail(&e));
+    let text = match &r.spec {
+        Some(p) => {
+            std::fs::read_to_string(p).unwrap_or_else(|e| fail(&format!("{}: {e}", p.display())))
+        }
+        None => spec_text(r.task).unwrap_or_else(|e| fail(&e)),
+    };
     let source = dvgc::Source::new(format!("{}.tl", r.task), text.clone());
     let (spec, dvg) = dvgc::spec_to_dvg(&source).unwrap_or_else(|e| fail(&e.render()));
     let task = train::task::Task::new(&spec, &dvg).unwrap_or_else(|e| fail(&e.to_string()));
@@ -179,7 +192,12 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
         .unwrap_or_else(|e| fail(&e.to_string()));
     let ck = &trained.checkpoint;
     // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-    let run_name = format!("{}-{}-s{}", r.task, algo_name(r.algo), r.seed);
+    let variant = r
+        .spec
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map_or(String::new(), |s| format!("-{}", s.to_string_lossy()));
+    let run_name = format!("{}{variant}-{}-s{}", r.task, algo_name(r.algo), r.seed);
     let ck_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../out/bench/tasks")
         .join(&key)
@@ -235,6 +253,8 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
         json!({
             "kind": "training",
             "task": r.task,
+            "spec_file": r.spec.as_ref().map(|p| p.display().to_string()),
+            "spec_text": r.spec.as_ref().map(|_| text.clone()),
             "algo": algo_name(r.algo),
             "seed": r.seed,
             "nodes": dvg.nodes.len(),
@@ -365,6 +385,7 @@ fn figure(base: &Config, budget: u64) {
                     && v["algo"] == algo_name(algo)
                     && v["setup"] == key.as_str()
                     && v["budget_env_steps"] == budget
+                    && v["spec_file"].is_null()
             }) {
                 let mut push = |label: &str, s: Option<f64>| {
                     if let Some(s) = s {
@@ -428,6 +449,11 @@ struct Args {
     /// Training settings (default bench/configs/budget_20m.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// A development spec for the task's simulator (e.g. bench/specs/*.tl)
+    /// instead of the shipped one; its runs are recorded with it and left
+    /// out of the figure.
+    #[arg(long, conflicts_with = "plan")]
+    spec: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -466,6 +492,7 @@ fn main() {
                 AlgoArg::Ppo => Algo::Ppo,
             },
             seed: args.seed,
+            spec: args.spec.clone(),
         }]
     };
     for r in &runs {
