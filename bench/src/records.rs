@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use dvg_train as train;
+use dvg_train::{self as train, Algo, Config};
 use serde_json::Value;
 
 /// Prints a line every 2 M environment steps and at every validation.
@@ -80,6 +80,89 @@ pub fn append(name: &str, header: Value, record: Value) {
     drop(lock);
 }
 
+/// The arguments of one learning run, shared by the learning benchmarks.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// The algorithm of a single run.
+    #[arg(long, value_enum, default_value = "vdppo")]
+    pub algo: AlgoArg,
+    /// The seed of a single run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Environment steps per run.
+    #[arg(long, default_value_t = 20_000_000)]
+    pub steps: u64,
+    /// Training settings (default bench/configs/budget_20m.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum AlgoArg {
+    Vdppo,
+    Ppo,
+}
+
+impl RunArgs {
+    pub fn algo(&self) -> Algo {
+        match self.algo {
+            AlgoArg::Vdppo => Algo::Vdppo,
+            AlgoArg::Ppo => Algo::Ppo,
+        }
+    }
+
+    /// The training settings `--config` names (or the budget config),
+    /// exiting with the reason when they cannot be read.
+    pub fn base_config(&self) -> Config {
+        let path = self.config.clone().unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
+        });
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+            eprintln!("error: cannot read {}: {e}", path.display());
+            std::process::exit(2)
+        });
+        Config::from_toml(&text).unwrap_or_else(|e| {
+            eprintln!("error: {}: {e}", path.display());
+            std::process::exit(2)
+        })
+    }
+}
+
+/// An algorithm's name in records.
+pub fn algo_name(a: Algo) -> &'static str {
+    match a {
+        Algo::Vdppo => "vdppo",
+        Algo::Ppo => "ppo",
+    }
+}
+
+/// What makes two runs of a case comparable: the simulator and its
+/// version (`sim`), the spec text and every training setting but the
+/// algorithm, seed, budget and thread count (FNV-1a of them, in hex).
+/// Runs of an older setup stay in a results file as history but are
+/// neither skipped by a plan nor plotted. `safety_bound` (and its floor)
+/// does not enter a PPO run's key: PPO has no DVG nodes and never reads it
+/// (the test `ppo_ignores_vdppo_only_settings` checks the checkpoints are
+/// identical), so PPO runs stay current when only it changes.
+pub fn setup_key(spec_text: &str, sim: &str, cfg: &Config, algo: Algo) -> String {
+    let norm = Config {
+        algo: Algo::Vdppo,
+        seed: 0,
+        steps: 0,
+        threads: 1,
+        safety_bound: cfg.safety_bound && algo == Algo::Vdppo,
+        safety_bound_floor: cfg.safety_bound_floor.filter(|_| algo == Algo::Vdppo),
+        ..cfg.clone()
+    };
+    let settings = serde_json::to_string(&norm).expect("settings serialise");
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let text = spec_text.bytes().chain([0]).chain(sim.bytes()).chain([0]);
+    for b in text.chain(settings.bytes()) {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
 #[cfg(test)]
 mod tests {
     /// Reading the recorded results and writing them again changes no
@@ -91,5 +174,26 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(serde_json::to_string_pretty(&doc).unwrap() + "\n", text);
+    }
+
+    /// The shared setup key is the one the records were written with: the
+    /// last agents-2 record of breadth_depth (written before the key moved
+    /// here) has the key of its case under the budget config.
+    #[test]
+    fn setup_keys_match_recorded_runs() {
+        let path = crate::results_path("breadth_depth");
+        let runs = super::load(&path);
+        let last = runs
+            .iter()
+            .rev()
+            .find(|v| v["family"] == "agents" && v["n"] == 2 && v["algo"] == "vdppo")
+            .expect("an agents-2 record");
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 2).unwrap();
+        let cfg_path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/budget_20m.toml");
+        let cfg = dvg_train::Config::from_toml(&std::fs::read_to_string(cfg_path).unwrap())
+            .unwrap();
+        let sim = format!("double_int v{}", dvg_sim::double_int::VERSION);
+        let key = super::setup_key(&text, &sim, &cfg, dvg_train::Algo::Vdppo);
+        assert_eq!(last["setup"], key.as_str());
     }
 }

@@ -16,14 +16,14 @@
 //! `--plan` runs the plan (breadth 1..5, depth 2, 4, 8, both
 //! algorithms, 3 seeds at breadth 4 and depth 8; depth 1 is breadth 1),
 //! skipping runs already recorded with the same budget and setup (spec
-//! text and settings, see [`setup_key`]); stop it any time. The plot shows
+//! text and settings, see [`case_key`]); stop it any time. The plot shows
 //! the current setup's runs only.
 
 use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use dvg_bench::records::{load, Every};
+use dvg_bench::records::{algo_name, load, setup_key, Every, RunArgs};
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
@@ -40,13 +40,6 @@ fn name(f: Family) -> &'static str {
         Family::Breadth => "breadth",
         Family::Depth => "depth",
         Family::Agents => "agents",
-    }
-}
-
-fn algo_name(a: Algo) -> &'static str {
-    match a {
-        Algo::Vdppo => "vdppo",
-        Algo::Ppo => "ppo",
     }
 }
 
@@ -79,33 +72,11 @@ fn plan() -> Vec<Run> {
     runs
 }
 
-/// What makes two runs of a case comparable: the simulator's version, the
-/// spec text and every training setting but the algorithm, seed, budget
-/// and thread count (FNV-1a of them, in hex). Runs of an older setup stay in the results
-/// file as history but are neither skipped by `--plan` nor plotted.
-/// `safety_bound` (and its floor) does not enter a PPO run's key: PPO has no DVG nodes
-/// and never reads it (the test `ppo_ignores_vdppo_only_settings` checks
-/// the checkpoints are identical), so PPO runs stay current when only it
-/// changes. (The older VDPPO-only settings still enter PPO keys, so keys
-/// recorded before this rule stay valid.)
-fn setup_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
-    let norm = Config {
-        algo: Algo::Vdppo,
-        seed: 0,
-        steps: 0,
-        threads: 1,
-        safety_bound: cfg.safety_bound && algo == Algo::Vdppo,
-        safety_bound_floor: cfg.safety_bound_floor.filter(|_| algo == Algo::Vdppo),
-        ..cfg.clone()
-    };
-    let settings = serde_json::to_string(&norm).unwrap_or_default();
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+/// The setup key of a case: [`dvg_bench::records::setup_key`] with the
+/// double integrator's version.
+fn case_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
     let sim = format!("double_int v{}", dvg_sim::double_int::VERSION);
-    let text = spec_text.bytes().chain([0]).chain(sim.bytes()).chain([0]);
-    for b in text.chain(settings.bytes()) {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
+    setup_key(spec_text, &sim, cfg, algo)
 }
 
 /// The setup key of a recorded run's case under the current settings.
@@ -120,7 +91,7 @@ fn current_key(v: &Value, base: &Config) -> Option<String> {
         "ppo" => Algo::Ppo,
         _ => Algo::Vdppo,
     };
-    Some(setup_key(&text, base, algo))
+    Some(case_key(&text, base, algo))
 }
 
 fn recorded(runs: &[Value], r: &Run, budget: u64, key: &str) -> bool {
@@ -157,18 +128,8 @@ struct Args {
     /// The number of goals of a single run.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
     n: u64,
-    /// The algorithm of a single run.
-    #[arg(long, value_enum, default_value = "vdppo")]
-    algo: AlgoArg,
-    /// The seed of a single run.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Environment steps per run.
-    #[arg(long, default_value_t = 20_000_000)]
-    steps: u64,
-    /// Training settings (default bench/configs/budget_20m.toml).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    run: RunArgs,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -178,32 +139,10 @@ enum FamilyArg {
     Agents,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum AlgoArg {
-    Vdppo,
-    Ppo,
-}
-
 fn main() {
     let args = Args::parse();
-    let budget = args.steps;
-    let config_path = args.config.clone().unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
-    });
-    let config_text = match std::fs::read_to_string(&config_path) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: cannot read {}: {e}", config_path.display());
-            std::process::exit(2);
-        }
-    };
-    let base = match Config::from_toml(&config_text) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {}: {e}", config_path.display());
-            std::process::exit(2);
-        }
-    };
+    let budget = args.run.steps;
+    let base = args.run.base_config();
     let runs = if args.plan {
         plan()
     } else {
@@ -214,11 +153,8 @@ fn main() {
                 FamilyArg::Agents => Family::Agents,
             },
             n: args.n as usize,
-            algo: match args.algo {
-                AlgoArg::Vdppo => Algo::Vdppo,
-                AlgoArg::Ppo => Algo::Ppo,
-            },
-            seed: args.seed,
+            algo: args.run.algo(),
+            seed: args.run.seed,
         }]
     };
     let path = dvg_bench::results_path("breadth_depth");
@@ -228,7 +164,7 @@ fn main() {
     }
     for r in runs {
         let text = gen::spec_text(r.family, r.n).expect("spec");
-        let key = setup_key(&text, &base, r.algo);
+        let key = case_key(&text, &base, r.algo);
         if recorded(&load(&path), &r, budget, &key) {
             eprintln!(
                 "skip {} {} {} seed {} (recorded)",

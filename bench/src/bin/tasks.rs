@@ -25,9 +25,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 
-use dvg_bench::records::{load, Every};
+use dvg_bench::records::{algo_name, load, setup_key, Every, RunArgs};
 use dvg_train::eval::{evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
@@ -56,36 +56,6 @@ fn spec_text(task: &str) -> Result<String, String> {
     }
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{task}.tl"));
     std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
-}
-
-fn algo_name(a: Algo) -> &'static str {
-    match a {
-        Algo::Vdppo => "vdppo",
-        Algo::Ppo => "ppo",
-    }
-}
-
-/// What makes two runs of a task comparable: the simulator's version,
-/// the spec text and every training setting but the algorithm, seed,
-/// budget and thread count (FNV-1a, in hex); `safety_bound` enters VDPPO
-/// keys only (PPO never reads it).
-fn setup_key(spec_text: &str, sim: &str, cfg: &Config, algo: Algo) -> String {
-    let norm = Config {
-        algo: Algo::Vdppo,
-        seed: 0,
-        steps: 0,
-        threads: 1,
-        safety_bound: cfg.safety_bound && algo == Algo::Vdppo,
-        safety_bound_floor: cfg.safety_bound_floor.filter(|_| algo == Algo::Vdppo),
-        ..cfg.clone()
-    };
-    let settings = serde_json::to_string(&norm).expect("settings serialise");
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let text = spec_text.bytes().chain([0]).chain(sim.bytes()).chain([0]);
-    for b in text.chain(settings.bytes()) {
-        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
 }
 
 /// Steps where the int8 policy acted in the same node as the float one,
@@ -437,29 +407,13 @@ struct Args {
     /// The task of a single run.
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(TASKS))]
     task: Option<String>,
-    /// The algorithm of a single run.
-    #[arg(long, value_enum, default_value = "vdppo")]
-    algo: AlgoArg,
-    /// The seed of a single run.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Environment steps per run.
-    #[arg(long, default_value_t = 20_000_000)]
-    steps: u64,
-    /// Training settings (default bench/configs/budget_20m.toml).
-    #[arg(long)]
-    config: Option<PathBuf>,
+    #[command(flatten)]
+    run: RunArgs,
     /// A development spec for the task's simulator (e.g. bench/specs/*.tl)
     /// instead of the shipped one; its runs are recorded with it and left
     /// out of the figure.
     #[arg(long, conflicts_with = "plan")]
     spec: Option<PathBuf>,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum AlgoArg {
-    Vdppo,
-    Ppo,
 }
 
 fn main() {
@@ -468,13 +422,7 @@ fn main() {
         speed();
         return;
     }
-    let config_path = args.config.clone().unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
-    });
-    let text = std::fs::read_to_string(&config_path)
-        .unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", config_path.display())));
-    let base = Config::from_toml(&text)
-        .unwrap_or_else(|e| fail(&format!("{}: {e}", config_path.display())));
+    let base = args.run.base_config();
     let runs = if args.plan {
         plan()
     } else {
@@ -487,16 +435,13 @@ fn main() {
             .unwrap_or_else(|| fail("unknown task"));
         vec![Run {
             task,
-            algo: match args.algo {
-                AlgoArg::Vdppo => Algo::Vdppo,
-                AlgoArg::Ppo => Algo::Ppo,
-            },
-            seed: args.seed,
+            algo: args.run.algo(),
+            seed: args.run.seed,
             spec: args.spec.clone(),
         }]
     };
     for r in &runs {
-        train_one(r, &base, args.steps);
-        figure(&base, args.steps);
+        train_one(r, &base, args.run.steps);
+        figure(&base, args.run.steps);
     }
 }
