@@ -190,8 +190,8 @@ mod tests {
             .expect("an agents-2 record");
         let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 2).unwrap();
         let cfg_path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/budget_20m.toml");
-        let cfg = dvg_train::Config::from_toml(&std::fs::read_to_string(cfg_path).unwrap())
-            .unwrap();
+        let cfg =
+            dvg_train::Config::from_toml(&std::fs::read_to_string(cfg_path).unwrap()).unwrap();
         let sim = format!("double_int v{}", dvg_sim::double_int::VERSION);
         let key = super::setup_key(&text, &sim, &cfg, dvg_train::Algo::Vdppo);
         assert_eq!(last["setup"], key.as_str());

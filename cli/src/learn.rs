@@ -236,6 +236,13 @@ pub(crate) fn eval(
         r.terminated,
         r.mean_length
     );
+    if let (Some(n), Some(a)) = (r.node_agreement, r.action_agreement) {
+        println!(
+            "the float networks on the same states: same node on {:.2} %, same joint action on {:.2} % of steps",
+            100.0 * n,
+            100.0 * a
+        );
+    }
     println!("satisfaction per conjunct:");
     for c in &r.conjuncts {
         println!("  {:>6.1} %  {}", 100.0 * c.satisfaction_rate, c.formula);

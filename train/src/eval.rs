@@ -51,6 +51,12 @@ pub struct Bin {
 pub struct Path {
     pub positions: Vec<Vec<[f32; 2]>>,
     pub others: Vec<Vec<[f32; 2]>>,
+    /// With the int8 blob flying a VDPPO policy: steps on which the float
+    /// executive, run beside it on the same signals, chose the same node,
+    /// and the same joint action, out of `compared`.
+    pub same_node: usize,
+    pub same_action: usize,
+    pub compared: usize,
     pub nodes: Vec<Option<u16>>,
     pub robustness: f64,
 }
@@ -76,6 +82,13 @@ pub struct EvalReport {
     /// them).
     #[serde(skip)]
     pub paths: Vec<Path>,
+    /// With the int8 blob flying a VDPPO policy: the share of steps on
+    /// which the float networks, shown the same signals, would have acted
+    /// in the same DVG node (and with the same joint action). States are
+    /// the int8 flight's, so a single differing action does not make every
+    /// later step count as a difference.
+    pub node_agreement: Option<f64>,
+    pub action_agreement: Option<f64>,
 }
 
 impl EvalReport {
@@ -226,6 +239,8 @@ fn episode(
     let mut b = start.single(e);
     let mut exec = Executive::new(graph);
     let mut runtime = blob.and_then(|b| dvg_runtime::Runtime::new(b).ok());
+    // The float executive beside the blob, on the same signals.
+    let mut shadow = Executive::new(graph);
     let mut sig = vec![0.0f32; task.dim];
     let mut trace = Vec::new();
     let mut actions = vec![4u8; n];
@@ -249,11 +264,24 @@ fn episode(
                 };
                 let acts = step.agent_actions();
                 path.nodes.push(step.node);
-                step.node.map(|_| {
+                let joint = step.node.map(|_| {
                     acts.iter()
                         .rev()
                         .fold(0usize, |j, &a| j * ACTIONS_PER_AGENT + usize::from(a))
-                })
+                });
+                if ck.algo == Algo::Vdppo {
+                    let oracle =
+                        FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n);
+                    let d = shadow.step(graph, &oracle, &()).ok();
+                    let float_node = d.and_then(|d| d.node);
+                    let float_joint = d
+                        .filter(|d| d.node.is_some())
+                        .map(|d| usize::from(d.action));
+                    path.compared += 1;
+                    path.same_node += usize::from(float_node == step.node);
+                    path.same_action += usize::from(float_joint == joint);
+                }
+                joint
             }
             (Algo::Vdppo, None) => {
                 let oracle = FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n);
@@ -412,8 +440,18 @@ fn evaluate_with(
             .collect(),
         histogram,
         robustness,
+        node_agreement: share(&results, |p| p.same_node),
+        action_agreement: share(&results, |p| p.same_action),
         paths: results.into_iter().map(|r| r.3).collect(),
     })
+}
+
+/// Over all episodes, `count`'s steps out of the compared ones (`None`
+/// when nothing was compared: float or PPO evaluations).
+fn share(results: &[(Vec<f32>, usize, bool, Path)], count: impl Fn(&Path) -> usize) -> Option<f64> {
+    let compared: usize = results.iter().map(|r| r.3.compared).sum();
+    (compared > 0)
+        .then(|| results.iter().map(|r| count(&r.3)).sum::<usize>() as f64 / compared as f64)
 }
 
 /// One node's critic over the arena at rest (every agent at the same

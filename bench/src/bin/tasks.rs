@@ -58,9 +58,12 @@ fn spec_text(task: &str) -> Result<String, String> {
     std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// Steps where the int8 policy acted in the same node as the float one,
-/// over all steps either took (a step one of them did not take counts as
-/// a difference).
+/// Steps where the int8 flight and the float flight from the same start
+/// are in the same node at the same step, over all steps either took (a
+/// step one of them did not take counts as a difference). Once one action
+/// differs the two flights part, so this measures how far they stay
+/// together rather than quantisation alone ([`EvalReport::node_agreement`]
+/// compares on the same states).
 fn node_agreement(float: &EvalReport, int8: &EvalReport) -> f64 {
     let (mut same, mut all) = (0usize, 0usize);
     for (a, b) in float.paths.iter().zip(&int8.paths) {
@@ -188,12 +191,13 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
         ),
         Algo::Ppo => None,
     };
-    let agreement = int8.as_ref().map(|q| node_agreement(&float, q));
+    let trajectory_agreement = int8.as_ref().map(|q| node_agreement(&float, q));
+    let agreement = int8.as_ref().and_then(|q| q.node_agreement);
     eprintln!(
         "  success {:.1} % float{}, {:.0} s, {:.0} env steps/s",
         100.0 * float.success_rate,
         int8.as_ref().map_or(String::new(), |q| format!(
-            ", {:.1} % int8, nodes alike on {:.2} % of steps",
+            ", {:.1} % int8, same node as float on {:.2} % of steps",
             100.0 * q.success_rate,
             100.0 * agreement.unwrap_or(0.0)
         )),
@@ -241,6 +245,8 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
             "float": summary(&float),
             "int8": int8.as_ref().map(summary),
             "node_agreement": agreement,
+            "action_agreement": int8.as_ref().and_then(|q| q.action_agreement),
+            "trajectory_node_agreement": trajectory_agreement,
             "validation": trained
                 .curve
                 .iter()
