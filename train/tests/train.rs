@@ -737,6 +737,11 @@ fn through_the_runtime(name: &str, text: String, agents: u8) {
         100.0 * int8.success_rate
     );
     assert_eq!(float.paths.len(), 64);
+    // Beside the blob, on the same signals, the float executive switches
+    // nodes as the int8 one does (a float evaluation compares nothing).
+    assert_eq!(float.node_agreement, None);
+    let nodes = int8.node_agreement.unwrap();
+    assert!(nodes >= 0.9, "same node on {:.1} % of steps", 100.0 * nodes);
     assert!(
         first_same >= 48,
         "first steps differ on {} of 64",
