@@ -244,9 +244,13 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
             "success_rate": float.success_rate,
             "float": summary(&float),
             "int8": int8.as_ref().map(summary),
-            "node_agreement": agreement,
-            "action_agreement": int8.as_ref().and_then(|q| q.action_agreement),
-            "trajectory_node_agreement": trajectory_agreement,
+            // Same node at the same step of the int8 and the float flight
+            // (the first records' only measure, hence the plain name).
+            "node_agreement": trajectory_agreement,
+            // Same node, and same joint action, as the float executive on
+            // the int8 flight's own signals.
+            "same_state_node_agreement": agreement,
+            "same_state_action_agreement": int8.as_ref().and_then(|q| q.action_agreement),
             "validation": trained
                 .curve
                 .iter()
