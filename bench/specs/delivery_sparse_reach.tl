@@ -5,7 +5,9 @@
 # idling just outside a target worth about the dense predicate's −0.1 at
 # its edge, more than entering, whose worth is the next member's Value
 # (the discounted average of the dense values on the next legs, below
-# −0.1); with sparse reach predicates idling is worth −1, the least.
+# −0.1); with sparse reach predicates idling beside a target is worth −1,
+# the least (though dwelling inside one, e.g. over the truck, is worth 1:
+# docs/design.md, "The discounted loop operator rewards dwelling").
 env delivery {}
 ap r1 = ag0_target0
 ap r2 = ag1_target1
