@@ -163,6 +163,16 @@ pub fn setup_key(spec_text: &str, sim: &str, cfg: &Config, algo: Algo) -> String
     format!("{h:016x}")
 }
 
+/// A run's periodic validations, `[env steps, success]` each: how it
+/// learned, and which checkpoint `keep_best` kept.
+pub fn validation(trained: &train::Trained) -> Value {
+    trained
+        .curve
+        .iter()
+        .filter_map(|p| p.success_rate.map(|s| serde_json::json!([p.env_steps, s])))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     /// Reading the recorded results and writing them again changes no

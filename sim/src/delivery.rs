@@ -388,15 +388,7 @@ impl Delivery {
                         actions,
                     },
                 );
-        if threads <= 1 {
-            parts.for_each(Part::step);
-            return;
-        }
-        std::thread::scope(|s| {
-            for part in parts {
-                s.spawn(move || part.step());
-            }
-        });
+        crate::parts::step_parts(parts, threads, Part::step);
     }
 }
 

@@ -619,15 +619,7 @@ impl Herding {
                     vy,
                     actions,
                 });
-        if threads <= 1 {
-            parts.for_each(Part::step);
-            return;
-        }
-        std::thread::scope(|s| {
-            for part in parts {
-                s.spawn(move || part.step());
-            }
-        });
+        crate::parts::step_parts(parts, threads, Part::step);
     }
 }
 

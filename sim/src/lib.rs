@@ -7,5 +7,6 @@ pub mod double_int;
 pub mod env;
 pub mod grid;
 pub mod herding;
+mod parts;
 pub mod rng;
 pub mod variant;

@@ -240,13 +240,7 @@ fn main() {
             "conjuncts": report.conjuncts,
             "eval_episodes": report.episodes,
             "eval_horizon": report.horizon,
-            // The periodic validations' success (`[env steps, rate]`):
-            // how the run learned, and which checkpoint `keep_best` kept.
-            "validation": trained
-                .curve
-                .iter()
-                .filter_map(|p| p.success_rate.map(|s| json!([p.env_steps, s])))
-                .collect::<Vec<_>>(),
+            "validation": dvg_bench::records::validation(&trained),
             "config": cfg,
             "revision": dvg_bench::revision(),
             "setup": key,

@@ -251,11 +251,7 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
             // the int8 flight's own signals.
             "same_state_node_agreement": agreement,
             "same_state_action_agreement": int8.as_ref().and_then(|q| q.action_agreement),
-            "validation": trained
-                .curve
-                .iter()
-                .filter_map(|p| p.success_rate.map(|s| json!([p.env_steps, s])))
-                .collect::<Vec<_>>(),
+            "validation": dvg_bench::records::validation(&trained),
             "config": cfg,
             "revision": dvg_bench::revision(),
             "setup": key,
