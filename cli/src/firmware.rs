@@ -23,12 +23,13 @@ const FLASH_BYTES: u64 = 1008 * 1024;
 const RAM_BYTES: u64 = 128 * 1024;
 
 /// Symbols the image must define, and why.
-const REQUIRED: [(&str, &str); 8] = [
+const REQUIRED: [(&str, &str); 9] = [
     ("appMain", "the app's entry (glue/app_main.c)"),
     ("dvgGlueStep", "the glue's loop body"),
     ("dvgGluePanic", "the panic path the Rust handler calls"),
     ("dvg_app_on_packet", "the Rust app"),
     ("dvg_app_tick", "the Rust app"),
+    ("dvg_app_report", "the Rust app's signed report"),
     ("__aeabi_memcpy", "called by Rust's core"),
     ("__aeabi_memclr", "called by Rust's core"),
     ("__aeabi_memset", "called by Rust's core"),
@@ -46,6 +47,8 @@ pub(crate) struct Request {
     pub agent: u8,
     pub speed: f32,
     pub height: f32,
+    /// The team key file (`ID:HEX`); `None` builds the development key in.
+    pub key_file: Option<PathBuf>,
     pub jobs: usize,
 }
 
@@ -79,6 +82,26 @@ pub(crate) fn firmware(r: &Request) -> miette::Result<()> {
         ));
     }
     // Checked before the slow builds start.
+    let key_file = match &r.key_file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .into_diagnostic()
+                .wrap_err_with(|| format!("cannot read the key file `{}`", path.display()))?;
+            let (id, _) = dvg_frame::auth::parse_key_text(&text).map_err(|e| {
+                miette::miette!(
+                    help = "`host-link keygen --out FILE` writes a fresh key file",
+                    "`{}` is not a team key file: {e}",
+                    path.display()
+                )
+            })?;
+            println!("team key id {id} from {}", path.display());
+            Some(std::fs::canonicalize(path).into_diagnostic()?)
+        }
+        None => {
+            println!("warning: no --key-file: the development key (id 0, all zero) is built in; anyone with a Crazyradio can command this drone");
+            None
+        }
+    };
     let base = match &r.crazyflie_firmware {
         Some(base) => Some(crazyflie_firmware_tree(base)?),
         None => None,
@@ -101,6 +124,10 @@ pub(crate) fn firmware(r: &Request) -> miette::Result<()> {
         cmd.current_dir(source.join(dir))
             .args(["build", "--release", "--target", "thumbv7em-none-eabihf"])
             .env("DVG_BLOB", &blob);
+        match &key_file {
+            Some(k) => cmd.env("DVG_KEY_FILE", k),
+            None => cmd.env_remove("DVG_KEY_FILE"),
+        };
         if r.dsp {
             cmd.args(["--features", "dsp"]);
         }

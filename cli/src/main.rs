@@ -131,6 +131,11 @@ enum Command {
         /// Height to fly at, m.
         #[arg(long, default_value_t = 0.5)]
         height: f32,
+        /// The team key file (`ID:HEX`, from `host-link keygen`; the team
+        /// config names the same file). Without it the published
+        /// development key is built in and anyone can command the drone.
+        #[arg(long, value_name = "FILE")]
+        key_file: Option<PathBuf>,
         /// Parallel jobs of the firmware build.
         #[arg(long, default_value_t = 2)]
         jobs: usize,
@@ -359,6 +364,7 @@ fn run(cli: Cli) -> miette::Result<()> {
             agent,
             speed,
             height,
+            key_file,
             jobs,
         } => firmware::firmware(&firmware::Request {
             blob,
@@ -371,6 +377,7 @@ fn run(cli: Cli) -> miette::Result<()> {
             agent,
             speed,
             height,
+            key_file,
             jobs,
         }),
         Command::Check { file } => {

@@ -52,7 +52,9 @@ static setpoint_t setpoint;
 static bool inControl;
 /* The last height we commanded, where a panic landing starts. */
 static float lastZ;
-static logVarId_t zVar;
+/* stateEstimate.{x, y, z, vx, vy, vz}, then lighthouse.bsActive. */
+static logVarId_t estimateVars[6];
+static logVarId_t lighthouseVar;
 
 /* Published in the log group `dvg` below. */
 static DvgStats stats;
@@ -62,9 +64,29 @@ static uint32_t stackFree;
 /* Set by the operator (param dvg.resume = 1) to fly again after a landing. */
 static uint8_t resumeRequest;
 
+static float logFloatOrNan(logVarId_t id)
+{
+  return logVarIdIsValid(id) ? logGetFloat(id) : NAN;
+}
+
 static float estimatedZ(void)
 {
-  return logVarIdIsValid(zVar) ? logGetFloat(zVar) : NAN;
+  return logFloatOrNan(estimateVars[2]);
+}
+
+/* The drone's own estimate, for its report (NaN where the estimator has no
+ * such variable; 0 base stations without a Lighthouse deck). */
+static DvgEstimate estimate(void)
+{
+  DvgEstimate e;
+  e.x = logFloatOrNan(estimateVars[0]);
+  e.y = logFloatOrNan(estimateVars[1]);
+  e.z = logFloatOrNan(estimateVars[2]);
+  e.vx = logFloatOrNan(estimateVars[3]);
+  e.vy = logFloatOrNan(estimateVars[4]);
+  e.vz = logFloatOrNan(estimateVars[5]);
+  e.lighthouse = logVarIdIsValid(lighthouseVar) ? (uint16_t)logGetUint(lighthouseVar) : 0;
+  return e;
 }
 
 static void fly(float vx, float vy, float z)
@@ -107,7 +129,11 @@ static void apply(const DvgCommand *c)
 
 int dvgGlueInit(void)
 {
-  zVar = logGetVarId("stateEstimate", "z");
+  static const char *const names[6] = { "x", "y", "z", "vx", "vy", "vz" };
+  for (int i = 0; i < 6; i++) {
+    estimateVars[i] = logGetVarId("stateEstimate", names[i]);
+  }
+  lighthouseVar = logGetVarId("lighthouse", "bsActive");
   int err = dvg_app_init(DVG_AGENT, DVG_SPEED, DVG_HEIGHT);
   if (err != 0) {
     DEBUG_PRINT("not started: error %d (-1 blob, -2 agent %d not in the team, -3 state too long, -4 speed/height)\n", err, DVG_AGENT);
@@ -132,9 +158,13 @@ void dvgGlueStep(void)
   DvgCommand c = n > 0 ? dvg_app_on_packet(packet, n, now, estimatedZ()) : dvg_app_tick(now);
   apply(&c);
   if (c.answered) {
-    /* The node acted in, for the host's team check. */
-    uint8_t reply[4] = { (uint8_t)c.seq, (uint8_t)(c.seq >> 8), (uint8_t)c.node, (uint8_t)(c.node >> 8) };
-    appchannelSendDataPacket(reply, sizeof(reply));
+    /* The signed report: own estimate, health, the node acted in. */
+    DvgEstimate e = estimate();
+    uint8_t report[APPCHANNEL_MTU];
+    size_t len = dvg_app_report(&e, report, sizeof(report));
+    if (len > 0) {
+      appchannelSendDataPacket(report, len);
+    }
   }
   stats = dvg_app_stats();
   phase = c.phase;
@@ -177,6 +207,9 @@ void appMain(void)
 LOG_GROUP_START(dvg)
 LOG_ADD(LOG_UINT32, frames, &stats.frames)
 LOG_ADD(LOG_UINT32, dropped, &stats.dropped)
+LOG_ADD(LOG_UINT32, forged, &stats.forged)
+LOG_ADD(LOG_UINT32, replays, &stats.replays)
+LOG_ADD(LOG_UINT32, syncs, &stats.syncs)
 LOG_ADD(LOG_UINT32, faults, &stats.faults)
 LOG_ADD(LOG_UINT32, hovers, &stats.hovers)
 LOG_ADD(LOG_UINT32, landings, &stats.landings)

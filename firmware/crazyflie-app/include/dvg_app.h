@@ -15,8 +15,7 @@
 #define DVG_IDLE 0
 
 /**
- * Send a setpoint: world-frame velocity `vx`, `vy`, absolute height `z`,
- * at `COMMANDER_PRIORITY_CRTP`.
+ * Send a setpoint: world-frame velocity `vx`, `vy`, absolute height `z`.
  */
 #define DVG_FLY 1
 
@@ -39,8 +38,8 @@ typedef struct DvgCommand {
    */
   uint8_t phase;
   /**
-   * 1 when this call completed a frame: the glue replies with `seq` and
-   * `node`.
+   * 1 when this call completed a frame: the glue sends the report
+   * (`dvg_app_report`).
    */
   uint8_t answered;
   /**
@@ -57,8 +56,24 @@ typedef struct DvgCommand {
   /**
    * Sequence number of the last completed frame.
    */
-  uint16_t seq;
+  uint32_t seq;
 } DvgCommand;
+
+/**
+ * The drone's own state estimate, for its report: position (m) and
+ * velocity (m/s) in the world frame, and the Lighthouse deck's
+ * `lighthouse.bsActive` (bit `b`: base station `b + 1` gives the
+ * estimator useful data; 0 without a deck).
+ */
+typedef struct DvgEstimate {
+  float x;
+  float y;
+  float z;
+  float vx;
+  float vy;
+  float vz;
+  uint16_t lighthouse;
+} DvgEstimate;
 
 /**
  * Counters for the host to read (published in the `dvg` log group).
@@ -69,9 +84,22 @@ typedef struct DvgStats {
    */
   uint32_t frames;
   /**
-   * Packets dropped as malformed, stale or duplicated.
+   * Packets dropped as malformed or stale.
    */
   uint32_t dropped;
+  /**
+   * Packets whose tag did not verify or whose key id is not the
+   * drone's: forged, corrupted, or another team's.
+   */
+  uint32_t forged;
+  /**
+   * Packets whose counter was not above the last accepted one.
+   */
+  uint32_t replays;
+  /**
+   * Sync packets taken.
+   */
+  uint32_t syncs;
   /**
    * Steps the runtime faulted on (the safe action was commanded).
    */
@@ -110,6 +138,17 @@ int32_t dvg_app_init(uint8_t agent, float speed, float height);
  * `data` points to `len` readable bytes (or is null).
  */
 struct DvgCommand dvg_app_on_packet(const uint8_t *data, size_t len, uint32_t now_ms, float z_m);
+
+/**
+ * Writes the signed report of the frame the last command answered, with
+ * the drone's estimate `estimate`, into `out` (`cap` bytes); returns its
+ * length, or 0 when `out` is too small or null or the app is not running.
+ *
+ * # Safety
+ * `estimate` points to an estimate (or is null); `out` to `cap` writable
+ * bytes (or is null).
+ */
+size_t dvg_app_report(const struct DvgEstimate *estimate, uint8_t *out, size_t cap);
 
 /**
  * No packet arrived by `now_ms`.

@@ -3,7 +3,9 @@
 //! clock: nothing is commanded before the first frame, setpoints go at the
 //! CRTP priority with the modes velocity mode needs, a lost link ends in a
 //! bounded descent, one motors-off setpoint and one priority release, and
-//! the panic path lands and then parks the task on a delay.
+//! the panic path lands and then parks the task on a delay; every frame
+//! is answered by a report signed with the built-in key and carrying the
+//! estimator's variables.
 //!
 //! One test drives the whole timeline: the glue and the app are one
 //! instance each (statics), as on the drone.
@@ -12,7 +14,17 @@ use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
+use dvg_frame::auth::CounterSource;
+use dvg_frame::report::ReportReader;
+use dvg_frame::{state, Key};
+
 use crate::{App, DVG_FLY};
+
+/// The estimate the stub log table holds: `stateEstimate.{x, y, (z), vx,
+/// vy, vz}` (z is the world's `z_estimate`) and `lighthouse.bsActive`.
+const ESTIMATE: [f32; 6] = [1.25, -0.5, f32::NAN, 0.125, -0.25, 0.0];
+const BS_ACTIVE: u32 = 0b101;
+const VARS: [&str; 7] = ["x", "y", "z", "vx", "vy", "vz", "bsActive"];
 
 /// crazyflie-firmware's `COMMANDER_PRIORITY_CRTP` (commander.h).
 const PRIORITY_CRTP: i32 = 2;
@@ -108,14 +120,29 @@ extern "C" fn uxTaskGetStackHighWaterMark(_: *mut core::ffi::c_void) -> u32 {
     100
 }
 
+/// # Safety
+/// `name` is a C string.
 #[no_mangle]
-extern "C" fn logGetVarId(_: *const i8, _: *const i8) -> u16 {
-    7
+unsafe extern "C" fn logGetVarId(_: *const i8, name: *const i8) -> u16 {
+    // SAFETY: the glue passes string literals.
+    let name = unsafe { std::ffi::CStr::from_ptr(name) }.to_str().unwrap();
+    VARS.iter()
+        .position(|v| *v == name)
+        .map_or(0xffff, |i| i as u16)
 }
 
 #[no_mangle]
-extern "C" fn logGetFloat(_: u16) -> f32 {
-    with(|w| w.z_estimate)
+extern "C" fn logGetFloat(id: u16) -> f32 {
+    match id {
+        2 => with(|w| w.z_estimate),
+        i => ESTIMATE[usize::from(i)],
+    }
+}
+
+#[no_mangle]
+extern "C" fn logGetUint(id: u16) -> u32 {
+    assert_eq!(id, 6, "only lighthouse.bsActive is read as an integer");
+    BS_ACTIVE
 }
 
 #[no_mangle]
@@ -190,9 +217,22 @@ fn take_events() -> Vec<Event> {
     with(|w| std::mem::take(&mut w.events))
 }
 
+/// The built-in key (the development key unless `DVG_KEY_FILE` is set).
+fn key() -> Key {
+    Key::new(crate::KEY_ID, &crate::KEY)
+}
+
+/// Frame `seq`'s first counter: frames 16 counters apart.
+fn counter_of(seq: u16) -> u32 {
+    u32::from(seq) * 16 + 1
+}
+
 /// The first (for a grid state, the only) packet of a frame.
 fn frame(seq: u16, state: &[f32]) -> Vec<u8> {
-    crate::tests::packets(seq, 0xFF, state).swap_remove(0)
+    let mut c = CounterSource::starting_at(counter_of(seq));
+    let e = state::encode(&key(), &mut c, 0xFF, state).unwrap();
+    let first = e.packets().next().unwrap().to_vec();
+    first
 }
 
 fn setpoints(events: &[Event]) -> Vec<(u32, Setpoint, i32)> {
@@ -241,7 +281,7 @@ fn the_c_glue_commands_only_after_a_frame_lands_on_link_loss_and_parks_on_panic(
 
     // Frames every 50 ms for 2 s; a host-side App with the glue's build
     // settings (agent 0, 0.3 m/s, 0.5 m) says what each step should command.
-    let mut twin = App::new(&blob, 0, 0.3, 0.5).unwrap();
+    let mut twin = App::new(&blob, 0, 0.3, 0.5, key()).unwrap();
     let mut want = Vec::new();
     let mut last_frame_at = 0;
     for seq in 1..=40u16 {
@@ -288,12 +328,17 @@ fn the_c_glue_commands_only_after_a_frame_lands_on_link_loss_and_parks_on_panic(
             _ => None,
         })
         .collect();
-    assert_eq!(replies.len(), 40, "one reply per frame");
+    assert_eq!(replies.len(), 40, "one report per frame");
+    let mut reader = ReportReader::new(key());
     for (r, (c, _, seq)) in replies.iter().zip(want.iter().filter(|w| w.1)) {
-        assert_eq!(
-            r.as_slice(),
-            [seq.to_le_bytes(), c.node.to_le_bytes()].concat()
-        );
+        let (report, counter) = reader.read(r, counter_of(*seq)).unwrap();
+        assert_eq!(counter, counter_of(*seq), "signed with the frame's counter");
+        assert_eq!((report.agent, report.node), (0, c.node));
+        assert_eq!(report.frame_seq, counter_of(*seq) as u16);
+        assert_eq!(report.phase, 1, "flying");
+        assert_eq!(report.lighthouse, BS_ACTIVE as u8);
+        assert_eq!(report.position[..2], [1.25, -0.5]);
+        assert_eq!(report.velocity, [0.125, -0.25, 0.0]);
     }
 
     // The link goes quiet: hover, a bounded descent, motors off, release.

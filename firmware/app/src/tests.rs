@@ -1,117 +1,137 @@
-//! Host tests of the app: frame reassembly under loss, duplication and
-//! reordering; random packets; the action convention against the
+//! Host tests of the app: the golden packets (bytes from an independent
+//! implementation) flown as the runtime steps them; forged, replayed and
+//! stale packets refused and counted; the action convention against the
 //! simulator's motion; the flight supervisor's timeline against numbers
-//! worked out by hand; the app end to end on grid and network blobs.
+//! worked out by hand; the app end to end on grid and network blobs. The
+//! frame codec itself is tested in `dvg-frame`.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
-use crate::app::{velocity, App, DvgCommand, DVG_FLY, DVG_IDLE, DVG_RELEASE};
+use crate::app::{velocity, App, DvgCommand, DvgEstimate, DVG_FLY, DVG_IDLE, DVG_RELEASE};
 use crate::flight::{emergency_descent, Phase};
-use crate::frame::{encode, packet_len, Drop, Reassembly, MAX_FRAGMENTS, MTU, PER_FRAGMENT};
+use dvg_frame::auth::CounterSource;
+use dvg_frame::report::ReportReader;
+use dvg_frame::{golden, state, sync, Key};
 use dvgc::quant::SplitMix64;
 
+/// The key of these tests.
+pub(crate) fn key() -> Key {
+    Key::new(1, &[0x5a; 16])
+}
+
+/// The counter of frame `seq`'s first fragment (frames of these tests are
+/// numbered 0, 1, …; 16 counters apart, so every frame is newer).
+pub(crate) fn counter_of(seq: u16) -> u32 {
+    u32::from(seq) * 16 + 1
+}
+
+/// Frame `seq`'s packets, signed with [`key`].
 pub(crate) fn packets(seq: u16, hint: u8, state: &[f32]) -> Vec<Vec<u8>> {
-    let mut out = [[0u8; MTU]; MAX_FRAGMENTS];
-    let n = encode(seq, hint, state, &mut out);
-    (0..n)
-        .map(|k| out[k][..packet_len(state.len(), k)].to_vec())
-        .collect()
+    let mut c = CounterSource::starting_at(counter_of(seq));
+    let e = state::encode(&key(), &mut c, hint, state).unwrap();
+    e.packets().map(<[u8]>::to_vec).collect()
+}
+
+/// One agent, one target: a 12-number state, as the golden frame's.
+const ONE_TARGET: &str =
+    "env double_int { agents = 1, targets = 1 }\nap t = target0_dense\nspec F t\n";
+
+#[test]
+fn the_golden_packets_fly_the_state_they_carry() {
+    let blob = network_blob_text(ONE_TARGET);
+    let key = Key::new(golden::KEY_ID, &golden::KEY);
+    let mut app = App::new(&blob, 0, 0.4, 0.5, key.clone()).unwrap();
+    let mut rt = dvg_runtime::Runtime::new(&blob).unwrap();
+    assert_eq!(rt.blob().payload.state_dim, 12);
+    assert_eq!(app.on_packet(&golden::SYNC_START, 0, 0.0).kind, DVG_IDLE);
+    assert_eq!(app.stats.syncs, 1);
+    assert_eq!(app.on_packet(&golden::STATE_0, 5, 0.0).answered, 0);
+    let c = app.on_packet(&golden::STATE_1, 6, 0.0);
+    assert_eq!((c.answered, c.seq), (1, golden::FIRST_COUNTER));
+    // The hint (node 7) is outside this 2-node graph: the runtime keeps
+    // its own node; the twin steps the state the vectors say.
+    let want = rt.step(&golden::STATE_READ).unwrap();
+    assert_eq!(c.node, want.node.unwrap());
+    assert_eq!((c.vx, c.vy), velocity(&rt, want.actions[0], 0.4));
+    assert_eq!(app.stats.frames, 1);
+    // The report answers with the frame's last counter.
+    let est = DvgEstimate {
+        x: 1.0,
+        y: -2.0,
+        z: 0.5,
+        vx: 0.1,
+        vy: 0.0,
+        vz: 0.0,
+        lighthouse: 0b11,
+    };
+    let mut reader = ReportReader::new(key);
+    let (r, counter) = reader
+        .read(&app.report(&est), golden::FIRST_COUNTER + 1)
+        .unwrap();
+    assert_eq!(counter, golden::FIRST_COUNTER + 1);
+    assert_eq!((r.agent, r.node, r.frame_seq), (0, c.node, 0xFFFE));
+    assert_eq!(
+        (r.position, r.lighthouse, r.flags, r.phase),
+        ([1.0, -2.0, 0.5], 0b11, 0, 1)
+    );
 }
 
 #[test]
-fn frames_reassemble_in_any_order_and_drop_duplicates_and_stale() {
-    let mut rng = SplitMix64(1);
-    for dim in [1usize, 2, 13, 14, 30, 130] {
-        let mut r = Reassembly::new(dim);
-        for seq in 0..40u16 {
-            let state: Vec<f32> = (0..dim)
-                .map(|_| (rng.symmetric() * 30.0 * 1000.0).round() / 1000.0)
-                .collect();
-            let mut ps = packets(seq.wrapping_mul(977), 0xFF, &state);
-            // Shuffle, and send one fragment twice.
-            for i in (1..ps.len()).rev() {
-                ps.swap(i, (rng.next_u64() as usize) % (i + 1));
-            }
-            let dup = ps[0].clone();
-            let mut done = None;
-            for (k, p) in ps.iter().enumerate() {
-                if let Some(f) = r.push(p).unwrap() {
-                    done = Some((f.seq, f.state.to_vec()));
-                }
-                if k == 0 && ps.len() > 1 {
-                    assert_eq!(r.push(&dup), Err(Drop::Duplicate));
-                }
-            }
-            let (s, got) = done.expect("the frame completes");
-            assert_eq!(s, seq.wrapping_mul(977));
-            for (a, b) in got.iter().zip(&state) {
-                assert!((a - b).abs() < 6e-4, "{a} vs {b}");
-            }
-            assert_eq!(
-                r.push(&ps[0]).unwrap_err(),
-                Drop::Stale,
-                "a late copy of a finished frame"
-            );
-        }
+fn forged_replayed_and_stale_packets_are_refused_and_counted() {
+    let blob = grid_blob();
+    let mut app = App::new(&blob, 0, 0.5, 0.5, key()).unwrap();
+    let good = packets(3, 0xFF, &[1.0, 1.0]);
+    // Another key, same id: forged.
+    let mut c = CounterSource::starting_at(counter_of(3));
+    let forged = state::encode(&Key::new(1, &[0x5b; 16]), &mut c, 0xFF, &[1.0, 1.0]).unwrap();
+    for p in forged.packets() {
+        assert_eq!(
+            app.on_packet(p, 0, 0.0).kind,
+            DVG_IDLE,
+            "a forged frame flies nothing"
+        );
     }
-}
-
-#[test]
-fn a_newer_frame_replaces_an_incomplete_one() {
-    let state: Vec<f32> = (0..30).map(|i| i as f32 / 10.0).collect();
-    let mut r = Reassembly::new(30);
-    let old = packets(5, 0xFF, &state);
-    let new = packets(6, 0xFF, &state);
-    assert_eq!(r.push(&old[0]), Ok(None));
-    assert_eq!(r.push(&new[0]), Ok(None));
-    assert_eq!(r.push(&old[1]), Err(Drop::Stale));
-    assert_eq!(r.push(&new[1]), Ok(None));
-    let f = r.push(&new[2]).unwrap().unwrap();
-    assert_eq!(f.seq, 6);
-    assert_eq!(f.state.len(), 30);
-    assert!(r.push(&[1, 2, 3]).is_err());
-    assert_eq!(r.push(&[0; 31]), Err(Drop::TooLong));
-    assert_eq!(
-        r.push(&[7, 0, 0x10, 0xFF]),
-        Err(Drop::BadFragment),
-        "index 1 of 0"
-    );
-    assert_eq!(
-        r.push(&[7, 0, 0x03, 0xFF, 1]),
-        Err(Drop::BadFragment),
-        "odd value bytes"
-    );
-    assert_eq!(
-        r.push(&[7, 0, 0x01, 0xFF, 1, 2]),
-        Err(Drop::Shape),
-        "one value for a 30-number state"
-    );
-    assert_eq!(PER_FRAGMENT, 13);
-}
-
-#[test]
-fn a_frame_fits_the_firmwares_ten_packet_queue() {
-    // crazyflie-firmware's appchannelInit: xQueueCreate(10, ...).
-    assert_eq!(MAX_FRAGMENTS, 10);
-    let mut r = Reassembly::new(130);
-    assert_eq!(
-        r.push(&[1, 0, 0x0B, 0xFF, 0, 0]),
-        Err(Drop::BadFragment),
-        "11 fragments"
-    );
-    let state = vec![0.5f32; 131];
-    assert_eq!(packets(1, 0xFF, &state).len(), 10, "cut to 130 values");
-}
-
-#[test]
-fn random_packets_never_panic() {
-    let mut rng = SplitMix64(2);
-    let mut r = Reassembly::new(18);
-    for _ in 0..200_000 {
-        let len = (rng.next_u64() % 34) as usize;
-        let p: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
-        if let Ok(Some(f)) = r.push(&p) {
-            assert_eq!(f.state.len(), 18);
-        }
+    assert_eq!(app.stats.forged, 1);
+    assert_eq!(app.on_packet(&good[0], 10, 0.0).kind, DVG_FLY);
+    // Replayed: the same packet, and an older frame signed properly.
+    for _ in 0..5 {
+        assert_eq!(app.on_packet(&good[0], 20, 0.0).answered, 0);
     }
+    assert_eq!(
+        app.on_packet(&packets(1, 0xFF, &[1.0, 2.0])[0], 30, 0.0)
+            .answered,
+        0
+    );
+    assert_eq!(app.stats.replays + app.stats.forged, 1 + 6);
+    assert_eq!(app.stats.frames, 1, "only the genuine frame was stepped");
+    // An old sync.
+    let mut old = CounterSource::starting_at(2);
+    app.on_packet(&sync::encode(&key(), &mut old).unwrap(), 40, 0.0);
+    assert_eq!(app.stats.syncs, 0);
+    // The report of the next frame says packets were refused.
+    assert_eq!(
+        app.on_packet(&packets(4, 0xFF, &[1.0, 1.0])[0], 50, 0.0)
+            .answered,
+        1
+    );
+    let r = ReportReader::new(key())
+        .read(&app.report(&DvgEstimate::default()), counter_of(4))
+        .unwrap()
+        .0;
+    assert_eq!(
+        r.flags & dvg_frame::report::flags::REFUSED,
+        dvg_frame::report::flags::REFUSED
+    );
+}
+
+fn network_blob_text(text: &str) -> Vec<u8> {
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("spec.tl", text.to_string())).unwrap();
+    let policy = dvgc::blob::networks::random_policy(&spec, &dvg, 3).unwrap();
+    dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
 }
 
 fn grid_blob() -> Vec<u8> {
@@ -126,9 +146,7 @@ fn network_blob(spec: &str) -> Vec<u8> {
     let text =
         std::fs::read_to_string(format!("{}/../../specs/{spec}", env!("CARGO_MANIFEST_DIR")))
             .unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("spec.tl", text)).unwrap();
-    let policy = dvgc::blob::networks::random_policy(&spec, &dvg, 3).unwrap();
-    dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
+    network_blob_text(&text)
 }
 
 /// Where one simulator step from rest takes an agent under `action`.
@@ -202,7 +220,7 @@ fn close(a: f32, b: f32) -> bool {
 #[test]
 fn nothing_before_the_first_frame_then_climb_fly_hover_land_release() {
     let blob = grid_blob();
-    let mut app = App::new(&blob, 0, 0.5, 0.5).unwrap();
+    let mut app = App::new(&blob, 0, 0.5, 0.5, key()).unwrap();
     let mut rt = dvg_runtime::Runtime::new(&blob).unwrap();
     for t in (0..2000).step_by(10) {
         assert_eq!(app.tick(t).kind, DVG_IDLE, "no frame yet: nothing sent");
@@ -226,7 +244,10 @@ fn nothing_before_the_first_frame_then_climb_fly_hover_land_release() {
         let want = rt.step(&cell).unwrap();
         let (vx, vy, zc) = fly(&c);
         assert_eq!((vx, vy), velocity(&rt, want.actions[0], 0.5));
-        assert_eq!((c.node, c.seq, c.answered), (want.node.unwrap(), seq, 1));
+        assert_eq!(
+            (c.node, c.seq, c.answered),
+            (want.node.unwrap(), counter_of(seq), 1)
+        );
         if seq == 1 {
             assert!(
                 close(zc, 0.02),
@@ -300,7 +321,7 @@ fn nothing_before_the_first_frame_then_climb_fly_hover_land_release() {
 #[test]
 fn a_fault_stops_at_once_then_hovers_and_lands() {
     let blob = grid_blob();
-    let mut app = App::new(&blob, 0, 0.5, 0.5).unwrap();
+    let mut app = App::new(&blob, 0, 0.5, 0.5, key()).unwrap();
     let mut t = 0;
     // (1, 2): the policy moves there.
     let c = app.on_packet(&packets(1, 0xFF, &[1.0, 2.0])[0], t, 0.5);
@@ -330,7 +351,7 @@ fn a_fault_stops_at_once_then_hovers_and_lands() {
 #[test]
 fn the_node_hint_moves_the_runtime_to_the_teams_node() {
     let blob = grid_blob();
-    let mut app = App::new(&blob, 0, 0.5, 0.5).unwrap();
+    let mut app = App::new(&blob, 0, 0.5, 0.5, key()).unwrap();
     let c = app.on_packet(&packets(6, 0, &[1.0, 1.0])[0], 0, 0.0);
     assert_eq!(c.node, 0, "hinted to the Avoid leaf n0");
 }
@@ -362,7 +383,7 @@ fn a_network_policy_commands_the_agents_own_velocity() {
     );
     let mut rng = SplitMix64(4);
     for agent in 0..2u8 {
-        let mut app = App::new(&blob, agent, 0.4, 0.5).unwrap();
+        let mut app = App::new(&blob, agent, 0.4, 0.5, key()).unwrap();
         let mut rt = dvg_runtime::Runtime::new(&blob).unwrap();
         for seq in 0..50u16 {
             let state: Vec<f32> = (0..dim)
@@ -380,9 +401,9 @@ fn a_network_policy_commands_the_agents_own_velocity() {
         }
     }
     assert!(
-        App::new(&blob, 2, 0.4, 0.5).is_err(),
+        App::new(&blob, 2, 0.4, 0.5, key()).is_err(),
         "herding has 2 agents"
     );
-    assert!(App::new(&blob, 0, f32::NAN, 0.5).is_err());
-    assert!(App::new(&blob, 0, 0.4, -1.0).is_err());
+    assert!(App::new(&blob, 0, f32::NAN, 0.5, key()).is_err());
+    assert!(App::new(&blob, 0, 0.4, -1.0, key()).is_err());
 }

@@ -2,11 +2,13 @@
 //! commander orders out, with the runtime deciding the action and the
 //! flight supervisor ([`crate::flight`]) deciding whether to fly it.
 
+use dvg_frame::report::{self, flags, Report};
+use dvg_frame::state::{Received, Receiver, MAX_STATE};
+use dvg_frame::{Key, Reject};
 use dvg_runtime::blob::BlobError;
 use dvg_runtime::Runtime;
 
 use crate::flight::{Flight, Order, Phase};
-use crate::frame::{Reassembly, MAX_STATE};
 
 /// Send nothing to the commander.
 pub const DVG_IDLE: u8 = 0;
@@ -25,8 +27,8 @@ pub struct DvgCommand {
     /// The flight phase (0 waiting, 1 flying, 2 hovering, 3 landing,
     /// 4 landed), for the log.
     pub phase: u8,
-    /// 1 when this call completed a frame: the glue replies with `seq` and
-    /// `node`.
+    /// 1 when this call completed a frame: the glue sends the report
+    /// (`dvg_app_report`).
     pub answered: u8,
     /// Velocity setpoint in m/s (world frame) and height setpoint in m,
     /// for `DVG_FLY`.
@@ -36,7 +38,23 @@ pub struct DvgCommand {
     /// The node the runtime acts in (0xFFFF when done or faulted).
     pub node: u16,
     /// Sequence number of the last completed frame.
-    pub seq: u16,
+    pub seq: u32,
+}
+
+/// The drone's own state estimate, for its report: position (m) and
+/// velocity (m/s) in the world frame, and the Lighthouse deck's
+/// `lighthouse.bsActive` (bit `b`: base station `b + 1` gives the
+/// estimator useful data; 0 without a deck).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DvgEstimate {
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
+    pub vx: f32,
+    pub vy: f32,
+    pub vz: f32,
+    pub lighthouse: u16,
 }
 
 /// Counters for the host to read (published in the `dvg` log group).
@@ -45,8 +63,15 @@ pub struct DvgCommand {
 pub struct DvgStats {
     /// Complete frames.
     pub frames: u32,
-    /// Packets dropped as malformed, stale or duplicated.
+    /// Packets dropped as malformed or stale.
     pub dropped: u32,
+    /// Packets whose tag did not verify or whose key id is not the
+    /// drone's: forged, corrupted, or another team's.
+    pub forged: u32,
+    /// Packets whose counter was not above the last accepted one.
+    pub replays: u32,
+    /// Sync packets taken.
+    pub syncs: u32,
     /// Steps the runtime faulted on (the safe action was commanded).
     pub faults: u32,
     /// Times the supervisor started hovering for lack of good steps.
@@ -74,12 +99,17 @@ pub enum AppError {
 /// One drone's app.
 pub struct App<'a> {
     rt: Runtime<'a>,
-    frames: Reassembly,
+    frames: Receiver,
+    key: Key,
     flight: Flight,
     agent: u8,
     speed: f32,
     node: u16,
-    seq: u16,
+    seq: u32,
+    /// The last frame's step faulted.
+    faulted: bool,
+    /// Counters as the last report saw them, for its flags.
+    reported: DvgStats,
     pub stats: DvgStats,
 }
 
@@ -97,8 +127,14 @@ pub fn velocity(rt: &Runtime, action: u8, speed: f32) -> (f32, f32) {
 
 impl<'a> App<'a> {
     /// `agent`: which agent of the team this drone is; `speed`: m/s of a
-    /// unit command; `height`: metres to fly at.
-    pub fn new(blob: &'a [u8], agent: u8, speed: f32, height: f32) -> Result<Self, AppError> {
+    /// unit command; `height`: metres to fly at; `key`: the team key.
+    pub fn new(
+        blob: &'a [u8],
+        agent: u8,
+        speed: f32,
+        height: f32,
+        key: Key,
+    ) -> Result<Self, AppError> {
         let rt = Runtime::new(blob).map_err(AppError::Blob)?;
         let p = rt.blob().payload;
         if agent >= p.agents {
@@ -111,13 +147,16 @@ impl<'a> App<'a> {
             return Err(AppError::Setting);
         }
         Ok(App {
-            frames: Reassembly::new(usize::from(p.state_dim)),
+            frames: Receiver::new(key.clone(), usize::from(p.state_dim)),
+            key,
             rt,
             flight: Flight::new(height),
             agent,
             speed,
             node: u16::MAX,
             seq: 0,
+            faulted: false,
+            reported: DvgStats::default(),
             stats: DvgStats::default(),
         })
     }
@@ -130,17 +169,28 @@ impl<'a> App<'a> {
     /// estimator's height in metres (NaN when unknown).
     pub fn on_packet(&mut self, packet: &[u8], now_ms: u32, z_estimate: f32) -> DvgCommand {
         let frame = match self.frames.push(packet) {
-            Ok(Some(f)) => f,
-            Ok(None) => return self.tick(now_ms),
-            Err(_) => {
-                self.stats.dropped = self.stats.dropped.wrapping_add(1);
+            Ok(Received::Frame(f)) => f,
+            Ok(Received::Partial) => return self.tick(now_ms),
+            Ok(Received::Synced(_)) => {
+                self.stats.syncs = self.stats.syncs.wrapping_add(1);
+                return self.tick(now_ms);
+            }
+            Err(why) => {
+                let counter = match why {
+                    Reject::Tag | Reject::KeyId => &mut self.stats.forged,
+                    Reject::Replay => &mut self.stats.replays,
+                    _ => &mut self.stats.dropped,
+                };
+                *counter = counter.wrapping_add(1);
                 return self.tick(now_ms);
             }
         };
         let (seq, hint) = (frame.seq, frame.node_hint);
         let mut state = [0f32; MAX_STATE];
         let n = frame.state.len().min(MAX_STATE);
-        state[..n].copy_from_slice(&frame.state[..n]);
+        for (to, from) in state.iter_mut().zip(frame.state) {
+            *to = *from;
+        }
         self.stats.frames = self.stats.frames.wrapping_add(1);
         self.seq = seq;
         if self.flight.phase() == Phase::Landed {
@@ -153,7 +203,8 @@ impl<'a> App<'a> {
                 self.rt.enter_node(u16::from(h));
             }
         }
-        match self.rt.step(&state[..n]) {
+        self.faulted = false;
+        match self.rt.step(state.get(..n).unwrap_or(&[])) {
             Ok(step) => {
                 let action = step
                     .actions
@@ -169,10 +220,47 @@ impl<'a> App<'a> {
                 // then hover and land if no good step follows.
                 self.stats.faults = self.stats.faults.wrapping_add(1);
                 self.node = u16::MAX;
+                self.faulted = true;
                 self.flight.fault();
             }
         }
         self.order(now_ms, true)
+    }
+
+    /// The signed report of the frame just completed (call when the last
+    /// command had `answered` set), with the drone's own estimate. Its
+    /// counter is the last downlink counter accepted (docs/protocol.md).
+    pub fn report(&mut self, estimate: &DvgEstimate) -> [u8; report::LEN] {
+        let (s, r) = (self.stats, self.reported);
+        let refused = s.dropped != r.dropped || s.forged != r.forged || s.replays != r.replays;
+        let finite = [estimate.x, estimate.y, estimate.z]
+            .iter()
+            .all(|v| v.is_finite());
+        let mut f = 0;
+        if self.faulted {
+            f |= flags::RUNTIME_FAULT;
+        }
+        if s.overflows != r.overflows {
+            f |= flags::QUEUE_OVERFLOW;
+        }
+        if refused {
+            f |= flags::REFUSED;
+        }
+        if !finite {
+            f |= flags::NO_POSITION;
+        }
+        self.reported = s;
+        Report {
+            agent: self.agent,
+            position: [estimate.x, estimate.y, estimate.z],
+            velocity: [estimate.vx, estimate.vy, estimate.vz],
+            lighthouse: estimate.lighthouse as u8,
+            phase: self.flight.phase() as u8,
+            flags: f,
+            node: self.node,
+            frame_seq: self.seq as u16,
+        }
+        .encode(&self.key, self.frames.last_counter())
     }
 
     /// The order at `now_ms` when no packet arrived.
