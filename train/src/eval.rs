@@ -367,7 +367,7 @@ fn evaluate_with(
         .map_err(|e| TrainError::Checkpoint(format!("graph: {e:?}")))?;
     let start = task.env.initial(episodes, seed);
     let per = episodes.div_ceil(threads.max(1)).max(1);
-    let mut results: Vec<(Vec<f32>, usize, bool, Path)> = std::thread::scope(|s| {
+    let results: Vec<(Vec<f32>, usize, bool, Path)> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..episodes)
             .step_by(per)
             .map(|a| {
@@ -387,9 +387,41 @@ fn evaluate_with(
             })
             .collect()
     });
+    Ok(summarise(task_summary(&task, dvg, ck.algo, ck.env_steps, seed), results))
+}
+
+/// What [`summarise`] needs to know besides the episodes.
+pub struct Summary<'a> {
+    pub dvg: &'a Dvg,
+    /// Declared propositions per trace step.
+    pub aps: usize,
+    pub algo: Algo,
+    pub env_steps: u64,
+    pub horizon: usize,
+    pub seed: u64,
+}
+
+fn task_summary<'a>(task: &Task, dvg: &'a Dvg, algo: Algo, env_steps: u64, seed: u64) -> Summary<'a> {
+    Summary {
+        dvg,
+        aps: task.aps.len(),
+        algo,
+        env_steps,
+        horizon: task.env.eval_horizon(),
+        seed,
+    }
+}
+
+/// The report of finished episodes: each its trace (the declared
+/// propositions' values, `aps` per step), its length, whether it
+/// terminated, and its path. Robustness and satisfaction are the spec's
+/// on the trace as a lasso looping on its last state, as for every
+/// evaluation.
+pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>) -> EvalReport {
+    let dvg = about.dvg;
     let conjuncts = dvg.arena.conjuncts(dvg.formula);
-    let m = task.aps.len();
-    let mut robustness = Vec::with_capacity(episodes);
+    let m = about.aps;
+    let mut robustness = Vec::with_capacity(results.len());
     let mut sat = vec![0usize; conjuncts.len()];
     for (trace, len, _, _) in &results {
         let ap = |t: usize, a: u32| f64::from(trace[t * m + a as usize]);
@@ -420,12 +452,12 @@ fn evaluate_with(
             Bin { lo, hi, count }
         })
         .collect();
-    Ok(EvalReport {
-        algo: ck.algo,
-        trained_env_steps: ck.env_steps,
+    EvalReport {
+        algo: about.algo,
+        trained_env_steps: about.env_steps,
         episodes: results.len(),
-        horizon: task.env.eval_horizon(),
-        seed,
+        horizon: about.horizon,
+        seed: about.seed,
         success_rate: robustness.iter().filter(|&&r| r > 0.0).count() as f64 / n,
         mean_robustness: robustness.iter().sum::<f64>() / n,
         terminated: results.iter().filter(|r| r.2).count(),
@@ -443,8 +475,9 @@ fn evaluate_with(
         node_agreement: share(&results, |p| p.same_node),
         action_agreement: share(&results, |p| p.same_action),
         paths: results.into_iter().map(|r| r.3).collect(),
-    })
+    }
 }
+
 
 /// Over all episodes, `count`'s steps out of the compared ones (`None`
 /// when nothing was compared: float or PPO evaluations).
