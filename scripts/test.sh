@@ -20,6 +20,10 @@ if ! command -v arm-none-eabi-gcc >/dev/null 2>&1 || [ ! -d /usr/lib/arm-none-ea
   echo "== installing gcc-arm-none-eabi and libnewlib-arm-none-eabi (the Crazyflie firmware build)"
   apt-get install -y -qq gcc-arm-none-eabi libnewlib-arm-none-eabi >/dev/null 2>&1 || { apt-get update -qq && apt-get install -y -qq gcc-arm-none-eabi libnewlib-arm-none-eabi; }
 fi
+if ! python3 -c "import cflib, cryptography" >/dev/null 2>&1; then
+  echo "== installing cflib and cryptography (host-link's test against Bitcraze's Python client)"
+  python3 -m pip install -q cflib cryptography
+fi
 if ! rustup target list --installed | grep -qx thumbv7em-none-eabihf; then
   echo "== installing the thumbv7em-none-eabihf target"
   rustup target add thumbv7em-none-eabihf

@@ -150,16 +150,18 @@ impl RadioUri {
     /// Parses `radio://0/80/2M/E7E7E7E7E7` (rate 250K, 1M or 2M; the
     /// address 10 hex digits, default E7E7E7E7E7).
     pub fn parse(text: &str) -> Result<RadioUri, String> {
-        let rest = text
-            .strip_prefix("radio://")
-            .ok_or("expected `radio://DONGLE/CHANNEL/RATE/ADDRESS`, e.g. `radio://0/80/2M/E7E7E7E7E7`")?;
+        let rest = text.strip_prefix("radio://").ok_or(
+            "expected `radio://DONGLE/CHANNEL/RATE/ADDRESS`, e.g. `radio://0/80/2M/E7E7E7E7E7`",
+        )?;
         let parts: Vec<&str> = rest.split('/').collect();
         let (dongle, channel, rate, address) = match parts.as_slice() {
             [d, c, r] => (*d, *c, *r, "E7E7E7E7E7"),
             [d, c, r, a] => (*d, *c, *r, *a),
             _ => return Err("expected `radio://DONGLE/CHANNEL/RATE/ADDRESS`".into()),
         };
-        let dongle = dongle.parse().map_err(|_| format!("dongle `{dongle}` is not a number"))?;
+        let dongle = dongle
+            .parse()
+            .map_err(|_| format!("dongle `{dongle}` is not a number"))?;
         let channel: u8 = channel
             .parse()
             .ok()
@@ -173,7 +175,8 @@ impl RadioUri {
         }
         let mut a = [0u8; 5];
         for (k, byte) in a.iter_mut().enumerate() {
-            *byte = u8::from_str_radix(&address[2 * k..2 * k + 2], 16).map_err(|e| e.to_string())?;
+            *byte =
+                u8::from_str_radix(&address[2 * k..2 * k + 2], 16).map_err(|e| e.to_string())?;
         }
         Ok(RadioUri {
             text: text.to_string(),
@@ -224,41 +227,84 @@ impl Team {
         let t = &file.team;
         if let Some(r) = t.rate_hz {
             if !(r.is_finite() && r > 0.0 && r <= 1000.0) {
-                return Err(field("team.rate_hz".into(), format!("{r} is not a rate from 0 to 1000 frames per second")));
+                return Err(field(
+                    "team.rate_hz".into(),
+                    format!("{r} is not a rate from 0 to 1000 frames per second"),
+                ));
             }
         }
         if !(1..=10).contains(&t.repeats) {
-            return Err(field("team.repeats".into(), format!("{} is not 1-10", t.repeats)));
+            return Err(field(
+                "team.repeats".into(),
+                format!("{} is not 1-10", t.repeats),
+            ));
         }
         if !(50..=10_000).contains(&t.sync_every_ms) {
-            return Err(field("team.sync_every_ms".into(), format!("{} is not 50-10000 ms", t.sync_every_ms)));
+            return Err(field(
+                "team.sync_every_ms".into(),
+                format!("{} is not 50-10000 ms", t.sync_every_ms),
+            ));
         }
         if file.agent.is_empty() {
-            return Err(field("agent".into(), "no `[[agent]]` table: the team needs at least one agent".into()));
+            return Err(field(
+                "agent".into(),
+                "no `[[agent]]` table: the team needs at least one agent".into(),
+            ));
         }
         let mut agents = Vec::new();
         let mut seen = BTreeMap::new();
         for (k, a) in file.agent.iter().enumerate() {
             let at = |f: &str| format!("agent[{k}].{f}");
             let (name, index, speed, robot) = match a {
-                AgentFile::Crazyflie { name, uri, index, speed } => {
+                AgentFile::Crazyflie {
+                    name,
+                    uri,
+                    index,
+                    speed,
+                } => {
                     let uri = DroneUri::parse(uri).map_err(|m| field(at("uri"), m))?;
                     (name, *index, *speed, Robot::Crazyflie { uri })
                 }
-                AgentFile::Host { name, velocity_sink, index, speed } => {
+                AgentFile::Host {
+                    name,
+                    velocity_sink,
+                    index,
+                    speed,
+                } => {
                     let sink = velocity_sink.parse().map_err(|_| {
-                        field(at("velocity_sink"), format!("`{velocity_sink}` is not HOST:PORT, e.g. `127.0.0.1:9100`"))
+                        field(
+                            at("velocity_sink"),
+                            format!("`{velocity_sink}` is not HOST:PORT, e.g. `127.0.0.1:9100`"),
+                        )
                     })?;
-                    (name, *index, *speed, Robot::Host { velocity_sink: sink })
+                    (
+                        name,
+                        *index,
+                        *speed,
+                        Robot::Host {
+                            velocity_sink: sink,
+                        },
+                    )
                 }
             };
             if !(speed.is_finite() && speed > 0.0 && speed <= 5.0) {
-                return Err(field(at("speed"), format!("{speed} is not a speed from 0 to 5 m/s")));
+                return Err(field(
+                    at("speed"),
+                    format!("{speed} is not a speed from 0 to 5 m/s"),
+                ));
             }
             if let Some(other) = seen.insert(index, k) {
-                return Err(field(at("index"), format!("agent {index} is flown by agent[{other}] already")));
+                return Err(field(
+                    at("index"),
+                    format!("agent {index} is flown by agent[{other}] already"),
+                ));
             }
-            agents.push(Agent { name: name.clone(), index, speed, robot });
+            agents.push(Agent {
+                name: name.clone(),
+                index,
+                speed,
+                robot,
+            });
         }
         Ok(Team {
             path: path.to_path_buf(),
@@ -288,7 +334,11 @@ impl Team {
             if a.index >= agents {
                 return Err(field(
                     format!("agent[{k}].index"),
-                    format!("{} is not an agent of the blob's team of {agents} (0..{})", a.index, agents - 1),
+                    format!(
+                        "{} is not an agent of the blob's team of {agents} (0..{})",
+                        a.index,
+                        agents - 1
+                    ),
                 ));
             }
         }
@@ -326,7 +376,9 @@ speed = 0.5
 "#;
 
     fn error(text: &str) -> String {
-        Team::parse(Path::new("/x/team.toml"), text).unwrap_err().to_string()
+        Team::parse(Path::new("/x/team.toml"), text)
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -336,7 +388,9 @@ speed = 0.5
         assert_eq!(t.counter_file, Path::new("/x/team.counter"));
         assert_eq!((t.repeats, t.sync_every_ms, t.rate_hz), (3, 500, None));
         match &t.agents[0].robot {
-            Robot::Crazyflie { uri: DroneUri::Radio(uri) } => {
+            Robot::Crazyflie {
+                uri: DroneUri::Radio(uri),
+            } => {
                 assert_eq!((uri.dongle, uri.channel), (0, 80));
                 assert_eq!(uri.address, [0xE7, 0xE7, 0xE7, 0xE7, 0x01]);
             }
@@ -345,16 +399,26 @@ speed = 0.5
         assert!(t.check_agents(2).is_ok());
         let e = t.check_agents(3).unwrap_err().to_string();
         assert!(e.contains("no agent flies index 2"), "{e}");
-        assert!(t.check_agents(1).unwrap_err().to_string().contains("agent[1].index"));
+        assert!(t
+            .check_agents(1)
+            .unwrap_err()
+            .to_string()
+            .contains("agent[1].index"));
     }
 
     #[test]
     fn wrong_or_missing_fields_name_the_field() {
         assert!(error(&GOOD.replace("key_file = \"team.key\"\n", "")).contains("key_file"));
-        assert!(error(&GOOD.replace("radio://0/80/2M/E7E7E7E701", "radio://0/200/2M")).contains("agent[0].uri: channel `200`"));
-        assert!(error(&GOOD.replace("127.0.0.1:9100", "localhost")).contains("agent[1].velocity_sink"));
+        assert!(
+            error(&GOOD.replace("radio://0/80/2M/E7E7E7E701", "radio://0/200/2M"))
+                .contains("agent[0].uri: channel `200`")
+        );
+        assert!(
+            error(&GOOD.replace("127.0.0.1:9100", "localhost")).contains("agent[1].velocity_sink")
+        );
         assert!(error(&GOOD.replace("speed = 0.5", "speed = -1")).contains("agent[1].speed"));
-        assert!(error(&GOOD.replace("index = 1", "index = 0")).contains("agent[1].index: agent 0 is flown by agent[0]"));
+        assert!(error(&GOOD.replace("index = 1", "index = 0"))
+            .contains("agent[1].index: agent 0 is flown by agent[0]"));
         assert!(error(&GOOD.replace("kind = \"host\"", "kind = \"rover\"")).contains("rover"));
         assert!(error(&GOOD.replace("[team]", "[team]\nrepeat = 2")).contains("repeat"));
         assert!(error(&GOOD.replace("[team]", "[team]\nrate_hz = 0")).contains("team.rate_hz"));

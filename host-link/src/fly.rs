@@ -61,8 +61,12 @@ fn transport(team: &Team) -> Result<Box<dyn Transport>, FlyError> {
     let mut udp = Vec::new();
     for a in &team.agents {
         match &a.robot {
-            Robot::Crazyflie { uri: DroneUri::Radio(u) } => radio.push((a.index, u.clone())),
-            Robot::Crazyflie { uri: DroneUri::Udp(s) } => udp.push((a.index, *s)),
+            Robot::Crazyflie {
+                uri: DroneUri::Radio(u),
+            } => radio.push((a.index, u.clone())),
+            Robot::Crazyflie {
+                uri: DroneUri::Udp(s),
+            } => udp.push((a.index, *s)),
             Robot::Host { .. } => {}
         }
     }
@@ -74,7 +78,12 @@ fn transport(team: &Team) -> Result<Box<dyn Transport>, FlyError> {
 }
 
 /// Streams to the team for `seconds` (forever with `None`).
-pub fn run(team: &Team, task: &Task, blob: &[u8], seconds: Option<f64>) -> Result<FlyReport, FlyError> {
+pub fn run(
+    team: &Team,
+    task: &Task,
+    blob: &[u8],
+    seconds: Option<f64>,
+) -> Result<FlyReport, FlyError> {
     let Env::DoubleInt(_) = &task.env else {
         return Err(FlyError::NotDoubleInt);
     };
@@ -84,7 +93,11 @@ pub fn run(team: &Team, task: &Task, blob: &[u8], seconds: Option<f64>) -> Resul
     let mut link = transport(team)?;
     let counter = Counter::leased(&team.counter_file)?;
     let mut streamer = Streamer::new(key.clone(), counter, team.repeats, team.sync_every_ms);
-    let mut readers: Vec<ReportReader> = team.agents.iter().map(|_| ReportReader::new(key.clone())).collect();
+    let mut readers: Vec<ReportReader> = team
+        .agents
+        .iter()
+        .map(|_| ReportReader::new(key.clone()))
+        .collect();
     let sinks = UdpSocket::bind("0.0.0.0:0")?;
     let dt = dvg_sim::double_int::DT;
     let period = Duration::from_secs_f64(team.rate_hz.map_or(f64::from(dt), |r| 1.0 / r));
@@ -93,7 +106,11 @@ pub fn run(team: &Team, task: &Task, blob: &[u8], seconds: Option<f64>) -> Resul
     let EnvBatch::DoubleInt(b) = &mut batch else {
         return Err(FlyError::NotDoubleInt);
     };
-    b.px.iter_mut().chain(&mut b.py).chain(&mut b.vx).chain(&mut b.vy).for_each(|v| *v = 0.0);
+    b.px.iter_mut()
+        .chain(&mut b.py)
+        .chain(&mut b.vx)
+        .chain(&mut b.vy)
+        .for_each(|v| *v = 0.0);
     let mut sig = vec![0.0f32; task.dim];
     let mut report = FlyReport::default();
     let t0 = Instant::now();
@@ -102,7 +119,9 @@ pub fn run(team: &Team, task: &Task, blob: &[u8], seconds: Option<f64>) -> Resul
     while seconds.is_none_or(|s| t0.elapsed().as_secs_f64() < s) {
         let now_ms = t0.elapsed().as_millis() as u64;
         for (agent, p) in link.receive(now_ms)? {
-            let Some(k) = team.agents.iter().position(|a| a.index == agent) else { continue };
+            let Some(k) = team.agents.iter().position(|a| a.index == agent) else {
+                continue;
+            };
             match readers[k].read(&p, streamer.last_sent()) {
                 Ok((r, _)) => {
                     report.reports += 1;
@@ -119,7 +138,10 @@ pub fn run(team: &Team, task: &Task, blob: &[u8], seconds: Option<f64>) -> Resul
         }
         task.env.signals(&batch, 0, &mut sig);
         let state = on_air(&sig);
-        let hint = host.node().and_then(|n| u8::try_from(n).ok()).unwrap_or(dvg_frame::state::NO_HINT);
+        let hint = host
+            .node()
+            .and_then(|n| u8::try_from(n).ok())
+            .unwrap_or(dvg_frame::state::NO_HINT);
         let step = host.step(&state).unwrap_or_else(|f| f.safe);
         let (packets, _) = streamer.step(now_ms, hint, &state)?;
         for p in &packets {
@@ -129,7 +151,11 @@ pub fn run(team: &Team, task: &Task, blob: &[u8], seconds: Option<f64>) -> Resul
         report.packets += packets.len() as u64;
         for a in &team.agents {
             if let Robot::Host { velocity_sink } = &a.robot {
-                let action = if step.node.is_some() { step.agent_actions().get(usize::from(a.index)).copied() } else { None };
+                let action = if step.node.is_some() {
+                    step.agent_actions().get(usize::from(a.index)).copied()
+                } else {
+                    None
+                };
                 let [ux, uy] = action.map_or([0.0, 0.0], dvg_sim::double_int::command);
                 let (vx, vy) = (ux * a.speed, uy * a.speed);
                 send_velocity(&sinks, velocity_sink, a.index, seq, vx, vy)?;
@@ -152,7 +178,14 @@ pub fn run(team: &Team, task: &Task, blob: &[u8], seconds: Option<f64>) -> Resul
 }
 
 /// One velocity datagram to a host-run agent.
-pub fn send_velocity(socket: &UdpSocket, to: &SocketAddr, agent: u8, seq: u64, vx: f32, vy: f32) -> std::io::Result<()> {
+pub fn send_velocity(
+    socket: &UdpSocket,
+    to: &SocketAddr,
+    agent: u8,
+    seq: u64,
+    vx: f32,
+    vy: f32,
+) -> std::io::Result<()> {
     let msg = serde_json::json!({ "agent": agent, "seq": seq, "vx": vx, "vy": vy });
     socket.send_to(msg.to_string().as_bytes(), to).map(|_| ())
 }

@@ -14,7 +14,11 @@ use host_link::team_sim::{Settings, TeamSim};
 use host_link::transport::sim::Faults;
 
 #[derive(Parser)]
-#[command(name = "host-link", version, about = "Streams the team's state to radio-connected Crazyflies, and flies the whole team in simulation")]
+#[command(
+    name = "host-link",
+    version,
+    about = "Streams the team's state to radio-connected Crazyflies, and flies the whole team in simulation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -105,9 +109,15 @@ enum Command {
 }
 
 fn parse_outage(s: &str) -> Result<(u64, u64), String> {
-    let (a, b) = s.split_once(':').ok_or("expected START_MS:END_MS, e.g. 3000:3200")?;
-    let a: u64 = a.parse().map_err(|_| format!("`{a}` is not a number of ms"))?;
-    let b: u64 = b.parse().map_err(|_| format!("`{b}` is not a number of ms"))?;
+    let (a, b) = s
+        .split_once(':')
+        .ok_or("expected START_MS:END_MS, e.g. 3000:3200")?;
+    let a: u64 = a
+        .parse()
+        .map_err(|_| format!("`{a}` is not a number of ms"))?;
+    let b: u64 = b
+        .parse()
+        .map_err(|_| format!("`{b}` is not a number of ms"))?;
     if b <= a {
         return Err(format!("the outage ends ({b}) before it starts ({a})"));
     }
@@ -121,7 +131,10 @@ fn read(path: &Path, what: &str) -> miette::Result<Vec<u8>> {
 }
 
 /// The team config, its spec's task and DVG, and the blob.
-fn load(team: &Path, blob: Option<PathBuf>) -> miette::Result<(Team, dvgc::dvg::Dvg, dvg_train::task::Task, Vec<u8>)> {
+fn load(
+    team: &Path,
+    blob: Option<PathBuf>,
+) -> miette::Result<(Team, dvgc::dvg::Dvg, dvg_train::task::Task, Vec<u8>)> {
     let team = Team::load(team).map_err(|e| miette::miette!("{e}"))?;
     let text = std::fs::read_to_string(&team.spec)
         .into_diagnostic()
@@ -130,7 +143,10 @@ fn load(team: &Path, blob: Option<PathBuf>) -> miette::Result<(Team, dvgc::dvg::
     let (spec, dvg) = dvgc::spec_to_dvg(&source).map_err(|e| miette::miette!("{}", e.render()))?;
     let task = dvg_train::task::Task::new(&spec, &dvg).map_err(|e| miette::miette!("{e}"))?;
     let blob_path = blob.or_else(|| team.blob.clone()).ok_or_else(|| {
-        miette::miette!(help = "pass --blob FILE or set `blob` in [team]", "no blob to fly")
+        miette::miette!(
+            help = "pass --blob FILE or set `blob` in [team]",
+            "no blob to fly"
+        )
     })?;
     let bytes = read(&blob_path, "the blob")?;
     Ok((team, dvg, task, bytes))
@@ -149,23 +165,56 @@ fn main() -> miette::Result<()> {
                     out.display()
                 ));
             }
-            let text = new_key_text(id).into_diagnostic().wrap_err("cannot read /dev/urandom")?;
+            let text = new_key_text(id)
+                .into_diagnostic()
+                .wrap_err("cannot read /dev/urandom")?;
             std::fs::write(&out, text).into_diagnostic()?;
             println!("wrote team key id {id} to {}: name it in the team config (`key_file`) and build each drone with `dvgc firmware --key-file {}`", out.display(), out.display());
         }
-        Command::Run { team, blob, seconds } => {
+        Command::Run {
+            team,
+            blob,
+            seconds,
+        } => {
             let (team, _, task, bytes) = load(&team, blob)?;
-            let r = host_link::fly::run(&team, &task, &bytes, seconds).map_err(|e| miette::miette!("{e}"))?;
+            let r = host_link::fly::run(&team, &task, &bytes, seconds)
+                .map_err(|e| miette::miette!("{e}"))?;
             println!("{}", serde_json::to_string_pretty(&r).into_diagnostic()?);
         }
-        Command::Sim { team, blob, episodes, seed, loss, latency_ms, jitter_ms, duplicate, outage, packets_per_s, radio_seed, threads, json, png } => {
+        Command::Sim {
+            team,
+            blob,
+            episodes,
+            seed,
+            loss,
+            latency_ms,
+            jitter_ms,
+            duplicate,
+            outage,
+            packets_per_s,
+            radio_seed,
+            threads,
+            json,
+            png,
+        } => {
             let (team, dvg, task, bytes) = load(&team, blob)?;
             if !(0.0..=1.0).contains(&loss) || !(0.0..=1.0).contains(&duplicate) {
-                return Err(miette::miette!("--loss and --duplicate are chances from 0 to 1"));
+                return Err(miette::miette!(
+                    "--loss and --duplicate are chances from 0 to 1"
+                ));
             }
             let key = read_key(&team.key_file).map_err(|e| miette::miette!("{e}"))?;
-            let sim = TeamSim::new(&team, &task, &dvg, &bytes, key).map_err(|e| miette::miette!("{e}"))?;
-            let faults = Faults { loss, latency_ms, jitter_ms, duplicate, outages: outage, packets_per_s, seed: radio_seed };
+            let sim = TeamSim::new(&team, &task, &dvg, &bytes, key)
+                .map_err(|e| miette::miette!("{e}"))?;
+            let faults = Faults {
+                loss,
+                latency_ms,
+                jitter_ms,
+                duplicate,
+                outages: outage,
+                packets_per_s,
+                seed: radio_seed,
+            };
             let bar = indicatif::ProgressBar::new(episodes as u64);
             bar.set_style(
                 indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} episodes {elapsed}")
@@ -173,9 +222,17 @@ fn main() -> miette::Result<()> {
             );
             let done = AtomicU64::new(0);
             let r = sim
-                .run(&Settings { episodes, seed, faults, threads }, &|| {
-                    bar.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
-                })
+                .run(
+                    &Settings {
+                        episodes,
+                        seed,
+                        faults,
+                        threads,
+                    },
+                    &|| {
+                        bar.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
+                    },
+                )
                 .map_err(|e| miette::miette!("{e}"))?;
             bar.finish_and_clear();
             println!(
@@ -193,32 +250,60 @@ fn main() -> miette::Result<()> {
                 r.radio.duplicated,
                 r.drones
                     .iter()
-                    .map(|d| format!("agent {} {} frames, {} hovers, {} landings", d.agent, d.frames, d.hovers, d.landings))
+                    .map(|d| format!(
+                        "agent {} {} frames, {} hovers, {} landings",
+                        d.agent, d.frames, d.hovers, d.landings
+                    ))
                     .collect::<Vec<_>>()
                     .join("; ")
             );
             if let Some(p) = json {
                 let text = serde_json::to_string_pretty(&r).into_diagnostic()?;
-                std::fs::write(&p, text).into_diagnostic().wrap_err_with(|| format!("cannot write `{}`", p.display()))?;
+                std::fs::write(&p, text)
+                    .into_diagnostic()
+                    .wrap_err_with(|| format!("cannot write `{}`", p.display()))?;
                 println!("wrote {}", p.display());
             }
             if let Some(p) = png {
-                dvg_train::plot::paths(&p, &format!("host-link sim: {}", team.path.display()), &r.eval, &task.env, 16)
-                    .map_err(|e| miette::miette!("{e}"))?;
+                dvg_train::plot::paths(
+                    &p,
+                    &format!("host-link sim: {}", team.path.display()),
+                    &r.eval,
+                    &task.env,
+                    16,
+                )
+                .map_err(|e| miette::miette!("{e}"))?;
                 println!("wrote {}", p.display());
             }
         }
-        Command::Drone { blob, key_file, udp, agent, speed, seconds } => {
+        Command::Drone {
+            blob,
+            key_file,
+            udp,
+            agent,
+            speed,
+            seconds,
+        } => {
             let bytes = read(&blob, "the blob")?;
             let key = read_key(&key_file).map_err(|e| miette::miette!("{e}"))?;
-            let app = dvg_app::App::new(&bytes, agent, speed, 0.5, key).map_err(|e| miette::miette!("the app refused the blob: {e:?}"))?;
-            let mut drone = host_link::transport::udp::UdpDrone::bind(udp, app).map_err(|e| miette::miette!("{e}"))?;
-            println!("drone agent {agent} on udp://{}", drone.local_addr().map_err(|e| miette::miette!("{e}"))?);
+            let app = dvg_app::App::new(&bytes, agent, speed, 0.5, key)
+                .map_err(|e| miette::miette!("the app refused the blob: {e:?}"))?;
+            let mut drone = host_link::transport::udp::UdpDrone::bind(udp, app)
+                .map_err(|e| miette::miette!("{e}"))?;
+            println!(
+                "drone agent {agent} on udp://{}",
+                drone.local_addr().map_err(|e| miette::miette!("{e}"))?
+            );
             let t0 = std::time::Instant::now();
             let now = || t0.elapsed().as_millis() as u32;
-            let frames = drone.serve(&now, (seconds * 1000.0) as u32).map_err(|e| miette::miette!("{e}"))?;
+            let frames = drone
+                .serve(&now, (seconds * 1000.0) as u32)
+                .map_err(|e| miette::miette!("{e}"))?;
             let s = drone.app.stats;
-            println!("{frames} frames; refused: {} forged, {} replays, {} malformed", s.forged, s.replays, s.dropped);
+            println!(
+                "{frames} frames; refused: {} forged, {} replays, {} malformed",
+                s.forged, s.replays, s.dropped
+            );
         }
     }
     Ok(())

@@ -23,7 +23,9 @@ pub enum StreamError {
     KeyText(PathBuf, dvg_frame::auth::KeyTextError),
     #[error("counter file `{0}`: {1}")]
     Counter(PathBuf, String),
-    #[error("the frame counter is spent: make a new key (`host-link keygen`) and rebuild the firmware")]
+    #[error(
+        "the frame counter is spent: make a new key (`host-link keygen`) and rebuild the firmware"
+    )]
     Spent,
     #[error("the state has more numbers than a frame carries ({max})", max = state::MAX_STATE)]
     TooLong,
@@ -66,7 +68,12 @@ impl Counter {
     pub fn leased(path: &Path) -> Result<Counter, StreamError> {
         let bad = |m: String| StreamError::Counter(path.into(), m);
         let used: u32 = match std::fs::read_to_string(path) {
-            Ok(t) => t.trim().parse().map_err(|_| bad(format!("`{}` is not a counter; delete the file only if every drone was rebooted since", t.trim())))?,
+            Ok(t) => t.trim().parse().map_err(|_| {
+                bad(format!(
+                    "`{}` is not a counter; delete the file only if every drone was rebooted since",
+                    t.trim()
+                ))
+            })?,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0,
             Err(e) => return Err(bad(e.to_string())),
         };
@@ -138,12 +145,18 @@ impl Streamer {
     /// frame's sequence number. A fresh drone (counter 0) follows from the
     /// first frame while the host has signed fewer than 65 535 packets,
     /// and from the first sync after that.
-    pub fn step(&mut self, now_ms: u64, hint: u8, state: &[f32]) -> Result<(Vec<Vec<u8>>, u32), StreamError> {
+    pub fn step(
+        &mut self,
+        now_ms: u64,
+        hint: u8,
+        state: &[f32],
+    ) -> Result<(Vec<Vec<u8>>, u32), StreamError> {
         let mut out = Vec::new();
-        let e = state::encode(&self.key, self.counter.source()?, hint, state).map_err(|e| match e {
-            EncodeError::TooLong => StreamError::TooLong,
-            EncodeError::CounterSpent => StreamError::Spent,
-        })?;
+        let e =
+            state::encode(&self.key, self.counter.source()?, hint, state).map_err(|e| match e {
+                EncodeError::TooLong => StreamError::TooLong,
+                EncodeError::CounterSpent => StreamError::Spent,
+            })?;
         for p in e.packets() {
             for _ in 0..self.repeats {
                 out.push(p.to_vec());
@@ -185,13 +198,20 @@ mod tests {
             last = s.last_sent();
         }
         assert!(last > LEASE, "the lease was renewed on the way: {last}");
-        let recorded: u32 = std::fs::read_to_string(&path).unwrap().trim().parse().unwrap();
+        let recorded: u32 = std::fs::read_to_string(&path)
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
         assert!(recorded >= last, "the file covers every used counter");
         let mut again = Streamer::new(key, Counter::leased(&path).unwrap(), 1, 500);
         let (_, seq) = again.step(0, 0xFF, &[0.0; 3]).unwrap();
         assert!(seq > last);
         std::fs::write(&path, "seven\n").unwrap();
-        assert!(Counter::leased(&path).unwrap_err().to_string().contains("not a counter"));
+        assert!(Counter::leased(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("not a counter"));
     }
 
     #[test]

@@ -57,7 +57,12 @@ pub enum SimError {
     #[error("the blob's state has {blob} numbers but the spec's simulator writes {spec}: compile the blob from this spec")]
     Layout { blob: usize, spec: usize },
     #[error("agent {agent}: the drone commanded ({vx}, {vy}) m/s, which is not a point of the action lattice at {speed} m/s")]
-    OffLattice { agent: u8, vx: f32, vy: f32, speed: f32 },
+    OffLattice {
+        agent: u8,
+        vx: f32,
+        vy: f32,
+        speed: f32,
+    },
 }
 
 /// How to run the simulation.
@@ -143,25 +148,56 @@ struct Drone<'a> {
 }
 
 impl<'a> TeamSim<'a> {
-    pub fn new(team: &'a Team, task: &'a Task, dvg: &'a Dvg, blob: &'a [u8], key: Key) -> Result<Self, SimError> {
+    pub fn new(
+        team: &'a Team,
+        task: &'a Task,
+        dvg: &'a Dvg,
+        blob: &'a [u8],
+        key: Key,
+    ) -> Result<Self, SimError> {
         let rt = Runtime::new(blob).map_err(SimError::Blob)?;
         let p = rt.blob().payload;
         team.check_agents(p.agents)?;
         if usize::from(p.state_dim) != task.dim {
-            return Err(SimError::Layout { blob: usize::from(p.state_dim), spec: task.dim });
+            return Err(SimError::Layout {
+                blob: usize::from(p.state_dim),
+                spec: task.dim,
+            });
         }
         let dt_ms = (dvg_sim::double_int::DT * 1000.0).round() as u64;
-        let period_ms = team.rate_hz.map_or(dt_ms, |r| (1000.0 / r).round().max(1.0) as u64);
-        Ok(TeamSim { team, task, dvg, blob, key, period_ms })
+        let period_ms = team
+            .rate_hz
+            .map_or(dt_ms, |r| (1000.0 / r).round().max(1.0) as u64);
+        Ok(TeamSim {
+            team,
+            task,
+            dvg,
+            blob,
+            key,
+            period_ms,
+        })
     }
 
     /// Runs `settings.episodes` episodes from the evaluation's initial
     /// states; `progress` is called after each.
-    pub fn run(&self, settings: &Settings, progress: &(dyn Fn() + Sync)) -> Result<SimReport, SimError> {
+    pub fn run(
+        &self,
+        settings: &Settings,
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<SimReport, SimError> {
         let start = self.task.env.initial(settings.episodes, settings.seed);
         let threads = settings.threads.max(1);
         let per = settings.episodes.div_ceil(threads).max(1);
-        type Out = (Vec<f32>, usize, bool, Path, Vec<DroneRecord>, RadioStats, u64, u64);
+        type Out = (
+            Vec<f32>,
+            usize,
+            bool,
+            Path,
+            Vec<DroneRecord>,
+            RadioStats,
+            u64,
+            u64,
+        );
         let results: Vec<Result<Out, SimError>> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..settings.episodes)
                 .step_by(per)
@@ -194,7 +230,13 @@ impl<'a> TeamSim<'a> {
             let (trace, len, term, path, recs, stats, s, k) = r?;
             episodes.push((trace, len, term, path));
             if drones.is_empty() {
-                drones = recs.iter().map(|r| DroneRecord { agent: r.agent, ..Default::default() }).collect();
+                drones = recs
+                    .iter()
+                    .map(|r| DroneRecord {
+                        agent: r.agent,
+                        ..Default::default()
+                    })
+                    .collect();
             }
             for (d, r) in drones.iter_mut().zip(&recs) {
                 d.frames += r.frames;
@@ -207,7 +249,8 @@ impl<'a> TeamSim<'a> {
                 d.overflows += r.overflows;
                 d.reports_read += r.reports_read;
                 d.steps_not_flying += r.steps_not_flying;
-                d.longest_disagreement_ms = d.longest_disagreement_ms.max(r.longest_disagreement_ms);
+                d.longest_disagreement_ms =
+                    d.longest_disagreement_ms.max(r.longest_disagreement_ms);
             }
             radio.sent += stats.sent;
             radio.lost += stats.lost;
@@ -234,7 +277,11 @@ impl<'a> TeamSim<'a> {
             eval,
             faults: settings.faults.clone(),
             radio,
-            longest_disagreement_ms: drones.iter().map(|d| d.longest_disagreement_ms).max().unwrap_or(0),
+            longest_disagreement_ms: drones
+                .iter()
+                .map(|d| d.longest_disagreement_ms)
+                .max()
+                .unwrap_or(0),
             drones,
             steps,
             steps_in_step: in_step,
@@ -248,7 +295,19 @@ impl<'a> TeamSim<'a> {
         start: &dvg_sim::env::EnvBatch,
         e: usize,
         settings: &Settings,
-    ) -> Result<(Vec<f32>, usize, bool, Path, Vec<DroneRecord>, RadioStats, u64, u64), SimError> {
+    ) -> Result<
+        (
+            Vec<f32>,
+            usize,
+            bool,
+            Path,
+            Vec<DroneRecord>,
+            RadioStats,
+            u64,
+            u64,
+        ),
+        SimError,
+    > {
         let task = self.task;
         let env = &task.env;
         let horizon = env.eval_horizon();
@@ -264,17 +323,38 @@ impl<'a> TeamSim<'a> {
                     agent: a.index,
                     speed: a.speed,
                     app,
-                    command: DvgCommand { kind: 0, phase: 0, answered: 0, vx: 0.0, vy: 0.0, z: 0.0, node: u16::MAX, seq: 0 },
+                    command: DvgCommand {
+                        kind: 0,
+                        phase: 0,
+                        answered: 0,
+                        vx: 0.0,
+                        vy: 0.0,
+                        z: 0.0,
+                        node: u16::MAX,
+                        seq: 0,
+                    },
                     reader: ReportReader::new(self.key.clone()),
-                    record: DroneRecord { agent: a.index, ..Default::default() },
+                    record: DroneRecord {
+                        agent: a.index,
+                        ..Default::default()
+                    },
                     disagree_since: None,
                 });
             }
         }
         let mut faults = settings.faults.clone();
-        faults.seed = settings.faults.seed.wrapping_mul(0x9E37_79B9).wrapping_add(e as u64);
+        faults.seed = settings
+            .faults
+            .seed
+            .wrapping_mul(0x9E37_79B9)
+            .wrapping_add(e as u64);
         let mut radio = SimRadio::new(faults, drones.len());
-        let mut streamer = Streamer::new(self.key.clone(), Counter::in_memory(1), self.team.repeats, self.team.sync_every_ms);
+        let mut streamer = Streamer::new(
+            self.key.clone(),
+            Counter::in_memory(1),
+            self.team.repeats,
+            self.team.sync_every_ms,
+        );
         let agents = task.agents;
         let mut sig = vec![0.0f32; task.dim];
         let mut trace = Vec::new();
@@ -299,7 +379,10 @@ impl<'a> TeamSim<'a> {
             }
             // The host: its node before the step is the hint.
             let state = on_air(&sig);
-            let hint = host.node().and_then(|n| u8::try_from(n).ok()).unwrap_or(dvg_frame::state::NO_HINT);
+            let hint = host
+                .node()
+                .and_then(|n| u8::try_from(n).ok())
+                .unwrap_or(dvg_frame::state::NO_HINT);
             let step = match host.step(&state) {
                 Ok(s) => s,
                 Err(f) => f.safe,
@@ -323,7 +406,10 @@ impl<'a> TeamSim<'a> {
                         let c = drone.app.on_packet(&p, tau as u32, drone.command.z);
                         drone.command = c;
                         if c.answered == 1 {
-                            let est = DvgEstimate { z: c.z, ..Default::default() };
+                            let est = DvgEstimate {
+                                z: c.z,
+                                ..Default::default()
+                            };
                             let report = drone.app.report(&est);
                             radio.uplink(drone.agent, tau, &report);
                         }
@@ -333,10 +419,13 @@ impl<'a> TeamSim<'a> {
                     }
                     // Acting in a node other than the team's while flying.
                     let flying = drone.command.kind == DVG_FLY && drone.command.phase == 1;
-                    let off = flying && step.node.is_some() && drone.command.node != step.node.unwrap_or(u16::MAX);
+                    let off = flying
+                        && step.node.is_some()
+                        && drone.command.node != step.node.unwrap_or(u16::MAX);
                     if off {
                         let since = *drone.disagree_since.get_or_insert(tau);
-                        drone.record.longest_disagreement_ms = drone.record.longest_disagreement_ms.max(tau - since + 1);
+                        drone.record.longest_disagreement_ms =
+                            drone.record.longest_disagreement_ms.max(tau - since + 1);
                     } else {
                         drone.disagree_since = None;
                     }
@@ -402,6 +491,15 @@ impl<'a> TeamSim<'a> {
                 }
             })
             .collect();
-        Ok((trace, len, terminated, path, records, radio.stats, steps, in_step))
+        Ok((
+            trace,
+            len,
+            terminated,
+            path,
+            records,
+            radio.stats,
+            steps,
+            in_step,
+        ))
     }
 }

@@ -56,9 +56,12 @@ fn agents2() -> (dvgc::spec::Spec, dvgc::dvg::Dvg, String) {
     (spec, dvg, text)
 }
 
+/// An episode's positions (per step, per agent) and nodes.
+type Flight = (Vec<Vec<[f32; 2]>>, Vec<Option<u16>>);
+
 /// The reference: simulator and runtime in a plain loop on the state as
 /// it travels; per episode, the positions and nodes.
-fn reference(task: &Task, blob: &[u8], episodes: usize, seed: u64) -> Vec<(Vec<Vec<[f32; 2]>>, Vec<Option<u16>>)> {
+fn reference(task: &Task, blob: &[u8], episodes: usize, seed: u64) -> Vec<Flight> {
     let start = task.env.initial(episodes, seed);
     let mut sig = vec![0.0f32; task.dim];
     (0..episodes)
@@ -92,9 +95,18 @@ fn key() -> Key {
 /// One agent, one target, trained as dvg-train's own test trains it
 /// (bench/configs/budget_20m.toml's settings on a smaller network, 2 M
 /// steps, seed 0: 97.7 % there), once for the tests that share it.
-fn trained_breadth1() -> &'static (dvgc::spec::Spec, dvgc::dvg::Dvg, String, dvg_train::Checkpoint) {
-    static TRAINED: std::sync::OnceLock<(dvgc::spec::Spec, dvgc::dvg::Dvg, String, dvg_train::Checkpoint)> =
-        std::sync::OnceLock::new();
+fn trained_breadth1() -> &'static (
+    dvgc::spec::Spec,
+    dvgc::dvg::Dvg,
+    String,
+    dvg_train::Checkpoint,
+) {
+    static TRAINED: std::sync::OnceLock<(
+        dvgc::spec::Spec,
+        dvgc::dvg::Dvg,
+        String,
+        dvg_train::Checkpoint,
+    )> = std::sync::OnceLock::new();
     TRAINED.get_or_init(|| {
         let text = spec_text(Family::Breadth, 1).unwrap();
         let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 1", text.clone())).unwrap();
@@ -134,16 +146,38 @@ fn without_faults_the_team_flies_exactly_as_the_runtime_alone() {
     let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
     let sim = TeamSim::new(&team, &task, &dvg, &blob, key()).unwrap();
     let episodes = 8;
-    let r = sim.run(&Settings { episodes, seed: 5, faults: Faults::none(1), threads: 2 }, &|| {}).unwrap();
+    let r = sim
+        .run(
+            &Settings {
+                episodes,
+                seed: 5,
+                faults: Faults::none(1),
+                threads: 2,
+            },
+            &|| {},
+        )
+        .unwrap();
     let want = reference(&task, &blob, episodes, 5);
     for (e, (path, (pos, nodes))) in r.eval.paths.iter().zip(&want).enumerate() {
-        assert!(path.positions == *pos, "episode {e}: positions {:?} vs {:?}", &path.positions[..3.min(path.positions.len())], &pos[..3.min(pos.len())]);
+        assert!(
+            path.positions == *pos,
+            "episode {e}: positions {:?} vs {:?}",
+            &path.positions[..3.min(path.positions.len())],
+            &pos[..3.min(pos.len())]
+        );
         assert_eq!(&path.nodes[..nodes.len()], &nodes[..], "episode {e}: nodes");
     }
-    assert_eq!(r.steps, r.steps_in_step, "every drone flew the host's action on every step");
+    assert_eq!(
+        r.steps, r.steps_in_step,
+        "every drone flew the host's action on every step"
+    );
     assert_eq!(r.longest_disagreement_ms, 0);
     for d in &r.drones {
-        assert_eq!((d.hovers, d.landings, d.forged, d.dropped), (0, 0, 0, 0), "{d:?}");
+        assert_eq!(
+            (d.hovers, d.landings, d.forged, d.dropped),
+            (0, 0, 0, 0),
+            "{d:?}"
+        );
         assert_eq!(d.frames, r.steps, "one frame per step");
         assert_eq!(d.reports_read, r.steps, "every report read back");
     }
@@ -159,7 +193,17 @@ fn a_trained_policy_flies_as_dvg_train_evaluates_its_int8_blob() {
     let episodes = 64;
     let eval = dvg_train::eval::evaluate_int8(spec, dvg, ck, episodes, 9, 2).unwrap();
     let sim = TeamSim::new(&team, &task, dvg, &blob, key()).unwrap();
-    let r = sim.run(&Settings { episodes, seed: 9, faults: Faults::none(1), threads: 2 }, &|| {}).unwrap();
+    let r = sim
+        .run(
+            &Settings {
+                episodes,
+                seed: 9,
+                faults: Faults::none(1),
+                threads: 2,
+            },
+            &|| {},
+        )
+        .unwrap();
     // Exactly as the runtime alone on the travelling state ...
     let want = reference(&task, &blob, episodes, 9);
     for (path, (pos, _)) in r.eval.paths.iter().zip(&want) {
@@ -172,13 +216,19 @@ fn a_trained_policy_flies_as_dvg_train_evaluates_its_int8_blob() {
     for (a, b) in r.eval.paths.iter().zip(&eval.paths) {
         let n = a.nodes.len().min(b.nodes.len());
         total += n;
-        same += (0..n).take_while(|&t| a.nodes[t] == b.nodes[t] && a.positions[t] == b.positions[t]).count();
+        same += (0..n)
+            .take_while(|&t| a.nodes[t] == b.nodes[t] && a.positions[t] == b.positions[t])
+            .count();
     }
     println!(
         "host-link sim vs dvg_train's int8 eval: {same} of {total} steps identical before any divergence; success {:.3} vs {:.3}",
         r.eval.success_rate, eval.success_rate
     );
-    assert!(eval.success_rate > 0.8, "the policy is trained: {}", eval.success_rate);
+    assert!(
+        eval.success_rate > 0.8,
+        "the policy is trained: {}",
+        eval.success_rate
+    );
     // (84 % at this revision: an input code or a predicate's sign flips
     // on a millimetre now and then, and the paths part from there.)
     assert!(same as f64 >= 0.75 * total as f64, "{same} of {total}");
@@ -194,7 +244,17 @@ fn faults_neither_crash_nor_split_the_team_and_cost_under_five_points() {
     let blob = dvgc::blob::networks::network_blob(spec, dvg, &policy).unwrap();
     let sim = TeamSim::new(&team, &task, dvg, &blob, key()).unwrap();
     let episodes = 64;
-    let clean = sim.run(&Settings { episodes, seed: 3, faults: Faults::none(1), threads: 2 }, &|| {}).unwrap();
+    let clean = sim
+        .run(
+            &Settings {
+                episodes,
+                seed: 3,
+                faults: Faults::none(1),
+                threads: 2,
+            },
+            &|| {},
+        )
+        .unwrap();
     let faults = Faults {
         loss: 0.3,
         latency_ms: 4,
@@ -204,7 +264,17 @@ fn faults_neither_crash_nor_split_the_team_and_cost_under_five_points() {
         packets_per_s: 1000,
         seed: 7,
     };
-    let r = sim.run(&Settings { episodes, seed: 3, faults, threads: 2 }, &|| {}).unwrap();
+    let r = sim
+        .run(
+            &Settings {
+                episodes,
+                seed: 3,
+                faults,
+                threads: 2,
+            },
+            &|| {},
+        )
+        .unwrap();
     println!(
         "clean {:.3}, faulty {:.3}; longest split {} ms; hovers {:?}, landings {:?}; lost {} of {}",
         clean.eval.success_rate,
@@ -222,7 +292,10 @@ fn faults_neither_crash_nor_split_the_team_and_cost_under_five_points() {
         "a drone flew another node than the team's for {} ms",
         r.longest_disagreement_ms
     );
-    assert!(r.drones.iter().all(|d| d.hovers > 0), "lost frames hover the drones");
+    assert!(
+        r.drones.iter().all(|d| d.hovers > 0),
+        "lost frames hover the drones"
+    );
     assert!(
         (clean.eval.success_rate - r.eval.success_rate).abs() <= 0.05,
         "clean {} vs faulty {}",

@@ -387,7 +387,10 @@ fn evaluate_with(
             })
             .collect()
     });
-    Ok(summarise(task_summary(&task, dvg, ck.algo, ck.env_steps, seed), results))
+    Ok(summarise(
+        task_summary(&task, dvg, ck.algo, ck.env_steps, seed),
+        results,
+    ))
 }
 
 /// What [`summarise`] needs to know besides the episodes.
@@ -401,7 +404,13 @@ pub struct Summary<'a> {
     pub seed: u64,
 }
 
-fn task_summary<'a>(task: &Task, dvg: &'a Dvg, algo: Algo, env_steps: u64, seed: u64) -> Summary<'a> {
+fn task_summary<'a>(
+    task: &Task,
+    dvg: &'a Dvg,
+    algo: Algo,
+    env_steps: u64,
+    seed: u64,
+) -> Summary<'a> {
     Summary {
         dvg,
         aps: task.aps.len(),
@@ -477,7 +486,6 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
         paths: results.into_iter().map(|r| r.3).collect(),
     }
 }
-
 
 /// Over all episodes, `count`'s steps out of the compared ones (`None`
 /// when nothing was compared: float or PPO evaluations).

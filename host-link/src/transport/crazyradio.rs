@@ -34,7 +34,14 @@ impl Crazyradio {
     /// Connects to every drone (agent index, URI); a second dongle, if
     /// plugged in, broadcasts on the drones' (shared) channel.
     pub fn open(drones: &[(u8, RadioUri)]) -> Result<Crazyradio, LinkError> {
-        let serials = crazyradio::Crazyradio::list_serials().unwrap_or_default();
+        // rusb's global context panics when libusb cannot start (no USB
+        // at all, as in a container): try a context of our own first.
+        if let Err(e) = rusb::Context::new() {
+            return Err(LinkError::NoUsb(e.to_string()));
+        }
+        let serials = std::panic::catch_unwind(crazyradio::Crazyradio::list_serials)
+            .map_err(|_| LinkError::NoUsb("libusb failed".into()))?
+            .unwrap_or_default();
         if serials.is_empty() {
             return Err(LinkError::NoDongle);
         }
@@ -56,14 +63,19 @@ impl Crazyradio {
                 r.set_channel(crazyradio::Channel::from_number(uri.channel).map_err(radio_err)?)
                     .map_err(radio_err)?;
             }
-            r.set_datarate(crazyradio::Datarate::Dr2M).map_err(radio_err)?;
+            r.set_datarate(crazyradio::Datarate::Dr2M)
+                .map_err(radio_err)?;
             r.set_address(&BROADCAST_ADDRESS).map_err(radio_err)?;
             r.set_ack_enable(false).map_err(radio_err)?;
             Some(r)
         } else {
             None
         };
-        Ok(Crazyradio { rt, links, broadcast })
+        Ok(Crazyradio {
+            rt,
+            links,
+            broadcast,
+        })
     }
 }
 
@@ -75,7 +87,11 @@ impl Transport for Crazyradio {
             return r.send_packet_no_ack(&raw).map_err(radio_err);
         }
         for (_, c) in &self.links {
-            let p = Packet::new(dvg_frame::CRTP_PORT, dvg_frame::CRTP_CHANNEL, packet.to_vec());
+            let p = Packet::new(
+                dvg_frame::CRTP_PORT,
+                dvg_frame::CRTP_CHANNEL,
+                packet.to_vec(),
+            );
             self.rt.block_on(c.send_packet(p)).map_err(radio_err)?;
         }
         Ok(())
@@ -88,7 +104,9 @@ impl Transport for Crazyradio {
                 .rt
                 .block_on(async { tokio::time::timeout(Duration::ZERO, c.recv_packet()).await })
             {
-                if p.get_port() == dvg_frame::CRTP_PORT && p.get_channel() == dvg_frame::CRTP_CHANNEL {
+                if p.get_port() == dvg_frame::CRTP_PORT
+                    && p.get_channel() == dvg_frame::CRTP_CHANNEL
+                {
                     out.push((*agent, p.get_data().clone()));
                 }
             }

@@ -20,6 +20,8 @@ pub mod udp;
 pub enum LinkError {
     #[error("no Crazyradio found: plug one in (`lsusb` lists it as 1915:7777) or run `host-link sim` to fly the team in simulation")]
     NoDongle,
+    #[error("cannot use USB ({0}): no Crazyradio can be reached from here; run `host-link sim` to fly the team in simulation")]
+    NoUsb(String),
     #[error("radio: {0}")]
     Radio(String),
     #[error("udp: {0}")]

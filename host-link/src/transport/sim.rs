@@ -248,10 +248,21 @@ mod tests {
 
     #[test]
     fn a_perfect_radio_delivers_everything_in_order() {
-        let (got, s) = deliveries(Faults { packets_per_s: 0, ..Faults::none(1) }, 1000);
-        let sent: Vec<Vec<u8>> = (0..1000u64).map(|t| vec![t as u8, (t >> 8) as u8]).collect();
+        let (got, s) = deliveries(
+            Faults {
+                packets_per_s: 0,
+                ..Faults::none(1)
+            },
+            1000,
+        );
+        let sent: Vec<Vec<u8>> = (0..1000u64)
+            .map(|t| vec![t as u8, (t >> 8) as u8])
+            .collect();
         assert_eq!(got, sent);
-        assert_eq!((s.lost, s.duplicated, s.radio_queue_drops, s.app_queue_drops), (0, 0, 0, 0));
+        assert_eq!(
+            (s.lost, s.duplicated, s.radio_queue_drops, s.app_queue_drops),
+            (0, 0, 0, 0)
+        );
     }
 
     #[test]
@@ -271,7 +282,10 @@ mod tests {
         assert!((lost - (200.0 + 0.3 * 9800.0)).abs() < 150.0, "{lost}");
         let dup = s.duplicated as f64 / (10_000.0 - lost);
         assert!((dup - 0.1).abs() < 0.02, "{dup}");
-        let reordered = got.windows(2).filter(|w| (w[0][1], w[0][0]) > (w[1][1], w[1][0])).count();
+        let reordered = got
+            .windows(2)
+            .filter(|w| (w[0][1], w[0][0]) > (w[1][1], w[1][0]))
+            .count();
         assert!(reordered > 100, "jitter reorders: {reordered}");
         assert!(got.iter().all(|p| {
             let t = u64::from(p[0]) | u64::from(p[1]) << 8;
@@ -284,7 +298,13 @@ mod tests {
     #[test]
     fn a_burst_overflows_the_drones_queues_and_a_budget_spaces_it() {
         // 40 packets at once: 5 enter the radio queue.
-        let mut r = SimRadio::new(Faults { packets_per_s: 0, ..Faults::none(1) }, 1);
+        let mut r = SimRadio::new(
+            Faults {
+                packets_per_s: 0,
+                ..Faults::none(1)
+            },
+            1,
+        );
         for _ in 0..40 {
             r.broadcast(0, &[1]).unwrap();
         }
@@ -295,7 +315,13 @@ mod tests {
         f.packets_per_s = 1000;
         let (got, s) = deliveries(f, 0);
         assert!(got.is_empty());
-        let mut r = SimRadio::new(Faults { packets_per_s: 1000, ..Faults::none(1) }, 1);
+        let mut r = SimRadio::new(
+            Faults {
+                packets_per_s: 1000,
+                ..Faults::none(1)
+            },
+            1,
+        );
         for _ in 0..40 {
             r.broadcast(0, &[1]).unwrap();
         }
