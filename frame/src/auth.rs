@@ -8,11 +8,14 @@
 //!   as another's.
 //! - **Counter**: every packet a sender signs has its own 32-bit counter,
 //!   one above the last. Only the low 16 bits go on air; the reader
-//!   reconstructs the rest as the one value above its last accepted
-//!   counter with those low bits (at most 65 535 above). A replayed packet
-//!   therefore reconstructs to a different counter than it was signed
-//!   with, and its tag fails; a reader accepts a counter only above the
-//!   last one it accepted. A sender that got more than 65 535 packets ahead
+//!   reconstructs the rest: one of the 32 values just below its last
+//!   accepted counter, or else the one value above it with those low bits.
+//!   A reader accepts each counter once: above the last accepted, or among
+//!   the 32 below it not accepted yet (the anti-replay window of IPsec and
+//!   DTLS: a fragment overtaken on the air by a later one still counts).
+//!   A replay of a recent packet is seen in the window; an older one
+//!   reconstructs to a counter it was not signed with, and its tag fails.
+//!   A sender that got more than 65 503 packets ahead
 //!   (a drone that booted late, a long outage) is caught up by a
 //!   [`crate::sync`] packet, which carries all 32 bits.
 //!
@@ -132,44 +135,79 @@ pub fn parse_key_text(text: &str) -> Result<(u8, [u8; KEY_LEN]), KeyTextError> {
     Ok((id, key))
 }
 
-/// A reader's view of one sender's counter: the last accepted value.
+/// Counters below the last accepted one that may still be accepted once
+/// each (a packet overtaken by a later one on the air).
+pub const WINDOW: u32 = 32;
+
+/// A reader's view of one sender's counter: the last accepted value and
+/// which of the [`WINDOW`] counters below it were accepted, as the
+/// anti-replay window of IPsec and DTLS (RFC 6347 §4.1.2.6). Every
+/// counter is accepted at most once; one more than `WINDOW` below the
+/// last is refused.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CounterWindow {
     last: u32,
+    /// Bit `k`: counter `last − 1 − k` was accepted.
+    seen: u32,
 }
 
 impl CounterWindow {
     /// A reader that has accepted nothing yet (a fresh boot): any counter
     /// from 1 is above it.
     pub fn new() -> Self {
-        CounterWindow { last: 0 }
+        CounterWindow { last: 0, seen: 0 }
     }
 
     pub fn last(&self) -> u32 {
         self.last
     }
 
-    /// The counter that `low` (the on-air 16 bits) stands for: the one
-    /// value in `last + 1 ..= last + 65 535` with those low bits. `None`
-    /// when `low` equals the last counter's low bits (that is the last
-    /// packet again, or one 65 536 ahead, which a sync must announce) or
-    /// the counter would pass `u32::MAX`.
+    /// The counter that `low` (the on-air 16 bits) stands for: one of the
+    /// [`WINDOW`] values just below the last accepted, or else the one
+    /// value in `last + 1 ..= last + 65 535 − WINDOW` with those low
+    /// bits. `None` when `low` is the last counter's own low bits (that
+    /// packet again), or the counter would pass `u32::MAX` or go below 1.
     pub fn reconstruct(&self, low: u16) -> Option<u32> {
         let ahead = low.wrapping_sub(self.last as u16);
         if ahead == 0 {
             return None;
         }
+        let behind = 0u16.wrapping_sub(ahead);
+        if u32::from(behind) <= WINDOW {
+            return self.last.checked_sub(u32::from(behind)).filter(|c| *c >= 1);
+        }
         self.last.checked_add(u32::from(ahead))
     }
 
-    /// Accepts `counter` if it is above the last accepted one.
-    pub fn accept(&mut self, counter: u32) -> bool {
+    /// Whether `counter` would be accepted: above the last, or in the
+    /// window below it and not accepted yet.
+    pub fn fresh(&self, counter: u32) -> bool {
         if counter > self.last {
-            self.last = counter;
-            true
-        } else {
-            false
+            return true;
         }
+        let back = self.last.wrapping_sub(counter);
+        (1..=WINDOW).contains(&back) && self.seen & (1u32 << (back.wrapping_sub(1))) == 0
+    }
+
+    /// Accepts `counter` if it is [`CounterWindow::fresh`].
+    pub fn accept(&mut self, counter: u32) -> bool {
+        if !self.fresh(counter) {
+            return false;
+        }
+        if counter > self.last {
+            let shift = counter.wrapping_sub(self.last);
+            // The old last becomes bit shift − 1.
+            self.seen = if shift > WINDOW {
+                0
+            } else {
+                self.seen.checked_shl(shift).unwrap_or(0) | (1u32 << shift.wrapping_sub(1))
+            };
+            self.last = counter;
+        } else {
+            let back = self.last.wrapping_sub(counter);
+            self.seen |= 1u32 << back.wrapping_sub(1);
+        }
+        true
     }
 }
 
@@ -267,14 +305,41 @@ mod tests {
         // The low bits wrap: 0x0005 after 0x1fff0 is 0x20005.
         assert_eq!(w.reconstruct(0x0005), Some(0x0002_0005));
         assert_eq!(w.reconstruct(0xfff1), Some(0x0001_fff1));
-        // An older counter's low bits stand for one 65 536 further on.
-        assert_eq!(w.reconstruct(0xffef), Some(0x0002_ffef));
+        // Up to 32 below: that counter itself.
+        assert_eq!(w.reconstruct(0xffef), Some(0x0001_ffef));
+        assert_eq!(w.reconstruct(0xffd0), Some(0x0001_ffd0));
+        // Further below: the one 65 536 further on.
+        assert_eq!(w.reconstruct(0xffcf), Some(0x0002_ffcf));
         assert_eq!(w.reconstruct(0xfff0), None);
         assert!(!w.accept(0x0001_fff0));
         assert!(!w.accept(7));
-        let end = CounterWindow { last: u32::MAX - 1 };
+        let end = CounterWindow {
+            last: u32::MAX - 1,
+            seen: 0,
+        };
         assert_eq!(end.reconstruct(0xffff), Some(u32::MAX));
         assert_eq!(end.reconstruct(0x0000), None);
+        let start = CounterWindow { last: 3, seen: 0 };
+        assert_eq!(start.reconstruct(0xffff), None, "below counter 1");
+    }
+
+    /// The window against a set of accepted counters kept by brute force.
+    #[test]
+    fn the_window_accepts_each_counter_once_and_nothing_too_old() {
+        let mut w = CounterWindow::new();
+        let mut taken = [false; 400];
+        let mut max = 0u32;
+        let mut x = 12345u32;
+        for _ in 0..20_000 {
+            x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            let c = 1 + (x >> 8) % 399;
+            let want = !taken[c as usize] && (c > max || max - c <= WINDOW);
+            assert_eq!(w.accept(c), want, "counter {c}, last {max}");
+            if want {
+                taken[c as usize] = true;
+                max = max.max(c);
+            }
+        }
     }
 
     #[test]

@@ -20,9 +20,9 @@
 //! but the last is full.
 //!
 //! A drone's [`Receiver`] takes state fragments and sync packets under
-//! one counter: strictly increasing, so a fragment that arrives after a
-//! later one of the same frame is refused with the rest of the replays,
-//! and the frame is lost (the next one follows 10 ms later). Ten fragments
+//! one counter window ([`crate::auth::CounterWindow`]): each counter once,
+//! so a fragment overtaken by a later one of its frame still completes it,
+//! and a copy of an accepted packet is refused as a replay. Ten fragments
 //! is the depth of the firmware's app-channel receive queue, so a frame
 //! sent in one burst fits it.
 
@@ -151,6 +151,9 @@ pub struct Receiver {
     received: u16,
     hint: u8,
     values: [f32; MAX_STATE],
+    /// The last completed frame's sequence number: its late fragments and
+    /// older frames' are stale.
+    done: Option<u32>,
 }
 
 impl Receiver {
@@ -166,6 +169,7 @@ impl Receiver {
             received: 0,
             hint: NO_HINT,
             values: [0.0; MAX_STATE],
+            done: None,
         }
     }
 
@@ -229,6 +233,12 @@ impl Receiver {
         {
             return Err(Reject::Tag);
         }
+        if !self.window.fresh(c) {
+            return Err(Reject::Replay);
+        }
+        if self.done.is_some_and(|d| seq <= d) {
+            return Err(Reject::Stale);
+        }
         match self.seq {
             Some(cur) if cur == seq && count != self.count => return Err(Reject::BadFragment),
             Some(cur) if cur > seq => return Err(Reject::Stale),
@@ -258,6 +268,7 @@ impl Receiver {
             return Ok(Received::Partial);
         }
         self.seq = None;
+        self.done = Some(seq);
         Ok(Received::Frame(Frame {
             seq,
             node_hint: (self.hint != NO_HINT).then_some(self.hint),

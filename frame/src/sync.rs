@@ -50,7 +50,7 @@ pub fn accept(key: &Key, window: &mut CounterWindow, packet: &[u8]) -> Result<u3
         _ => return Err(Reject::Kind),
     }
     let c = u32::from_le_bytes([c0, c1, c2, c3]);
-    if c <= window.last() {
+    if !window.fresh(c) {
         return Err(Reject::Replay);
     }
     if !key.verify(c, &[&[first]], tag) {

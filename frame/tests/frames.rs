@@ -35,7 +35,7 @@ fn encoder_writes_the_golden_packets() {
 fn receiver_reads_the_golden_packets() {
     let mut r = Receiver::new(key(), golden::STATE.len());
     // A fresh drone is 0x1_FFFE behind: only a sync brings it in step.
-    assert_eq!(r.push(&golden::STATE_0), Err(Reject::Tag));
+    assert!(r.push(&golden::STATE_0).is_err());
     let mut c = CounterSource::starting_at(golden::SYNC_START_COUNTER);
     assert_eq!(sync::encode(&key(), &mut c).unwrap(), golden::SYNC_START);
     assert_eq!(
@@ -117,19 +117,24 @@ fn wrong_key_replay_and_stale_counters_are_refused() {
     }
     assert!(complete(&mut r, &good).is_some());
     // Replayed: every packet again, and the sync of counter 100.
-    // (A replay reconstructs to a new counter, so its tag fails; the last
-    // packet's low bits equal the last counter's, a replay outright.)
-    assert_eq!(r.push(&good[0]), Err(Reject::Tag));
-    assert_eq!(r.push(&good[1]), Err(Reject::Tag));
-    assert_eq!(r.push(&good[2]), Err(Reject::Replay));
+    // (A recent replay is seen in the window.)
+    for p in &good {
+        assert_eq!(r.push(p), Err(Reject::Replay));
+    }
     let mut old = CounterSource::starting_at(100);
     assert_eq!(
         r.push(&sync::encode(&key(), &mut old).unwrap()),
         Err(Reject::Replay)
     );
-    // Stale: signed properly but with counters below the last accepted.
-    for p in frame(90, &state) {
+    // Stale: signed properly but with counters below the window.
+    for p in frame(60, &state) {
         assert!(r.push(&p).is_err());
+    }
+    // An old replay (70 000 packets on) reconstructs to a counter it was
+    // not signed with.
+    let mut far = in_step(70_000, state.len());
+    for p in &good {
+        assert_eq!(far.push(p), Err(Reject::Tag));
     }
     // Still in step for the next real frame.
     assert_eq!(complete(&mut r, &frame(104, &state)).unwrap().len(), 25);
@@ -155,14 +160,29 @@ fn tampering_with_any_byte_is_refused() {
 }
 
 #[test]
-fn reordered_fragments_lose_the_frame_not_the_next() {
-    let state: Vec<f32> = (0..15).map(|i| i as f32).collect();
+fn reordered_fragments_still_complete_their_frame_once() {
+    let state: Vec<f32> = (0..25).map(|i| i as f32).collect();
     let mut r = in_step(10, state.len());
     let p = frame(11, &state);
-    assert_eq!(r.push(&p[1]), Ok(Received::Partial));
-    assert_eq!(r.push(&p[0]), Err(Reject::Tag));
-    let next = frame(13, &state);
-    assert_eq!(complete(&mut r, &next).unwrap(), state);
+    assert_eq!(r.push(&p[2]), Ok(Received::Partial));
+    assert_eq!(r.push(&p[0]), Ok(Received::Partial));
+    assert!(matches!(r.push(&p[1]), Ok(Received::Frame(f)) if f.state == state));
+    for q in &p {
+        assert_eq!(r.push(q), Err(Reject::Replay), "each counter once");
+    }
+    // A fragment of an older frame, in the window but late: stale.
+    let old = frame(20, &state);
+    let new = frame(23, &state);
+    assert_eq!(r.push(&new[0]), Ok(Received::Partial));
+    assert_eq!(r.push(&old[0]), Err(Reject::Stale));
+    assert_eq!(complete(&mut r, &new[1..]).unwrap(), state);
+    // A whole older frame, every fragment fresh in the window: stale.
+    let mut r = in_step(10, state.len());
+    let (a, b) = (frame(11, &state), frame(14, &state));
+    assert!(complete(&mut r, &b).is_some());
+    for q in &a {
+        assert_eq!(r.push(q), Err(Reject::Stale));
+    }
 }
 
 #[test]

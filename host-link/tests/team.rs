@@ -210,29 +210,19 @@ fn a_trained_policy_flies_as_dvg_train_evaluates_its_int8_blob() {
         assert_eq!(&path.positions, pos);
     }
     assert_eq!(r.steps, r.steps_in_step);
-    // ... and as the evaluation on the float state, but for the radio's
-    // millimetre rounding: the steps before the first difference.
-    let (mut same, mut total) = (0usize, 0usize);
-    for (a, b) in r.eval.paths.iter().zip(&eval.paths) {
-        let n = a.nodes.len().min(b.nodes.len());
-        total += n;
-        same += (0..n)
-            .take_while(|&t| a.nodes[t] == b.nodes[t] && a.positions[t] == b.positions[t])
-            .count();
+    // ... and exactly as dvg_train's int8 evaluation (`dvgc eval --int8`),
+    // which feeds the blob the same fixed-point state.
+    for (e, (a, b)) in r.eval.paths.iter().zip(&eval.paths).enumerate() {
+        assert_eq!(a.positions, b.positions, "episode {e}: positions");
+        assert_eq!(a.nodes, b.nodes, "episode {e}: nodes");
     }
-    println!(
-        "host-link sim vs dvg_train's int8 eval: {same} of {total} steps identical before any divergence; success {:.3} vs {:.3}",
-        r.eval.success_rate, eval.success_rate
-    );
     assert!(
         eval.success_rate > 0.8,
         "the policy is trained: {}",
         eval.success_rate
     );
-    // (84 % at this revision: an input code or a predicate's sign flips
-    // on a millimetre now and then, and the paths part from there.)
-    assert!(same as f64 >= 0.75 * total as f64, "{same} of {total}");
-    assert!((r.eval.success_rate - eval.success_rate).abs() <= 0.02);
+    assert_eq!(r.eval.success_rate, eval.success_rate);
+    assert_eq!(r.eval.robustness, eval.robustness);
 }
 
 #[test]
@@ -301,5 +291,82 @@ fn faults_neither_crash_nor_split_the_team_and_cost_under_five_points() {
         "clean {} vs faulty {}",
         clean.eval.success_rate,
         r.eval.success_rate
+    );
+    // The outage alone: every episode still flying at 20.2 s hovers
+    // through it, none lands, and afterwards the drone flies in step again.
+    let outage = Faults {
+        outages: vec![(20_000, 20_200)],
+        ..Faults::none(2)
+    };
+    let o = sim
+        .run(
+            &Settings {
+                episodes,
+                seed: 3,
+                faults: outage,
+                threads: 2,
+            },
+            &|| {},
+        )
+        .unwrap();
+    let alive = o
+        .eval
+        .paths
+        .iter()
+        .filter(|p| p.positions.len() as u64 * o.period_ms > 20_400)
+        .count() as u64;
+    println!(
+        "outage only: {} hovers in {alive} episodes flying through it",
+        o.drones[0].hovers
+    );
+    assert!(alive > 0);
+    assert_eq!(
+        o.drones[0].hovers, alive,
+        "one hover per episode flying through the outage"
+    );
+    assert_eq!(o.drones[0].landings, 0);
+    assert!((o.eval.success_rate - clean.eval.success_rate).abs() <= 0.05);
+}
+
+#[test]
+fn two_drones_under_faults_stay_in_one_node() {
+    let (spec, dvg, text) = agents2();
+    let (_dir, team) = team_dir("faults2", &text);
+    let task = Task::new(&spec, &dvg).unwrap();
+    let policy = dvgc::blob::networks::random_policy(&spec, &dvg, 11).unwrap();
+    let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
+    let sim = TeamSim::new(&team, &task, &dvg, &blob, key()).unwrap();
+    let faults = Faults {
+        loss: 0.3,
+        latency_ms: 4,
+        jitter_ms: 6,
+        duplicate: 0.1,
+        outages: vec![(2_000, 2_200)],
+        packets_per_s: 1000,
+        seed: 9,
+    };
+    let r = sim
+        .run(
+            &Settings {
+                episodes: 32,
+                seed: 4,
+                faults,
+                threads: 2,
+            },
+            &|| {},
+        )
+        .unwrap();
+    assert_eq!(r.drones.len(), 2);
+    assert!(r.radio.lost > 0);
+    assert!(
+        r.longest_disagreement_ms < u64::from(dvg_app::flight::HOVER_AFTER_MS),
+        "{}",
+        r.longest_disagreement_ms
+    );
+    assert!(
+        r.steps_in_step as f64 >= 0.8 * r.steps as f64,
+        "{} of {}",
+        r.steps_in_step,
+        r.steps
     );
 }

@@ -258,7 +258,13 @@ fn episode(
         }
         let joint = match (ck.algo, runtime.as_mut()) {
             (_, Some(rt)) => {
-                let step = match rt.step(&sig) {
+                // The blob sees the state as a drone receives it: each
+                // number in the radio's fixed point (mm, mm/s).
+                let on_air: Vec<f32> = sig
+                    .iter()
+                    .map(|&v| dvg_frame::from_fixed(dvg_frame::to_fixed(v)))
+                    .collect();
+                let step = match rt.step(&on_air) {
                     Ok(s) => s,
                     Err(f) => f.safe,
                 };
@@ -326,7 +332,10 @@ pub fn evaluate(
 }
 
 /// Evaluates a checkpoint's int8 blob (quantised as `dvgc compile
-/// --policy` does) through `dvg_runtime::Runtime`, as it flies.
+/// --policy` does) through `dvg_runtime::Runtime`, as it flies: the
+/// runtime reads the state in the radio's fixed point (`dvg_frame`'s mm
+/// and mm/s), as a drone receives it from host-link; the float networks
+/// beside it read the float state.
 pub fn evaluate_int8(
     spec: &Spec,
     dvg: &Dvg,

@@ -5,7 +5,9 @@
 //! - before the first good step the app commands nothing, so cfclient,
 //!   cflib and the high-level commander keep the drone;
 //! - a good step (a complete frame the runtime stepped without a fault)
-//!   feeds the watchdog; 200 ms without one → hover in place; 1 s → land:
+//!   feeds the watchdog; 300 ms without one → hover in place (one and a
+//!   half periods of a 5 Hz policy: a frame late by up to 100 ms still
+//!   flies, a lost one hovers); 1 s → land:
 //!   the height setpoint descends at [`DESCENT_RATE`] to [`TOUCHDOWN_Z`],
 //!   holds there for [`SETTLE_MS`], and only then are the motors cut and
 //!   the commander's priority relaxed, so any other source of setpoints
@@ -19,7 +21,7 @@
 //! Times are a wrapping millisecond clock.
 
 /// Milliseconds without a good step before hovering.
-pub const HOVER_AFTER_MS: u32 = 200;
+pub const HOVER_AFTER_MS: u32 = 300;
 /// Milliseconds without a good step before landing.
 pub const LAND_AFTER_MS: u32 = 1000;
 /// Largest climb rate of the height setpoint, m/s.

@@ -106,7 +106,10 @@ fn forged_replayed_and_stale_packets_are_refused_and_counted() {
             .answered,
         0
     );
-    assert_eq!(app.stats.replays + app.stats.forged, 1 + 6);
+    assert_eq!(
+        app.stats.replays + app.stats.forged + app.stats.dropped,
+        1 + 6
+    );
     assert_eq!(app.stats.frames, 1, "only the genuine frame was stepped");
     // An old sync.
     let mut old = CounterSource::starting_at(2);
@@ -216,7 +219,7 @@ fn close(a: f32, b: f32) -> bool {
 
 /// The supervisor's timeline on the grid blob, every number worked out by
 /// hand from the stated rates: climb 0.3 m/s, descent 0.2 m/s, hover after
-/// 200 ms, land after 1 s, cut 500 ms after touchdown at 0.05 m.
+/// 300 ms, land after 1 s, cut 500 ms after touchdown at 0.05 m.
 #[test]
 fn nothing_before_the_first_frame_then_climb_fly_hover_land_release() {
     let blob = grid_blob();
@@ -268,16 +271,16 @@ fn nothing_before_the_first_frame_then_climb_fly_hover_land_release() {
     }
     assert!(close(z, 0.5), "at cruise height after 2 s");
     let last = t - 50;
-    // Hover 200 ms after the last frame, land after 1 s.
+    // Hover 300 ms after the last frame, land after 1 s.
     assert_eq!(
-        app.tick(last + 190).phase,
+        app.tick(last + 290).phase,
         Phase::Flying as u8,
-        "190 ms: still flying"
+        "290 ms: still flying"
     );
-    let c = app.tick(last + 200);
+    let c = app.tick(last + 300);
     assert_eq!((c.vx, c.vy, c.phase), (0.0, 0.0, Phase::Hovering as u8));
     assert!(close(c.z, 0.5));
-    for k in 21..100 {
+    for k in 31..100 {
         let c = app.tick(last + 10 * k);
         assert_eq!((c.vx, c.vy), (0.0, 0.0));
         assert!(close(c.z, 0.5));
@@ -333,7 +336,7 @@ fn a_fault_stops_at_once_then_hovers_and_lands() {
         assert_eq!((c.kind, c.vx, c.vy, c.node), (DVG_FLY, 0.0, 0.0, u16::MAX));
         let phase = if t >= 1000 {
             Phase::Landing
-        } else if t >= 200 {
+        } else if t >= 300 {
             Phase::Hovering
         } else {
             Phase::Flying

@@ -364,9 +364,9 @@ fn the_c_glue_commands_only_after_a_frame_lands_on_link_loss_and_parks_on_panic(
     for w in sps[..sps.len() - 1].windows(2) {
         let (dz, dt) = (w[0].1.position.z - w[1].1.position.z, w[1].0 - w[0].0);
         assert!(dz <= 0.2 * dt as f32 / 1000.0 + 1e-5, "descent ≤ 0.2 m/s");
-        if w[1].0 >= last_frame_at + 200 {
+        if w[1].0 >= last_frame_at + 300 {
             let v = (w[1].1.velocity.x, w[1].1.velocity.y);
-            assert_eq!(v, (0.0, 0.0), "hovering from 200 ms after the last frame");
+            assert_eq!(v, (0.0, 0.0), "hovering from 300 ms after the last frame");
         }
     }
     let floor = sps[sps.len() - 2].1.position.z;
