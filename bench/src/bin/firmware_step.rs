@@ -9,9 +9,6 @@
 //! Run: `cargo run --release -p dvg-bench --bin firmware_step`
 //! (needs qemu-system-arm and the thumbv7em-none-eabihf target).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
 use dvgc::quant::SplitMix64;
 use dvgc::Source;
 use serde_json::json;
@@ -19,66 +16,6 @@ use serde_json::json;
 const SPEC: &str = dvg_bench::HERDING_SIZED_SPEC;
 const CALIBRATION_INSTRUCTIONS: f64 = 400_000.0;
 const STEPS: usize = 200;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn build(blob: &Path, dsp: bool) -> PathBuf {
-    let target = root().join(if dsp {
-        "target/firmware-bench-dsp"
-    } else {
-        "target/firmware-bench"
-    });
-    let features = if dsp { "bench,dsp" } else { "bench" };
-    let status = Command::new("cargo")
-        .current_dir(root().join("firmware/qemu"))
-        .args([
-            "build",
-            "--release",
-            "--target",
-            "thumbv7em-none-eabihf",
-            "--features",
-            features,
-        ])
-        .arg("--target-dir")
-        .arg(&target)
-        .env("DVG_BLOB", blob)
-        .status()
-        .expect("cargo");
-    assert!(status.success(), "firmware build failed");
-    target.join("thumbv7em-none-eabihf/release/dvg-firmware-qemu")
-}
-
-fn run(image: &Path, dir: &Path) -> Vec<u32> {
-    let status = Command::new("qemu-system-arm")
-        .current_dir(dir)
-        .args([
-            "-machine",
-            "netduinoplus2",
-            "-nographic",
-            "-monitor",
-            "none",
-            "-serial",
-            "none",
-        ])
-        .args([
-            "-icount",
-            "shift=0",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-kernel",
-        ])
-        .arg(image)
-        .status()
-        .expect("qemu-system-arm");
-    assert!(status.success(), "the image failed under QEMU");
-    let bytes = std::fs::read(dir.join("ticks.bin")).expect("ticks.bin");
-    bytes
-        .chunks_exact(4)
-        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect()
-}
 
 fn main() {
     let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("bench.tl", SPEC)).expect("spec");
@@ -104,8 +41,8 @@ fn main() {
         };
         std::fs::write(dir.join("states.bin"), &states).expect("states");
         for dsp in [false, true] {
-            let image = build(&blob_path, dsp);
-            let ticks = run(&image, &dir);
+            let image = dvg_bench::qemu::build(&blob_path, dsp);
+            let ticks = dvg_bench::qemu::run(&image, &dir);
             let per_instruction = f64::from(ticks[0]) / CALIBRATION_INSTRUCTIONS;
             let mut steps: Vec<f64> = ticks[1..]
                 .iter()

@@ -101,6 +101,61 @@ fn calibration_loop(n: u32) {
     }
 }
 
+/// The radio's cost on the drone, into `frame_ticks.bin` (`u32` ticks
+/// each): the key schedule once; then 64 times a tag check of one full
+/// fragment (29 bytes); then 64 times a whole frame of the blob's state
+/// (every fragment's tag, counter and reassembly, as the app takes it).
+#[cfg(feature = "bench")]
+fn frame_bench(ticks: &Ticks, dim: usize) -> bool {
+    use dvg_frame::auth::CounterSource;
+    use dvg_frame::state::{encode, Receiver};
+    use dvg_frame::Key;
+    let Some(out) = open(b"frame_ticks.bin\0", MODE_WB) else {
+        return false;
+    };
+    let bytes = [0x5Au8; 16];
+    let t0 = ticks.now();
+    let key = Key::new(1, &bytes);
+    write_all(out, &ticks.since(t0).to_le_bytes());
+    let body = [0x33u8; 24];
+    for c in 0..64u32 {
+        let tag = key.tag(c, &[&body]);
+        let t0 = ticks.now();
+        let ok = key.verify(c, &[&body], &tag);
+        write_all(out, &ticks.since(t0).to_le_bytes());
+        if !ok {
+            return false;
+        }
+    }
+    let mut state = [0f32; dvg_frame::state::MAX_STATE];
+    for (i, x) in state.iter_mut().enumerate() {
+        *x = i as f32 * 0.01;
+    }
+    let Some(state) = state.get(..dim.min(dvg_frame::state::MAX_STATE)) else {
+        return false;
+    };
+    let mut rx = Receiver::new(key.clone(), state.len());
+    let mut counter = CounterSource::starting_at(1);
+    for _ in 0..64 {
+        let Ok(frame) = encode(&key, &mut counter, 0xFF, state) else {
+            return false;
+        };
+        let t0 = ticks.now();
+        let mut done = false;
+        for p in frame.packets() {
+            done |= matches!(rx.push(p), Ok(dvg_frame::state::Received::Frame(_)));
+        }
+        write_all(out, &ticks.since(t0).to_le_bytes());
+        if !done {
+            return false;
+        }
+    }
+    unsafe {
+        syscall!(CLOSE, out);
+    }
+    true
+}
+
 fn run() -> bool {
     let Ok(mut rt) = Runtime::new(BLOB) else {
         return false;
@@ -119,6 +174,9 @@ fn run() -> bool {
         let t0 = ticks.now();
         calibration_loop(100_000);
         write_all(tick_file, &ticks.since(t0).to_le_bytes());
+        if !frame_bench(&ticks, usize::from(rt.blob().payload.state_dim)) {
+            return false;
+        }
     }
     let dim = usize::from(rt.blob().payload.state_dim);
     let agents = usize::from(rt.blob().payload.agents);
