@@ -513,6 +513,7 @@ appMain                                           /x/crazyflie-app/built-in.o
 dvgGluePanic                                      /x/crazyflie-app/built-in.o
 dvgGlueStep                                       /x/crazyflie-app/built-in.o
 dvg_app_on_packet                                 /x/crazyflie-app/built-in.o
+dvg_app_report                                    /x/crazyflie-app/built-in.o
 dvg_app_tick                                      /x/crazyflie-app/built-in.o
 ";
 
