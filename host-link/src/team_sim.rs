@@ -94,6 +94,23 @@ pub struct DroneRecord {
     pub steps_not_flying: u64,
 }
 
+impl DroneRecord {
+    /// Adds another episode's record of the same drone.
+    fn add(&mut self, r: &DroneRecord) {
+        self.frames += r.frames;
+        self.dropped += r.dropped;
+        self.forged += r.forged;
+        self.replays += r.replays;
+        self.syncs += r.syncs;
+        self.hovers += r.hovers;
+        self.landings += r.landings;
+        self.overflows += r.overflows;
+        self.reports_read += r.reports_read;
+        self.steps_not_flying += r.steps_not_flying;
+        self.longest_disagreement_ms = self.longest_disagreement_ms.max(r.longest_disagreement_ms);
+    }
+}
+
 /// What a run gave.
 #[derive(Clone, Debug, Serialize)]
 pub struct SimReport {
@@ -109,6 +126,20 @@ pub struct SimReport {
     pub steps: u64,
     pub steps_in_step: u64,
     pub period_ms: u64,
+}
+
+/// One episode's outcome.
+struct Episode {
+    /// The declared propositions' values per step.
+    trace: Vec<f32>,
+    len: usize,
+    terminated: bool,
+    path: Path,
+    drones: Vec<DroneRecord>,
+    radio: RadioStats,
+    /// Steps, and those on which every drone flew the host's action.
+    steps: u64,
+    in_step: u64,
 }
 
 /// The team, the task and the blob, ready to simulate.
@@ -186,49 +217,27 @@ impl<'a> TeamSim<'a> {
         progress: &(dyn Fn() + Sync),
     ) -> Result<SimReport, SimError> {
         let start = self.task.env.initial(settings.episodes, settings.seed);
-        let threads = settings.threads.max(1);
-        let per = settings.episodes.div_ceil(threads).max(1);
-        type Out = (
-            Vec<f32>,
-            usize,
-            bool,
-            Path,
-            Vec<DroneRecord>,
-            RadioStats,
-            u64,
-            u64,
-        );
-        let results: Vec<Result<Out, SimError>> = std::thread::scope(|s| {
-            let handles: Vec<_> = (0..settings.episodes)
-                .step_by(per)
-                .map(|a| {
-                    let start = &start;
-                    s.spawn(move || {
-                        (a..(a + per).min(settings.episodes))
-                            .map(|e| {
-                                let r = self.episode(start, e, settings);
-                                progress();
-                                r
-                            })
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| match h.join() {
-                    Ok(v) => v,
-                    Err(panic) => std::panic::resume_unwind(panic),
-                })
-                .collect()
+        let results = dvg_train::eval::par_episodes(settings.episodes, settings.threads, |e| {
+            let r = self.episode(&start, e, settings);
+            progress();
+            r
         });
         let mut episodes = Vec::new();
         let mut drones: Vec<DroneRecord> = Vec::new();
         let mut radio = RadioStats::default();
         let (mut steps, mut in_step) = (0, 0);
         for r in results {
-            let (trace, len, term, path, recs, stats, s, k) = r?;
-            episodes.push((trace, len, term, path));
+            let Episode {
+                trace,
+                len,
+                terminated,
+                path,
+                drones: recs,
+                radio: stats,
+                steps: s,
+                in_step: k,
+            } = r?;
+            episodes.push((trace, len, terminated, path));
             if drones.is_empty() {
                 drones = recs
                     .iter()
@@ -239,26 +248,9 @@ impl<'a> TeamSim<'a> {
                     .collect();
             }
             for (d, r) in drones.iter_mut().zip(&recs) {
-                d.frames += r.frames;
-                d.dropped += r.dropped;
-                d.forged += r.forged;
-                d.replays += r.replays;
-                d.syncs += r.syncs;
-                d.hovers += r.hovers;
-                d.landings += r.landings;
-                d.overflows += r.overflows;
-                d.reports_read += r.reports_read;
-                d.steps_not_flying += r.steps_not_flying;
-                d.longest_disagreement_ms =
-                    d.longest_disagreement_ms.max(r.longest_disagreement_ms);
+                d.add(r);
             }
-            radio.sent += stats.sent;
-            radio.lost += stats.lost;
-            radio.duplicated += stats.duplicated;
-            radio.radio_queue_drops += stats.radio_queue_drops;
-            radio.app_queue_drops += stats.app_queue_drops;
-            radio.reports_sent += stats.reports_sent;
-            radio.reports_lost += stats.reports_lost;
+            radio.add(&stats);
             steps += s;
             in_step += k;
         }
@@ -289,25 +281,12 @@ impl<'a> TeamSim<'a> {
         })
     }
 
-    #[allow(clippy::type_complexity)]
     fn episode(
         &self,
         start: &dvg_sim::env::EnvBatch,
         e: usize,
         settings: &Settings,
-    ) -> Result<
-        (
-            Vec<f32>,
-            usize,
-            bool,
-            Path,
-            Vec<DroneRecord>,
-            RadioStats,
-            u64,
-            u64,
-        ),
-        SimError,
-    > {
+    ) -> Result<Episode, SimError> {
         let task = self.task;
         let env = &task.env;
         let horizon = env.eval_horizon();
@@ -323,16 +302,7 @@ impl<'a> TeamSim<'a> {
                     agent: a.index,
                     speed: a.speed,
                     app,
-                    command: DvgCommand {
-                        kind: 0,
-                        phase: 0,
-                        answered: 0,
-                        vx: 0.0,
-                        vy: 0.0,
-                        z: 0.0,
-                        node: u16::MAX,
-                        seq: 0,
-                    },
+                    command: DvgCommand::IDLE,
                     reader: ReportReader::new(self.key.clone()),
                     record: DroneRecord {
                         agent: a.index,
@@ -491,15 +461,15 @@ impl<'a> TeamSim<'a> {
                 }
             })
             .collect();
-        Ok((
+        Ok(Episode {
             trace,
             len,
             terminated,
             path,
-            records,
-            radio.stats,
+            drones: records,
+            radio: radio.stats,
             steps,
             in_step,
-        ))
+        })
     }
 }

@@ -375,17 +375,30 @@ fn evaluate_with(
         .graph(flat.root, flat.props.len() as u16)
         .map_err(|e| TrainError::Checkpoint(format!("graph: {e:?}")))?;
     let start = task.env.initial(episodes, seed);
+    let results = par_episodes(episodes, threads, |e| {
+        episode(&task, ck, blob, &graph, &programs, &start, e)
+    });
+    Ok(summarise(
+        task_summary(&task, dvg, ck.algo, ck.env_steps, seed),
+        results,
+    ))
+}
+
+/// `run(e)` for every episode `e` in `0..episodes`, in order, the
+/// episodes split into contiguous runs over `threads` threads; a worker's
+/// panic is raised again here.
+pub fn par_episodes<T: Send>(
+    episodes: usize,
+    threads: usize,
+    run: impl Fn(usize) -> T + Sync,
+) -> Vec<T> {
     let per = episodes.div_ceil(threads.max(1)).max(1);
-    let results: Vec<(Vec<f32>, usize, bool, Path)> = std::thread::scope(|s| {
+    std::thread::scope(|s| {
         let handles: Vec<_> = (0..episodes)
             .step_by(per)
             .map(|a| {
-                let (task, graph, programs, start) = (&task, &graph, &programs, &start);
-                s.spawn(move || {
-                    (a..(a + per).min(episodes))
-                        .map(|e| episode(task, ck, blob, graph, programs, start, e))
-                        .collect::<Vec<_>>()
-                })
+                let run = &run;
+                s.spawn(move || (a..(a + per).min(episodes)).map(run).collect::<Vec<_>>())
             })
             .collect();
         handles
@@ -395,11 +408,7 @@ fn evaluate_with(
                 Err(panic) => std::panic::resume_unwind(panic),
             })
             .collect()
-    });
-    Ok(summarise(
-        task_summary(&task, dvg, ck.algo, ck.env_steps, seed),
-        results,
-    ))
+    })
 }
 
 /// What [`summarise`] needs to know besides the episodes.

@@ -41,6 +41,20 @@ pub struct DvgCommand {
     pub seq: u32,
 }
 
+impl DvgCommand {
+    /// Nothing to send, before any frame (or with no app running).
+    pub const IDLE: DvgCommand = DvgCommand {
+        kind: DVG_IDLE,
+        phase: Phase::Waiting as u8,
+        answered: 0,
+        vx: 0.0,
+        vy: 0.0,
+        z: 0.0,
+        node: u16::MAX,
+        seq: 0,
+    };
+}
+
 /// The drone's own state estimate, for its report: position (m) and
 /// velocity (m/s) in the world frame, and the Lighthouse deck's
 /// `lighthouse.bsActive` (bit `b`: base station `b + 1` gives the

@@ -25,6 +25,42 @@
 #define DVG_RELEASE 2
 
 /**
+ * Where the flight is.
+ */
+enum Phase
+#if __STDC_VERSION__ >= 202311L
+  : uint8_t
+#endif // __STDC_VERSION__ >= 202311L
+ {
+  /**
+   * No good step yet: nothing is commanded.
+   */
+  Waiting = 0,
+  /**
+   * Steps are fresh: the policy's velocity is flown.
+   */
+  Flying = 1,
+  /**
+   * Steps are late: zero velocity at the current height.
+   */
+  Hovering = 2,
+  /**
+   * Steps stopped: descending to touchdown.
+   */
+  Landing = 3,
+  /**
+   * Down, motors cut, priority relaxed: nothing is commanded until a
+   * resume.
+   */
+  Landed = 4,
+};
+#if __STDC_VERSION__ >= 202311L
+typedef enum Phase Phase;
+#else
+typedef uint8_t Phase;
+#endif // __STDC_VERSION__ >= 202311L
+
+/**
  * What the C glue should do now.
  */
 typedef struct DvgCommand {
@@ -58,6 +94,10 @@ typedef struct DvgCommand {
    */
   uint32_t seq;
 } DvgCommand;
+/**
+ * Nothing to send, before any frame (or with no app running).
+ */
+#define DvgCommand_IDLE (DvgCommand){ .kind = DVG_IDLE, .phase = (uint8_t)Waiting, .answered = 0, .vx = 0.0, .vy = 0.0, .z = 0.0, .node = UINT16_MAX, .seq = 0 }
 
 /**
  * The drone's own state estimate, for its report: position (m) and

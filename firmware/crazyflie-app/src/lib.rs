@@ -154,16 +154,7 @@ pub extern "C" fn dvg_emergency_descent(z0_m: f32, elapsed_ms: u32) -> f32 {
 }
 
 fn idle() -> DvgCommand {
-    DvgCommand {
-        kind: DVG_IDLE,
-        phase: flight::Phase::Waiting as u8,
-        answered: 0,
-        vx: 0.0,
-        vy: 0.0,
-        z: 0.0,
-        node: u16::MAX,
-        seq: 0,
-    }
+    DvgCommand::IDLE
 }
 
 #[cfg(all(not(test), target_os = "none"))]

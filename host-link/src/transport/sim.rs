@@ -92,6 +92,19 @@ pub struct RadioStats {
     pub reports_lost: u64,
 }
 
+impl RadioStats {
+    /// Adds another run's counts.
+    pub fn add(&mut self, o: &RadioStats) {
+        self.sent += o.sent;
+        self.lost += o.lost;
+        self.duplicated += o.duplicated;
+        self.radio_queue_drops += o.radio_queue_drops;
+        self.app_queue_drops += o.app_queue_drops;
+        self.reports_sent += o.reports_sent;
+        self.reports_lost += o.reports_lost;
+    }
+}
+
 #[derive(Debug, Default)]
 struct Drone {
     /// (arrival ms, order, packet), kept sorted.
