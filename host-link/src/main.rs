@@ -59,7 +59,9 @@ enum Command {
         /// Initial states (the evaluation's, as `dvgc eval`).
         #[arg(long, default_value_t = 64)]
         episodes: usize,
-        #[arg(long, default_value_t = 0)]
+        /// The initial states' seed (default: `dvgc eval`'s, so the two
+        /// commands fly the same starts).
+        #[arg(long, default_value_t = dvg_train::eval::EVAL_SEED)]
         seed: u64,
         /// Chance a packet is lost, per packet and drone.
         #[arg(long, default_value_t = 0.0)]
