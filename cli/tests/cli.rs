@@ -85,14 +85,14 @@ fn a_bad_spec_fails_with_a_located_diagnostic() {
     let path = dir.join("bad.tl");
     std::fs::write(
         &path,
-        "env grid { map = \"#a.#\" }\nap a = region(\"a\")\nspec F a & Fb\n",
+        "env grid { map = \"#a.#\" }\nap a = region(\"a\")\nspec F a & aUb\n",
     )
     .unwrap();
     let (ok, out, err) = dvgc(&["dvg", path.to_str().unwrap()]);
     assert!(!ok);
     assert!(out.is_empty());
     assert!(err.contains("bad.tl:3:12"), "{err}");
-    assert!(err.contains("undeclared proposition `Fb`"), "{err}");
+    assert!(err.contains("undeclared proposition `aUb`"), "{err}");
 }
 
 #[test]

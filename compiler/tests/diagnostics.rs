@@ -101,23 +101,14 @@ fn undeclared_proposition_suggests_the_nearest_name() {
 }
 
 #[test]
-fn glued_operator_suggests_the_split() {
-    expect(
-        &spec_with(AB, "Fa & F b"),
-        ErrorKind::UndeclaredProposition,
-        10,
-        6,
-        "Fa",
-        "did you mean `F a`?",
-    );
-    expect(
-        &spec_with(AB, "GFa"),
-        ErrorKind::UndeclaredProposition,
-        10,
-        6,
-        "GFa",
-        "did you mean `G F a`?",
-    );
+fn glued_operators_read_as_spot_reads_them_and_glued_binaries_suggest_the_split() {
+    // Spot: `Fa` is `F a`, `GFa` is `G F a`; `aUb` is one name.
+    let formula = |f: &str| {
+        let (spec, _) = dvgc::spec_to_dvg(&Source::new("task.tl", spec_with(AB, f))).unwrap();
+        dvgc::spec::print_formula(&spec.formula)
+    };
+    assert_eq!(formula("Fa & F b"), formula("F a & F b"));
+    assert_eq!(formula("GFa"), formula("G F a"));
     expect(
         &spec_with(AB, "aUb"),
         ErrorKind::UndeclaredProposition,
@@ -125,6 +116,15 @@ fn glued_operator_suggests_the_split() {
         6,
         "aUb",
         "did you mean `a U b`?",
+    );
+    // A name Spot would split cannot be declared.
+    expect(
+        &spec_with("ap Fa = region(\"a\")\n", "Fa"),
+        ErrorKind::ReservedName,
+        8,
+        4,
+        "Fa",
+        "does not start with",
     );
 }
 

@@ -10,7 +10,8 @@ use dvgc::spec::{parse_formula, print_formula, FKind};
 use dvgc::Source;
 use proptest::prelude::*;
 
-const APS: [&str; 5] = ["a", "b", "goal_1", "Fa", "x2"];
+// `F1`: a digit after the letter keeps a name whole (Spot's rule).
+const APS: [&str; 5] = ["a", "b", "goal_1", "F1", "x2"];
 
 fn shipped_specs() -> Vec<String> {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs");
@@ -105,9 +106,10 @@ fn precedence_follows_spot() {
     // Prefix operators bind tightest: F a U b is (F a) U b.
     let f = parse_formula("F a U b", &APS).unwrap();
     assert!(matches!(f.kind, FKind::Until(..)));
-    // `Fa` is an identifier, `<>` and `[]` are F and G.
+    // As in Spot, `Fa` is `F a` and `F1` a name; `<>` and `[]` are F and G.
+    assert_eq!(p("Fa"), "F a");
     assert!(matches!(
-        parse_formula("Fa", &APS).unwrap().kind,
+        parse_formula("F1", &APS).unwrap().kind,
         FKind::Ap(_)
     ));
     assert_eq!(p("<> [] a"), "F G a");

@@ -10,8 +10,8 @@ use super::env::{build_env, did_you_mean, Schema, Shape};
 use super::{ApDef, Spec};
 
 /// Names that are operators or keywords and cannot name a proposition.
-const RESERVED: [&str; 10] = [
-    "X", "F", "G", "U", "R", "true", "false", "env", "ap", "spec",
+const RESERVED: [&str; 14] = [
+    "X", "F", "G", "U", "R", "W", "M", "V", "xor", "true", "false", "env", "ap", "spec",
 ];
 
 /// Built-in functions of proposition expressions.
@@ -49,6 +49,25 @@ pub fn check(file: File, rep: &Reporter) -> Result<Spec, SpecError> {
                     def.name.to_lowercase()
                 )),
             ));
+        }
+        let mut chars = def.name.chars();
+        if let (Some(c @ ('F' | 'G' | 'X')), Some(second)) = (chars.next(), chars.next()) {
+            if !second.is_ascii_digit() {
+                return Err(rep.error(
+                    ErrorKind::ReservedName,
+                    def.name_span,
+                    format!(
+                        "`{}` cannot name a proposition: a formula reads it as `{c} {}`, as Spot does",
+                        def.name,
+                        &def.name[1..]
+                    ),
+                    "starts with an operator letter",
+                    Some(format!(
+                        "pick a name that does not start with `F`, `G` or `X` followed by a letter, e.g. `{}`",
+                        def.name.to_lowercase()
+                    )),
+                ));
+            }
         }
         if let Some(first) = seen.get(&def.name) {
             let (line, col) = rep.source().line_col(first.start);

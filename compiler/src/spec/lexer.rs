@@ -27,6 +27,7 @@ pub enum Tok {
     Or,
     Implies,
     Iff,
+    Xor,
     Diamond,
     Eof,
 }
@@ -56,6 +57,7 @@ impl Tok {
             Tok::Or => "`|`".into(),
             Tok::Implies => "`->`".into(),
             Tok::Iff => "`<->`".into(),
+            Tok::Xor => "`^`".into(),
             Tok::Diamond => "`<>`".into(),
             Tok::Eof => "the end of the file".into(),
         }
@@ -99,16 +101,25 @@ pub fn lex(text: &str, rep: &Reporter) -> Result<Vec<Token>, SpecError> {
             b']' => single(Tok::RBrack),
             b',' => single(Tok::Comma),
             b'.' => single(Tok::Dot),
+            // Spot's spellings: `=>` `<=>` `-->` `<-->` `/\` `\/` `^`.
+            b'=' if two(b'>') => Some((Tok::Implies, 2)),
             b'=' => single(Tok::Assign),
+            b'/' if two(b'\\') => Some((Tok::And, 2)),
+            b'\\' if two(b'/') => Some((Tok::Or, 2)),
+            b'^' => single(Tok::Xor),
             b'+' => single(Tok::Plus),
             b'*' => single(Tok::Star),
             b'/' => single(Tok::Slash),
             b'!' | b'~' => single(Tok::Not),
             b'&' => Some((Tok::And, if two(b'&') { 2 } else { 1 })),
             b'|' => Some((Tok::Or, if two(b'|') { 2 } else { 1 })),
+            b'-' if text[i..].starts_with("-->") => Some((Tok::Implies, 3)),
             b'-' if two(b'>') => Some((Tok::Implies, 2)),
             b'-' => single(Tok::Minus),
-            b'<' if text[i..].starts_with("<->") => Some((Tok::Iff, 3)),
+            b'<' if text[i..].starts_with("<-->") => Some((Tok::Iff, 4)),
+            b'<' if text[i..].starts_with("<->") || text[i..].starts_with("<=>") => {
+                Some((Tok::Iff, 3))
+            }
             b'<' if two(b'>') => Some((Tok::Diamond, 2)),
             _ => None,
         };
@@ -175,9 +186,8 @@ fn unknown_char_help(ch: char) -> String {
         '<' | '>' => "comparisons are written as expressions that are >= 0 when the \
                       proposition holds, e.g. `ap near = 0.5 - dist(cell, [2, 3])`"
             .into(),
-        '^' => "write conjunction as `&`".into(),
         '\'' => "strings use double quotes: \"a\"".into(),
-        _ => "formulas use `! & | -> <-> X F G U R ( )`; expressions use numbers, \
+        _ => "formulas use `! & | ^ -> <-> X F G U R W M ( )`; expressions use numbers, \
               names, `+ - * /`, `( )`, `[ ]` and function calls"
             .into(),
     }

@@ -1,8 +1,17 @@
 //! Recursive-descent parser for `.tl` files: tokens to the syntax tree.
-//! Formulas follow Spot's spellings and precedence (lowest first):
-//! `-> <->` (right associative), `|`, `&`, `U R` (right associative), then
-//! the prefix operators `! X F G`. Operator letters are tokens only when
-//! they stand alone, so `Fa` is an identifier.
+//! Formulas follow Spot's syntax (its `scantl.ll` and parser) and
+//! precedence, lowest first: `-> <->` (right associative; also `=> -->
+//! <=> <-->`), `xor ^`, `| || \/`, `& && /\`, `U R W M V` (right
+//! associative), then the prefix operators `! ~ X F G [] <>` and the bounded
+//! `X[n] F[n..m] G[n..m]`. As in Spot, an identifier that starts with `F`,
+//! `G` or `X` and goes on with a letter or `_` is that operator applied to
+//! the rest (`GFa` is `G F a`, `Xq` is `X q`), while one whose second
+//! character is a digit is a name (`F1`, `X0`). `1` and `0` are `true` and
+//! `false`; `"a b"` is the proposition `a b`. The sugar is expanded here:
+//! `a W b = (a U b) | G a`, `a M b = b U (a & b)`, `V = R`, `a xor b =
+//! (a & !b) | (!a & b)`, `X[n] f` = `n` nested `X`, `F[n..m] f` = `X^n (f |
+//! X (f | …))` and `G[n..m] f` = `X^n (f & X (f & …))` over `m − n + 1`
+//! positions.
 
 use super::ast::*;
 use super::diag::{ErrorKind, Reporter, Span, SpecError};
@@ -15,6 +24,11 @@ pub const MAX_NESTING: usize = 512;
 pub struct Parser<'a> {
     toks: &'a [Token],
     pos: usize,
+    /// Operators the bounded sugar has written so far (see [`MAX_EXPANSION`]).
+    expanded: usize,
+    /// The rest of a glued identifier being read as operator + name (`Fa`:
+    /// after `F`, the token `a`), standing in for the token at its index.
+    rest: Option<(usize, Token)>,
     rep: &'a Reporter,
     depth: usize,
     /// Open brackets, innermost last, for "unbalanced" diagnostics.
@@ -30,31 +44,40 @@ impl<'a> Parser<'a> {
         Parser {
             toks,
             pos: 0,
+            expanded: 0,
+            rest: None,
             rep,
             depth: 0,
             open: Vec::new(),
         }
     }
 
+    fn current(&self) -> Option<&Token> {
+        match &self.rest {
+            Some((p, t)) if *p == self.pos => Some(t),
+            _ => self.toks.get(self.pos),
+        }
+    }
+
     fn peek(&self) -> &Tok {
-        self.toks
-            .get(self.pos)
-            .map_or(&Tok::Eof, |t: &Token| &t.tok)
+        self.current().map_or(&Tok::Eof, |t: &Token| &t.tok)
     }
 
     fn peek_at(&self, k: usize) -> &Tok {
+        if k == 0 {
+            return self.peek();
+        }
         self.toks.get(self.pos + k).map_or(&Tok::Eof, |t| &t.tok)
     }
 
     fn span(&self) -> Span {
-        self.toks
-            .get(self.pos)
+        self.current()
             .or(self.toks.last())
             .map_or(Span::default(), |t| t.span)
     }
 
     fn bump(&mut self) -> Token {
-        let t = self.toks.get(self.pos).cloned().unwrap_or(Token {
+        let t = self.current().cloned().unwrap_or(Token {
             tok: Tok::Eof,
             span: self.span(),
         });
@@ -507,7 +530,7 @@ impl<'a> Parser<'a> {
     // ---- formulas ----
 
     pub fn formula(&mut self) -> PResult<Formula> {
-        let lhs = self.or_formula()?;
+        let lhs = self.xor_formula()?;
         let op = match self.peek() {
             Tok::Implies => BinOp::Implies,
             Tok::Iff => BinOp::Iff,
@@ -518,6 +541,26 @@ impl<'a> Parser<'a> {
         let rhs = self.formula()?;
         self.depth -= 1;
         Ok(join(op, lhs, rhs))
+    }
+
+    fn xor_formula(&mut self) -> PResult<Formula> {
+        let mut lhs = self.or_formula()?;
+        while *self.peek() == Tok::Xor || self.at_ident("xor") {
+            let op_span = self.bump().span;
+            let rhs = self.or_formula()?;
+            self.charge(&lhs, 1, op_span)?;
+            self.charge(&rhs, 1, op_span)?;
+            // a xor b = (a & !b) | (!a & b)
+            let not = |f: &Formula| {
+                let mut n = Formula::unary(UnOp::Not, f.clone());
+                n.span = f.span;
+                n
+            };
+            let left = join(BinOp::And, lhs.clone(), not(&rhs));
+            let right = join(BinOp::And, not(&lhs), rhs);
+            lhs = join(BinOp::Or, left, right);
+        }
+        Ok(lhs)
     }
 
     fn or_formula(&mut self) -> PResult<Formula> {
@@ -542,18 +585,141 @@ impl<'a> Parser<'a> {
 
     fn until_formula(&mut self) -> PResult<Formula> {
         let lhs = self.prefix_formula()?;
-        let op = if self.at_ident("U") {
-            BinOp::Until
-        } else if self.at_ident("R") {
-            BinOp::Release
-        } else {
-            return Ok(lhs);
+        let op = match self.peek() {
+            Tok::Ident(s) if ["U", "R", "W", "M", "V"].contains(&s.as_str()) => s.clone(),
+            _ => return Ok(lhs),
         };
         let op_span = self.bump().span;
         self.enter(op_span)?;
         let rhs = self.until_formula()?;
         self.depth -= 1;
-        Ok(join(op, lhs, rhs))
+        Ok(match op.as_str() {
+            "U" => join(BinOp::Until, lhs, rhs),
+            // a W b = (a U b) | G a
+            "W" => {
+                let span = lhs.span.to(rhs.span);
+                self.charge(&lhs, 1, op_span)?;
+                let mut always = Formula::unary(UnOp::Always, lhs.clone());
+                always.span = lhs.span;
+                let mut f = join(BinOp::Or, join(BinOp::Until, lhs, rhs), always);
+                f.span = span;
+                f
+            }
+            // a M b = b U (a & b)
+            "M" => {
+                let span = lhs.span.to(rhs.span);
+                self.charge(&rhs, 1, op_span)?;
+                let both = join(BinOp::And, lhs, rhs.clone());
+                let mut f = join(BinOp::Until, rhs, both);
+                f.span = span;
+                f
+            }
+            _ => join(BinOp::Release, lhs, rhs),
+        })
+    }
+
+    /// Counts `copies` copies of `f` that the sugar is about to write
+    /// against [`MAX_EXPANSION`].
+    fn charge(&mut self, f: &Formula, copies: usize, span: Span) -> PResult<()> {
+        self.expanded = self.expanded.saturating_add(size(f).saturating_mul(copies));
+        if self.expanded > MAX_EXPANSION {
+            return Err(self.error(
+                ErrorKind::TooLarge,
+                span,
+                format!("the formula's sugar (`W M xor` and bounded operators, which copy their operands) expands to more than {MAX_EXPANSION} operators"),
+                "expands too far",
+                Some("use smaller bounds, or write the nested `W`/`xor` out".into()),
+            ));
+        }
+        Ok(())
+    }
+
+    /// `X`, `F` or `G` glued to a name (`Fa`, `GFa`): the operator, and the
+    /// rest of the token standing in for it. Spot's rule: a second
+    /// character that is a digit makes the whole token a name.
+    fn split_glued(&mut self) -> Option<UnOp> {
+        let t = self.current()?.clone();
+        let Tok::Ident(s) = &t.tok else {
+            return None;
+        };
+        let mut chars = s.chars();
+        let op = match chars.next()? {
+            'X' => UnOp::Next,
+            'F' => UnOp::Eventually,
+            'G' => UnOp::Always,
+            _ => return None,
+        };
+        let second = chars.next()?;
+        if second.is_ascii_digit() {
+            return None;
+        }
+        let rest = Token {
+            tok: Tok::Ident(s[1..].to_string()),
+            span: Span::new(t.span.start + 1, t.span.end),
+        };
+        self.rest = Some((self.pos, rest));
+        Some(op)
+    }
+
+    /// `[n]` after `X`, `[n..m]` after `F` or `G`.
+    fn bounds(&mut self, op: UnOp) -> PResult<Option<(u32, u32)>> {
+        if *self.peek() != Tok::LBrack || *self.peek_at(1) == Tok::RBrack {
+            return Ok(None);
+        }
+        let open = self.span();
+        self.bump();
+        let number = |p: &mut Self, what: &str| -> PResult<u32> {
+            let span = p.span();
+            match p.peek().clone() {
+                Tok::Num(n) if n >= 0.0 && n.fract() == 0.0 && n <= f64::from(MAX_BOUND) => {
+                    p.bump();
+                    Ok(n as u32)
+                }
+                _ => Err(p.error(
+                    ErrorKind::Syntax,
+                    span,
+                    format!("expected {what}, a whole number from 0 to {MAX_BOUND}"),
+                    "not a bound",
+                    Some("write e.g. `X[3] a`, `F[2..5] a` or `G[0..4] a`".into()),
+                )),
+            }
+        };
+        let n = number(self, "a bound")?;
+        let m = if op == UnOp::Next {
+            n
+        } else {
+            match self.peek() {
+                Tok::Dot if *self.peek_at(1) == Tok::Dot => {
+                    self.bump();
+                    self.bump();
+                }
+                _ => {
+                    return Err(self.error(
+                        ErrorKind::Syntax,
+                        self.span(),
+                        "expected `..` between the bounds".into(),
+                        "expected `..`",
+                        Some("write e.g. `F[2..5] a`".into()),
+                    ))
+                }
+            }
+            number(self, "an upper bound")?
+        };
+        let close = self.span();
+        if *self.peek() != Tok::RBrack {
+            return Err(self.unexpected("`]` after the bounds"));
+        }
+        self.bump();
+        if m < n {
+            return Err(self.error(
+                ErrorKind::Syntax,
+                open.to(close),
+                format!("the upper bound {m} is below the lower bound {n}"),
+                "empty range",
+                Some(format!("write `[{m}..{n}]`")),
+            ));
+        }
+        Ok(Some((n, m)))
     }
 
     fn prefix_formula(&mut self) -> PResult<Formula> {
@@ -568,17 +734,46 @@ impl<'a> Parser<'a> {
             Tok::Ident(s) if s == "X" => Some(UnOp::Next),
             Tok::Ident(s) if s == "F" => Some(UnOp::Eventually),
             Tok::Ident(s) if s == "G" => Some(UnOp::Always),
+            Tok::Ident(_) => {
+                if let Some(op) = self.split_glued() {
+                    // The operator letter is consumed; the rest stands in
+                    // for the token.
+                    self.enter(start)?;
+                    let inner = self.prefix_formula()?;
+                    self.depth -= 1;
+                    let mut f = Formula::unary(op, inner);
+                    f.span = start;
+                    return Ok(f);
+                }
+                None
+            }
             _ => None,
         };
         let Some(op) = op else {
             return self.atom_formula();
         };
         self.bump();
-        self.enter(start)?;
+        let bounds = match op {
+            UnOp::Next | UnOp::Eventually | UnOp::Always => self.bounds(op)?,
+            UnOp::Not => None,
+        };
+        // A bounded operator nests `n + 2 (m − n)` levels once expanded:
+        // they count towards the nesting limit like written ones.
+        let levels = bounds.map_or(1, |(n, m)| (n + 2 * (m - n)).max(1) as usize);
+        for _ in 0..levels {
+            self.enter(start)?;
+        }
         let inner = self.prefix_formula()?;
-        self.depth -= 1;
+        self.depth -= levels;
         let span = start.to(inner.span);
-        let mut f = Formula::unary(op, inner);
+        let mut f = match bounds {
+            Some((n, m)) => {
+                // Each of the m − n + 1 positions copies the operand.
+                self.charge(&inner, (m - n + 1) as usize, span)?;
+                bounded(op, n, m, inner)
+            }
+            None => Formula::unary(op, inner),
+        };
         f.span = span;
         Ok(f)
     }
@@ -595,13 +790,14 @@ impl<'a> Parser<'a> {
                     span: start.to(end),
                 })
             }
-            Tok::Ident(s) if s == "U" || s == "R" => Err(self.error(
-                ErrorKind::Syntax,
-                start,
-                format!("`{s}` needs a formula on its left"),
-                "binary operator with nothing on its left",
-                Some(format!("write `a {s} b`")),
-            )),
+            Tok::Ident(s) if ["U", "R", "W", "M", "V", "xor"].contains(&s.as_str()) => Err(self
+                .error(
+                    ErrorKind::Syntax,
+                    start,
+                    format!("`{s}` needs a formula on its left"),
+                    "binary operator with nothing on its left",
+                    Some(format!("write `a {s} b`")),
+                )),
             Tok::Ident(s) if KEYWORDS.contains(&s.as_str()) => Err(self.unexpected("a formula")),
             Tok::Ident(s) => {
                 self.bump();
@@ -611,6 +807,19 @@ impl<'a> Parser<'a> {
                     _ => FKind::Ap(s),
                 };
                 Ok(Formula { kind, span: start })
+            }
+            // Spot's constants and quoted propositions.
+            Tok::Num(n) if n == 1.0 || n == 0.0 => {
+                self.bump();
+                let kind = if n == 1.0 { FKind::True } else { FKind::False };
+                Ok(Formula { kind, span: start })
+            }
+            Tok::Str(s) => {
+                self.bump();
+                Ok(Formula {
+                    kind: FKind::Ap(s),
+                    span: start,
+                })
             }
             _ => Err(self.unexpected("a formula")),
         }
@@ -627,6 +836,66 @@ impl<'a> Parser<'a> {
             Err(self.unexpected(what))
         }
     }
+}
+
+/// The largest bound of `X[n]`, `F[n..m]`, `G[n..m]`: each position of
+/// the range is a copy of the operand.
+pub const MAX_BOUND: u32 = 64;
+
+/// The most operators the bounded sugar may write for one file: nested
+/// ranges multiply (`F[0..64] F[0..64] a` is 4 225 copies of `a`), so an
+/// untrusted spec cannot make the parser build an enormous tree.
+pub const MAX_EXPANSION: usize = 100_000;
+
+/// Operators in `f`, counted without recursion.
+fn size(f: &Formula) -> usize {
+    let mut stack = vec![f];
+    let mut n = 0;
+    while let Some(g) = stack.pop() {
+        n += 1;
+        match &g.kind {
+            FKind::Not(a) | FKind::Next(a) | FKind::Eventually(a) | FKind::Always(a) => {
+                stack.push(a)
+            }
+            FKind::And(a, b)
+            | FKind::Or(a, b)
+            | FKind::Implies(a, b)
+            | FKind::Iff(a, b)
+            | FKind::Until(a, b)
+            | FKind::Release(a, b) => {
+                stack.push(a);
+                stack.push(b);
+            }
+            FKind::True | FKind::False | FKind::Ap(_) => {}
+        }
+    }
+    n
+}
+
+/// `X[n] f`, `F[n..m] f`, `G[n..m] f` in plain operators.
+fn bounded(op: UnOp, n: u32, m: u32, inner: Formula) -> Formula {
+    let span = inner.span;
+    let next = |f: Formula| {
+        let mut x = Formula::unary(UnOp::Next, f);
+        x.span = span;
+        x
+    };
+    // Positions n..m from here: the last is `f`, each earlier one `f op X(...)`.
+    let mut f = inner.clone();
+    let join_op = if op == UnOp::Always {
+        BinOp::And
+    } else {
+        BinOp::Or
+    };
+    if op != UnOp::Next {
+        for _ in n..m {
+            f = join(join_op, inner.clone(), next(f));
+        }
+    }
+    for _ in 0..n {
+        f = next(f);
+    }
+    f
 }
 
 fn join(op: BinOp, lhs: Formula, rhs: Formula) -> Formula {
