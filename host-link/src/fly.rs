@@ -101,7 +101,6 @@ pub fn run(
     let sinks = UdpSocket::bind("0.0.0.0:0")?;
     let dt = dvg_sim::double_int::DT;
     let period = Duration::from_secs_f64(team.rate_hz.map_or(f64::from(dt), |r| 1.0 / r));
-    let agents = task.agents;
     let mut batch = task.env.initial(1, 0);
     let EnvBatch::DoubleInt(b) = &mut batch else {
         return Err(FlyError::NotDoubleInt);
@@ -167,7 +166,6 @@ pub fn run(
                 }
             }
         }
-        let _ = agents;
         seq += 1;
         next += period;
         if let Some(wait) = next.checked_duration_since(Instant::now()) {
