@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::formulas::decomposable;
+use common::formulas::{decomposable, g_of_disjunction};
 use common::grids::{grid, spec_text, Grid};
 use common::ground_truth::optimal_values;
 use common::lasso::APS;
@@ -46,6 +46,17 @@ proptest! {
 
     #[test]
     fn dp_value_equals_ground_truth(g in grid(), f in decomposable()) {
+        check(&g, &f)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 150, ..ProptestConfig::default() })]
+
+    /// The response and `G (π | G b)` through their rewrites: exact at
+    /// every cell against the model checker, which sees the original.
+    #[test]
+    fn g_of_disjunction_equals_ground_truth(g in grid(), f in g_of_disjunction()) {
         check(&g, &f)?;
     }
 }

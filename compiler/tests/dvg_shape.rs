@@ -255,12 +255,18 @@ fn temporal_left_side_of_until_is_rejected_with_its_span() {
 }
 
 #[test]
-fn response_pattern_is_rejected_with_a_reason() {
-    let text = grid_spec("G (a -> F b)");
+fn the_response_decomposes_into_its_three_cases() {
+    // G (!a | F b) = G F b | G !a | F (b & X G !a): a loop (b recurs), an
+    // Avoid (a never), a Reach-Avoid (the last b, then a never), under a
+    // root that takes the best of them.
+    let d = dvg_of(&grid_spec("G (a -> F b)")).unwrap();
+    assert_eq!(counts(&d), (1, 2, 1), "{}", d.to_text());
+    // With a temporal response it is still outside, with the reason.
+    let text = grid_spec("G (a -> F (b & F c))");
     let e = dvg_of(&text).unwrap_err();
     assert_eq!(e.kind, dvgc::spec::ErrorKind::OutsideClass);
     assert!(e.help.as_deref().unwrap().contains("response"));
-    assert_eq!(&text[e.span.start..e.span.end], "G (a -> F b)");
+    assert_eq!(&text[e.span.start..e.span.end], "G (a -> F (b & F c))");
 }
 
 #[test]

@@ -8,10 +8,11 @@
 
 mod common;
 
-use common::formulas::any_formula;
+use common::formulas::{any_formula, g_of_disjunction};
 use common::lasso::{lasso, rho, Lasso, APS};
 use dvgc::spec::Formula;
 use proptest::prelude::*;
+use proptest::strategy::ValueTree;
 
 fn check(f: &Formula, traces: &[Lasso]) -> Result<(), TestCaseError> {
     let (arena, id) = dvgc::logic::normalize(f, &APS);
@@ -36,6 +37,35 @@ proptest! {
     #[test]
     fn normal_form_preserves_robustness(f in any_formula(&APS, 6, 40), traces in prop::collection::vec(lasso(), 12)) {
         check(&f, &traces)?;
+    }
+
+    /// The rewrites of `G` over a disjunction (response, `G (π | G b)`),
+    /// on formulas built to contain them.
+    #[test]
+    fn g_of_disjunction_rewrites_preserve_robustness(f in g_of_disjunction(), traces in prop::collection::vec(lasso(), 12)) {
+        check(&f, &traces)?;
+    }
+}
+
+/// The property above would catch a wrong rewrite: the response without
+/// its third case (`G (a | F b) = G F b | G a`, false when b stops after
+/// a while) differs from the original on some of a few hundred lassos.
+#[test]
+fn a_planted_wrong_rewrite_is_caught() {
+    let p = |s: &str| dvgc::spec::parse_formula(s, &APS).unwrap();
+    let (right, wrong) = (p("G (a | F b)"), p("G F b | G a"));
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let found = (0..500).any(|_| {
+        let tr = lasso().new_tree(&mut runner).unwrap().current();
+        rho(&right, &tr) != rho(&wrong, &tr)
+    });
+    assert!(found, "no lasso told the wrong rewrite apart");
+    // And the rewrite the normal form uses agrees on the same lassos.
+    let exact = p("G F b | G a | F (b & X G a)");
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    for _ in 0..500 {
+        let tr = lasso().new_tree(&mut runner).unwrap().current();
+        assert_eq!(rho(&right, &tr), rho(&exact, &tr), "{tr:?}");
     }
 }
 

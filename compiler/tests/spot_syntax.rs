@@ -59,8 +59,9 @@ fn every_dac_pattern_parses_as_written() {
         }
     }
     println!("{accepted} of 55 DAC patterns are in the decomposable class");
-    // 16 before Spot's syntax (and they parsed only after hand edits).
-    assert!(accepted >= 16, "{accepted}");
+    // 16 before Spot's syntax (and they parsed only after hand edits); 19
+    // with the response and `G (π | G b)` rewrites.
+    assert!(accepted >= 19, "{accepted}");
 }
 
 #[test]

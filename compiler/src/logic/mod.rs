@@ -11,6 +11,25 @@
 //! `p & G p = G p`, `p | G p = p`),
 //! `G G p = G p`, `F (q U r) = F r`, `p U (p U r) = p U r`, `p U p = p`,
 //! `G F G p = F G p`, `F G F p = G F p` and `G (p R q) = G q`.
+//!
+//! Two rewrites bring `G` of a disjunction with one temporal part into the
+//! decomposable class (π propositional):
+//!
+//! - `G (π | G b) = G π | (π U G b)`. If π holds forever, both sides hold;
+//!   otherwise let k be the first position where π fails: the left side
+//!   needs `G b` at k and π before it, which is `π U G b`; conversely both
+//!   disjuncts of the right give `π | G b` at every position.
+//! - `G (π | F b) = G F b | G π | F (b & X G π)` (the response `G (a -> F
+//!   b)` with `π = !a`), for propositional `b`. If b recurs, every position
+//!   sees a later b; if b never holds, π must hold everywhere; otherwise at
+//!   the last b, π holds from the next position on. Conversely each
+//!   disjunct gives `π | F b` at every position.
+//!
+//! Both arguments use π, b and their literals only as independent atoms
+//! (no `p | !p = true`), so they are identities of min/max expressions
+//! over a distributive lattice: robustness, not only truth, is equal at
+//! every position (a lattice identity holds in every distributive lattice
+//! when it holds in the two-element one).
 //! Untils stay standard (Spot's); the HJR form is used only by valtr
 //! inside loop groups.
 
@@ -337,6 +356,54 @@ impl Arena {
             }
             // G F G p = F G p
             Node::Until(l, r) if l == self.tt() && matches!(self.node(r), Node::Always(_)) => p,
+            Node::Or(cs) => self.always_or(p, &cs),
+            _ => self.intern(Node::Always(p)),
+        }
+    }
+
+    /// `G` of a disjunction `π | t` with one temporal part `t` and the
+    /// propositional rest `π` (see the module doc for the argument):
+    ///
+    /// - `G (π | G b) = G π | (π U G b)`;
+    /// - `G (π | F b) = G F b | G π | F (b & X G π)` for propositional `b`
+    ///   (the response `G (a -> F b)`).
+    ///
+    /// Anything else under `G` stays as it is.
+    fn always_or(&mut self, p: Fid, cs: &[Fid]) -> Fid {
+        let (props, temporal): (Vec<Fid>, Vec<Fid>) = cs.iter().partition(|&&c| self.is_pp(c));
+        let [t] = temporal[..] else {
+            return self.intern(Node::Always(p));
+        };
+        let pi = self.or(props);
+        // `G x & G y` is how the normal form writes `G (x & y)`.
+        let always_of = |a: &Self, f: Fid| match a.node(f) {
+            Node::Always(b) => Some(vec![*b]),
+            Node::And(cs) => cs
+                .iter()
+                .map(|&c| match a.node(c) {
+                    Node::Always(b) => Some(*b),
+                    _ => None,
+                })
+                .collect(),
+            _ => None,
+        };
+        if let Some(bs) = always_of(self, t) {
+            let b = self.and(bs);
+            let g_pi = self.always(pi);
+            let g_b = self.always(b);
+            let until = self.until(pi, g_b);
+            return self.or([g_pi, until]);
+        }
+        match self.node(t).clone() {
+            Node::Until(l, b) if l == self.tt() && self.is_pp(b) => {
+                let f_b = self.eventually(b);
+                let gf_b = self.always(f_b);
+                let g_pi = self.always(pi);
+                let next = self.next(g_pi);
+                let last = self.and([b, next]);
+                let f_last = self.eventually(last);
+                self.or([gf_b, g_pi, f_last])
+            }
             _ => self.intern(Node::Always(p)),
         }
     }

@@ -279,9 +279,11 @@ impl Builder {
                             ),
                             "G of a temporal disjunction",
                             "`G` may hold propositions, `q U r` / `F r` with propositional \
-                             `q` and `r`, or conjunctions of those; a disjunction with temporal \
-                             parts under `G` (e.g. the response `G (a -> F b)`) has no \
-                             Value decomposition"
+                             `q` and `r`, or conjunctions of those; of a disjunction under `G` \
+                             only one temporal part is rewritten exactly, the response \
+                             `G (a -> F b)` with propositional `b` or `G (a | G b)`; more \
+                             temporal parts, or a temporal response (`G (a -> F (b & F c))`), \
+                             have no Value decomposition"
                                 .into(),
                         ));
                     }

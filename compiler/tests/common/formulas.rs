@@ -52,6 +52,29 @@ pub fn decomposable() -> impl Strategy<Value = Formula> {
     })
 }
 
+/// `G` of a disjunction with one temporal part that the normal form
+/// rewrites into the class: the response `G (π | F b)` (written `G (a ->
+/// F b)` half the time) and `G (π | G b)`, alone or beside a formula of
+/// the class.
+pub fn g_of_disjunction() -> impl Strategy<Value = Formula> {
+    let shape = prop_oneof![
+        (pp(), pp())
+            .prop_map(|(a, b)| un(FKind::Always, bin(FKind::Or, a, un(FKind::Eventually, b)))),
+        (pp(), pp()).prop_map(|(a, b)| un(
+            FKind::Always,
+            bin(FKind::Implies, a, un(FKind::Eventually, b))
+        )),
+        (pp(), pp()).prop_map(|(a, b)| un(FKind::Always, bin(FKind::Or, a, un(FKind::Always, b)))),
+        (pp(), pp())
+            .prop_map(|(a, b)| un(FKind::Always, bin(FKind::Implies, a, un(FKind::Always, b)))),
+    ];
+    prop_oneof![
+        2 => shape.clone(),
+        1 => (shape.clone(), decomposable()).prop_map(|(s, f)| bin(FKind::And, s, f)),
+        1 => (shape.clone(), shape).prop_map(|(s, t)| bin(FKind::And, s, t)),
+    ]
+}
+
 /// Any formula over `aps` mixing `! & | -> <-> X F G U R`, as deep as
 /// `depth` with about `size` nodes.
 pub fn any_formula(aps: &[&'static str], depth: u32, size: u32) -> impl Strategy<Value = Formula> {
