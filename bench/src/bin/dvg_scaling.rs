@@ -1,5 +1,8 @@
 //! spec → DVG time and node count for the breadth (N any-order goals) and
-//! depth (chain of N goals) families; writes bench/results/dvg_scaling.json.
+//! depth (chain of N goals) families, and for conjunctions of N responses
+//! `G (g0 -> F g1) & G (g2 -> F g3) & …` (each rewritten into three cases,
+//! so the top-level alternatives grow as 3^N); writes
+//! bench/results/dvg_scaling.json.
 //!
 //! Run: `cargo run --release -p dvg-bench --bin dvg_scaling`
 
@@ -34,7 +37,40 @@ fn measure(family: Family, n: usize) -> serde_json::Value {
     })
 }
 
+/// N responses over 2N targets of the double integrator.
+fn responses_text(n: usize) -> String {
+    let mut s = format!("env double_int {{ targets = {} }}\n", 2 * n);
+    for j in 0..2 * n {
+        s.push_str(&format!("ap g{j} = target{j}\n"));
+    }
+    let parts: Vec<String> = (0..n)
+        .map(|k| format!("G (g{} -> F g{})", 2 * k, 2 * k + 1))
+        .collect();
+    s.push_str(&format!("spec {}\n", parts.join(" & ")));
+    s
+}
+
+fn measure_responses(n: usize) -> serde_json::Value {
+    let source = Source::new("responses.tl", responses_text(n));
+    let build = || dvgc::spec_to_dvg(&source);
+    match build() {
+        Ok((_, dvg)) => {
+            let (one, _) = dvg_bench::time(1, build);
+            let reps = ((0.3 / one.max(1e-6)) as usize).clamp(5, 2000);
+            let (median, min) = dvg_bench::time(reps, build);
+            json!({ "n": n, "nodes": dvg.nodes.len(), "median_s": median, "min_s": min, "reps": reps })
+        }
+        Err(e) => json!({ "n": n, "error": e.message }),
+    }
+}
+
 fn main() {
+    let mut responses = Vec::new();
+    for n in 1..=8 {
+        let r = measure_responses(n);
+        eprintln!("responses {n}: {r}");
+        responses.push(r);
+    }
     let mut breadth = Vec::new();
     for n in 1..=12 {
         let r = measure(Family::Breadth, n);
@@ -78,6 +114,7 @@ fn main() {
         "machine": { "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0) },
         "breadth": breadth,
         "depth": depth,
+        "responses": responses,
         "goals": goals,
         "python_valtr_reference": {
             "note": "not run here: figures from the issue, measured earlier on this machine type; breadth 10 was 'over 120 s'",
