@@ -63,6 +63,22 @@ impl Formula {
         })
     }
 
+    /// The operands, left first (none for constants and propositions).
+    pub fn children(&self) -> [Option<&Formula>; 2] {
+        match &self.kind {
+            FKind::True | FKind::False | FKind::Ap(_) => [None, None],
+            FKind::Not(a) | FKind::Next(a) | FKind::Eventually(a) | FKind::Always(a) => {
+                [Some(a), None]
+            }
+            FKind::And(a, b)
+            | FKind::Or(a, b)
+            | FKind::Implies(a, b)
+            | FKind::Iff(a, b)
+            | FKind::Until(a, b)
+            | FKind::Release(a, b) => [Some(a), Some(b)],
+        }
+    }
+
     pub fn unary(op: UnOp, a: Formula) -> Self {
         let a = Box::new(a);
         Formula::new(match op {

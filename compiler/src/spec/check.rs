@@ -130,26 +130,13 @@ pub fn check(file: File, rep: &Reporter) -> Result<Spec, SpecError> {
 pub fn check_formula_names(f: &Formula, names: &[&str], rep: &Reporter) -> Result<(), SpecError> {
     let mut stack = vec![f];
     while let Some(f) = stack.pop() {
-        match &f.kind {
-            FKind::Ap(name) => {
-                if !names.contains(&name.as_str()) {
-                    return Err(undeclared(name, f.span, names, rep));
-                }
-            }
-            FKind::True | FKind::False => {}
-            FKind::Not(a) | FKind::Next(a) | FKind::Eventually(a) | FKind::Always(a) => {
-                stack.push(a)
-            }
-            FKind::And(a, b)
-            | FKind::Or(a, b)
-            | FKind::Implies(a, b)
-            | FKind::Iff(a, b)
-            | FKind::Until(a, b)
-            | FKind::Release(a, b) => {
-                stack.push(b);
-                stack.push(a);
+        if let FKind::Ap(name) = &f.kind {
+            if !names.contains(&name.as_str()) {
+                return Err(undeclared(name, f.span, names, rep));
             }
         }
+        // Right first, so the leftmost undeclared name is reported.
+        stack.extend(f.children().into_iter().rev().flatten());
     }
     Ok(())
 }

@@ -853,21 +853,7 @@ fn size(f: &Formula) -> usize {
     let mut n = 0;
     while let Some(g) = stack.pop() {
         n += 1;
-        match &g.kind {
-            FKind::Not(a) | FKind::Next(a) | FKind::Eventually(a) | FKind::Always(a) => {
-                stack.push(a)
-            }
-            FKind::And(a, b)
-            | FKind::Or(a, b)
-            | FKind::Implies(a, b)
-            | FKind::Iff(a, b)
-            | FKind::Until(a, b)
-            | FKind::Release(a, b) => {
-                stack.push(a);
-                stack.push(b);
-            }
-            FKind::True | FKind::False | FKind::Ap(_) => {}
-        }
+        stack.extend(g.children().into_iter().flatten());
     }
     n
 }
