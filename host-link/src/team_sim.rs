@@ -152,15 +152,15 @@ pub struct TeamSim<'a> {
     pub period_ms: u64,
 }
 
-/// The action whose lattice direction, at `speed`, is `(vx, vy)`.
-fn lattice_action(vx: f32, vy: f32, speed: f32) -> Option<u8> {
-    let unit = |v: f32| {
-        let u = v / speed;
-        let r = u.round();
-        ((u - r).abs() < 1e-4 && (-1.0..=1.0).contains(&r)).then_some(r as i32)
-    };
-    let (x, y) = (unit(vx)?, unit(vy)?);
-    Some(((y + 1) * 3 + (x + 1)) as u8)
+/// The action of `actions` whose command at `speed` is the velocity
+/// `(vx, vy)` the drone flies, decoded through the one action table
+/// (`dvg_runtime::actions`) the app itself used.
+fn action_of(actions: dvg_runtime::actions::ActionSet, vx: f32, vy: f32, speed: f32) -> Option<u8> {
+    (0..actions.count()).find(|&a| {
+        actions.direction(a).is_some_and(|[x, y]| {
+            (f32::from(x) * speed - vx).abs() < 1e-6 && (f32::from(y) * speed - vy).abs() < 1e-6
+        })
+    })
 }
 
 /// The state as it travels: each number in fixed point.
@@ -293,6 +293,7 @@ impl<'a> TeamSim<'a> {
         let mut b = start.single(e);
         let mut host = Runtime::new(self.blob).map_err(SimError::Blob)?;
         let safe = host.blob().payload.safe_action;
+        let action_set = host.blob().payload.actions;
         let mut drones = Vec::new();
         for a in &self.team.agents {
             if let Robot::Crazyflie { .. } = a.robot {
@@ -424,7 +425,7 @@ impl<'a> TeamSim<'a> {
                 let c = drone.command;
                 let i = usize::from(drone.agent);
                 let act = if c.kind == DVG_FLY && c.phase == 1 {
-                    lattice_action(c.vx, c.vy, drone.speed).ok_or(SimError::OffLattice {
+                    action_of(action_set, c.vx, c.vy, drone.speed).ok_or(SimError::OffLattice {
                         agent: drone.agent,
                         vx: c.vx,
                         vy: c.vy,
