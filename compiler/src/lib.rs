@@ -14,6 +14,8 @@ pub mod valtr;
 pub use dvg::{Dvg, NodeId, NodeKind};
 pub use spec::{Source, Spec, SpecError};
 
+use spec::ErrorKind;
+
 /// Stack for the recursive passes. Nesting is bounded by
 /// [`spec::MAX_NESTING`]; this covers the deepest accepted input in debug
 /// builds (only the pages touched are committed).
@@ -43,6 +45,61 @@ pub fn parse_spec(source: &Source) -> Result<Spec, SpecError> {
 }
 
 /// Parses, checks and decomposes a `.tl` source.
+/// What needs a DVG of the Value Decomposition Rules' nodes only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NeedsRules {
+    /// VDPPO training (and evaluating a checkpoint).
+    Training,
+    /// The composed node-switching policy: a blob for the runtime, a
+    /// rollout, a drawn path.
+    Policy,
+}
+
+/// Refuses a DVG with tableau groups (`valtr::tableau`) for what needs
+/// the rules' nodes; the error points at the subformula outside the rules'
+/// shapes. Exact DP still solves such a spec's Values on a grid.
+///
+/// The policy is refused because the executive takes the first of equal
+/// alternatives: inside a group, where a transition that postpones an
+/// until can tie with one that fulfils it, it may postpone forever (the
+/// Values are exact; the switching rule has no progress order across
+/// members yet).
+pub fn require_rules_nodes(spec: &Spec, dvg: &Dvg, needs: NeedsRules) -> Result<(), SpecError> {
+    if !dvg.has_tableau_groups() {
+        return Ok(());
+    }
+    let gap = dvg.rules_gaps.first();
+    let span = gap.and_then(|g| g.span).unwrap_or(spec.formula.span);
+    let (message, label, help) = match gap {
+        Some(g) => (g.message.as_str(), g.label.as_str(), g.help.as_str()),
+        None => (
+            "the rules' decomposition of this formula comes back to an obligation",
+            "decomposed by tableau groups",
+            "",
+        ),
+    };
+    let (what, instead) = match needs {
+        NeedsRules::Training => (
+            "VDPPO trains the Value Decomposition Rules' nodes only",
+            "exact DP solves such a formula's Values on a grid (`dvgc solve`)",
+        ),
+        NeedsRules::Policy => (
+            "the composed policy (blob, rollout, path) needs the Value Decomposition \
+             Rules' nodes",
+            "`dvgc solve` gives this formula's exact Values (tableau groups), but the \
+             node-switching policy through a tableau group is not yet guaranteed to make \
+             progress",
+        ),
+    };
+    Err(spec.error(
+        ErrorKind::OutsideClass,
+        span,
+        format!("{what}: {message}"),
+        label,
+        Some(format!("{help}; {instead} (docs/spec-language.md)")),
+    ))
+}
+
 pub fn spec_to_dvg(source: &Source) -> Result<(Spec, Dvg), SpecError> {
     with_stack(|| {
         let spec = spec::parse_spec(source)?;

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::formulas::{decomposable, g_of_disjunction};
+use common::formulas::{any_formula, decomposable, g_of_disjunction, scoped_pattern};
 use common::grids::{grid, spec_text, Grid};
 use common::ground_truth::optimal_values;
 use common::lasso::APS;
@@ -58,6 +58,33 @@ proptest! {
     #[test]
     fn g_of_disjunction_equals_ground_truth(g in grid(), f in g_of_disjunction()) {
         check(&g, &f)?;
+    }
+}
+
+/// Like [`check`] for a formula that may be refused as too large (the
+/// tableau's caps); anything that compiles must be exact.
+fn check_if_compiles(g: &Grid, f: &Formula) -> Result<(), TestCaseError> {
+    let text = spec_text(g, f);
+    match dvgc::spec_to_dvg(&Source::new("random.tl", text.clone())) {
+        Err(e) if e.kind == dvgc::spec::ErrorKind::TooLarge => Ok(()),
+        _ => check(g, f),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// The scoped patterns through tableau groups (`valtr::tableau`):
+    /// exact at every cell against the model checker.
+    #[test]
+    fn scoped_patterns_equal_ground_truth(g in grid(), f in scoped_pattern()) {
+        check(&g, &f)?;
+    }
+
+    /// Any formula at all: whatever compiles is exact.
+    #[test]
+    fn any_formula_that_compiles_equals_ground_truth(g in grid(), f in any_formula(&APS, 4, 10)) {
+        check_if_compiles(&g, &f)?;
     }
 }
 

@@ -244,14 +244,20 @@ fn json_has_the_documented_fields() {
     assert_eq!(j["nodes"][3]["formula"], "F a & F b & G !c");
 }
 
+/// The first subformula outside the rules' shapes, with its text.
+fn first_gap(text: &str) -> (String, dvgc::dvg::RulesGap) {
+    let d = dvg_of(text).unwrap();
+    assert!(d.has_tableau_groups(), "{}", d.to_text());
+    let gap = d.rules_gaps.first().cloned().expect("a gap is recorded");
+    let span = gap.span.expect("the gap has a span");
+    (text[span.start..span.end].to_string(), gap)
+}
+
 #[test]
-fn temporal_left_side_of_until_is_rejected_with_its_span() {
-    let text = grid_spec("F a & (G b) U c");
-    let e = dvg_of(&text).unwrap_err();
-    assert_eq!(e.kind, dvgc::spec::ErrorKind::OutsideClass);
-    let underlined = &text[e.span.start..e.span.end];
+fn temporal_left_side_of_until_is_a_tableau_group_with_its_span() {
+    let (underlined, gap) = first_gap(&grid_spec("F a & (G b) U c"));
     assert_eq!(underlined, "(G b) U c");
-    assert!(e.message.contains("left side of `U`"), "{}", e.message);
+    assert!(gap.message.contains("left side of `U`"), "{}", gap.message);
 }
 
 #[test]
@@ -261,18 +267,36 @@ fn the_response_decomposes_into_its_three_cases() {
     // root that takes the best of them.
     let d = dvg_of(&grid_spec("G (a -> F b)")).unwrap();
     assert_eq!(counts(&d), (1, 2, 1), "{}", d.to_text());
-    // With a temporal response it is still outside, with the reason.
-    let text = grid_spec("G (a -> F (b & F c))");
-    let e = dvg_of(&text).unwrap_err();
-    assert_eq!(e.kind, dvgc::spec::ErrorKind::OutsideClass);
-    assert!(e.help.as_deref().unwrap().contains("response"));
-    assert_eq!(&text[e.span.start..e.span.end], "G (a -> F (b & F c))");
+    assert!(!d.has_tableau_groups());
+    // A temporal response goes to a tableau group, the reason recorded.
+    let (underlined, gap) = first_gap(&grid_spec("G (a -> F (b & F c))"));
+    assert!(gap.help.contains("response"), "{}", gap.help);
+    assert_eq!(underlined, "G (a -> F (b & F c))");
 }
 
 #[test]
-fn temporal_target_under_g_is_rejected() {
-    let text = grid_spec("G F (a & F b)");
-    let e = dvg_of(&text).unwrap_err();
-    assert_eq!(e.kind, dvgc::spec::ErrorKind::OutsideClass);
-    assert!(e.message.contains("target"), "{}", e.message);
+fn temporal_target_under_g_is_a_tableau_group() {
+    let (_, gap) = first_gap(&grid_spec("G F (a & F b)"));
+    assert!(gap.message.contains("target"), "{}", gap.message);
+}
+
+/// `G (a -> b U c)` by hand: the one-step unfolding has two obligation
+/// sets, I = the formula and P = `b U c & I` (an `a` without `c` seen,
+/// waiting for `c` through `b`); each reaches the other, so one group of
+/// two Reach-Avoid members, the root I, and P's stay condition `b` (P
+/// stays, postponing `b U c`, exactly while `b` holds).
+#[test]
+fn the_scoped_until_is_one_group_of_two() {
+    let d = dvg_of(&grid_spec("G (a -> b U c)")).unwrap();
+    assert_eq!(d.loops.len(), 1, "{}", d.to_text());
+    assert_eq!(d.loops[0].len(), 2, "{}", d.to_text());
+    assert_eq!(d.loops[0][0], d.root);
+    let p = d.node(d.loops[0][1]);
+    assert_eq!(p.kind, dvgc::NodeKind::ReachAvoid);
+    assert_eq!(d.arena.print(p.formula), "b U c & G (!a | b U c)");
+    let avoid = match &p.avoid {
+        dvgc::dvg::VExpr::Prop(f) => d.arena.print(*f),
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(avoid, "b");
 }

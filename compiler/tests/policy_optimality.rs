@@ -62,3 +62,4 @@ proptest! {
         check(&g, &f)?;
     }
 }
+

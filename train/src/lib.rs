@@ -33,6 +33,8 @@ pub enum TrainError {
     Config(String),
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    #[error("the DVG has tableau groups (a scoped pattern outside the Value Decomposition Rules' shapes), which VDPPO does not train; exact DP solves such a spec on a grid")]
+    TableauGroups,
 }
 
 /// Which learner.

@@ -104,6 +104,9 @@ pub struct Task {
 
 impl Task {
     pub fn new(spec: &Spec, dvg: &Dvg) -> Result<Self, TrainError> {
+        if dvg.has_tableau_groups() {
+            return Err(TrainError::TableauGroups);
+        }
         let env = match &spec.env.kind {
             EnvKind::DoubleInt { agents, targets } => {
                 Env::DoubleInt(DoubleInt::new(*agents, *targets))

@@ -20,6 +20,8 @@ use crate::spec::Spec;
 /// Why a blob could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum BlobWriteError {
+    #[error("the DVG has tableau groups, whose node-switching policy is not yet guaranteed to make progress; only the Value Decomposition Rules' nodes go into a blob")]
+    TableauGroups,
     #[error("the DVG's expression tables outgrow the runtime's 16-bit indices; split the task")]
     DvgTooLarge,
     #[error("the grid has {0} free cells; the runtime addresses at most 65 534")]
@@ -60,6 +62,9 @@ pub fn grid_blob(
     problem: &GridProblem,
     sol: &Solution,
 ) -> Result<Vec<u8>, BlobWriteError> {
+    if dvg.has_tableau_groups() {
+        return Err(BlobWriteError::TableauGroups);
+    }
     let flat = dvg.lower().ok_or(BlobWriteError::DvgTooLarge)?;
     let graph_bytes = flat.bytes();
     let states = problem.num_states();

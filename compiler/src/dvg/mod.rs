@@ -94,6 +94,20 @@ pub struct DvgNode {
     /// For loop members: the propositional target `r_i & q` alone (the
     /// discounted operator's `(1-γ) min(r_i, q)` term reads it).
     pub loop_target: Option<VExpr>,
+    /// For tableau group members: the reach's alternatives split by how
+    /// the exact DP reads the group's Values (see `valtr::tableau`).
+    pub tableau_reach: Option<TableauReach>,
+}
+
+/// A tableau group member's reach, `max(accepting, pending)`.
+#[derive(Clone, Debug)]
+pub struct TableauReach {
+    /// Transitions that count towards acceptance and exits: members read
+    /// at the outer, greatest fixed point.
+    pub accepting: VExpr,
+    /// Transitions that postpone the member's until: members read at the
+    /// inner, least fixed point.
+    pub pending: VExpr,
 }
 
 /// A decomposed Value graph.
@@ -104,8 +118,22 @@ pub struct Dvg {
     pub formula: Fid,
     pub nodes: Vec<DvgNode>,
     pub root: NodeId,
-    /// Loop groups, each its members in loop order.
+    /// Loop groups, each its members in loop order (tableau groups too:
+    /// their members are Reach-Avoid nodes with a `tableau_reach`).
     pub loops: Vec<Vec<NodeId>>,
+    /// Where the formula is outside the Value Decomposition Rules' shapes
+    /// (and tableau groups decompose it instead), innermost first.
+    pub rules_gaps: Vec<RulesGap>,
+}
+
+/// A subformula outside the Value Decomposition Rules' shapes: why, and
+/// the known equivalent shape where there is one.
+#[derive(Clone, Debug)]
+pub struct RulesGap {
+    pub span: Option<crate::spec::Span>,
+    pub message: String,
+    pub label: String,
+    pub help: String,
 }
 
 impl Dvg {
@@ -116,6 +144,11 @@ impl Dvg {
     /// Node ids in topological order, children first.
     pub fn order(&self) -> Vec<NodeId> {
         self.nodes.iter().map(|n| n.id).collect()
+    }
+
+    /// Whether any node belongs to a tableau group (`valtr::tableau`).
+    pub fn has_tableau_groups(&self) -> bool {
+        self.nodes.iter().any(|n| n.tableau_reach.is_some())
     }
 
     pub fn count(&self, kind: NodeKind) -> usize {

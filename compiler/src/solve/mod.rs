@@ -37,6 +37,8 @@ pub enum SolveError {
     NotGrid(String),
     #[error("gamma must be in (0, 1], got {0}")]
     BadGamma(f64),
+    #[error("discounted Values (gamma < 1) are defined for the Value Decomposition Rules' nodes, not for tableau groups (a scoped pattern such as `G (q -> (p W r))`); solve this spec with gamma = 1")]
+    DiscountedTableau,
     #[error("the discounted iteration did not reach {TOLERANCE:e} within {MAX_DISCOUNTED_SWEEPS} sweeps")]
     NoConvergence,
 }
@@ -389,20 +391,24 @@ pub fn solve_with(
         let node = &dvg.nodes[i];
         if let Some(group) = node.loop_group {
             let members = dvg.loops[group].clone();
-            let fp = |r: &[f64], q: &[f64], clock: &mut u64| {
-                exact_fixed_point(
-                    kernel,
-                    &layout,
-                    world,
-                    stencil::Operator::HjrReachAvoid,
-                    r,
-                    q,
-                    clock,
-                )
-            };
-            solve_loop(
-                dvg, problem, gamma, &members, group, &mut ev, &mut sol, &mut clock, &fp,
-            )?;
+            if node.kind == NodeKind::ReachAvoid {
+                if gamma != 1.0 {
+                    return Err(SolveError::DiscountedTableau);
+                }
+                let fp = |r: &[f64], q: &[f64], clock: &mut u64| {
+                    let op = stencil::Operator::ReachAvoid;
+                    exact_fixed_point(kernel, &layout, world, op, r, q, clock)
+                };
+                solve_tableau(dvg, &members, group, &mut ev, &mut sol, &mut clock, &fp);
+            } else {
+                let fp = |r: &[f64], q: &[f64], clock: &mut u64| {
+                    let op = stencil::Operator::HjrReachAvoid;
+                    exact_fixed_point(kernel, &layout, world, op, r, q, clock)
+                };
+                solve_loop(
+                    dvg, problem, gamma, &members, group, &mut ev, &mut sol, &mut clock, &fp,
+                )?;
+            }
             i += members.len();
             continue;
         }
@@ -461,6 +467,96 @@ pub fn solve_with(
         i += 1;
     }
     Ok(sol)
+}
+
+/// A tableau group (`valtr::tableau`), a Büchi game of one player: outer
+/// greatest fixed point from +∞ over the members read through accepting
+/// transitions; inside each outer step, the least fixed point from -1 of
+/// all members at once over the members read through the others (each
+/// member a standard Reach-Avoid problem, repeated until no member
+/// changes).
+fn solve_tableau(
+    dvg: &Dvg,
+    members: &[crate::dvg::NodeId],
+    group: usize,
+    ev: &mut Evaluator,
+    sol: &mut Solution,
+    clock: &mut u64,
+    fixed_point: &FixedPointFn,
+) {
+    let n_nodes = dvg.nodes.len();
+    let local = |id: crate::dvg::NodeId| members.iter().position(|m| *m == id);
+    // `values` holds the outer iterate at the members' own indices and
+    // the inner one after the last node; reads through non-accepting
+    // transitions are redirected there.
+    let reaches: Vec<VExpr> = members
+        .iter()
+        .map(|m| {
+            let node = dvg.node(*m);
+            match &node.tableau_reach {
+                Some(split) => {
+                    let pending = redirect(&split.pending, &|id| {
+                        local(id).map(|k| crate::dvg::NodeId((n_nodes + k) as u32))
+                    });
+                    VExpr::Max(vec![split.accepting.clone(), pending])
+                }
+                None => node.reach.clone().unwrap_or(VExpr::Const(-1.0)),
+            }
+        })
+        .collect();
+    let avoid: Vec<Vec<f64>> = members
+        .iter()
+        .map(|m| ev.eval(&dvg.node(*m).avoid, &sol.values))
+        .collect();
+    let n = ev.problem.num_states();
+    let mut values = std::mem::take(&mut sol.values);
+    for m in members {
+        values[m.index()] = vec![f64::INFINITY; n];
+    }
+    values.extend(members.iter().map(|_| vec![-1.0; n]));
+    let mut outer = 0;
+    loop {
+        outer += 1;
+        for k in 0..members.len() {
+            values[n_nodes + k] = vec![-1.0; n];
+        }
+        loop {
+            let mut changed = false;
+            for (k, m) in members.iter().enumerate() {
+                let r = ev.eval(&reaches[k], &values);
+                let (v, stamps, sweeps) = fixed_point(&r, &avoid[k], clock);
+                changed |= v != values[n_nodes + k];
+                values[n_nodes + k] = v;
+                sol.stamps[m.index()] = stamps;
+                sol.sweeps[m.index()] += sweeps;
+            }
+            if !changed {
+                break;
+            }
+        }
+        let mut changed = false;
+        for (k, m) in members.iter().enumerate() {
+            changed |= values[n_nodes + k] != values[m.index()];
+            values[m.index()] = values[n_nodes + k].clone();
+        }
+        if !changed {
+            break;
+        }
+    }
+    values.truncate(n_nodes);
+    sol.values = values;
+    sol.outer_iterations[group] = outer;
+}
+
+/// `e` with the Values of some nodes read from other indices.
+fn redirect(e: &VExpr, to: &dyn Fn(crate::dvg::NodeId) -> Option<crate::dvg::NodeId>) -> VExpr {
+    match e {
+        VExpr::Value(id) => VExpr::Value(to(*id).unwrap_or(*id)),
+        VExpr::Next(inner) => VExpr::Next(Box::new(redirect(inner, to))),
+        VExpr::Min(es) => VExpr::Min(es.iter().map(|c| redirect(c, to)).collect()),
+        VExpr::Max(es) => VExpr::Max(es.iter().map(|c| redirect(c, to)).collect()),
+        c @ (VExpr::Const(_) | VExpr::Prop(_)) => c.clone(),
+    }
 }
 
 /// A loop group: with γ = 1, outer greatest fixed point from +∞, each

@@ -20,9 +20,11 @@
 //! temporal conjuncts: that is how targets with temporal parts and
 //! top-level disjunctions are handled.
 
+mod tableau;
+
 use rustc_hash::{FxHashMap, FxHashSet};
 
-use crate::dvg::{Dvg, DvgNode, NodeId, NodeKind, VExpr};
+use crate::dvg::{Dvg, DvgNode, NodeId, NodeKind, RulesGap, VExpr};
 use crate::logic::{Arena, Fid, Node};
 use crate::spec::{ErrorKind, Span, Spec, SpecError};
 
@@ -42,6 +44,17 @@ pub fn decompose(spec: &Spec) -> Result<Dvg, SpecError> {
     })
 }
 
+impl From<DecomposeError> for RulesGap {
+    fn from(e: DecomposeError) -> Self {
+        RulesGap {
+            span: e.span,
+            message: e.message,
+            label: e.label,
+            help: e.help,
+        }
+    }
+}
+
 /// Why a formula could not be decomposed.
 #[derive(Clone, Debug)]
 pub struct DecomposeError {
@@ -53,36 +66,72 @@ pub struct DecomposeError {
 }
 
 /// Decomposes a normalised formula held in `arena`.
+///
+/// The rules' nodes are tried first, tableau groups where an obligation is
+/// outside their shapes. The two decompose an obligation into different
+/// sub-obligations, so a mixed decomposition can, rarely, come back to an
+/// obligation still being decomposed; then the whole formula is decomposed
+/// by tableau groups alone, which cannot (every group's exits lie strictly
+/// downstream in the one-step unfolding).
 pub fn build(arena: Arena, root_formula: Fid) -> Result<Dvg, DecomposeError> {
-    let mut b = Builder {
-        arena,
-        nodes: Vec::new(),
-        node_of: FxHashMap::default(),
-        value_memo: FxHashMap::default(),
-        in_progress: FxHashSet::default(),
-        loops: Vec::new(),
-    };
-    let root_value = b.value(root_formula)?;
-    let root = match root_value {
-        VExpr::Value(id) => id,
-        // A top-level `|`, a propositional spec or an `X` at the root: the
-        // root is a Reach-Avoid node whose reach is that expression and
-        // whose avoid is `false`, so its Value is exactly the expression.
-        other => b.push(
-            NodeKind::ReachAvoid,
-            root_formula,
-            Some(other),
-            VExpr::Const(-1.0),
-            None,
-        )?,
-    };
-    Ok(Dvg {
-        arena: b.arena,
-        formula: root_formula,
-        nodes: b.nodes,
-        root,
-        loops: b.loops,
-    })
+    let mut b = Builder::new(arena.clone(), false);
+    match b.root(root_formula) {
+        Err(_) if b.recursed => {
+            let mut b = Builder::new(arena, true);
+            b.root(root_formula)?;
+            Ok(b.finish(root_formula))
+        }
+        Err(e) => Err(e),
+        Ok(()) => Ok(b.finish(root_formula)),
+    }
+}
+
+impl Builder {
+    fn new(arena: Arena, tableau_only: bool) -> Self {
+        Builder {
+            arena,
+            nodes: Vec::new(),
+            node_of: FxHashMap::default(),
+            value_memo: FxHashMap::default(),
+            in_progress: FxHashSet::default(),
+            loops: Vec::new(),
+            tableau_only,
+            tableau_depth: 0,
+            recursed: false,
+            root: None,
+            gaps: Vec::new(),
+        }
+    }
+
+    fn root(&mut self, root_formula: Fid) -> BResult<()> {
+        let root_value = self.value(root_formula)?;
+        let root = match root_value {
+            VExpr::Value(id) => id,
+            // A top-level `|`, a propositional spec or an `X` at the root: the
+            // root is a Reach-Avoid node whose reach is that expression and
+            // whose avoid is `false`, so its Value is exactly the expression.
+            other => self.push(
+                NodeKind::ReachAvoid,
+                root_formula,
+                Some(other),
+                VExpr::Const(-1.0),
+                None,
+            )?,
+        };
+        self.root = Some(root);
+        Ok(())
+    }
+
+    fn finish(self, root_formula: Fid) -> Dvg {
+        Dvg {
+            arena: self.arena,
+            formula: root_formula,
+            nodes: self.nodes,
+            root: self.root.unwrap_or(NodeId(0)),
+            loops: self.loops,
+            rules_gaps: self.gaps,
+        }
+    }
 }
 
 struct Builder {
@@ -93,9 +142,29 @@ struct Builder {
     value_memo: FxHashMap<Fid, VExpr>,
     in_progress: FxHashSet<Fid>,
     loops: Vec<Vec<NodeId>>,
+    /// Every obligation through tableau groups (the fallback of [`build`]).
+    tableau_only: bool,
+    /// Inside the exits of a tableau group: tableau groups there too.
+    tableau_depth: u32,
+    /// Whether an obligation came back to itself.
+    recursed: bool,
+    /// Subformulas outside the rules' shapes, decomposed by tableau groups.
+    gaps: Vec<RulesGap>,
+    root: Option<NodeId>,
 }
 
 type BResult<T> = Result<T, DecomposeError>;
+
+/// Obligations sorted by the rule that decomposes them.
+#[derive(Default)]
+struct Shape {
+    /// `q U r`: the until, `q`, `r`.
+    untils: Vec<(Fid, Fid, Fid)>,
+    /// `G (q U r)`: `q`, `r`.
+    loops: Vec<(Fid, Fid)>,
+    /// `G q`: `q`.
+    safety: Vec<Fid>,
+}
 
 impl Builder {
     fn prop(&self, f: Fid) -> VExpr {
@@ -213,6 +282,7 @@ impl Builder {
             return Ok(e.clone());
         }
         if !self.in_progress.insert(t) {
+            self.recursed = true;
             return Err(self.reject(
                 ErrorKind::OutsideClass,
                 t,
@@ -232,24 +302,64 @@ impl Builder {
     }
 
     fn obligations_value_inner(&mut self, t: Fid) -> BResult<VExpr> {
+        if self.tableau_only || self.tableau_depth > 0 {
+            return self.tableau_value(t);
+        }
         let conjuncts = self.arena.conjuncts(t);
         if conjuncts
             .iter()
             .any(|&c| matches!(self.arena.node(c), Node::Next(_)))
         {
-            return self.next_value(t);
+            // The NEXT rule's expansion needs propositional left sides of
+            // `U`; anything else unfolds through the tableau.
+            return match self.temporal_left_until(t) {
+                None => self.next_value(t),
+                Some((u, q)) => {
+                    if let Err(e) = self.require_pp_left(u, q) {
+                        self.gaps.push(e.into());
+                    }
+                    self.tableau_value(t)
+                }
+            };
         }
-        let mut untils = Vec::new();
-        let mut loops = Vec::new();
-        let mut safety = Vec::new();
-        for &c in &conjuncts {
+        match self.classify(&conjuncts) {
+            Ok(shape) => self.classic_value(t, &conjuncts, shape),
+            // Outside the rules' shapes: the tableau group.
+            Err(e) => {
+                self.gaps.push(e.into());
+                self.tableau_value(t)
+            }
+        }
+    }
+
+    /// An until with a temporal left side that the NEXT rule's expansion
+    /// of `f` would meet, with that left side.
+    fn temporal_left_until(&self, f: Fid) -> Option<(Fid, Fid)> {
+        if self.arena.is_pp(f) {
+            return None;
+        }
+        match self.arena.node(f) {
+            Node::Or(cs) | Node::And(cs) => cs.iter().find_map(|&c| self.temporal_left_until(c)),
+            Node::Until(q, _) if !self.arena.is_pp(*q) => Some((f, *q)),
+            Node::Until(_, r) => self.temporal_left_until(*r),
+            Node::Always(p) => self.temporal_left_until(*p),
+            _ => None,
+        }
+    }
+
+    /// The shapes of the Value Decomposition Rules: untils with
+    /// propositional left sides, recurrences `G (q U r)` with propositional
+    /// `q` and `r`, safety `G q`.
+    fn classify(&self, conjuncts: &[Fid]) -> BResult<Shape> {
+        let mut shape = Shape::default();
+        for &c in conjuncts {
             match self.arena.node(c).clone() {
                 Node::Until(q, r) => {
                     self.require_pp_left(c, q)?;
-                    untils.push((c, q, r));
+                    shape.untils.push((c, q, r));
                 }
                 Node::Always(inner) => match self.arena.node(inner).clone() {
-                    _ if self.arena.is_pp(inner) => safety.push(inner),
+                    _ if self.arena.is_pp(inner) => shape.safety.push(inner),
                     Node::Until(q, r) => {
                         self.require_pp_left(inner, q)?;
                         if !self.arena.is_pp(r) {
@@ -267,7 +377,7 @@ impl Builder {
                                     .into(),
                             ));
                         }
-                        loops.push((q, r));
+                        shape.loops.push((q, r));
                     }
                     _ => {
                         return Err(self.reject(
@@ -281,9 +391,7 @@ impl Builder {
                             "`G` may hold propositions, `q U r` / `F r` with propositional \
                              `q` and `r`, or conjunctions of those; of a disjunction under `G` \
                              only one temporal part is rewritten exactly, the response \
-                             `G (a -> F b)` with propositional `b` or `G (a | G b)`; more \
-                             temporal parts, or a temporal response (`G (a -> F (b & F c))`), \
-                             have no Value decomposition"
+                             `G (a -> F b)` with propositional `b` or `G (a | G b)`"
                                 .into(),
                         ));
                     }
@@ -302,9 +410,19 @@ impl Builder {
                 }
             }
         }
+        Ok(shape)
+    }
+
+    /// Thm. "master" on obligations of the rules' shapes.
+    fn classic_value(&mut self, t: Fid, conjuncts: &[Fid], shape: Shape) -> BResult<VExpr> {
+        let Shape {
+            untils,
+            loops,
+            safety,
+        } = shape;
         let q = self.arena.and(safety);
         if !untils.is_empty() {
-            self.reach_avoid(t, &conjuncts, &untils, &loops, q)
+            self.reach_avoid(t, conjuncts, &untils, &loops, q)
         } else if !loops.is_empty() {
             self.loop_group(t, &loops, q)
         } else {
@@ -524,6 +642,7 @@ impl Builder {
             children,
             loop_group,
             loop_target: None,
+            tableau_reach: None,
         });
         Ok(id)
     }

@@ -75,6 +75,53 @@ pub fn g_of_disjunction() -> impl Strategy<Value = Formula> {
     ]
 }
 
+/// The shapes of the specification patterns that the rules' shapes do not
+/// cover and tableau groups do (`valtr::tableau`): scoped untils and
+/// weak untils under `G` (`G (q & !r -> (p W r))`), `G (a | X G b)`,
+/// temporal responses `G (a -> F (b & X F c))`, temporal left sides of
+/// `U`, alone or beside a formula of the class.
+pub fn scoped_pattern() -> impl Strategy<Value = Formula> {
+    let weak = |p: Formula, r: Formula| {
+        bin(
+            FKind::Or,
+            bin(FKind::Until, p.clone(), r),
+            un(FKind::Always, p),
+        )
+    };
+    let shape = prop_oneof![
+        (pp(), pp(), pp(), pp()).prop_map(move |(q, r, p, s)| un(
+            FKind::Always,
+            bin(FKind::Implies, bin(FKind::And, q, Formula::negate(r.clone())), bin(FKind::Or, weak(p, r), s))
+        )),
+        (pp(), pp(), pp()).prop_map(|(a, b, c)| un(
+            FKind::Always,
+            bin(FKind::Implies, a, bin(FKind::Until, b, c))
+        )),
+        (pp(), pp()).prop_map(|(a, b)| un(
+            FKind::Always,
+            bin(FKind::Or, a, un(FKind::Next, un(FKind::Always, b)))
+        )),
+        (pp(), pp(), pp()).prop_map(|(a, b, c)| un(
+            FKind::Always,
+            bin(FKind::Implies, a, un(FKind::Eventually, bin(FKind::And, b, un(FKind::Next, un(FKind::Eventually, c)))))
+        )),
+        (pp(), pp(), pp()).prop_map(|(a, b, c)| bin(
+            FKind::Until,
+            bin(FKind::Implies, a, un(FKind::Eventually, b)),
+            c
+        )),
+        (pp(), pp(), pp()).prop_map(|(a, b, c)| un(
+            FKind::Always,
+            bin(FKind::Or, a, bin(FKind::Until, un(FKind::Next, b), c))
+        )),
+    ];
+    prop_oneof![
+        2 => shape.clone(),
+        1 => (shape.clone(), decomposable()).prop_map(|(s, f)| bin(FKind::And, s, f)),
+        1 => (shape.clone(), shape).prop_map(|(s, t)| bin(FKind::And, s, t)),
+    ]
+}
+
 /// Any formula over `aps` mixing `! & | -> <-> X F G U R`, as deep as
 /// `depth` with about `size` nodes.
 pub fn any_formula(aps: &[&'static str], depth: u32, size: u32) -> impl Strategy<Value = Formula> {
