@@ -62,4 +62,3 @@ proptest! {
         check(&g, &f)?;
     }
 }
-

@@ -1,7 +1,8 @@
 //! Formulas as Spot writes them: the 55 specification patterns of Dwyer,
 //! Avrunin and Corbett exactly as Spot's `genltl --dac-patterns` prints
 //! them (`tests/corpus/dac-patterns.ltl`, copied unchanged) parse as
-//! written; Spot's other spellings mean what their plain forms mean; and
+//! written, and the ones that compile have exact Values (the model checker
+//! at every cell); Spot's other spellings mean what their plain forms mean; and
 //! the sugar expanded at parse time (`W M V xor X[n] F[n..m] G[n..m]`)
 //! has the truth value its definition gives, checked on random lassos by a
 //! brute-force evaluator written from the definitions in this file — not
@@ -9,7 +10,10 @@
 
 mod common;
 
+use common::grids::{grid, spec_text};
+use common::ground_truth::optimal_values;
 use common::lasso::{lasso, rho, Lasso, APS};
+use dvgc::solve::{solve, GridProblem};
 use dvgc::Source;
 use proptest::prelude::*;
 
@@ -36,32 +40,81 @@ fn dac_spec(formula: &str) -> String {
     s
 }
 
+/// Every pattern parses as written; those that compile (all but the ones
+/// whose unfolding outgrows the caps) have exact Values: DP equals the
+/// model checker at every cell of the grid, with the original formula.
 #[test]
-fn every_dac_pattern_parses_as_written() {
+fn every_dac_pattern_parses_and_compiled_ones_are_exact() {
     let lines: Vec<&str> = DAC.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(lines.len(), 55);
-    let mut accepted = 0;
+    let mut exact = 0;
+    let mut by_rules = 0;
     for (k, line) in lines.iter().enumerate() {
         if let Err(e) = dvgc::spec::parse_formula(line, &PS) {
             panic!("pattern {}: `{line}` does not parse: {e:?}", k + 1);
         }
-        match dvgc::spec_to_dvg(&Source::new("dac.tl", dac_spec(line))) {
-            Ok(_) => accepted += 1,
+        let (spec, dvg) = match dvgc::spec_to_dvg(&Source::new("dac.tl", dac_spec(line))) {
+            Ok(x) => x,
             Err(e) => {
                 assert_eq!(
                     e.kind,
-                    dvgc::spec::ErrorKind::OutsideClass,
+                    dvgc::spec::ErrorKind::TooLarge,
                     "pattern {}: {e:?}",
                     k + 1
                 );
-                println!("pattern {:>2} outside the class: {}", k + 1, e.message);
+                println!("pattern {:>2} too large: {}", k + 1, e.message);
+                continue;
             }
-        }
+        };
+        let problem = GridProblem::from_spec(&spec).unwrap();
+        let sol = solve(&dvg, &problem, 1.0).unwrap();
+        let truth = optimal_values(
+            &spec.formula,
+            &PS,
+            problem.world.transitions(),
+            &problem.ap_values,
+        );
+        assert_eq!(sol.root_values(&dvg), truth, "pattern {}: `{line}`", k + 1);
+        exact += 1;
+        by_rules += usize::from(!dvg.has_tableau_groups());
     }
-    println!("{accepted} of 55 DAC patterns are in the decomposable class");
+    println!("{exact} of 55 DAC patterns compile with exact Values, {by_rules} by the rules' nodes alone");
     // 16 before Spot's syntax (and they parsed only after hand edits); 19
-    // with the response and `G (π | G b)` rewrites.
-    assert!(accepted >= 19, "{accepted}");
+    // with the response and `G (π | G b)` rewrites; the goal 45.
+    assert!(exact >= 45, "{exact}");
+    assert!(by_rules >= 19, "{by_rules}");
+}
+
+/// A pattern over `a`, `b`, `c` (p_i read as the (i mod 3)-th).
+fn dac_over_abc(k: usize) -> dvgc::spec::Formula {
+    let line = DAC.lines().filter(|l| !l.trim().is_empty()).nth(k).unwrap();
+    let mut text = line.to_string();
+    for i in 0..6 {
+        text = text.replace(&format!("p{i}"), APS[i % 3]);
+    }
+    parse(&text)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 120, ..ProptestConfig::default() })]
+
+    /// The patterns on random grids with sparse and dense propositions
+    /// (more distinct robustness values than the fixed grid): exact at
+    /// every cell against the model checker.
+    #[test]
+    fn dac_patterns_are_exact_on_random_grids(g in grid(), k in 0..55usize) {
+        let f = dac_over_abc(k);
+        let text = spec_text(&g, &f);
+        let (spec, dvg) = match dvgc::spec_to_dvg(&Source::new("dac.tl", text.clone())) {
+            Ok(x) => x,
+            Err(e) if e.kind == dvgc::spec::ErrorKind::TooLarge => return Ok(()),
+            Err(e) => return Err(TestCaseError::fail(format!("pattern {}: {}", k + 1, e.render()))),
+        };
+        let problem = GridProblem::from_spec(&spec).unwrap();
+        let sol = solve(&dvg, &problem, 1.0).unwrap();
+        let truth = optimal_values(&spec.formula, &APS, problem.world.transitions(), &problem.ap_values);
+        prop_assert_eq!(sol.root_values(&dvg), truth, "pattern {}\n{}", k + 1, text);
+    }
 }
 
 #[test]

@@ -92,11 +92,11 @@ impl Builder {
             let mut out = self.split(unfolded, t)?;
             merge_steps(self, &mut out);
             for st in &out {
-                if !index.contains_key(&st.next) {
+                if let std::collections::hash_map::Entry::Vacant(slot) = index.entry(st.next) {
                     if sets.len() >= MAX_TABLEAU_SETS {
                         return Err(self.too_many_sets(t));
                     }
-                    index.insert(st.next, sets.len());
+                    slot.insert(sets.len());
                     sets.push(st.next);
                 }
             }
@@ -171,32 +171,13 @@ impl Builder {
             k += 1;
         }
         // Values of the transitions that leave the group, decomposed first
-        // (children before the members).
-        // Tableau groups there too: their one-step unfoldings cannot come
-        // back here, where the rules' sub-obligations could.
-        let mut exits: FxHashMap<Fid, VExpr> = FxHashMap::default();
+        // (children before the members), by tableau groups too: their
+        // one-step unfoldings cannot come back here, where the rules'
+        // sub-obligations could.
         self.tableau_depth += 1;
-        for mv in moves.iter().flatten() {
-            if let To::Exit(f) = mv.to {
-                if !exits.contains_key(&f) {
-                    let v = if f == self.arena.tt() {
-                        Ok(VExpr::Const(1.0))
-                    } else {
-                        self.obligations_value(f)
-                    };
-                    match v {
-                        Ok(v) => {
-                            exits.insert(f, v);
-                        }
-                        Err(e) => {
-                            self.tableau_depth -= 1;
-                            return Err(e);
-                        }
-                    }
-                }
-            }
-        }
+        let exits = self.exit_values(&moves);
         self.tableau_depth -= 1;
+        let exits = exits?;
         let base = self.nodes.len();
         if base + members.len() > super::MAX_NODES {
             return Err(self.too_many(t));
@@ -248,6 +229,24 @@ impl Builder {
         }
         self.loops.push(ids.clone());
         Ok(VExpr::Value(ids[0]))
+    }
+
+    fn exit_values(&mut self, moves: &[Vec<Move>]) -> BResult<FxHashMap<Fid, VExpr>> {
+        let mut exits: FxHashMap<Fid, VExpr> = FxHashMap::default();
+        for mv in moves.iter().flatten() {
+            if let To::Exit(f) = mv.to {
+                if exits.contains_key(&f) {
+                    continue;
+                }
+                let v = if f == self.arena.tt() {
+                    VExpr::Const(1.0)
+                } else {
+                    self.obligations_value(f)?
+                };
+                exits.insert(f, v);
+            }
+        }
+        Ok(exits)
     }
 
     fn too_many_sets(&self, t: Fid) -> DecomposeError {

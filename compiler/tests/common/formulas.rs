@@ -91,7 +91,11 @@ pub fn scoped_pattern() -> impl Strategy<Value = Formula> {
     let shape = prop_oneof![
         (pp(), pp(), pp(), pp()).prop_map(move |(q, r, p, s)| un(
             FKind::Always,
-            bin(FKind::Implies, bin(FKind::And, q, Formula::negate(r.clone())), bin(FKind::Or, weak(p, r), s))
+            bin(
+                FKind::Implies,
+                bin(FKind::And, q, Formula::negate(r.clone())),
+                bin(FKind::Or, weak(p, r), s)
+            )
         )),
         (pp(), pp(), pp()).prop_map(|(a, b, c)| un(
             FKind::Always,
@@ -103,7 +107,14 @@ pub fn scoped_pattern() -> impl Strategy<Value = Formula> {
         )),
         (pp(), pp(), pp()).prop_map(|(a, b, c)| un(
             FKind::Always,
-            bin(FKind::Implies, a, un(FKind::Eventually, bin(FKind::And, b, un(FKind::Next, un(FKind::Eventually, c)))))
+            bin(
+                FKind::Implies,
+                a,
+                un(
+                    FKind::Eventually,
+                    bin(FKind::And, b, un(FKind::Next, un(FKind::Eventually, c)))
+                )
+            )
         )),
         (pp(), pp(), pp()).prop_map(|(a, b, c)| bin(
             FKind::Until,
