@@ -19,6 +19,11 @@
 //! disjunctive normal form `∨ (π_k ∧ T_k)` (OR + weak-AND), with `T_k` the
 //! temporal conjuncts: that is how targets with temporal parts and
 //! top-level disjunctions are handled.
+//!
+//! Obligations outside these shapes (a temporal left side of `U`, `G` of
+//! a temporal disjunction, a temporal target under `G`) become tableau
+//! groups ([`tableau`]); the rule they break is kept in
+//! [`Dvg::rules_gaps`] for the error of whatever needs the rules' nodes.
 
 mod tableau;
 
