@@ -5,7 +5,8 @@
 
 mod common;
 
-use common::formulas::decomposable;
+use common::formulas::{any_formula, decomposable, scoped_pattern};
+use common::lasso::APS;
 use common::grids::{grid, spec_text, Grid};
 use common::lasso::{rho, Lasso};
 use dvgc::solve::policy::rollout;
@@ -60,5 +61,27 @@ proptest! {
     #[test]
     fn composed_policy_achieves_the_optimal_value_from_every_start(g in grid(), f in decomposable()) {
         check(&g, &f)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// Through tableau groups too: the executive follows the members'
+    /// transitions by their progress ranks and never postpones an until
+    /// forever.
+    #[test]
+    fn composed_policy_is_optimal_on_scoped_patterns(g in grid(), f in scoped_pattern()) {
+        check(&g, &f)?;
+    }
+
+    /// Any formula that compiles.
+    #[test]
+    fn composed_policy_is_optimal_on_any_formula(g in grid(), f in any_formula(&APS, 4, 10)) {
+        let text = spec_text(&g, &f);
+        match dvgc::spec_to_dvg(&Source::new("random.tl", text)) {
+            Err(e) if e.kind == dvgc::spec::ErrorKind::TooLarge => {}
+            _ => check(&g, &f)?,
+        }
     }
 }

@@ -75,6 +75,17 @@ pub trait Oracle {
     fn trigger_on_satisfaction(&self) -> bool {
         false
     }
+    /// The least value equal to `v` once progress ranks are dropped. Exact
+    /// oracles of tableau groups order equal Values by a progress rank
+    /// (the least fixed point's settling time); a node's trigger then
+    /// compares its reach against the floor of its own Value, except a
+    /// [`Kind::RankedReachAvoid`] member's, which compares against its
+    /// ranked Value: an alternative that ties on Value fires only if it
+    /// makes progress. Without ranks (every other oracle) the floor is the
+    /// value itself.
+    fn floor(&self, v: Self::Value) -> Self::Value {
+        v
+    }
 }
 
 /// Where the executive is.
@@ -181,7 +192,13 @@ impl Executive {
                 let fire = if o.trigger_on_satisfaction() {
                     satisfied(g, o, rec.reach, x, 0, budget)?
                 } else {
-                    at_least(g, o, rec.reach, x, o.value(n, x), 0, budget)?
+                    let own = o.value(n, x);
+                    let threshold = if rec.kind == Kind::RankedReachAvoid {
+                        own
+                    } else {
+                        o.floor(own)
+                    };
+                    at_least(g, o, rec.reach, x, threshold, 0, budget)?
                 };
                 if fire {
                     match resolve(g, o, rec.reach, x, 0, budget)? {

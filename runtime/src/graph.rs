@@ -16,6 +16,11 @@ pub enum Kind {
     Avoid,
     ReachAvoid,
     ReachAvoidLoop,
+    /// A member of a tableau group (the compiler's `valtr::tableau`): a
+    /// Reach-Avoid node whose Values carry a progress rank among equal
+    /// Values, so its trigger compares against its own ranked Value rather
+    /// than the least Value of that level (see [`crate::executive`]).
+    RankedReachAvoid,
 }
 
 /// One expression operation; children are operations with smaller indices.
@@ -86,6 +91,7 @@ impl Kind {
             Kind::Avoid => 0,
             Kind::ReachAvoid => 1,
             Kind::ReachAvoidLoop => 2,
+            Kind::RankedReachAvoid => 3,
         }
     }
 
@@ -94,6 +100,7 @@ impl Kind {
             0 => Some(Kind::Avoid),
             1 => Some(Kind::ReachAvoid),
             2 => Some(Kind::ReachAvoidLoop),
+            3 => Some(Kind::RankedReachAvoid),
             _ => None,
         }
     }

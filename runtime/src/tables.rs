@@ -173,6 +173,24 @@ impl Oracle for TableOracle<'_> {
         u16::try_from(lo.saturating_sub(1)).unwrap_or(0)
     }
 
+    /// The code of the first level equal to `v`'s (levels repeat where
+    /// tableau groups' ranks order equal Values).
+    fn floor(&self, v: u16) -> u16 {
+        let Some(level) = le::f32_item(self.t.levels, usize::from(v)) else {
+            return v;
+        };
+        let (mut lo, mut hi) = (0usize, usize::from(v));
+        while lo < hi {
+            let mid = lo.saturating_add(hi.saturating_sub(lo) / 2);
+            if le::f32_item(self.t.levels, mid).is_some_and(|l| l < level) {
+                lo = mid.saturating_add(1);
+            } else {
+                hi = mid;
+            }
+        }
+        u16::try_from(lo).unwrap_or(v)
+    }
+
     fn prop(&self, prop: u16, x: &u16) -> u16 {
         Self::code(self.t.props, prop, self.states(), *x)
     }

@@ -138,6 +138,7 @@ pub fn describe(bytes: &[u8]) -> String {
             Kind::Avoid => "avoid",
             Kind::ReachAvoid => "reach_avoid",
             Kind::ReachAvoidLoop => "reach_avoid_loop",
+            Kind::RankedReachAvoid => "ranked_reach_avoid",
         };
         let reach = if rec.reach == NO_EXPR {
             "-".to_string()

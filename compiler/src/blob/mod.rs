@@ -13,15 +13,13 @@ use dvg_runtime::executive::Oracle;
 use dvg_runtime::tables::GridTables;
 
 use crate::dvg::Dvg;
-use crate::solve::policy::DpOracle;
+use crate::solve::policy::{DpOracle, Ranked};
 use crate::solve::{Evaluator, GridProblem, Solution};
 use crate::spec::Spec;
 
 /// Why a blob could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum BlobWriteError {
-    #[error("the DVG has tableau groups, whose node-switching policy is not yet guaranteed to make progress; only the Value Decomposition Rules' nodes go into a blob")]
-    TableauGroups,
     #[error("the DVG's expression tables outgrow the runtime's 16-bit indices; split the task")]
     DvgTooLarge,
     #[error("the grid has {0} free cells; the runtime addresses at most 65 534")]
@@ -62,9 +60,6 @@ pub fn grid_blob(
     problem: &GridProblem,
     sol: &Solution,
 ) -> Result<Vec<u8>, BlobWriteError> {
-    if dvg.has_tableau_groups() {
-        return Err(BlobWriteError::TableauGroups);
-    }
     let flat = dvg.lower().ok_or(BlobWriteError::DvgTooLarge)?;
     let graph_bytes = flat.bytes();
     let states = problem.num_states();
@@ -78,23 +73,32 @@ pub fn grid_blob(
     let mut ev = Evaluator::new(dvg, problem);
     let prop_values: Vec<Vec<f64>> = flat.props.iter().map(|&f| ev.prop(f)).collect();
 
-    // Every value the executive compares, ranked: codes preserve order exactly.
-    let mut levels: Vec<f64> = sol
-        .values
+    // Every value the executive compares, with its progress rank (only
+    // tableau group members' equal Values differ in rank), in order: codes
+    // preserve the order exactly.
+    let ranked = |v: f64| Ranked {
+        value: v,
+        rank: Ranked::TOP,
+    };
+    let node_values: Vec<Vec<Ranked>> = (0..sol.values.len())
+        .map(|n| (0..states).map(|s| Ranked::of(sol, n, s)).collect())
+        .collect();
+    let mut levels: Vec<Ranked> = node_values
         .iter()
-        .chain(&prop_values)
         .flatten()
         .copied()
-        .chain([-1.0, 1.0])
+        .chain(prop_values.iter().flatten().map(|&v| ranked(v)))
+        .chain([ranked(-1.0), ranked(1.0)])
         .collect();
-    levels.sort_by(f64::total_cmp);
-    levels.dedup();
+    let order = |a: &Ranked, b: &Ranked| a.value.total_cmp(&b.value).then(a.rank.cmp(&b.rank));
+    levels.sort_by(order);
+    levels.dedup_by(|a, b| order(a, b).is_eq());
     if levels.len() > usize::from(u16::MAX) {
         return Err(BlobWriteError::TooManyLevels(levels.len()));
     }
-    let code = |v: f64| levels.binary_search_by(|l| l.total_cmp(&v)).unwrap_or(0) as u16;
-    let values = le16(sol.values.iter().flatten().map(|&v| code(v)));
-    let props = le16(prop_values.iter().flatten().map(|&v| code(v)));
+    let code = |v: Ranked| levels.binary_search_by(|l| order(l, &v)).unwrap_or(0) as u16;
+    let values = le16(node_values.iter().flatten().map(|&v| code(v)));
+    let props = le16(prop_values.iter().flatten().map(|&v| code(ranked(v))));
 
     let oracle = DpOracle::new(dvg, &flat, problem, sol);
     let policy: Vec<u8> = (0..dvg.nodes.len() as u16)
@@ -114,10 +118,19 @@ pub fn grid_blob(
             .iter()
             .flat_map(|succ| succ.iter().map(|&s| s as u16)),
     );
-    let level_bytes: Vec<u8> = levels
-        .iter()
-        .flat_map(|&l| (l as f32).to_le_bytes())
-        .collect();
+    // Levels are for display, except that the executive's floor (drop the
+    // rank) finds a Value's first code by its level: distinct Values get
+    // distinct levels, one ulp apart where f32 would merge them.
+    let mut level_f32: Vec<f32> = Vec::with_capacity(levels.len());
+    for (i, l) in levels.iter().enumerate() {
+        let f = match (i.checked_sub(1).map(|j| levels[j]), level_f32.last()) {
+            (Some(prev), Some(&pf)) if prev.value == l.value => pf,
+            (_, Some(&pf)) if (l.value as f32) <= pf => pf.next_up(),
+            _ => l.value as f32,
+        };
+        level_f32.push(f);
+    }
+    let level_bytes: Vec<u8> = level_f32.iter().flat_map(|f| f.to_le_bytes()).collect();
 
     let payload = Payload {
         spec_hash: spec_hash(&spec.source.text),

@@ -137,6 +137,7 @@ impl Dvg {
             let avoid = l.expr(&n.avoid);
             let kind = match n.kind {
                 NodeKind::Avoid => Kind::Avoid,
+                _ if n.tableau_reach.is_some() => Kind::RankedReachAvoid,
                 NodeKind::ReachAvoid => Kind::ReachAvoid,
                 NodeKind::ReachAvoidLoop => Kind::ReachAvoidLoop,
             };

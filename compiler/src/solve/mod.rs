@@ -120,6 +120,13 @@ pub struct Solution {
     pub sweeps: Vec<usize>,
     /// Outer iterations of each loop group.
     pub outer_iterations: Vec<usize>,
+    /// `settled[node][state]` for tableau group members: when the last
+    /// outer step's least fixed point set the state's final Value (member
+    /// solves counted across the group, then the member's own stamp;
+    /// 0 if it kept its starting -1). Every transition that justifies a
+    /// Value leads to a state settled earlier: the executive's progress
+    /// order (`policy::Ranked`). Empty for every other node.
+    pub settled: Vec<Vec<u64>>,
 }
 
 impl Solution {
@@ -382,6 +389,7 @@ pub fn solve_with(
         stamps: vec![Vec::new(); n_nodes],
         sweeps: vec![0; n_nodes],
         outer_iterations: vec![0; dvg.loops.len()],
+        settled: vec![Vec::new(); n_nodes],
     };
     let mut ev = Evaluator::new(dvg, problem);
     let mut clock = 0u64;
@@ -520,14 +528,22 @@ fn solve_tableau(
         for k in 0..members.len() {
             values[n_nodes + k] = vec![-1.0; n];
         }
+        let mut settled = vec![vec![0u64; n]; members.len()];
+        let mut solves = 0u64;
         loop {
             let mut changed = false;
             for (k, m) in members.iter().enumerate() {
                 let r = ev.eval(&reaches[k], &values);
                 let (v, stamps, sweeps) = fixed_point(&r, &avoid[k], clock);
+                solves += 1;
+                for s in 0..n {
+                    if v[s] != values[n_nodes + k][s] {
+                        let own = stamps.get(s).copied().unwrap_or(0).min(u64::from(u32::MAX));
+                        settled[k][s] = (solves << 32) | own;
+                    }
+                }
                 changed |= v != values[n_nodes + k];
                 values[n_nodes + k] = v;
-                sol.stamps[m.index()] = stamps;
                 sol.sweeps[m.index()] += sweeps;
             }
             if !changed {
@@ -538,6 +554,9 @@ fn solve_tableau(
         for (k, m) in members.iter().enumerate() {
             changed |= values[n_nodes + k] != values[m.index()];
             values[m.index()] = values[n_nodes + k].clone();
+            // The policy's tie-break is the progress order itself.
+            sol.stamps[m.index()] = settled[k].clone();
+            sol.settled[m.index()] = std::mem::take(&mut settled[k]);
         }
         if !changed {
             break;

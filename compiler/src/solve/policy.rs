@@ -31,20 +31,58 @@ impl<'a> DpOracle<'a> {
     }
 }
 
+/// A Value with its progress rank, ordered by Value, then rank. Equal
+/// Values of a tableau group member rank by how early the last least fixed
+/// point settled them (earlier: higher); constants, propositions and every
+/// other node's Values rank highest. With a member's trigger comparing
+/// against its own ranked Value (`Kind::RankedReachAvoid`), a transition
+/// that ties on Value is taken only if it leads to a state settled earlier,
+/// so the executive cannot postpone an until forever; everywhere else the
+/// order on Values is what it was.
+#[derive(Clone, Copy, Debug, PartialEq, PartialOrd)]
+pub struct Ranked {
+    pub value: f64,
+    pub rank: u64,
+}
+
+impl Ranked {
+    /// The rank of constants, propositions and nodes without progress ranks.
+    pub const TOP: u64 = u64::MAX;
+
+    /// `node`'s Value at `state` in the solution, ranked.
+    pub fn of(sol: &Solution, node: usize, state: usize) -> Ranked {
+        let settled = sol.settled.get(node).and_then(|s| s.get(state));
+        Ranked {
+            value: sol.values[node][state],
+            rank: settled.map_or(Self::TOP, |&t| Self::TOP - 1 - t),
+        }
+    }
+}
+
 impl Oracle for DpOracle<'_> {
     type State = State;
-    type Value = f64;
+    type Value = Ranked;
 
-    fn constant(&self, c: f32) -> f64 {
-        f64::from(c)
+    fn constant(&self, c: f32) -> Ranked {
+        Ranked {
+            value: f64::from(c),
+            rank: Ranked::TOP,
+        }
     }
 
-    fn prop(&self, prop: u16, x: &State) -> f64 {
-        self.props[usize::from(prop)][*x as usize]
+    fn prop(&self, prop: u16, x: &State) -> Ranked {
+        Ranked {
+            value: self.props[usize::from(prop)][*x as usize],
+            rank: Ranked::TOP,
+        }
     }
 
-    fn value(&self, node: u16, x: &State) -> f64 {
-        self.sol.values[usize::from(node)][*x as usize]
+    fn value(&self, node: u16, x: &State) -> Ranked {
+        Ranked::of(self.sol, usize::from(node), *x as usize)
+    }
+
+    fn floor(&self, v: Ranked) -> Ranked {
+        Ranked { rank: 0, ..v }
     }
 
     fn actions(&self) -> u16 {

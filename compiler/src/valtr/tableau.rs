@@ -178,20 +178,41 @@ impl Builder {
         let exits = self.exit_values(&moves);
         self.tableau_depth -= 1;
         let exits = exits?;
+        // Entry nodes: who reads a member through an accepting transition,
+        // or from outside the group, reads its entry (see the module doc).
+        let mut entry_of: Vec<Option<usize>> = vec![None; members.len()];
+        let mut entries: Vec<usize> = Vec::new();
+        let mut need_entry = |k: usize, entry_of: &mut Vec<Option<usize>>| {
+            if entry_of[k].is_none() {
+                entry_of[k] = Some(entries.len());
+                entries.push(k);
+            }
+        };
+        need_entry(0, &mut entry_of);
+        for mv in moves.iter().flatten() {
+            if let To::Member {
+                target,
+                accepting: true,
+            } = mv.to
+            {
+                need_entry(target, &mut entry_of);
+            }
+        }
         let base = self.nodes.len();
-        if base + members.len() > super::MAX_NODES {
+        if base + members.len() + entries.len() > super::MAX_NODES {
             return Err(self.too_many(t));
         }
         let group = self.loops.len();
         let ids: Vec<NodeId> = (0..members.len())
             .map(|k| NodeId((base + k) as u32))
             .collect();
+        let entry_id = |k: usize| entry_of[k].map(|e| NodeId((base + members.len() + e) as u32));
         for (k, &(a, _)) in members.iter().enumerate() {
             let mut stays = Vec::new();
             // Exits and accepting transitions first: the executive takes the
-            // first of equal alternatives.
-            let mut firm = Vec::new();
-            let mut pending = Vec::new();
+            // first of equal alternatives. The runtime's reach reads
+            // entries where the solver's reads the members themselves.
+            let (mut firm, mut firm_solver, mut pending) = (Vec::new(), Vec::new(), Vec::new());
             for mv in &moves[k] {
                 let pi = self.prop(mv.pi);
                 let then = self.prop(mv.then);
@@ -200,35 +221,61 @@ impl Builder {
                     e => VExpr::Next(Box::new(e)),
                 };
                 match mv.to {
-                    To::Exit(f) => firm.push(min(vec![pi, ahead(exits[&f].clone())])),
+                    To::Exit(f) => {
+                        let e = min(vec![pi, ahead(exits[&f].clone())]);
+                        firm.push(e.clone());
+                        firm_solver.push(e);
+                    }
                     To::Member {
                         target,
                         accepting: false,
                     } if target == k && mv.then == self.arena.tt() => stays.push(mv.pi),
-                    To::Member { target, accepting } => {
-                        let e = min(vec![pi, ahead(VExpr::Value(ids[target]))]);
-                        if accepting {
-                            firm.push(e);
-                        } else {
-                            pending.push(e);
-                        }
+                    To::Member {
+                        target,
+                        accepting: false,
+                    } => pending.push(min(vec![pi, ahead(VExpr::Value(ids[target]))])),
+                    To::Member {
+                        target,
+                        accepting: true,
+                    } => {
+                        let entry = entry_id(target).unwrap_or(ids[target]);
+                        firm.push(min(vec![pi.clone(), ahead(VExpr::Value(entry))]));
+                        firm_solver.push(min(vec![pi, ahead(VExpr::Value(ids[target]))]));
                     }
                 }
             }
             let split = TableauReach {
-                accepting: max(firm.clone()),
+                accepting: max(firm_solver),
                 pending: max(pending.clone()),
             };
             firm.extend(pending);
             let stay = self.arena.or(stays);
             let avoid = self.prop(stay);
-            let s = sets[a];
-            let id = self.push(NodeKind::ReachAvoid, s, Some(max(firm)), avoid, Some(group))?;
+            let id = self.push(
+                NodeKind::ReachAvoid,
+                sets[a],
+                Some(max(firm)),
+                avoid,
+                Some(group),
+            )?;
             self.nodes[id.index()].tableau_reach = Some(split);
-            self.node_of.entry(s).or_insert(id);
         }
         self.loops.push(ids.clone());
-        Ok(VExpr::Value(ids[0]))
+        for &k in &entries {
+            let (a, level) = members[k];
+            let id = self.push(
+                NodeKind::ReachAvoid,
+                sets[a],
+                Some(VExpr::Value(ids[k])),
+                VExpr::Const(-1.0),
+                None,
+            )?;
+            if level == 0 {
+                self.node_of.entry(sets[a]).or_insert(id);
+            }
+        }
+        let root = entry_id(0).unwrap_or(ids[0]);
+        Ok(VExpr::Value(root))
     }
 
     fn exit_values(&mut self, moves: &[Vec<Move>]) -> BResult<FxHashMap<Fid, VExpr>> {
