@@ -25,9 +25,13 @@ pub(crate) fn compile(
 ) -> miette::Result<()> {
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
-    dvgc::require_rules_nodes(&spec, &dvg, dvgc::NeedsRules::Policy).map_err(Report::new)?;
     let out = output.unwrap_or_else(|| PathBuf::from("out").join(format!("{}.dvgb", stem(file))));
     let continuous = !matches!(spec.env.kind, dvgc::spec::EnvKind::Grid(_));
+    if continuous {
+        // Networks exist for the rules' nodes only; a grid's tableau
+        // groups run on the exact tables.
+        dvgc::require_rules_nodes(&spec, &dvg).map_err(Report::new)?;
+    }
     let (blob, what) = match (continuous, networks) {
         (false, None) => {
             let problem = dvgc::solve::GridProblem::from_spec(&spec).into_diagnostic()?;

@@ -12,13 +12,9 @@ use dvgc::spec_to_dvg;
 fn solved(
     file: &Path,
     gamma: f64,
-    policy: bool,
 ) -> miette::Result<(dvgc::Dvg, dvgc::solve::GridProblem, dvgc::solve::Solution)> {
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
-    if policy {
-        dvgc::require_rules_nodes(&spec, &dvg, dvgc::NeedsRules::Policy).map_err(Report::new)?;
-    }
     let problem = dvgc::solve::GridProblem::from_spec(&spec)
         .into_diagnostic()
         .wrap_err_with(|| format!("cannot solve `{}`", file.display()))?;
@@ -42,7 +38,7 @@ pub(crate) fn rollout(
     steps: usize,
     gamma: f64,
 ) -> miette::Result<()> {
-    let (dvg, problem, sol) = solved(file, gamma, true)?;
+    let (dvg, problem, sol) = solved(file, gamma)?;
     let start = start_state(&problem, from)?;
     let flat = dvg
         .lower()
@@ -89,7 +85,7 @@ pub(crate) fn solve(
     from: Option<(usize, usize)>,
 ) -> miette::Result<()> {
     // A path is drawn only with `--from` (the composed policy's).
-    let (dvg, problem, sol) = solved(file, gamma, plot.is_some() && from.is_some())?;
+    let (dvg, problem, sol) = solved(file, gamma)?;
     for n in &dvg.nodes {
         eprintln!(
             "{:>5} {:<16} {:>6} sweeps  {}",

@@ -64,7 +64,7 @@ pub(crate) fn train(
     use dvg_train::Config;
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
-    dvgc::require_rules_nodes(&spec, &dvg, dvgc::NeedsRules::Training).map_err(Report::new)?;
+    dvgc::require_rules_nodes(&spec, &dvg).map_err(Report::new)?;
     let mut cfg = match &config {
         Some(p) => {
             let text = std::fs::read_to_string(p)
@@ -191,7 +191,7 @@ pub(crate) fn eval(
     }
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
-    dvgc::require_rules_nodes(&spec, &dvg, dvgc::NeedsRules::Training).map_err(Report::new)?;
+    dvgc::require_rules_nodes(&spec, &dvg).map_err(Report::new)?;
     let ck = read_checkpoint(policy, &spec, &dvg)?;
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     let r = if int8 {

@@ -173,6 +173,27 @@ fn rollout_prints_the_path_and_its_robustness() {
     assert!(err.contains("ROW,COL"), "{err}");
 }
 
+/// A scoped pattern runs through tableau groups: the blob holds ranked
+/// members and the rollout fulfils the spec (a path from S to L around
+/// the hot cells exists, so robustness 1 is attainable on this ±1 map).
+#[test]
+fn a_scoped_pattern_compiles_and_rolls_out() {
+    let (ok, out, err) = dvgc(&["rollout", "specs/grid_scoped.tl", "--from", "5,1"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("robustness 1 (V* = 1)"), "{out}");
+    let blob = std::env::temp_dir().join(format!("dvgc-scoped-{}.dvgb", std::process::id()));
+    let (ok, _, err) = dvgc(&[
+        "compile",
+        "specs/grid_scoped.tl",
+        "-o",
+        blob.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, out, err) = dvgc(&["inspect", blob.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("ranked_reach_avoid"), "{out}");
+}
+
 #[test]
 fn plot_writes_a_heat_map_per_node_and_the_dvg() {
     let dir = std::env::temp_dir().join(format!("dvgc-plot-{}", std::process::id()));

@@ -45,26 +45,14 @@ pub fn parse_spec(source: &Source) -> Result<Spec, SpecError> {
 }
 
 /// Parses, checks and decomposes a `.tl` source.
-/// What needs a DVG of the Value Decomposition Rules' nodes only.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum NeedsRules {
-    /// VDPPO training (and evaluating a checkpoint).
-    Training,
-    /// The composed node-switching policy: a blob for the runtime, a
-    /// rollout, a drawn path.
-    Policy,
-}
-
-/// Refuses a DVG with tableau groups (`valtr::tableau`) for what needs
-/// the rules' nodes; the error points at the subformula outside the rules'
-/// shapes. Exact DP still solves such a spec's Values on a grid.
-///
-/// The policy is refused because the executive takes the first of equal
-/// alternatives: inside a group, where a transition that postpones an
-/// until can tie with one that fulfils it, it may postpone forever (the
-/// Values are exact; the switching rule has no progress order across
-/// members yet).
-pub fn require_rules_nodes(spec: &Spec, dvg: &Dvg, needs: NeedsRules) -> Result<(), SpecError> {
+/// Refuses a DVG with tableau groups (`valtr::tableau`) for VDPPO
+/// training, and so for anything made of networks (a checkpoint's
+/// evaluation, a blob with trained or random networks): the learner's
+/// nodes are the Value Decomposition Rules' ones. The error points at the
+/// subformula outside the rules' shapes. Exact DP solves such a spec on a
+/// grid, and its composed policy, blob and rollouts run through ranked
+/// members (`Kind::RankedReachAvoid`).
+pub fn require_rules_nodes(spec: &Spec, dvg: &Dvg) -> Result<(), SpecError> {
     if !dvg.has_tableau_groups() {
         return Ok(());
     }
@@ -78,25 +66,15 @@ pub fn require_rules_nodes(spec: &Spec, dvg: &Dvg, needs: NeedsRules) -> Result<
             "",
         ),
     };
-    let (what, instead) = match needs {
-        NeedsRules::Training => (
-            "VDPPO trains the Value Decomposition Rules' nodes only",
-            "exact DP solves such a formula's Values on a grid (`dvgc solve`)",
-        ),
-        NeedsRules::Policy => (
-            "the composed policy (blob, rollout, path) needs the Value Decomposition \
-             Rules' nodes",
-            "`dvgc solve` gives this formula's exact Values (tableau groups), but the \
-             node-switching policy through a tableau group is not yet guaranteed to make \
-             progress",
-        ),
-    };
     Err(spec.error(
         ErrorKind::OutsideClass,
         span,
-        format!("{what}: {message}"),
+        format!("VDPPO trains the Value Decomposition Rules' nodes only: {message}"),
         label,
-        Some(format!("{help}; {instead} (docs/spec-language.md)")),
+        Some(format!(
+            "{help}; exact DP solves such a formula on a grid (`dvgc solve`, `dvgc compile` \
+             without networks) (docs/spec-language.md)"
+        )),
     ))
 }
 

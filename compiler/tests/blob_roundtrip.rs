@@ -4,8 +4,9 @@
 
 mod common;
 
-use common::formulas::decomposable;
+use common::formulas::{any_formula, decomposable, scoped_pattern};
 use common::grids::{grid, spec_text};
+use common::lasso::APS;
 use dvg_runtime::{FaultKind, Runtime};
 use dvgc::blob::grid_blob;
 use dvgc::logic::robustness::{on_lasso, Lasso};
@@ -63,7 +64,12 @@ fn round_trip(name: &str, text: &str) -> Result<(), String> {
 #[test]
 fn shipped_grid_specs_round_trip() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs");
-    for name in ["two_goals.tl", "grid_reach_until.tl", "grid_patrol.tl"] {
+    for name in [
+        "two_goals.tl",
+        "grid_reach_until.tl",
+        "grid_patrol.tl",
+        "grid_scoped.tl",
+    ] {
         let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
         round_trip(name, &text).unwrap();
     }
@@ -74,6 +80,18 @@ proptest! {
 
     #[test]
     fn random_grids_round_trip(g in grid(), f in decomposable()) {
+        round_trip("random.tl", &spec_text(&g, &f)).map_err(TestCaseError::fail)?;
+    }
+
+    /// Tableau groups: the runtime's ranked members on the blob's level
+    /// codes switch exactly as the DP's ranked Values do.
+    #[test]
+    fn scoped_patterns_round_trip(g in grid(), f in scoped_pattern()) {
+        round_trip("random.tl", &spec_text(&g, &f)).map_err(TestCaseError::fail)?;
+    }
+
+    #[test]
+    fn any_formula_round_trips(g in grid(), f in any_formula(&APS, 4, 10)) {
         round_trip("random.tl", &spec_text(&g, &f)).map_err(TestCaseError::fail)?;
     }
 }

@@ -345,38 +345,34 @@ fn reserved_names_and_bad_parameters() {
     );
 }
 
-/// Outside the rules' shapes, a formula still compiles (tableau groups),
-/// but training refuses it and names the subformula.
+/// Outside the rules' shapes, a formula still compiles (tableau groups)
+/// and its blob is written, but training refuses it and names the
+/// subformula, and so does a discounted solve.
 #[test]
 fn outside_the_rules_training_names_the_subformula() {
     let text = spec_with(AB, "F b & (F a) U b");
     let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("task.tl", text.clone())).unwrap();
-    let e = dvgc::require_rules_nodes(&spec, &dvg, dvgc::NeedsRules::Training).unwrap_err();
+    let e = dvgc::require_rules_nodes(&spec, &dvg).unwrap_err();
     let rendered = e.render();
     assert_eq!(e.kind, ErrorKind::OutsideClass, "{rendered}");
     assert_eq!((e.line, e.column), (10, 12), "{rendered}");
     assert_eq!(&text[e.span.start..e.span.end], "(F a) U b", "{rendered}");
     assert!(e.message.contains("`F a`"), "{rendered}");
+    assert!(e.message.contains("VDPPO"), "{rendered}");
     let help = e.help.clone().unwrap_or_default();
     assert!(help.contains("propositional left side"), "{help}");
     assert!(help.contains("exact DP"), "{help}");
-    // Nor a blob: the composed policy through a tableau group has no
-    // progress order yet (the Values are exact, `dvgc solve` gives them).
-    let e = dvgc::require_rules_nodes(&spec, &dvg, dvgc::NeedsRules::Policy).unwrap_err();
-    assert_eq!(&text[e.span.start..e.span.end], "(F a) U b");
-    assert!(e.help.clone().unwrap_or_default().contains("dvgc solve"));
     let problem = dvgc::solve::GridProblem::from_spec(&spec).unwrap();
     let sol = dvgc::solve::solve(&dvg, &problem, 1.0).unwrap();
+    assert!(dvgc::blob::grid_blob(&spec, &dvg, &problem, &sol).is_ok());
     assert!(matches!(
-        dvgc::blob::grid_blob(&spec, &dvg, &problem, &sol),
-        Err(dvgc::blob::BlobWriteError::TableauGroups)
+        dvgc::solve::solve(&dvg, &problem, 0.99),
+        Err(dvgc::solve::SolveError::DiscountedTableau)
     ));
     // Inside the rules' shapes: nothing to refuse.
     let text = spec_with(AB, "F b & a U b");
     let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("task.tl", text)).unwrap();
-    for needs in [dvgc::NeedsRules::Training, dvgc::NeedsRules::Policy] {
-        assert!(dvgc::require_rules_nodes(&spec, &dvg, needs).is_ok());
-    }
+    assert!(dvgc::require_rules_nodes(&spec, &dvg).is_ok());
 }
 
 #[test]

@@ -91,7 +91,12 @@ proptest! {
 #[test]
 fn shipped_grid_specs_equal_ground_truth() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs");
-    for name in ["two_goals.tl", "grid_reach_until.tl", "grid_patrol.tl"] {
+    for name in [
+        "two_goals.tl",
+        "grid_reach_until.tl",
+        "grid_patrol.tl",
+        "grid_scoped.tl",
+    ] {
         let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
         let (spec, dvg) = dvgc::spec_to_dvg(&Source::new(name, text)).unwrap();
         let problem = GridProblem::from_spec(&spec).unwrap();

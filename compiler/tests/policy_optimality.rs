@@ -6,8 +6,8 @@
 mod common;
 
 use common::formulas::{any_formula, decomposable, scoped_pattern};
-use common::lasso::APS;
 use common::grids::{grid, spec_text, Grid};
+use common::lasso::APS;
 use common::lasso::{rho, Lasso};
 use dvgc::solve::policy::rollout;
 use dvgc::solve::{solve, GridProblem};

@@ -77,13 +77,22 @@ pub trait Oracle {
     }
     /// The least value equal to `v` once progress ranks are dropped. Exact
     /// oracles of tableau groups order equal Values by a progress rank
-    /// (the least fixed point's settling time); a node's trigger then
-    /// compares its reach against the floor of its own Value, except a
-    /// [`Kind::RankedReachAvoid`] member's, which compares against its
-    /// ranked Value: an alternative that ties on Value fires only if it
-    /// makes progress. Without ranks (every other oracle) the floor is the
-    /// value itself.
+    /// (the least fixed point's settling time); every node's trigger but a
+    /// [`Kind::RankedReachAvoid`] member's compares its reach against the
+    /// floor of its own Value, so ranks never change when it fires.
+    /// Without ranks (every other oracle) the floor is the value itself.
     fn floor(&self, v: Self::Value) -> Self::Value {
+        v
+    }
+    /// The least value ranked strictly above `v`. A
+    /// [`Kind::RankedReachAvoid`] member's trigger compares its reach
+    /// against this: an alternative that ties on Value fires only if it
+    /// leads somewhere settled strictly earlier, so a member never takes a
+    /// transition back to where it is (or to a state no closer to
+    /// discharging its until) and cannot postpone the until forever.
+    /// Without ranks (every other oracle) it is the value itself: the
+    /// test is `reach ≥ V[n]`.
+    fn above(&self, v: Self::Value) -> Self::Value {
         v
     }
 }
@@ -194,7 +203,7 @@ impl Executive {
                 } else {
                     let own = o.value(n, x);
                     let threshold = if rec.kind == Kind::RankedReachAvoid {
-                        own
+                        o.above(own)
                     } else {
                         o.floor(own)
                     };

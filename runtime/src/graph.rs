@@ -18,8 +18,9 @@ pub enum Kind {
     ReachAvoidLoop,
     /// A member of a tableau group (the compiler's `valtr::tableau`): a
     /// Reach-Avoid node whose Values carry a progress rank among equal
-    /// Values, so its trigger compares against its own ranked Value rather
-    /// than the least Value of that level (see [`crate::executive`]).
+    /// Values, so its trigger fires only on a reach ranked strictly above
+    /// its own Value rather than on one reaching the least Value of that
+    /// level (see [`crate::executive`]).
     RankedReachAvoid,
 }
 

@@ -191,6 +191,12 @@ impl Oracle for TableOracle<'_> {
         u16::try_from(lo).unwrap_or(v)
     }
 
+    /// The next code: levels are distinct and sorted by Value, then rank.
+    /// Past the last code nothing reaches it, as nothing ranks above.
+    fn above(&self, v: u16) -> u16 {
+        v.saturating_add(1)
+    }
+
     fn prop(&self, prop: u16, x: &u16) -> u16 {
         Self::code(self.t.props, prop, self.states(), *x)
     }

@@ -53,7 +53,12 @@ fn op() -> impl Strategy<Value = Op> {
 
 fn node() -> impl Strategy<Value = NodeRec> {
     (
-        prop::sample::select(vec![Kind::Avoid, Kind::ReachAvoid, Kind::ReachAvoidLoop]),
+        prop::sample::select(vec![
+            Kind::Avoid,
+            Kind::ReachAvoid,
+            Kind::ReachAvoidLoop,
+            Kind::RankedReachAvoid,
+        ]),
         prop_oneof![Just(NO_EXPR), 0u16..24],
         0u16..24,
     )

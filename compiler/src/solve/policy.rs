@@ -34,9 +34,10 @@ impl<'a> DpOracle<'a> {
 /// A Value with its progress rank, ordered by Value, then rank. Equal
 /// Values of a tableau group member rank by how early the last least fixed
 /// point settled them (earlier: higher); constants, propositions and every
-/// other node's Values rank highest. With a member's trigger comparing
-/// against its own ranked Value (`Kind::RankedReachAvoid`), a transition
-/// that ties on Value is taken only if it leads to a state settled earlier,
+/// other node's Values rank highest. With a member's trigger firing only
+/// on a reach ranked strictly above its own Value
+/// (`Kind::RankedReachAvoid`), a transition that ties on Value is taken
+/// only if it leads to a state settled strictly earlier,
 /// so the executive cannot postpone an until forever; everywhere else the
 /// order on Values is what it was.
 #[derive(Clone, Copy, Debug, PartialEq, PartialOrd)]
@@ -83,6 +84,13 @@ impl Oracle for DpOracle<'_> {
 
     fn floor(&self, v: Ranked) -> Ranked {
         Ranked { rank: 0, ..v }
+    }
+
+    fn above(&self, v: Ranked) -> Ranked {
+        Ranked {
+            rank: v.rank.saturating_add(1),
+            ..v
+        }
     }
 
     fn actions(&self) -> u16 {
