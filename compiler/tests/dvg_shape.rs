@@ -7,22 +7,35 @@ use common::{counts, dvg_of, grid_spec, many_ap_spec};
 use dvgc::dvg::VExpr;
 use dvgc::{Dvg, NodeKind};
 
+/// The group a node belongs to: its loop or tableau group, or for a
+/// tableau group's entry node (a plain Reach-Avoid node whose reach is a
+/// member's Value) the group of that member.
+fn group_of(d: &Dvg, id: dvgc::dvg::NodeId) -> Option<usize> {
+    let n = d.node(id);
+    n.loop_group.or(match (&n.reach, n.kind) {
+        (Some(VExpr::Value(m)), NodeKind::ReachAvoid) if d.node(*m).tableau_reach.is_some() => {
+            d.node(*m).loop_group
+        }
+        _ => None,
+    })
+}
+
 fn children_precede_parents(d: &Dvg) {
     let order = d.order();
     let pos = |id| order.iter().position(|&o| o == id).unwrap();
     for n in &d.nodes {
         for &c in &n.children {
-            let same_loop = n.loop_group.is_some() && d.node(c).loop_group == n.loop_group;
+            let same_loop = group_of(d, n.id).is_some() && group_of(d, c) == group_of(d, n.id);
             if !same_loop {
                 assert!(pos(c) < pos(n.id), "{} reads {} but comes first", n.id, c);
             }
         }
     }
     let last = *order.last().unwrap();
-    let root_group = d.node(d.root).loop_group;
+    let root_group = group_of(d, d.root);
     assert!(
-        last == d.root || (root_group.is_some() && d.node(last).loop_group == root_group),
-        "the root (or its loop group) is last"
+        last == d.root || (root_group.is_some() && group_of(d, last) == root_group),
+        "the root (or its group) is last"
     );
 }
 
@@ -283,14 +296,22 @@ fn temporal_target_under_g_is_a_tableau_group() {
 /// `G (a -> b U c)` by hand: the one-step unfolding has two obligation
 /// sets, I = the formula and P = `b U c & I` (an `a` without `c` seen,
 /// waiting for `c` through `b`); each reaches the other, so one group of
-/// two Reach-Avoid members, the root I, and P's stay condition `b` (P
-/// stays, postponing `b U c`, exactly while `b` holds).
+/// two Reach-Avoid members, I and P, and P's stay condition `b` (P
+/// stays, postponing `b U c`, exactly while `b` holds). The root is I's
+/// entry node (reach `V[I]`), which the accepting transitions back to I
+/// read too.
 #[test]
 fn the_scoped_until_is_one_group_of_two() {
     let d = dvg_of(&grid_spec("G (a -> b U c)")).unwrap();
     assert_eq!(d.loops.len(), 1, "{}", d.to_text());
     assert_eq!(d.loops[0].len(), 2, "{}", d.to_text());
-    assert_eq!(d.loops[0][0], d.root);
+    assert_eq!(d.nodes.len(), 3, "{}", d.to_text());
+    assert!(
+        matches!(d.node(d.root).reach, Some(VExpr::Value(m)) if m == d.loops[0][0]),
+        "{}",
+        d.to_text()
+    );
+    assert_eq!(d.arena.print(d.node(d.root).formula), "G (!a | b U c)");
     let p = d.node(d.loops[0][1]);
     assert_eq!(p.kind, dvgc::NodeKind::ReachAvoid);
     assert_eq!(d.arena.print(p.formula), "b U c & G (!a | b U c)");

@@ -125,7 +125,7 @@ pub fn grid_blob(
     for (i, l) in levels.iter().enumerate() {
         let f = match (i.checked_sub(1).map(|j| levels[j]), level_f32.last()) {
             (Some(prev), Some(&pf)) if prev.value == l.value => pf,
-            (_, Some(&pf)) if (l.value as f32) <= pf => pf.next_up(),
+            (_, Some(&pf)) if (l.value as f32) <= pf => next_up(pf),
             _ => l.value as f32,
         };
         level_f32.push(f);
@@ -174,5 +174,30 @@ pub(crate) fn dvg_section<'a>(
         nodes: &bytes.nodes,
         ops: &bytes.ops,
         args: &bytes.args,
+    }
+}
+
+/// The least `f32` above a finite `f` (`f32::next_up` is newer than the
+/// workspace's minimum Rust, 1.85).
+fn next_up(f: f32) -> f32 {
+    if f == 0.0 {
+        f32::from_bits(1)
+    } else if f > 0.0 {
+        f32::from_bits(f.to_bits() + 1)
+    } else {
+        f32::from_bits(f.to_bits() - 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_up;
+
+    #[test]
+    fn next_up_is_one_ulp_above() {
+        assert_eq!(next_up(1.0), 1.0 + f32::EPSILON);
+        assert_eq!(next_up(-1.0), -1.0 + f32::EPSILON / 2.0);
+        assert_eq!(next_up(0.0), f32::from_bits(1));
+        assert_eq!(next_up(-f32::from_bits(1)), -0.0);
     }
 }
