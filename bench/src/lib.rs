@@ -1,5 +1,6 @@
 //! Shared helpers of the benchmark binaries: timing and result files.
 
+pub mod protocol;
 pub mod qemu;
 pub mod records;
 
@@ -45,7 +46,11 @@ pub fn results_path(name: &str) -> PathBuf {
 
 /// Writes a benchmark's JSON to `bench/results/<name>.json` and says so.
 pub fn write_results(name: &str, doc: &serde_json::Value) {
-    let path = results_path(name);
+    write_results_to(&results_path(name), doc);
+}
+
+/// Writes results JSON to `path` and says so.
+pub fn write_results_to(path: &std::path::Path, doc: &serde_json::Value) {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).expect("create bench/results");
     }
@@ -56,7 +61,7 @@ pub fn write_results(name: &str, doc: &serde_json::Value) {
         serde_json::to_string_pretty(doc).expect("json") + "\n",
     )
     .expect("write results");
-    std::fs::rename(&tmp, &path).expect("write results");
+    std::fs::rename(&tmp, path).expect("write results");
     eprintln!("wrote {}", path.display());
 }
 

@@ -57,12 +57,28 @@ impl Drop for Lock {
     }
 }
 
+/// The runs recorded in a results file; none if it does not exist yet.
+/// A file that exists but cannot be read as results stops the benchmark
+/// with its name: writing over it would lose every record in it.
 pub fn load(path: &Path) -> Vec<Value> {
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .and_then(|v| v.get("runs").and_then(|r| r.as_array().cloned()))
-        .unwrap_or_default()
+    try_load(path).unwrap_or_else(|e| {
+        eprintln!("error: {e}; fix or move it, nothing was written");
+        std::process::exit(2)
+    })
+}
+
+fn try_load(path: &Path) -> Result<Vec<Value>, String> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(format!("cannot read `{}`: {e}", path.display())),
+    };
+    let doc: Value = serde_json::from_str(&text)
+        .map_err(|e| format!("`{}` is not JSON: {e}", path.display()))?;
+    doc["runs"]
+        .as_array()
+        .cloned()
+        .ok_or_else(|| format!("`{}` has no `runs` array", path.display()))
 }
 
 /// Appends `record` to the `runs` of `bench/results/<name>.json` (made
@@ -72,12 +88,87 @@ pub fn load(path: &Path) -> Vec<Value> {
 pub fn append(name: &str, header: Value, record: Value) {
     let path = crate::results_path(name);
     let lock = Lock::take(&path);
-    let mut runs = load(&path);
+    let mut runs = match try_load(&path) {
+        Ok(runs) => runs,
+        Err(e) => {
+            drop(lock);
+            eprintln!("error: {e}; fix or move it, nothing was written");
+            std::process::exit(2)
+        }
+    };
     runs.push(record);
     let mut doc = header;
     doc["runs"] = Value::Array(runs);
     crate::write_results(name, &doc);
     drop(lock);
+}
+
+/// A record's identity: FNV-1a of its JSON text, in hex (serde_json keeps
+/// the keys' order, so a record read back from a file has the text it was
+/// written with). A re-evaluation names the
+/// run it evaluates by this id.
+pub fn record_id(v: &Value) -> String {
+    let text = serde_json::to_string(v).expect("records serialise");
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// The records as they stand now: a re-evaluation (a record with
+/// `reeval_of`) takes the place of the run it evaluates, the latest one
+/// winning; every other record is kept as it is, in order.
+pub fn latest(runs: &[Value]) -> Vec<Value> {
+    let mut out: Vec<Value> = Vec::new();
+    let mut at: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    for v in runs {
+        match v["reeval_of"].as_str() {
+            Some(of) => match at.get(of) {
+                Some(&i) => out[i] = v.clone(),
+                None => eprintln!("a re-evaluation of {of}, a run not in the records: skipped"),
+            },
+            None => {
+                at.insert(record_id(v), out.len());
+                out.push(v.clone());
+            }
+        }
+    }
+    out
+}
+
+/// Merges the runs of result files written elsewhere (other hosts of a
+/// sweep) into `into`, under its lock: every record of `from` that `into`
+/// lacks is appended, in order; records already there (equal JSON) are
+/// not repeated. Returns (appended, already there). A file that cannot be
+/// read or has no `runs` is an error naming it, and nothing is written.
+pub fn merge(into: &Path, header: Value, from: &[PathBuf]) -> Result<(usize, usize), String> {
+    let mut incoming = Vec::new();
+    for f in from {
+        if !f.exists() {
+            return Err(format!("no results file `{}`", f.display()));
+        }
+        incoming.extend(try_load(f)?);
+    }
+    let lock = Lock::take(into);
+    let mut runs = try_load(into)?;
+    let mut seen: std::collections::HashSet<String> = runs.iter().map(record_id).collect();
+    let (mut added, mut already) = (0, 0);
+    for v in incoming {
+        if seen.insert(record_id(&v)) {
+            runs.push(v);
+            added += 1;
+        } else {
+            already += 1;
+        }
+    }
+    if added > 0 {
+        let mut doc = header;
+        doc["runs"] = Value::Array(runs);
+        crate::write_results_to(into, &doc);
+    }
+    drop(lock);
+    Ok((added, already))
 }
 
 /// The arguments of one learning run, shared by the learning benchmarks.
@@ -175,6 +266,64 @@ pub fn validation(trained: &train::Trained) -> Value {
 
 #[cfg(test)]
 mod tests {
+    use serde_json::json;
+
+    fn results_file(
+        dir: &std::path::Path,
+        name: &str,
+        runs: &[serde_json::Value],
+    ) -> std::path::PathBuf {
+        let p = dir.join(name);
+        let doc = json!({ "benchmark": "t", "runs": runs });
+        std::fs::write(&p, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
+        p
+    }
+
+    /// Two hosts started from the same records and each added runs:
+    /// merging both keeps every run once, in order, and merging again adds
+    /// nothing.
+    #[test]
+    fn merging_hosts_loses_and_repeats_nothing() {
+        let dir = std::env::temp_dir().join(format!("dvg-merge-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let run = |seed: u64, s: f64| json!({ "seed": seed, "success_rate": s });
+        let shared = [run(0, 0.5)];
+        let into = results_file(&dir, "main.json", &shared);
+        let a = results_file(&dir, "a.json", &[run(0, 0.5), run(1000, 0.9)]);
+        let b = results_file(
+            &dir,
+            "b.json",
+            &[run(0, 0.5), run(1001, 0.8), run(1002, 0.7)],
+        );
+        let got =
+            super::merge(&into, json!({ "benchmark": "t" }), &[a.clone(), b.clone()]).unwrap();
+        assert_eq!(got, (3, 2));
+        let runs = super::load(&into);
+        let seeds: Vec<u64> = runs.iter().map(|v| v["seed"].as_u64().unwrap()).collect();
+        assert_eq!(seeds, [0, 1000, 1001, 1002]);
+        assert_eq!(super::merge(&into, json!({}), &[a, b]).unwrap(), (0, 5));
+        // A broken file is named and nothing is written.
+        let bad = dir.join("bad.json");
+        std::fs::write(&bad, "{ not json").unwrap();
+        let e = super::merge(&into, json!({}), &[bad]).unwrap_err();
+        assert!(e.contains("bad.json"), "{e}");
+        assert_eq!(super::load(&into).len(), 4);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A re-evaluation takes its run's place; the run itself stays in
+    /// the records.
+    #[test]
+    fn the_latest_evaluation_stands_for_its_run() {
+        let a = json!({ "seed": 0, "success_rate": 0.5 });
+        let b = json!({ "seed": 1, "success_rate": 0.6 });
+        let id = super::record_id(&a);
+        let r1 = json!({ "seed": 0, "success_rate": 0.7, "reeval_of": id });
+        let r2 = json!({ "seed": 0, "success_rate": 0.8, "reeval_of": id });
+        let now = super::latest(&[a.clone(), b.clone(), r1, r2.clone()]);
+        assert_eq!(now, vec![r2, b]);
+        assert_ne!(super::record_id(&a), super::record_id(&now[1]));
+    }
     /// Reading the recorded results and writing them again changes no
     /// byte (it changed the last digit of some floats before
     /// `float_roundtrip`).

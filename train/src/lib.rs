@@ -265,7 +265,12 @@ pub struct CurvePoint {
 
 /// The result of a training run.
 pub struct Trained {
+    /// The checkpoint kept: the best validated one with `keep_best`, else
+    /// the last.
     pub checkpoint: Checkpoint,
+    /// The policy at the end of training (the kept one's stability
+    /// yardstick: a kept checkpoint far above it was a lucky validation).
+    pub last_checkpoint: Checkpoint,
     pub curve: Vec<CurvePoint>,
     pub wall_s: f64,
     pub env_steps_per_s: f64,
@@ -335,12 +340,14 @@ pub fn train(
         curve.push(point);
     }
     let wall_s = start.elapsed().as_secs_f64();
-    let final_ck = match best {
+    let last_checkpoint = checkpoint(spec, dvg, cfg, &task, &learner)?;
+    let kept = match best {
         Some((_, ck)) => ck,
-        None => checkpoint(spec, dvg, cfg, &task, &learner)?,
+        None => last_checkpoint.clone(),
     };
     Ok(Trained {
-        checkpoint: final_ck,
+        checkpoint: kept,
+        last_checkpoint,
         curve,
         wall_s,
         env_steps_per_s: learner.env_steps as f64 / wall_s.max(1e-9),

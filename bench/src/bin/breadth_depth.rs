@@ -1,38 +1,52 @@
 //! VDPPO against the PPO baseline on the paper's ablation specs: breadth
 //! N (N goals in any order) and depth N (a chain of N goals) on the
-//! double integrator, each run with the same budget of environment steps.
+//! double integrator, each run with a stated budget of environment steps.
 //! Runs append to bench/results/breadth_depth.json (so a sweep can be
-//! spread over sessions) and the plot bench/results/breadth_depth.png is
-//! redrawn from all recorded runs.
+//! spread over sessions and hosts) and the plot
+//! bench/results/breadth_depth.png is redrawn from the recorded runs.
 //!
-//! `cargo run --release -p dvg-bench --bin breadth_depth -- [--plan] |
-//!  [--family breadth|depth --n N --algo vdppo|ppo --seed S] [--steps S]
-//!  [--config FILE.toml]`
+//! `cargo run --release -p dvg-bench --bin breadth_depth -- [--plan [--jobs]]
+//!  [--report] | [--family breadth|depth --n N --algo vdppo|ppo --seed S]
+//!  [--steps S] [--config FILE.toml] | --reeval | --merge FILE...`
 //!
-//! `--reeval` evaluates the saved checkpoint of every recorded run again
-//! with the current evaluator (after a change to the executive) and
-//! updates its success in place.
+//! The reporting protocol ([`dvg_bench::protocol`], docs/train.md):
+//! development runs (seeds 0–999, the development initial conditions) are
+//! for tuning; `--report` runs (seeds 1000–1002, report initial
+//! conditions no development run sees) give the quoted numbers. Every
+//! record carries its purpose, code revision and setup, and its stability
+//! figures (the final checkpoint's success, the median of the last five
+//! validations).
 //!
-//! `--plan` runs the plan (breadth 1..5, depth 2, 4, 8, both
-//! algorithms, 3 seeds at breadth 4 and depth 8; depth 1 is breadth 1),
+//! `--plan` runs the scaling plan (breadth 3–6, depth 4–128, VDPPO, the
+//! purpose's three seeds, 20 M steps up to 16 nodes and 100 M beyond),
 //! skipping runs already recorded with the same budget and setup (spec
-//! text and settings, see [`case_key`]); stop it any time. The plot shows
-//! the current setup's runs only.
+//! text and settings, see [`case_key`]); stop it any time. `--plan --jobs`
+//! prints those runs as one command line each instead, for GNU parallel or
+//! a Slurm array; `--merge` adds the records other hosts wrote.
+//!
+//! `--reeval` evaluates the saved checkpoint of every current run again
+//! with the current code (after a change to the executive) and appends
+//! the result as a new record naming the run (`reeval_of`); the run's
+//! own record stays as it was.
 
 use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use dvg_bench::records::{algo_name, load, setup_key, Every, RunArgs};
+use dvg_bench::protocol::{self, Purpose};
+use dvg_bench::records::{algo_name, latest, load, record_id, setup_key, Every, RunArgs};
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
 
+#[derive(Debug, PartialEq)]
 struct Run {
     family: Family,
     n: usize,
     algo: Algo,
     seed: u64,
+    steps: u64,
+    purpose: Purpose,
 }
 
 fn name(f: Family) -> &'static str {
@@ -43,33 +57,60 @@ fn name(f: Family) -> &'static str {
     }
 }
 
-fn plan() -> Vec<Run> {
-    let mut runs = Vec::new();
-    let cases: Vec<(Family, usize)> = (1..=5)
+/// The scaling plan of a purpose: breadth 3–6 and depth 4–128, VDPPO,
+/// three seeds each, the budget by node count
+/// ([`protocol::budget_for`]). One seed everywhere first, smallest cases
+/// first, so a plan stopped early has the broadest picture.
+fn plan(purpose: Purpose) -> Vec<Run> {
+    let cases: Vec<(Family, usize)> = [3, 4, 5, 6]
         .map(|n| (Family::Breadth, n))
-        // Depth 1 is breadth 1's formula (`dvgc gen` differs in the comment
-        // line only), so breadth 1's runs stand for it.
-        .chain([2, 4, 8].map(|n| (Family::Depth, n)))
+        .into_iter()
+        .chain([4, 8, 16, 32, 64, 128].map(|n| (Family::Depth, n)))
         .collect();
-    // One seed everywhere first (both algorithms), then the extra seeds.
-    for seed in 0..3 {
+    let mut runs = Vec::new();
+    for seed in purpose.plan_seeds() {
         for &(family, n) in &cases {
-            let extra =
-                (family == Family::Breadth && n == 4) || (family == Family::Depth && n == 8);
-            if seed > 0 && !extra {
-                continue;
-            }
-            for algo in [Algo::Vdppo, Algo::Ppo] {
-                runs.push(Run {
-                    family,
-                    n,
-                    algo,
-                    seed,
-                });
-            }
+            runs.push(Run {
+                family,
+                n,
+                algo: Algo::Vdppo,
+                seed,
+                steps: protocol::budget_for(nodes(family, n)),
+                purpose,
+            });
         }
     }
     runs
+}
+
+/// DVG nodes of a generated spec.
+fn nodes(family: Family, n: usize) -> usize {
+    let text = gen::spec_text(family, n).expect("spec");
+    let source = dvgc::Source::new(format!("{} {n}", name(family)), text);
+    dvgc::spec_to_dvg(&source)
+        .expect("spec compiles")
+        .1
+        .nodes
+        .len()
+}
+
+/// The command line that makes one run, for a job list.
+fn job(r: &Run, config: Option<&std::path::Path>) -> String {
+    let mut line = format!(
+        "cargo run --release -p dvg-bench --bin breadth_depth -- --family {} --n {} --algo {} --seed {} --steps {}",
+        name(r.family),
+        r.n,
+        algo_name(r.algo),
+        r.seed,
+        r.steps
+    );
+    if r.purpose == Purpose::Report {
+        line.push_str(" --report");
+    }
+    if let Some(c) = config {
+        line.push_str(&format!(" --config {}", c.display()));
+    }
+    line
 }
 
 /// The setup key of a case: [`dvg_bench::records::setup_key`] with the
@@ -94,39 +135,52 @@ fn current_key(v: &Value, base: &Config) -> Option<String> {
     Some(case_key(&text, base, algo))
 }
 
-fn recorded(runs: &[Value], r: &Run, budget: u64, key: &str) -> bool {
+fn recorded(runs: &[Value], r: &Run, key: &str) -> bool {
     runs.iter().any(|v| {
         v["family"] == name(r.family)
             && v["n"] == r.n
             && v["algo"] == algo_name(r.algo)
             && v["seed"] == r.seed
-            && v["budget_env_steps"] == budget
+            && v["budget_env_steps"] == r.steps
             && v["setup"] == key
     })
 }
 
-/// The recorded runs of the current setup.
+/// The recorded runs of the current setup, each with its latest
+/// evaluation.
 fn current(runs: &[Value], base: &Config) -> Vec<Value> {
-    runs.iter()
+    latest(runs)
+        .into_iter()
         .filter(|v| current_key(v, base).is_some_and(|k| v["setup"] == k.as_str()))
-        .cloned()
         .collect()
 }
 
 /// VDPPO against PPO on breadth N / depth N, one run or the whole plan.
 #[derive(Parser)]
 struct Args {
-    /// Run the whole plan, skipping runs already recorded.
+    /// Run the scaling plan, skipping runs already recorded.
     #[arg(long, conflicts_with_all = ["family", "n", "algo", "seed"])]
     plan: bool,
-    /// Evaluate every recorded run's saved checkpoint again, in place.
+    /// With --plan: print the runs not yet recorded as command lines, one
+    /// per line (for GNU parallel or a Slurm array), and run nothing.
+    #[arg(long, requires = "plan")]
+    jobs: bool,
+    /// A report run (report seeds 1000–1002, report initial conditions);
+    /// without it, a development run.
     #[arg(long)]
+    report: bool,
+    /// Evaluate every current run's saved checkpoint again; the results
+    /// are appended as new records.
+    #[arg(long, conflicts_with_all = ["plan", "merge"])]
     reeval: bool,
+    /// Add the records of results files written on other hosts.
+    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with = "plan")]
+    merge: Vec<PathBuf>,
     /// The spec family of a single run.
     #[arg(long, value_enum, default_value = "breadth")]
     family: FamilyArg,
     /// The number of goals of a single run.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=128))]
     n: u64,
     #[command(flatten)]
     run: RunArgs,
@@ -141,114 +195,173 @@ enum FamilyArg {
 
 fn main() {
     let args = Args::parse();
-    let budget = args.run.steps;
     let base = args.run.base_config();
-    let runs = if args.plan {
-        plan()
-    } else {
-        vec![Run {
-            family: match args.family {
-                FamilyArg::Breadth => Family::Breadth,
-                FamilyArg::Depth => Family::Depth,
-                FamilyArg::Agents => Family::Agents,
-            },
-            n: args.n as usize,
-            algo: args.run.algo(),
-            seed: args.run.seed,
-        }]
-    };
     let path = dvg_bench::results_path("breadth_depth");
+    if !args.merge.is_empty() {
+        match dvg_bench::records::merge(&path, header(), &args.merge) {
+            Ok((added, already)) => {
+                eprintln!("merged: {added} records added, {already} already there")
+            }
+            Err(e) => {
+                eprintln!("error: {e}; nothing was merged");
+                std::process::exit(2)
+            }
+        }
+        plot(&current(&load(&path), &base));
+        return;
+    }
     if args.reeval {
         reeval(&path, &base);
         return;
     }
+    let purpose = if args.report {
+        Purpose::Report
+    } else {
+        Purpose::Development
+    };
+    let runs = if args.plan {
+        plan(purpose)
+    } else {
+        vec![single(&args, purpose)]
+    };
+    for r in &runs {
+        if let Err(e) = r.purpose.check_seed(r.seed) {
+            eprintln!("error: {e}");
+            std::process::exit(2)
+        }
+    }
+    if args.jobs {
+        let recorded_now = load(&path);
+        for r in &runs {
+            let text = gen::spec_text(r.family, r.n).expect("spec");
+            if !recorded(&recorded_now, r, &case_key(&text, &base, r.algo)) {
+                println!("{}", job(r, args.run.config.as_deref()));
+            }
+        }
+        return;
+    }
     for r in runs {
-        let text = gen::spec_text(r.family, r.n).expect("spec");
-        let key = case_key(&text, &base, r.algo);
-        if recorded(&load(&path), &r, budget, &key) {
-            eprintln!(
-                "skip {} {} {} seed {} (recorded)",
-                name(r.family),
-                r.n,
-                algo_name(r.algo),
-                r.seed
-            );
-            continue;
-        }
-        let source = dvgc::Source::new(format!("{} {}", name(r.family), r.n), text);
-        let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
-        let cfg = Config {
-            algo: r.algo,
-            seed: r.seed,
-            steps: budget,
-            ..base.clone()
-        };
-        eprintln!(
-            "{} {} ({} nodes) {} seed {}: {} env steps",
-            name(r.family),
-            r.n,
-            dvg.nodes.len(),
-            algo_name(r.algo),
-            r.seed,
-            budget
-        );
-        let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
-        // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-        let ck_dir = checkpoint_dir(&key, name(r.family), r.n, algo_name(r.algo), r.seed);
-        let kept = std::fs::create_dir_all(&ck_dir)
-            .map_err(|e| e.to_string())
-            .and_then(|()| trained.checkpoint.to_json().map_err(|e| e.to_string()))
-            .and_then(|text| {
-                std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
-            });
-        if let Err(e) = kept {
-            eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
-        }
-        let report = train::eval::evaluate(
-            &spec,
-            &dvg,
-            &trained.checkpoint,
-            256,
-            train::eval::EVAL_SEED,
-            cfg.threads,
-        )
-        .expect("evaluation");
-        eprintln!(
-            "  success {:.1} %, {:.0} s, {:.0} env steps/s",
-            100.0 * report.success_rate,
-            trained.wall_s,
-            trained.env_steps_per_s
-        );
-        // Load again under the lock: another run may have appended while
-        // this one trained, and two runs can finish in the same second.
-        dvg_bench::records::append(
-            "breadth_depth",
-            header(),
-            json!({
-            "family": name(r.family),
-            "n": r.n,
-            "algo": algo_name(r.algo),
-            "seed": r.seed,
-            "nodes": dvg.nodes.len(),
-            "budget_env_steps": budget,
-            "env_steps": trained.checkpoint.env_steps,
-            "wall_s": trained.wall_s,
-            "env_steps_per_s": trained.env_steps_per_s,
-            "threads": cfg.threads,
-            "success_rate": report.success_rate,
-            "mean_robustness": report.mean_robustness,
-            "conjuncts": report.conjuncts,
-            "eval_episodes": report.episodes,
-            "eval_horizon": report.horizon,
-            "validation": dvg_bench::records::validation(&trained),
-            "config": cfg,
-            "revision": dvg_bench::revision(),
-            "setup": key,
-            }),
-        );
-        plot(&current(&load(&path), &base));
+        train_and_record(&r, &base, &path);
     }
     plot(&current(&load(&path), &base));
+}
+
+/// The single run the command line names.
+fn single(args: &Args, purpose: Purpose) -> Run {
+    Run {
+        family: match args.family {
+            FamilyArg::Breadth => Family::Breadth,
+            FamilyArg::Depth => Family::Depth,
+            FamilyArg::Agents => Family::Agents,
+        },
+        n: args.n as usize,
+        algo: args.run.algo(),
+        seed: args.run.seed,
+        steps: args.run.steps,
+        purpose,
+    }
+}
+
+/// Trains one run unless it is recorded, evaluates its kept and final
+/// checkpoints on the purpose's initial conditions, and appends the record.
+fn train_and_record(r: &Run, base: &Config, path: &std::path::Path) {
+    let text = gen::spec_text(r.family, r.n).expect("spec");
+    let key = case_key(&text, base, r.algo);
+    if recorded(&load(path), r, &key) {
+        eprintln!(
+            "skip {} {} {} seed {} (recorded)",
+            name(r.family),
+            r.n,
+            algo_name(r.algo),
+            r.seed
+        );
+        return;
+    }
+    let source = dvgc::Source::new(format!("{} {}", name(r.family), r.n), text);
+    let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
+    let cfg = Config {
+        algo: r.algo,
+        seed: r.seed,
+        steps: r.steps,
+        ..base.clone()
+    };
+    eprintln!(
+        "{} {} ({} nodes) {} seed {} ({}): {} env steps",
+        name(r.family),
+        r.n,
+        dvg.nodes.len(),
+        algo_name(r.algo),
+        r.seed,
+        r.purpose.name(),
+        r.steps
+    );
+    let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
+    // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
+    let ck_dir = checkpoint_dir(&key, name(r.family), r.n, algo_name(r.algo), r.seed);
+    let kept = std::fs::create_dir_all(&ck_dir)
+        .map_err(|e| e.to_string())
+        .and_then(|()| trained.checkpoint.to_json().map_err(|e| e.to_string()))
+        .and_then(|text| {
+            std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
+        });
+    if let Err(e) = kept {
+        eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
+    }
+    let eval_seed = r.purpose.eval_seed();
+    let evaluate = |ck: &train::Checkpoint| {
+        train::eval::evaluate(&spec, &dvg, ck, 256, eval_seed, cfg.threads).expect("evaluation")
+    };
+    let report = evaluate(&trained.checkpoint);
+    let final_success = evaluate(&trained.last_checkpoint).success_rate;
+    let validations: Vec<f64> = trained
+        .curve
+        .iter()
+        .filter_map(|p| p.success_rate)
+        .collect();
+    let stability = protocol::stability(&validations, report.success_rate);
+    eprintln!(
+        "  success {:.1} % (final checkpoint {:.1} %, median of the last 5 validations {}), {:.0} s, {:.0} env steps/s",
+        100.0 * report.success_rate,
+        100.0 * final_success,
+        stability.map_or("—".to_string(), |(m, stable)| format!(
+            "{:.1} %: {}",
+            100.0 * m,
+            if stable { "stable" } else { "not stable" }
+        )),
+        trained.wall_s,
+        trained.env_steps_per_s
+    );
+    dvg_bench::records::append(
+        "breadth_depth",
+        header(),
+        json!({
+        "family": name(r.family),
+        "n": r.n,
+        "algo": algo_name(r.algo),
+        "seed": r.seed,
+        "purpose": r.purpose.name(),
+        "nodes": dvg.nodes.len(),
+        "budget_env_steps": r.steps,
+        "env_steps": trained.checkpoint.env_steps,
+        "wall_s": trained.wall_s,
+        "env_steps_per_s": trained.env_steps_per_s,
+        "threads": cfg.threads,
+        "success_rate": report.success_rate,
+        "final_success_rate": final_success,
+        "median_last5_validation": stability.map(|s| s.0),
+        "stable": stability.map(|s| s.1),
+        "mean_robustness": report.mean_robustness,
+        "conjuncts": report.conjuncts,
+        "eval_episodes": report.episodes,
+        "eval_horizon": report.horizon,
+        "eval_seed": eval_seed,
+        "validation": dvg_bench::records::validation(&trained),
+        "config": cfg,
+        "revision": dvg_bench::revision(),
+        "setup": key,
+        }),
+    );
+    plot(&current(&load(path), base));
 }
 
 /// Where a run's checkpoint is kept (out/ is not in git): one folder per
@@ -260,12 +373,11 @@ fn checkpoint_dir(setup: &str, family: &str, n: usize, algo: &str, seed: u64) ->
         .join(format!("{family}{n}-{algo}-s{seed}"))
 }
 
+/// Evaluates every current run's kept checkpoint again and appends each
+/// result as a record of its own (`reeval_of` names the run's record).
 fn reeval(path: &std::path::Path, base: &Config) {
-    let mut all = load(path);
-    for v in all.iter_mut() {
-        if current_key(v, base).is_none_or(|k| v["setup"] != k.as_str()) {
-            continue;
-        }
+    let all = load(path);
+    for v in current(&all, base) {
         let (Some(family), Some(n), Some(algo), Some(seed)) = (
             v["family"].as_str().map(str::to_owned),
             v["n"].as_u64(),
@@ -281,44 +393,54 @@ fn reeval(path: &std::path::Path, base: &Config) {
             eprintln!("no checkpoint at {}", ck_path.display());
             continue;
         };
-        let fam = if family == "depth" {
-            Family::Depth
-        } else {
-            Family::Breadth
+        let fam = match family.as_str() {
+            "depth" => Family::Depth,
+            "agents" => Family::Agents,
+            _ => Family::Breadth,
         };
         let spec_text = gen::spec_text(fam, n as usize).expect("spec");
         let source = dvgc::Source::new(format!("{family} {n}"), spec_text);
         let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
         let ck = train::Checkpoint::from_json(&text, &spec, &dvg).expect("checkpoint fits");
         let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
-        let report = train::eval::evaluate(&spec, &dvg, &ck, 256, train::eval::EVAL_SEED, threads)
-            .expect("evaluation");
+        let eval_seed = Purpose::of_record(&v).eval_seed();
+        let report =
+            train::eval::evaluate(&spec, &dvg, &ck, 256, eval_seed, threads).expect("evaluation");
         eprintln!(
             "{family} {n} {algo} seed {seed}: success {:.1} % (was {:.1} %)",
             100.0 * report.success_rate,
             100.0 * v["success_rate"].as_f64().unwrap_or(f64::NAN)
         );
-        v["success_rate"] = json!(report.success_rate);
-        v["mean_robustness"] = json!(report.mean_robustness);
-        v["conjuncts"] = json!(report.conjuncts);
+        // The run this evaluates: the original training record, also when
+        // `v` is itself an earlier re-evaluation.
+        let of = v["reeval_of"]
+            .as_str()
+            .map_or_else(|| record_id(&v), str::to_owned);
+        let mut again = v.clone();
+        again["reeval_of"] = json!(of);
+        again["success_rate"] = json!(report.success_rate);
+        again["mean_robustness"] = json!(report.mean_robustness);
+        again["conjuncts"] = json!(report.conjuncts);
+        again["eval_seed"] = json!(eval_seed);
+        again["revision"] = json!(dvg_bench::revision());
+        // The stability figures came from training and the final
+        // checkpoint, which a re-evaluation does not see again.
+        if let Some(m) = again.as_object_mut() {
+            m.remove("final_success_rate");
+            m.remove("stable");
+        }
+        dvg_bench::records::append("breadth_depth", header(), again);
     }
-    save(&all);
-    plot(&current(&all, base));
+    plot(&current(&load(path), base));
 }
 
-/// Writes every recorded run to bench/results/breadth_depth.json.
+/// The results file's header.
 fn header() -> Value {
     json!({
         "benchmark": "breadth_depth",
         "what": "VDPPO vs PPO (robustness reward), same env-step budget, success over 256 initial conditions (finite-trace robustness > 0)",
-        "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan",
+        "command": "cargo run --release -p dvg-bench --bin breadth_depth -- --plan [--report]",
     })
-}
-
-fn save(runs: &[Value]) {
-    let mut doc = header();
-    doc["runs"] = Value::Array(runs.to_vec());
-    dvg_bench::write_results("breadth_depth", &doc);
 }
 
 fn plot(runs: &[Value]) {
@@ -338,5 +460,53 @@ fn plot(runs: &[Value]) {
         eprintln!("plot: {e}");
     } else {
         eprintln!("wrote {}", out.display());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every job line is a command this binary parses back into the run
+    /// it stands for.
+    #[test]
+    fn job_lines_parse_back_into_their_runs() {
+        for purpose in [Purpose::Development, Purpose::Report] {
+            let runs = plan(purpose);
+            assert_eq!(runs.len(), 30);
+            for r in runs {
+                let line = job(
+                    &r,
+                    Some(std::path::Path::new("bench/configs/budget_20m.toml")),
+                );
+                let argv = line.split_once(" -- ").unwrap().1;
+                let args =
+                    Args::try_parse_from(std::iter::once("breadth_depth").chain(argv.split(' ')))
+                        .unwrap();
+                let purpose = if args.report {
+                    Purpose::Report
+                } else {
+                    Purpose::Development
+                };
+                assert_eq!(single(&args, purpose), r, "{line}");
+                assert!(r.purpose.check_seed(r.seed).is_ok());
+            }
+        }
+    }
+
+    #[test]
+    fn plans_state_their_budgets_by_node_count() {
+        let runs = plan(Purpose::Report);
+        let budget = |f: Family, n: usize| {
+            runs.iter()
+                .find(|r| r.family == f && r.n == n)
+                .unwrap()
+                .steps
+        };
+        // Breadth 4 has 16 nodes, breadth 5 32; depth 8 has 9, depth 16 17.
+        assert_eq!(budget(Family::Breadth, 4), 20_000_000);
+        assert_eq!(budget(Family::Breadth, 5), 100_000_000);
+        assert_eq!(budget(Family::Depth, 8), 20_000_000);
+        assert_eq!(budget(Family::Depth, 16), 100_000_000);
     }
 }
