@@ -18,7 +18,7 @@ pub const REPORT_SEEDS: [u64; 3] = [1000, 1001, 1002];
 /// development set (`dvg_train::eval::EVAL_SEED`, which every run before
 /// the protocol was evaluated and tuned on) and from training's
 /// validation set (`VALIDATION_SEED`, model selection within a run).
-pub const REPORT_EVAL_SEED: u64 = 0x5E9_0A7_1213;
+pub const REPORT_EVAL_SEED: u64 = 0x5E90_A7E5_1213;
 
 /// What a learning run is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -17,11 +17,19 @@ pub(crate) enum Networks {
     Random(u64),
 }
 
+/// A runtime safety filter to put in the blob.
+pub(crate) struct Safety {
+    pub node: Option<usize>,
+    pub engage_below: f32,
+    pub release_at: f32,
+}
+
 pub(crate) fn compile(
     file: &Path,
     output: Option<PathBuf>,
     gamma: f64,
     networks: Option<Networks>,
+    safety: Option<Safety>,
 ) -> miette::Result<()> {
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
@@ -84,6 +92,19 @@ pub(crate) fn compile(
             let what = format!(
                 "random networks (seed {seed}), {} parameters",
                 policy.actor.parameters() + policy.critic.parameters()
+            );
+            (blob, what)
+        }
+    };
+    let (blob, what) = match safety {
+        None => (blob, what),
+        Some(f) => {
+            let blob =
+                dvgc::blob::with_safety_filter(&blob, &dvg, f.node, f.engage_below, f.release_at)
+                    .into_diagnostic()?;
+            let what = format!(
+                "{what}; safety filter below {} until {}",
+                f.engage_below, f.release_at
             );
             (blob, what)
         }

@@ -182,6 +182,7 @@ pub(crate) fn eval(
     json: bool,
     [plot, paths, values]: [Option<PathBuf>; 3],
     int8: bool,
+    safety: Option<(f32, f32)>,
 ) -> miette::Result<()> {
     if episodes == 0 {
         return Err(miette::miette!(
@@ -194,7 +195,12 @@ pub(crate) fn eval(
     dvgc::require_rules_nodes(&spec, &dvg).map_err(Report::new)?;
     let ck = read_checkpoint(policy, &spec, &dvg)?;
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let r = if int8 {
+    let r = if let Some((engage, release)) = safety {
+        let blob = dvg_train::eval::int8_blob(&spec, &dvg, &ck).into_diagnostic()?;
+        let blob =
+            dvgc::blob::with_safety_filter(&blob, &dvg, None, engage, release).into_diagnostic()?;
+        dvg_train::eval::evaluate_blob(&spec, &dvg, &ck, &blob, episodes, seed, threads)
+    } else if int8 {
         dvg_train::eval::evaluate_int8(&spec, &dvg, &ck, episodes, seed, threads)
     } else {
         dvg_train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
@@ -243,6 +249,12 @@ pub(crate) fn eval(
             "the float networks on the same states: same node on {:.2} %, same joint action on {:.2} % of steps",
             100.0 * n,
             100.0 * a
+        );
+    }
+    if let (Some((engage, release)), Some(f)) = (safety, r.filter_share) {
+        println!(
+            "safety filter (below {engage}, until {release}): acted on {:.2} % of steps",
+            100.0 * f
         );
     }
     println!("satisfaction per conjunct:");

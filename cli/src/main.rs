@@ -49,6 +49,17 @@ enum Command {
         /// Seed of `--init random`.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// A runtime safety filter: while the Avoid node's Value is below
+        /// this margin, the drone acts the Avoid node's policy
+        /// (docs/blob-format.md).
+        #[arg(long, allow_negative_numbers = true)]
+        safety_margin: Option<f32>,
+        /// Where the filter lets go again (default: the margin + 0.05).
+        #[arg(long, requires = "safety_margin", allow_negative_numbers = true)]
+        safety_release: Option<f32>,
+        /// The Avoid node the filter watches (default: the DVG's only one).
+        #[arg(long, requires = "safety_margin")]
+        safety_node: Option<usize>,
     },
     /// Train a policy for a continuous spec (VDPPO, or the PPO baseline):
     /// checkpoint, training curve and a final evaluation in DIR.
@@ -95,6 +106,13 @@ enum Command {
         /// instead of the float networks.
         #[arg(long)]
         int8: bool,
+        /// With --int8: fly the blob with a runtime safety filter at this
+        /// margin (as `dvgc compile --safety-margin`).
+        #[arg(long, requires = "int8", allow_negative_numbers = true)]
+        safety_margin: Option<f32>,
+        /// Where the filter lets go again (default: the margin + 0.05).
+        #[arg(long, requires = "safety_margin", allow_negative_numbers = true)]
+        safety_release: Option<f32>,
         /// Draw the first 16 paths (coloured by node) to this PNG.
         #[arg(long)]
         paths: Option<PathBuf>,
@@ -319,13 +337,21 @@ fn run(cli: Cli) -> miette::Result<()> {
             policy,
             init,
             seed,
+            safety_margin,
+            safety_release,
+            safety_node,
         } => {
             let networks = match (policy, init) {
                 (Some(path), _) => Some(compile::Networks::Trained(path)),
                 (None, Some(Init::Random)) => Some(compile::Networks::Random(seed)),
                 (None, None) => None,
             };
-            compile::compile(&file, output, gamma, networks)
+            let safety = safety_margin.map(|m| compile::Safety {
+                node: safety_node,
+                engage_below: m,
+                release_at: safety_release.unwrap_or(m + 0.05),
+            });
+            compile::compile(&file, output, gamma, networks, safety)
         }
         Command::Inspect { blob } => compile::inspect(&blob),
         Command::Train {
@@ -344,6 +370,8 @@ fn run(cli: Cli) -> miette::Result<()> {
             json,
             plot,
             int8,
+            safety_margin,
+            safety_release,
             paths,
             values,
         } => learn::eval(
@@ -354,6 +382,7 @@ fn run(cli: Cli) -> miette::Result<()> {
             json,
             [plot, paths, values],
             int8,
+            safety_margin.map(|m| (m, safety_release.unwrap_or(m + 0.05))),
         ),
         Command::Firmware {
             blob,

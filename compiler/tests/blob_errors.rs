@@ -17,6 +17,15 @@ fn compiled(name: &str) -> Vec<u8> {
     grid_blob(&spec, &dvg, &problem, &sol).unwrap()
 }
 
+/// Two goals with a safety filter on its wall-avoiding node.
+fn filtered() -> Vec<u8> {
+    let name = "two_goals.tl";
+    let text =
+        std::fs::read_to_string(format!("{}/../specs/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let (_, dvg) = dvgc::spec_to_dvg(&Source::new(name, text)).unwrap();
+    dvgc::blob::with_safety_filter(&compiled(name), &dvg, None, 0.5, 0.6).unwrap()
+}
+
 fn network(seed: u64) -> Vec<u8> {
     let text = std::fs::read_to_string(format!(
         "{}/../specs/herding.tl",
@@ -62,6 +71,7 @@ fn every_flipped_byte_is_caught() {
     for blob in [
         compiled("two_goals.tl"),
         compiled("grid_patrol.tl"),
+        filtered(),
         network(3),
     ] {
         assert!(Runtime::new(&blob).is_ok());
@@ -97,16 +107,62 @@ fn truncated_and_extended_blobs_are_rejected() {
     assert_eq!(Runtime::new(&longer).unwrap_err(), BlobError::TrailingBytes);
 }
 
+/// A filter on a node that is not an Avoid node, or with a band that is
+/// not one, is refused by the runtime (a hostile or stale blob), and by
+/// the writer with the nodes it could take.
+#[test]
+fn a_bad_safety_filter_is_refused() {
+    let blob = compiled("two_goals.tl");
+    let rewrite = |f: dvg_runtime::blob::SafetyFilter| {
+        let parsed = dvg_runtime::blob::Blob::parse(&blob).unwrap();
+        let mut payload = parsed.payload;
+        payload.safety = Some(f);
+        let body = postcard::to_allocvec(&payload).unwrap();
+        let mut out = vec![0u8; HEADER_BYTES + body.len()];
+        dvg_runtime::blob::frame(&body, &mut out).unwrap();
+        out
+    };
+    let f = |node, engage_below, release_at| dvg_runtime::blob::SafetyFilter {
+        node,
+        engage_below,
+        release_at,
+    };
+    // two_goals: n0 is the Avoid node `G !w`, n3 the root.
+    assert!(Runtime::new(&rewrite(f(0, 0.5, 0.6))).is_ok());
+    for bad in [
+        f(3, 0.5, 0.6),
+        f(9, 0.5, 0.6),
+        f(0, 0.6, 0.5),
+        f(0, f32::NAN, 0.6),
+    ] {
+        assert_eq!(
+            Runtime::new(&rewrite(bad)).unwrap_err(),
+            BlobError::Field("safety"),
+            "{bad:?}"
+        );
+    }
+    let text = std::fs::read_to_string(format!(
+        "{}/../specs/two_goals.tl",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let (_, dvg) = dvgc::spec_to_dvg(&Source::new("two_goals.tl", text)).unwrap();
+    let e = dvgc::blob::with_safety_filter(&blob, &dvg, Some(3), 0.5, 0.6).unwrap_err();
+    assert!(e.to_string().contains("n0 `G !w`"), "{e}");
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
 
     #[test]
     fn mutations_with_a_fixed_crc_never_panic(
-        which in 0usize..3,
+        which in 0usize..4,
         edits in prop::collection::vec((any::<prop::sample::Index>(), 0u8..4, any::<u8>()), 1..8),
     ) {
-        static BLOBS: std::sync::OnceLock<[Vec<u8>; 3]> = std::sync::OnceLock::new();
-        let blobs = BLOBS.get_or_init(|| [compiled("two_goals.tl"), compiled("grid_reach_until.tl"), network(1)]);
+        static BLOBS: std::sync::OnceLock<[Vec<u8>; 4]> = std::sync::OnceLock::new();
+        let blobs = BLOBS.get_or_init(|| {
+            [compiled("two_goals.tl"), compiled("grid_reach_until.tl"), filtered(), network(1)]
+        });
         let mut blob = blobs[which].clone();
         for (at, op, byte) in edits {
             let i = HEADER_BYTES + at.index(blob.len() - HEADER_BYTES);

@@ -13,10 +13,11 @@ use crate::networks::{NetTables, NetworkError, Networks};
 use crate::tables::{GridTables, TableError};
 
 pub const MAGIC: [u8; 4] = *b"DVGB";
-/// Format version. 3: the payload names its action set (2 gave only a
-/// count of actions per agent); 2: networks with int16 activations and no
-/// zero points (1 had int8 activations with zero points).
-pub const VERSION: u16 = 3;
+/// Format version. 4: the payload may carry a safety filter; 3: the
+/// payload names its action set (2 gave only a count of actions per
+/// agent); 2: networks with int16 activations and no zero points (1 had
+/// int8 activations with zero points).
+pub const VERSION: u16 = 4;
 pub const HEADER_BYTES: usize = 16;
 
 /// CRC-32 (IEEE 802.3, as zlib's `crc32`) of the payload.
@@ -37,10 +38,26 @@ pub struct Payload<'a> {
     pub actions: ActionSet,
     /// The action taken when a step faults.
     pub safe_action: u8,
+    /// Act an Avoid node's policy while its Value is low (`None`: never).
+    pub safety: Option<SafetyFilter>,
     #[serde(borrow)]
     pub dvg: DvgSection<'a>,
     #[serde(borrow)]
     pub oracle: OracleSection<'a>,
+}
+
+/// The runtime safety filter: when the Value of the Avoid node `node`
+/// at the current state falls below `engage_below`, the runtime acts that
+/// node's policy instead of the executive's until the Value is back at
+/// `release_at` or above (a band, so that it does not chatter at one
+/// threshold). The executive's node is held meanwhile. Values are
+/// robustness units: for a grid, the exact safety margin still
+/// achievable; for networks, the critic's.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SafetyFilter {
+    pub node: u16,
+    pub engage_below: f32,
+    pub release_at: f32,
 }
 
 /// The DVG's tables (see [`crate::graph`]).
@@ -89,7 +106,8 @@ pub enum BlobError {
     /// Bytes left after the payload.
     TrailingBytes,
     Graph(GraphError),
-    /// A field of the payload is out of range (`agents`, `safe_action`).
+    /// A field of the payload is out of range (`agents`, `safe_action`,
+    /// `safety`: an Avoid node and a finite band, release ≥ engage).
     Field(&'static str),
     /// The grid section is malformed.
     Grid(TableError),
@@ -159,6 +177,18 @@ impl<'a> Blob<'a> {
         }
         if p.safe_action >= p.actions.count() {
             return Err(BlobError::Field("safe_action"));
+        }
+        if let Some(f) = p.safety {
+            let avoid = graph
+                .node(f.node)
+                .is_some_and(|n| n.kind == crate::graph::Kind::Avoid);
+            if !avoid
+                || !f.engage_below.is_finite()
+                || !f.release_at.is_finite()
+                || f.release_at < f.engage_below
+            {
+                return Err(BlobError::Field("safety"));
+            }
         }
         let oracle = match p.oracle {
             OracleSection::Grid(t) => {

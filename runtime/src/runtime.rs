@@ -2,7 +2,7 @@
 //! state vector. A state that is the wrong length, not finite or outside
 //! the task gives a [`Fault`] carrying the blob's safe action.
 
-use crate::blob::{Blob, BlobError, Oracle};
+use crate::blob::{Blob, BlobError, Oracle, SafetyFilter};
 use crate::executive::{self, Executive};
 use crate::networks::NetOracle;
 use crate::tables::TableOracle;
@@ -15,8 +15,11 @@ pub const MAX_AGENTS: usize = 4;
 pub struct Step {
     pub actions: [u8; MAX_AGENTS],
     pub agents: u8,
-    /// The node acted in (`None` once every obligation is met).
+    /// The node acted in (`None` once every obligation is met): the
+    /// safety filter's Avoid node while it acts.
     pub node: Option<u16>,
+    /// Whether the safety filter chose the actions.
+    pub filtered: bool,
 }
 
 impl Step {
@@ -52,6 +55,8 @@ pub struct Runtime<'a> {
     /// Parsed once: the networks' layers are decoded here, not per step.
     blob: Blob<'a>,
     exec: Executive,
+    /// The safety filter is acting (until its Value is back up).
+    filtering: bool,
 }
 
 impl<'a> Runtime<'a> {
@@ -61,6 +66,7 @@ impl<'a> Runtime<'a> {
         Ok(Runtime {
             exec: Executive::new(&blob.graph),
             blob,
+            filtering: false,
         })
     }
 
@@ -71,6 +77,12 @@ impl<'a> Runtime<'a> {
     /// Back to the root node.
     pub fn reset(&mut self) {
         self.exec = Executive::new(&self.blob.graph);
+        self.filtering = false;
+    }
+
+    /// Whether the safety filter is acting.
+    pub fn filtering(&self) -> bool {
+        self.filtering
     }
 
     /// The node the executive is in (`None` once done).
@@ -97,6 +109,7 @@ impl<'a> Runtime<'a> {
             actions: [p.safe_action; MAX_AGENTS],
             agents: p.agents,
             node: None,
+            filtered: false,
         }
     }
 
@@ -134,7 +147,14 @@ impl<'a> Runtime<'a> {
                     return Err(self.fault(FaultKind::OutsideTask));
                 };
                 let graph = self.blob.graph;
-                match self.exec.step(&graph, &oracle, &x) {
+                let filtered = filter(p.safety, &mut self.filtering, &oracle, &x, |v| {
+                    oracle.level(v)
+                });
+                let decision = match filtered {
+                    Some(d) => Ok(d),
+                    None => self.exec.step(&graph, &oracle, &x),
+                };
+                match decision {
                     Ok(d) => {
                         let mut actions = [p.safe_action; MAX_AGENTS];
                         if let Some(a) = actions.first_mut() {
@@ -144,6 +164,7 @@ impl<'a> Runtime<'a> {
                             actions,
                             agents: p.agents,
                             node: d.node,
+                            filtered: filtered.is_some(),
                         })
                     }
                     Err(e) => Err(self.fault(FaultKind::Executive(e))),
@@ -158,13 +179,19 @@ impl<'a> Runtime<'a> {
                     p.actions.count(),
                 );
                 let graph = self.blob.graph;
-                match self.exec.step(&graph, &oracle, &()) {
+                let filtered = filter(p.safety, &mut self.filtering, &oracle, &(), |v| v);
+                let decision = match filtered {
+                    Some(d) => Ok(d),
+                    None => self.exec.step(&graph, &oracle, &()),
+                };
+                match decision {
                     // Done (every obligation met): the safe action (hover),
                     // not joint action 0.
                     Ok(d) if d.node.is_none() => Ok(Step {
                         actions: [p.safe_action; MAX_AGENTS],
                         agents: p.agents,
                         node: None,
+                        filtered: false,
                     }),
                     Ok(d) => {
                         let mut actions = [p.safe_action; MAX_AGENTS];
@@ -181,6 +208,7 @@ impl<'a> Runtime<'a> {
                             actions,
                             agents: p.agents,
                             node: d.node,
+                            filtered: filtered.is_some(),
                         })
                     }
                     Err(e) => Err(self.fault(FaultKind::Executive(e))),
@@ -188,4 +216,30 @@ impl<'a> Runtime<'a> {
             }
         }
     }
+}
+
+/// The safety filter's decision at `x`: the Avoid node's own action while
+/// the filter acts, `None` (the executive decides) otherwise. Engages when
+/// the node's Value is below `engage_below`, releases once it is at
+/// `release_at` or above; a NaN Value engages it and never releases it
+/// (fail safe: the Avoid policy keeps acting).
+fn filter<O: executive::Oracle>(
+    safety: Option<SafetyFilter>,
+    filtering: &mut bool,
+    oracle: &O,
+    x: &O::State,
+    level: impl Fn(O::Value) -> f32,
+) -> Option<executive::Decision> {
+    let f = safety?;
+    let v = level(oracle.value(f.node, x));
+    let threshold = if *filtering {
+        f.release_at
+    } else {
+        f.engage_below
+    };
+    *filtering = v.partial_cmp(&threshold).is_none_or(|o| o.is_lt());
+    filtering.then(|| executive::Decision {
+        action: oracle.policy(f.node, x),
+        node: Some(f.node),
+    })
 }

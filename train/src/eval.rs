@@ -57,6 +57,8 @@ pub struct Path {
     pub same_node: usize,
     pub same_action: usize,
     pub compared: usize,
+    /// Steps on which the blob's safety filter acted, out of `compared`.
+    pub filtered: usize,
     pub nodes: Vec<Option<u16>>,
     pub robustness: f64,
 }
@@ -89,6 +91,9 @@ pub struct EvalReport {
     /// later step count as a difference.
     pub node_agreement: Option<f64>,
     pub action_agreement: Option<f64>,
+    /// With the int8 blob flying a VDPPO policy: the share of steps on
+    /// which the blob's safety filter acted (0 without a filter).
+    pub filter_share: Option<f64>,
 }
 
 impl EvalReport {
@@ -284,6 +289,7 @@ fn episode(
                         .filter(|d| d.node.is_some())
                         .map(|d| usize::from(d.action));
                     path.compared += 1;
+                    path.filtered += usize::from(step.filtered);
                     path.same_node += usize::from(float_node == step.node);
                     path.same_action += usize::from(float_joint == joint);
                 }
@@ -344,10 +350,32 @@ pub fn evaluate_int8(
     seed: u64,
     threads: usize,
 ) -> Result<EvalReport, TrainError> {
-    let policy = super::export(spec, dvg, ck)?;
-    let blob = dvgc::blob::networks::network_blob(spec, dvg, &policy)
-        .map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    let blob = int8_blob(spec, dvg, ck)?;
     evaluate_with(spec, dvg, ck, Some(&blob), episodes, seed, threads)
+}
+
+/// The checkpoint's int8 blob, as `dvgc compile --policy` writes it.
+pub fn int8_blob(spec: &Spec, dvg: &Dvg, ck: &Checkpoint) -> Result<Vec<u8>, TrainError> {
+    let policy = super::export(spec, dvg, ck)?;
+    dvgc::blob::networks::network_blob(spec, dvg, &policy)
+        .map_err(|e| TrainError::Checkpoint(e.to_string()))
+}
+
+/// Evaluates the checkpoint flying `blob` (its int8 blob, perhaps with a
+/// safety filter added) through `dvg_runtime::Runtime`, as
+/// [`evaluate_int8`] does.
+pub fn evaluate_blob(
+    spec: &Spec,
+    dvg: &Dvg,
+    ck: &Checkpoint,
+    blob: &[u8],
+    episodes: usize,
+    seed: u64,
+    threads: usize,
+) -> Result<EvalReport, TrainError> {
+    dvg_runtime::Runtime::new(blob)
+        .map_err(|e| TrainError::Checkpoint(format!("the blob does not parse: {e:?}")))?;
+    evaluate_with(spec, dvg, ck, Some(blob), episodes, seed, threads)
 }
 
 fn evaluate_with(
@@ -501,6 +529,7 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
         robustness,
         node_agreement: share(&results, |p| p.same_node),
         action_agreement: share(&results, |p| p.same_action),
+        filter_share: share(&results, |p| p.filtered),
         paths: results.into_iter().map(|r| r.3).collect(),
     }
 }

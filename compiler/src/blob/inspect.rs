@@ -90,6 +90,18 @@ pub fn describe(bytes: &[u8]) -> String {
         p.actions,
         p.safe_action
     );
+    match p.safety {
+        Some(f) => {
+            let _ = writeln!(
+                out,
+                "safety filter: acts n{}'s policy while its Value is below {}, until it is back at {}",
+                f.node, f.engage_below, f.release_at
+            );
+        }
+        None => {
+            let _ = writeln!(out, "safety filter: none");
+        }
+    }
     let _ = writeln!(
         out,
         "dvg: {} nodes ({} B), {} ops ({} B), {} args ({} B), {} propositions, root n{}",

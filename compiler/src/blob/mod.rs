@@ -40,6 +40,8 @@ pub enum BlobWriteError {
     TooManyActions(u32),
     #[error("{0}")]
     Proposition(String),
+    #[error("safety filter: {0}")]
+    Safety(String),
 }
 
 /// FNV-1a, 64-bit: identifies the spec a blob was compiled from.
@@ -139,6 +141,7 @@ pub fn grid_blob(
         agents: 1,
         actions: ActionSet::Grid,
         safe_action: ActionSet::Grid.stay(),
+        safety: None,
         dvg: dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Grid(GridTables {
             rows: map.rows as u16,
@@ -152,6 +155,69 @@ pub fn grid_blob(
             policy: &policy,
         }),
     };
+    encode(&payload)
+}
+
+/// The blob with a runtime safety filter
+/// ([`dvg_runtime::blob::SafetyFilter`]): while the Value of the Avoid
+/// node `node` (default: the DVG's only Avoid node) is below
+/// `engage_below`, the runtime acts that node's policy, until the Value
+/// is back at `release_at`.
+pub fn with_safety_filter(
+    blob: &[u8],
+    dvg: &Dvg,
+    node: Option<usize>,
+    engage_below: f32,
+    release_at: f32,
+) -> Result<Vec<u8>, BlobWriteError> {
+    let avoid: Vec<usize> = (0..dvg.nodes.len())
+        .filter(|&i| dvg.nodes[i].kind == crate::NodeKind::Avoid)
+        .collect();
+    let describe = |ids: &[usize]| {
+        ids.iter()
+            .map(|&i| format!("n{i} `{}`", dvg.arena.print(dvg.nodes[i].formula)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let node = match (node, avoid.as_slice()) {
+        (Some(n), _) if avoid.contains(&n) => n,
+        (Some(n), []) => {
+            return Err(BlobWriteError::Safety(format!(
+                "n{n} is not an Avoid node, and the DVG has none: the filter needs a `G` of a proposition"
+            )))
+        }
+        (Some(n), _) => {
+            return Err(BlobWriteError::Safety(format!(
+                "n{n} is not an Avoid node; the Avoid nodes are {}",
+                describe(&avoid)
+            )))
+        }
+        (None, [one]) => *one,
+        (None, []) => {
+            return Err(BlobWriteError::Safety(
+                "the DVG has no Avoid node (a `G` of a proposition) for the filter to watch".into(),
+            ))
+        }
+        (None, many) => {
+            return Err(BlobWriteError::Safety(format!(
+                "the DVG has several Avoid nodes ({}); name one with --safety-node",
+                describe(many)
+            )))
+        }
+    };
+    if !engage_below.is_finite() || !release_at.is_finite() || release_at < engage_below {
+        return Err(BlobWriteError::Safety(format!(
+            "the band must be finite with release ≥ engage (got engage below {engage_below}, release at {release_at})"
+        )));
+    }
+    let parsed = dvg_runtime::blob::Blob::parse(blob)
+        .map_err(|e| BlobWriteError::Encode(format!("the blob does not parse: {e:?}")))?;
+    let mut payload = parsed.payload;
+    payload.safety = Some(dvg_runtime::blob::SafetyFilter {
+        node: node as u16,
+        engage_below,
+        release_at,
+    });
     encode(&payload)
 }
 

@@ -170,6 +170,7 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
         agents,
         actions: ACTIONS,
         safe_action: ACTIONS.stay(),
+        safety: None,
         dvg: super::dvg_section(&flat, &graph_bytes),
         oracle: OracleSection::Networks(NetTables {
             programs: &programs,
