@@ -69,7 +69,10 @@ echo "== a real Crazyflie firmware: the app built into cf2.bin (vendored crazyfl
 vendor="${DVG_VENDOR:-$(pwd)/../shared/vendor}"
 snapshot="$vendor/crazyflie-firmware-2a18fc29.tar.gz"
 cf="target/crazyflie-firmware"
-if [ ! -f "$cf/.dvg-unpacked-2a18fc29" ]; then
+# The marker says the unpack finished; a header from deep in the tree says
+# nothing was lost since (a copied or truncated target/ once lacked them).
+if [ ! -f "$cf/.dvg-unpacked-2a18fc29" ] || [ ! -f "$cf/src/lib/CMSIS/STM32F4xx/Include/stm32f4xx.h" ] \
+  || [ ! -f "$cf/vendor/CMSIS/CMSIS/DSP/Include/arm_math.h" ]; then
   [ -f "$snapshot" ] || { echo "no firmware snapshot at $snapshot (set DVG_VENDOR)"; exit 1; }
   rm -rf "$cf" && mkdir -p target
   tar -xzf "$snapshot" -C target
