@@ -215,6 +215,79 @@ pub fn ablation(path: &Path, runs: &[AblationRun]) -> Result<(), PlotError> {
     Ok(())
 }
 
+/// One recorded run's learning curve, as the curves figure needs it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurveRun {
+    pub n: usize,
+    pub seed: u64,
+    /// `(env steps, validated success)` at each periodic validation.
+    pub validation: Vec<(u64, f64)>,
+    /// The kept checkpoint's success on the final evaluation.
+    pub kept: f64,
+}
+
+/// Learning curves of one family, one panel per N (up to three in a
+/// row): validated success against environment steps, a line per seed,
+/// and the kept checkpoint's final-evaluation success as a dot at the
+/// run's end. Runs whose kept dot sits far above the line's end were
+/// kept on a lucky validation.
+pub fn learning_curves(path: &Path, title: &str, runs: &[CurveRun]) -> Result<(), PlotError> {
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let mut ns: Vec<usize> = runs.iter().map(|r| r.n).collect();
+    ns.sort_unstable();
+    ns.dedup();
+    let cols = ns.len().clamp(1, 3);
+    let rows = ns.len().div_ceil(cols).max(1);
+    let root =
+        BitMapBackend::new(path, (420 * cols as u32, 330 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let root = root.titled(title, (FONT, 22)).map_err(|e| err(path, e))?;
+    let palette = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+    for (panel, &n) in root.split_evenly((rows, cols)).iter().zip(&ns) {
+        let mut mine: Vec<&CurveRun> = runs.iter().filter(|r| r.n == n).collect();
+        mine.sort_by_key(|r| r.seed);
+        let max_steps = mine
+            .iter()
+            .flat_map(|r| r.validation.iter().map(|v| v.0))
+            .max()
+            .unwrap_or(1)
+            .max(1) as f64
+            / 1e6;
+        let mut c = ChartBuilder::on(panel)
+            .caption(format!("N = {n}"), (FONT, 18))
+            .margin(10)
+            .x_label_area_size(32)
+            .y_label_area_size(42)
+            .build_cartesian_2d(0.0..max_steps * 1.02, 0.0..1.05)
+            .map_err(|e| err(path, e))?;
+        c.configure_mesh()
+            .x_desc("env steps (M)")
+            .y_desc("validated success")
+            .label_style((FONT, 13))
+            .draw()
+            .map_err(|e| err(path, e))?;
+        for (k, r) in mine.iter().enumerate() {
+            let colour = palette[k % palette.len()];
+            let pts: Vec<(f64, f64)> = r
+                .validation
+                .iter()
+                .map(|&(t, s)| (t as f64 / 1e6, s))
+                .collect();
+            c.draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))
+                .map_err(|e| err(path, e))?
+                .label(format!("seed {}", r.seed))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
+            if let Some(&(t, _)) = pts.last() {
+                c.draw_series([Circle::new((t, r.kept), 5, colour.filled())])
+                    .map_err(|e| err(path, e))?;
+            }
+        }
+        legend(&mut c, path)?;
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
 /// One recorded team-task run, as the tasks figure needs it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TaskRun {

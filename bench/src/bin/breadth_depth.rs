@@ -173,6 +173,9 @@ struct Args {
     /// are appended as new records.
     #[arg(long, conflicts_with_all = ["plan", "merge"])]
     reeval: bool,
+    /// Redraw the pictures from the recorded runs, and run nothing.
+    #[arg(long, conflicts_with_all = ["plan", "reeval"])]
+    plot: bool,
     /// Add the records of results files written on other hosts.
     #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with = "plan")]
     merge: Vec<PathBuf>,
@@ -212,6 +215,10 @@ fn main() {
     }
     if args.reeval {
         reeval(&path, &base);
+        return;
+    }
+    if args.plot {
+        plot(&current(&load(&path), &base));
         return;
     }
     let purpose = if args.report {
@@ -443,7 +450,52 @@ fn header() -> Value {
     })
 }
 
+/// The learning curves of the current setup's VDPPO runs: one picture
+/// per family and purpose, `bench/results/breadth_depth_<purpose>_<family>.png`.
+fn plot_curves(runs: &[Value]) {
+    for purpose in [Purpose::Development, Purpose::Report] {
+        for family in ["breadth", "depth"] {
+            let curves: Vec<dvg_train::plot::CurveRun> = runs
+                .iter()
+                .filter(|v| {
+                    v["family"] == family
+                        && v["algo"] == "vdppo"
+                        && Purpose::of_record(v) == purpose
+                })
+                .filter_map(|v| {
+                    let validation = v["validation"]
+                        .as_array()?
+                        .iter()
+                        .filter_map(|p| Some((p[0].as_u64()?, p[1].as_f64()?)))
+                        .collect();
+                    Some(dvg_train::plot::CurveRun {
+                        n: v["n"].as_u64()? as usize,
+                        seed: v["seed"].as_u64()?,
+                        validation,
+                        kept: v["success_rate"].as_f64()?,
+                    })
+                })
+                .collect();
+            if curves.is_empty() {
+                continue;
+            }
+            let out =
+                dvg_bench::results_path(&format!("breadth_depth_{}_{family}", purpose.name()))
+                    .with_extension("png");
+            let title = format!(
+                "VDPPO, {family} N, {} runs: validated success while training (dot: kept checkpoint, final evaluation)",
+                purpose.name()
+            );
+            match dvg_train::plot::learning_curves(&out, &title, &curves) {
+                Ok(()) => eprintln!("wrote {}", out.display()),
+                Err(e) => eprintln!("plot: {e}"),
+            }
+        }
+    }
+}
+
 fn plot(runs: &[Value]) {
+    plot_curves(runs);
     let out = dvg_bench::results_path("breadth_depth").with_extension("png");
     let typed: Result<Vec<dvg_train::plot::AblationRun>, _> = runs
         .iter()
