@@ -42,6 +42,9 @@ pub mod flags {
     pub const REFUSED: u8 = 1 << 2;
     /// No base station was received in the last second.
     pub const NO_POSITION: u8 = 1 << 3;
+    /// The blob's safety filter chose the actions on some frame since the
+    /// last report (the Avoid node's policy flew, the task's node held).
+    pub const SAFETY_FILTER: u8 = 1 << 4;
 }
 
 /// What a drone reports.

@@ -96,6 +96,8 @@ pub struct DvgStats {
     pub overflows: u32,
     /// Frames received while landed (not flown).
     pub ignored: u32,
+    /// Frames the blob's safety filter flew (its Avoid node's policy).
+    pub filtered: u32,
 }
 
 /// Why the app refused to start.
@@ -227,6 +229,9 @@ impl<'a> App<'a> {
                     .unwrap_or(self.rt.blob().payload.safe_action);
                 let v = velocity(&self.rt, action, self.speed);
                 self.node = step.node.unwrap_or(u16::MAX);
+                if step.filtered {
+                    self.stats.filtered = self.stats.filtered.wrapping_add(1);
+                }
                 self.flight.good_step(now_ms, v, z_estimate);
             }
             Err(_) => {
@@ -262,6 +267,9 @@ impl<'a> App<'a> {
         }
         if !finite {
             f |= flags::NO_POSITION;
+        }
+        if s.filtered != r.filtered {
+            f |= flags::SAFETY_FILTER;
         }
         self.reported = s;
         Report {

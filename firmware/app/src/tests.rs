@@ -131,6 +131,50 @@ fn forged_replayed_and_stale_packets_are_refused_and_counted() {
     );
 }
 
+/// A blob with a safety filter: the report says when it flew, and the
+/// counter counts the frames. On two_goals' wall cells (`w`, column 4)
+/// the Avoid node `G !w` is at −1, below the margin; on `a` it is 1.
+#[test]
+fn the_report_says_when_the_safety_filter_flew() {
+    let text = std::fs::read_to_string(format!(
+        "{}/../../specs/two_goals.tl",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let (_, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("two_goals.tl", text)).unwrap();
+    let blob = dvgc::blob::with_safety_filter(&grid_blob(), &dvg, None, 0.5, 0.6).unwrap();
+    let mut app = App::new(&blob, 0, 0.5, 0.5, key()).unwrap();
+    let flag = dvg_frame::report::flags::SAFETY_FILTER;
+    let flags_after = |app: &mut App, seq: u16, cell: [f32; 2], at: u32| {
+        assert_eq!(
+            app.on_packet(&packets(seq, 0xFF, &cell)[0], at, 0.0)
+                .answered,
+            1
+        );
+        ReportReader::new(key())
+            .read(&app.report(&DvgEstimate::default()), counter_of(seq))
+            .unwrap()
+            .0
+            .flags
+    };
+    assert_eq!(
+        flags_after(&mut app, 1, [1.0, 1.0], 0) & flag,
+        0,
+        "on `a`: not filtered"
+    );
+    assert_eq!(
+        flags_after(&mut app, 2, [1.0, 4.0], 10) & flag,
+        flag,
+        "on `w`: filtered"
+    );
+    assert_eq!(app.stats.filtered, 1);
+    assert_eq!(
+        flags_after(&mut app, 3, [1.0, 1.0], 20) & flag,
+        0,
+        "released on `a`"
+    );
+}
+
 fn network_blob_text(text: &str) -> Vec<u8> {
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("spec.tl", text.to_string())).unwrap();
     let policy = dvgc::blob::networks::random_policy(&spec, &dvg, 3).unwrap();

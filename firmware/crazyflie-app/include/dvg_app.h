@@ -160,6 +160,10 @@ typedef struct DvgStats {
    * Frames received while landed (not flown).
    */
   uint32_t ignored;
+  /**
+   * Frames the blob's safety filter flew (its Avoid node's policy).
+   */
+  uint32_t filtered;
 } DvgStats;
 
 /**
