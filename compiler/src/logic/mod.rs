@@ -33,6 +33,7 @@
 //! Untils stay standard (Spot's); the HJR form is used only by valtr
 //! inside loop groups.
 
+pub mod buchi;
 pub mod robustness;
 
 use rustc_hash::FxHashMap;
