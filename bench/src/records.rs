@@ -171,6 +171,16 @@ pub fn merge(into: &Path, header: Value, from: &[PathBuf]) -> Result<(usize, usi
     Ok((added, already))
 }
 
+/// Where a run of `bench/breadth_depth` keeps its checkpoint (out/ is
+/// not in git): one folder per setup, so runs of other settings do not
+/// overwrite it.
+pub fn checkpoint_dir(setup: &str, family: &str, n: usize, algo: &str, seed: u64) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../out/bench")
+        .join(setup)
+        .join(format!("{family}{n}-{algo}-s{seed}"))
+}
+
 /// The arguments of one learning run, shared by the learning benchmarks.
 #[derive(clap::Args)]
 pub struct RunArgs {

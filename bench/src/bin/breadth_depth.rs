@@ -34,7 +34,9 @@ use std::path::PathBuf;
 use clap::{Parser, ValueEnum};
 
 use dvg_bench::protocol::{self, Purpose};
-use dvg_bench::records::{algo_name, latest, load, record_id, setup_key, Every, RunArgs};
+use dvg_bench::records::{
+    algo_name, checkpoint_dir, latest, load, record_id, setup_key, Every, RunArgs,
+};
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
@@ -369,15 +371,6 @@ fn train_and_record(r: &Run, base: &Config, path: &std::path::Path) {
         }),
     );
     plot(&current(&load(path), base));
-}
-
-/// Where a run's checkpoint is kept (out/ is not in git): one folder per
-/// setup, so runs of other settings do not overwrite it.
-fn checkpoint_dir(setup: &str, family: &str, n: usize, algo: &str, seed: u64) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../out/bench")
-        .join(setup)
-        .join(format!("{family}{n}-{algo}-s{seed}"))
 }
 
 /// Evaluates every current run's kept checkpoint again and appends each
