@@ -238,10 +238,11 @@ pub fn learning_curves(path: &Path, title: &str, runs: &[CurveRun]) -> Result<()
     ns.dedup();
     let cols = ns.len().clamp(1, 3);
     let rows = ns.len().div_ceil(cols).max(1);
-    let root =
-        BitMapBackend::new(path, (420 * cols as u32, 330 * rows as u32 + 40)).into_drawing_area();
+    // Wide enough for the title whatever the number of panels.
+    let width = (420 * cols as u32).max(1000);
+    let root = BitMapBackend::new(path, (width, 330 * rows as u32 + 40)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let root = root.titled(title, (FONT, 22)).map_err(|e| err(path, e))?;
+    let root = root.titled(title, (FONT, 18)).map_err(|e| err(path, e))?;
     let palette = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
     for (panel, &n) in root.split_evenly((rows, cols)).iter().zip(&ns) {
         let mut mine: Vec<&CurveRun> = runs.iter().filter(|r| r.n == n).collect();
