@@ -61,6 +61,9 @@ impl Purpose {
                 "seed {seed} is a report seed ({REPORT_SEEDS:?}): report runs are made once \
                  the settings are frozen; pass --report, or tune on a development seed (0–999)"
             )),
+            Purpose::Development if !DEVELOPMENT_SEEDS.contains(&seed) => Err(format!(
+                "seed {seed} is neither a development seed (0–999) nor a report seed ({REPORT_SEEDS:?})"
+            )),
             Purpose::Report if !REPORT_SEEDS.contains(&seed) => Err(format!(
                 "seed {seed} is not a report seed: a report run uses one of {REPORT_SEEDS:?}"
             )),
@@ -125,6 +128,7 @@ mod tests {
     fn seeds_of_the_other_purpose_are_refused() {
         assert!(Purpose::Development.check_seed(0).is_ok());
         assert!(Purpose::Development.check_seed(1000).is_err());
+        assert!(Purpose::Development.check_seed(5000).is_err());
         assert!(Purpose::Report.check_seed(1001).is_ok());
         assert!(Purpose::Report.check_seed(2).is_err());
         for s in Purpose::Development.plan_seeds() {

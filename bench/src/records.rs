@@ -171,6 +171,12 @@ pub fn merge(into: &Path, header: Value, from: &[PathBuf]) -> Result<(usize, usi
     Ok((added, already))
 }
 
+/// The spec family a record names (`"breadth"`, `"depth"`, `"agents"`,
+/// as `Family` serialises).
+pub fn family_of(v: &Value) -> Option<dvgc::gen::Family> {
+    serde_json::from_value(v["family"].clone()).ok()
+}
+
 /// Where a run of `bench/breadth_depth` keeps its checkpoint (out/ is
 /// not in git): one folder per setup, so runs of other settings do not
 /// overwrite it.

@@ -80,11 +80,6 @@ impl<'a> Runtime<'a> {
         self.filtering = false;
     }
 
-    /// Whether the safety filter is acting.
-    pub fn filtering(&self) -> bool {
-        self.filtering
-    }
-
     /// The node the executive is in (`None` once done).
     pub fn node(&self) -> Option<u16> {
         match self.exec.mode() {

@@ -35,7 +35,7 @@ use clap::{Parser, ValueEnum};
 
 use dvg_bench::protocol::{self, Purpose};
 use dvg_bench::records::{
-    algo_name, checkpoint_dir, latest, load, record_id, setup_key, Every, RunArgs,
+    algo_name, checkpoint_dir, family_of, latest, load, record_id, setup_key, Every, RunArgs,
 };
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
@@ -124,11 +124,7 @@ fn case_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
 
 /// The setup key of a recorded run's case under the current settings.
 fn current_key(v: &Value, base: &Config) -> Option<String> {
-    let family = match v["family"].as_str()? {
-        "depth" => Family::Depth,
-        "agents" => Family::Agents,
-        _ => Family::Breadth,
-    };
+    let family = family_of(v)?;
     let text = gen::spec_text(family, v["n"].as_u64()? as usize).ok()?;
     let algo = match v["algo"].as_str()? {
         "ppo" => Algo::Ppo,
@@ -393,10 +389,8 @@ fn reeval(path: &std::path::Path, base: &Config) {
             eprintln!("no checkpoint at {}", ck_path.display());
             continue;
         };
-        let fam = match family.as_str() {
-            "depth" => Family::Depth,
-            "agents" => Family::Agents,
-            _ => Family::Breadth,
+        let Some(fam) = family_of(&v) else {
+            continue;
         };
         let spec_text = gen::spec_text(fam, n as usize).expect("spec");
         let source = dvgc::Source::new(format!("{family} {n}"), spec_text);

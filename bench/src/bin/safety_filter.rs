@@ -14,9 +14,9 @@ use clap::{Parser, ValueEnum};
 use serde_json::{json, Value};
 
 use dvg_bench::protocol::Purpose;
-use dvg_bench::records::{checkpoint_dir, latest, load, record_id};
+use dvg_bench::records::{checkpoint_dir, family_of, latest, load, record_id};
 use dvg_train as train;
-use dvgc::gen::{self, Family};
+use dvgc::gen;
 
 #[derive(Parser)]
 struct Args {
@@ -59,10 +59,8 @@ fn main() {
         ) else {
             continue;
         };
-        let fam = match family {
-            "depth" => Family::Depth,
-            "agents" => Family::Agents,
-            _ => Family::Breadth,
+        let Some(fam) = family_of(v) else {
+            continue;
         };
         let ck_path =
             checkpoint_dir(setup, family, n as usize, "vdppo", seed).join("checkpoint.json");
