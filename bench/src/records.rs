@@ -208,6 +208,7 @@ pub struct RunArgs {
 pub enum AlgoArg {
     Vdppo,
     Ppo,
+    Lcrl,
 }
 
 impl RunArgs {
@@ -215,6 +216,7 @@ impl RunArgs {
         match self.algo {
             AlgoArg::Vdppo => Algo::Vdppo,
             AlgoArg::Ppo => Algo::Ppo,
+            AlgoArg::Lcrl => Algo::Lcrl,
         }
     }
 
@@ -237,10 +239,14 @@ impl RunArgs {
 
 /// An algorithm's name in records.
 pub fn algo_name(a: Algo) -> &'static str {
-    match a {
-        Algo::Vdppo => "vdppo",
-        Algo::Ppo => "ppo",
-    }
+    a.name()
+}
+
+/// The algorithm a record names.
+pub fn algo_of(name: &str) -> Option<Algo> {
+    [Algo::Vdppo, Algo::Ppo, Algo::Lcrl]
+        .into_iter()
+        .find(|a| a.name() == name)
 }
 
 /// What makes two runs of a case comparable: the simulator and its

@@ -86,10 +86,7 @@ pub(crate) fn train(
         cfg.algo = a;
     }
     cfg.check().into_diagnostic()?;
-    let algo_name = match cfg.algo {
-        Algo::Vdppo => "vdppo",
-        Algo::Ppo => "ppo",
-    };
+    let algo_name = cfg.algo.name();
     let stem = stem(file);
     let dir = out
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{stem}-{algo_name}-s{}", cfg.seed)));

@@ -262,6 +262,9 @@ enum AlgoArg {
     Vdppo,
     /// The baseline: one policy, the spec's robustness as reward.
     Ppo,
+    /// The LCRL baseline: one policy on the product with the spec's Büchi
+    /// automaton, paid on accepting transitions.
+    Lcrl,
 }
 
 impl From<AlgoArg> for dvg_train::Algo {
@@ -269,6 +272,7 @@ impl From<AlgoArg> for dvg_train::Algo {
         match a {
             AlgoArg::Vdppo => dvg_train::Algo::Vdppo,
             AlgoArg::Ppo => dvg_train::Algo::Ppo,
+            AlgoArg::Lcrl => dvg_train::Algo::Lcrl,
         }
     }
 }

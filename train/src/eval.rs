@@ -1,7 +1,9 @@
 //! Evaluation of a trained policy (docs/design.md, "Environments",
 //! evaluation): initial conditions from a fixed seed, safe at
 //! t = 0; VDPPO policies run through the runtime's executive (node
-//! switching) on the float networks, PPO policies act directly; each trace
+//! switching) on the float networks, PPO policies act directly, LCRL
+//! policies act on the state and their automaton state (moved by the
+//! critic's choice, `lcrl`); each trace
 //! stops at its first terminating event or the evaluation horizon and is
 //! scored by the finite-trace robustness of the spec — computed from the
 //! normalised formula, not from the DVG — and of each top-level conjunct.
@@ -13,6 +15,7 @@ use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::env::EnvBatch;
 use serde::Serialize;
 
+use super::lcrl::{self, Product};
 use super::mlp::Mlp;
 use super::task::Task;
 use super::{Algo, Checkpoint, TrainError};
@@ -227,12 +230,53 @@ fn joint_argmax(z: &[f32], agents: usize) -> usize {
     joint
 }
 
+/// The LCRL baseline in evaluation: its automaton, and the discount its
+/// critic's choice of move weighs rewards by.
+struct Automaton<'a> {
+    product: &'a Product,
+    gamma: f32,
+}
+
+impl Automaton<'_> {
+    /// The state after reading the simulator state `sig` from `q`, the
+    /// critic's choice among the enabled moves (no exploration); `None`
+    /// when none is enabled (the automaton rejected the run).
+    fn step(&self, task: &Task, critic: &Mlp, sig: &[f32], q: usize) -> Option<usize> {
+        let aps: Vec<f32> = task
+            .aps
+            .iter()
+            .map(|p| dvg_runtime::vm::run(p, sig))
+            .collect();
+        let moves = self.product.moves(q, &aps);
+        let values: Vec<f32> = if moves.len() > 1 {
+            moves
+                .iter()
+                .map(|m| {
+                    let x = automaton_input(sig, self.product.states(), m.to);
+                    critic.run(&x).first().map_or(-1.0, |v| v.clamp(-1.0, 1.0))
+                })
+                .collect()
+        } else {
+            vec![0.0; moves.len()]
+        };
+        lcrl::best(&moves, &values, self.gamma).map(|k| moves[k].to)
+    }
+}
+
+/// An LCRL network's input: the state, then the automaton state's one-hot.
+fn automaton_input(sig: &[f32], states: usize, q: usize) -> Vec<f32> {
+    let mut x = sig.to_vec();
+    x.extend((0..states).map(|k| f32::from(u8::from(k == q))));
+    x
+}
+
 /// One evaluation episode: the propositions' values along the trace.
 #[allow(clippy::too_many_arguments)]
 fn episode(
     task: &Task,
     ck: &Checkpoint,
     blob: Option<&[u8]>,
+    automaton: Option<&Automaton>,
     graph: &dvg_runtime::graph::Graph,
     programs: &[Vec<u8>],
     start: &EnvBatch,
@@ -249,9 +293,14 @@ fn episode(
     let mut sig = vec![0.0f32; task.dim];
     let mut trace = Vec::new();
     let mut actions = vec![4u8; n];
+    // LCRL: the automaton state after reading the trace so far.
+    let mut q = Some(Product::START);
     for t in 0..=horizon {
         task.env.signals(&b, 0, &mut sig);
         trace.extend(task.aps.iter().map(|p| dvg_runtime::vm::run(p, &sig)));
+        if let Some(a) = automaton {
+            q = q.and_then(|q| a.step(task, &ck.critic, &sig, q));
+        }
         path.positions.push(b.positions(0));
         path.others.push(b.others(0));
         if task.env.terminated(&b, 0) {
@@ -307,6 +356,14 @@ fn episode(
             (Algo::Ppo, None) => {
                 path.nodes.push(None);
                 Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n))
+            }
+            (Algo::Lcrl, None) => {
+                path.nodes.push(None);
+                // A rejected run has nothing left to pursue: hover.
+                q.zip(automaton).map(|(q, a)| {
+                    let x = automaton_input(&sig, a.product.states(), q);
+                    joint_argmax(ck.actor.forward(&x, 1).output(), n)
+                })
             }
         };
         let mut j = joint.unwrap_or(0);
@@ -402,9 +459,29 @@ fn evaluate_with(
     let graph = bytes
         .graph(flat.root, flat.props.len() as u16)
         .map_err(|e| TrainError::Checkpoint(format!("graph: {e:?}")))?;
+    let product = match ck.algo {
+        Algo::Lcrl => Some(Product::of(dvg)?),
+        _ => None,
+    };
+    let gamma = ck
+        .config
+        .get("gamma")
+        .and_then(serde_json::Value::as_f64)
+        .ok_or_else(|| TrainError::Checkpoint("its settings name no `gamma`".into()))?
+        as f32;
+    let automaton = product.as_ref().map(|product| Automaton { product, gamma });
     let start = task.env.initial(episodes, seed);
     let results = par_episodes(episodes, threads, |e| {
-        episode(&task, ck, blob, &graph, &programs, &start, e)
+        episode(
+            &task,
+            ck,
+            blob,
+            automaton.as_ref(),
+            &graph,
+            &programs,
+            &start,
+            e,
+        )
     });
     Ok(summarise(
         task_summary(&task, dvg, ck.algo, ck.env_steps, seed),

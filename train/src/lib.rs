@@ -1,10 +1,11 @@
 //! dvg-train: training on the continuous simulators — VDPPO and the PPO
-//! baseline (docs/design.md, "Training"), their configuration,
-//! checkpoints and training curves. [`ppo`] is one iteration as named
+//! and LCRL baselines (docs/design.md, "Training"; [`lcrl`]), their
+//! configuration, checkpoints and training curves. [`ppo`] is one iteration as named
 //! phases; [`eval`] runs a checkpoint through the runtime's executive;
 //! [`export`] quantises a checkpoint's networks for the blob.
 
 pub mod eval;
+pub mod lcrl;
 pub mod mlp;
 #[cfg(feature = "plot")]
 pub mod plot;
@@ -45,7 +46,25 @@ pub enum Algo {
     Vdppo,
     /// One policy without decomposition, the spec's robustness as reward.
     Ppo,
+    /// The LCRL baseline: one policy on the product with the spec's
+    /// Büchi automaton, paid on accepting transitions ([`lcrl`]).
+    Lcrl,
 }
+
+impl Algo {
+    /// The name settings, records and output folders use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Vdppo => "vdppo",
+            Algo::Ppo => "ppo",
+            Algo::Lcrl => "lcrl",
+        }
+    }
+}
+
+/// LCRL's share of automaton moves chosen uniformly during training
+/// (`automaton_epsilon` unset).
+pub const DEFAULT_AUTOMATON_EPSILON: f32 = 0.05;
 
 /// Training settings; defaults are the authors' (docs/design.md), a TOML file
 /// may override any of them.
@@ -111,6 +130,17 @@ pub struct Config {
     /// before it existed (and the benchmark's setup keys) stay the same.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub anneal_lr: bool,
+    /// Steps a training episode lasts before it is truncated (unset: the
+    /// simulator's training horizon, 100 steps on double_int). The
+    /// baselines train on the evaluation horizon, so an episode is long
+    /// enough for the task it is scored on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub train_horizon: Option<usize>,
+    /// LCRL: the share of automaton moves chosen uniformly among the
+    /// enabled ones, not by the critic (unset:
+    /// [`DEFAULT_AUTOMATON_EPSILON`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub automaton_epsilon: Option<f32>,
 }
 
 impl Default for Config {
@@ -142,6 +172,8 @@ impl Default for Config {
             node_input: 1.0,
             keep_best: false,
             anneal_lr: false,
+            train_horizon: None,
+            automaton_epsilon: None,
         }
     }
 }
@@ -179,6 +211,15 @@ impl Config {
         if self.keep_best && self.eval_every == 0 {
             return bad("keep_best needs periodic evaluations: set eval_every > 0");
         }
+        if self.train_horizon == Some(0) {
+            return bad("train_horizon must be at least 1 step");
+        }
+        if self
+            .automaton_epsilon
+            .is_some_and(|e| !(0.0..=1.0).contains(&e))
+        {
+            return bad("automaton_epsilon is a share: it must be in [0, 1]");
+        }
         if !(self.node_input.is_finite() && self.node_input > 0.0) {
             return bad("node_input must be a positive number (1 is the authors' one-hot)");
         }
@@ -193,6 +234,9 @@ pub struct Checkpoint {
     pub algo: Algo,
     /// `dvgc::blob::spec_hash` of the spec text.
     pub spec_hash: u64,
+    /// Width of the one-hot beside the state: DVG nodes (VDPPO), automaton
+    /// states (LCRL); a PPO checkpoint reads none and records the DVG's
+    /// node count.
     pub nodes: usize,
     pub state_dim: usize,
     pub env_steps: u64,
@@ -230,6 +274,7 @@ impl Checkpoint {
         let nodes = match c.algo {
             Algo::Vdppo => dvg.nodes.len(),
             Algo::Ppo => 0,
+            Algo::Lcrl => lcrl::Product::of(dvg)?.states(),
         };
         let fits = |m: &Mlp, outs: usize| {
             m.sizes.len() >= 2
@@ -242,7 +287,14 @@ impl Checkpoint {
                         .sum::<usize>()
         };
         let task = Task::new(spec, dvg)?;
-        if c.state_dim != task.dim || !fits(&c.actor, task.actor_outputs()) || !fits(&c.critic, 1) {
+        // The one-hot's width is recorded (a PPO checkpoint has none and
+        // records the DVG's node count).
+        let recorded_fits = c.algo == Algo::Ppo || c.nodes == nodes;
+        if !recorded_fits
+            || c.state_dim != task.dim
+            || !fits(&c.actor, task.actor_outputs())
+            || !fits(&c.critic, 1)
+        {
             return Err(TrainError::Checkpoint(
                 "its networks do not fit this spec's state, nodes or actions".into(),
             ));
@@ -296,7 +348,12 @@ pub fn train(
 ) -> Result<Trained, TrainError> {
     cfg.check()?;
     let task = Task::new(spec, dvg)?;
-    let mut learner = ppo::Learner::new(&task, cfg);
+    let product = match cfg.algo {
+        Algo::Lcrl => Some(lcrl::Product::of(dvg)?),
+        _ => None,
+    };
+    let hot = product.as_ref().map_or(dvg.nodes.len(), |p| p.states());
+    let mut learner = ppo::Learner::new(&task, cfg, product);
     let start = std::time::Instant::now();
     let mut curve = Vec::new();
     // The best validated checkpoint (`keep_best`): PPO's last policy is
@@ -321,7 +378,7 @@ pub fn train(
         let last = learner.env_steps >= cfg.steps;
         if learner.env_steps >= next_eval || (last && cfg.eval_every > 0) {
             next_eval += cfg.eval_every;
-            let ck = checkpoint(spec, dvg, cfg, &task, &learner)?;
+            let ck = checkpoint(spec, cfg, &task, &learner, hot)?;
             let r = eval::evaluate(
                 spec,
                 dvg,
@@ -340,7 +397,7 @@ pub fn train(
         curve.push(point);
     }
     let wall_s = start.elapsed().as_secs_f64();
-    let last_checkpoint = checkpoint(spec, dvg, cfg, &task, &learner)?;
+    let last_checkpoint = checkpoint(spec, cfg, &task, &learner, hot)?;
     let kept = match best {
         Some((_, ck)) => ck,
         None => last_checkpoint.clone(),
@@ -354,20 +411,27 @@ pub fn train(
     })
 }
 
+/// The learner's networks as a checkpoint; `hot` is the width of the
+/// one-hot beside the state (DVG nodes, or LCRL's automaton states), whose
+/// training value is folded in so the checkpoint reads 1.
 fn checkpoint(
     spec: &Spec,
-    dvg: &Dvg,
     cfg: &Config,
     task: &Task,
     l: &ppo::Learner,
+    hot: usize,
 ) -> Result<Checkpoint, TrainError> {
     let mut scales = task.scales.clone();
-    scales.resize(task.dim + dvg.nodes.len(), cfg.node_input);
+    let hot_value = match cfg.algo {
+        Algo::Vdppo => cfg.node_input,
+        Algo::Ppo | Algo::Lcrl => 1.0,
+    };
+    scales.resize(task.dim + hot, hot_value);
     Ok(Checkpoint {
         format: CHECKPOINT_FORMAT.into(),
         algo: cfg.algo,
         spec_hash: dvgc::blob::spec_hash(&spec.source.text),
-        nodes: dvg.nodes.len(),
+        nodes: hot,
         state_dim: task.dim,
         env_steps: l.env_steps,
         config: serde_json::to_value(cfg)
@@ -387,7 +451,7 @@ pub fn export(
 ) -> Result<dvgc::blob::networks::NetPolicy, TrainError> {
     if ck.algo != Algo::Vdppo {
         return Err(TrainError::Checkpoint(
-            "a PPO baseline policy has no node inputs, so the runtime cannot compose it over the DVG; compile a VDPPO checkpoint".into(),
+            "a baseline policy (PPO, LCRL) has no node inputs, so the runtime cannot compose it over the DVG; compile a VDPPO checkpoint".into(),
         ));
     }
     let task = Task::new(spec, dvg)?;
@@ -429,8 +493,8 @@ mod tests {
             ..Config::default()
         };
         let task = Task::new(&spec, &dvg).unwrap();
-        let l = ppo::Learner::new(&task, &cfg);
-        let ck = checkpoint(&spec, &dvg, &cfg, &task, &l).unwrap();
+        let l = ppo::Learner::new(&task, &cfg, None);
+        let ck = checkpoint(&spec, &cfg, &task, &l, dvg.nodes.len()).unwrap();
         let env = &task.env;
         let batch = env.initial(8, 3);
         let nodes = dvg.nodes.len();

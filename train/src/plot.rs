@@ -142,36 +142,40 @@ pub struct AblationRun {
     pub success_rate: f64,
 }
 
+/// The learners the ablation figures draw, with their colours.
+const METHODS: [(Algo, &str, RGBColor); 3] = [
+    (Algo::Vdppo, "VDPPO", BLUE),
+    (Algo::Ppo, "PPO", RED),
+    (Algo::Lcrl, "LCRL", RGBColor(0, 150, 60)),
+];
+
 /// The paper's ablation figure from recorded benchmark runs: success
-/// against N for breadth and depth, VDPPO blue and PPO red, a dot per
-/// seed and a line through the means.
+/// against N, a panel per family (breadth and depth, and agents when
+/// there are agents runs), a line per learner through the means over
+/// seeds, the band between the seeds' lowest and highest, a dot per run.
 pub fn ablation(path: &Path, runs: &[AblationRun]) -> Result<(), PlotError> {
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
-    let root = BitMapBackend::new(path, (1100, 450)).into_drawing_area();
+    let mut families = vec![(Family::Breadth, "breadth"), (Family::Depth, "depth")];
+    if runs.iter().any(|r| r.family == Family::Agents) {
+        families.push((Family::Agents, "agents"));
+    }
+    let width = 550 * families.len() as u32;
+    let root = BitMapBackend::new(path, (width, 450)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
-    let (left, right) = root.split_horizontally(550);
-    for (area, family, name) in [
-        (left, Family::Breadth, "breadth"),
-        (right, Family::Depth, "depth"),
-    ] {
+    let panels = root.split_evenly((1, families.len()));
+    for (area, (family, name)) in panels.iter().zip(families) {
         // Depth 1 is breadth 1's formula, so breadth 1's runs are drawn in
         // both panels.
         let in_panel = |r: &AblationRun| {
             r.family == family
                 || (family == Family::Depth && r.family == Family::Breadth && r.n == 1)
         };
-        let of = |algo: Algo| -> Vec<(f64, f64)> {
-            runs.iter()
-                .filter(|r| in_panel(r) && r.algo == algo)
-                .map(|r| (r.n as f64, r.success_rate))
-                .collect()
-        };
         let max_n = runs
             .iter()
             .filter(|r| r.family == family)
             .map(|r| r.n as f64)
             .fold(1.0, f64::max);
-        let mut c = ChartBuilder::on(&area)
+        let mut c = ChartBuilder::on(area)
             .caption(
                 format!("{name}: success at the same step budget"),
                 (FONT, 20),
@@ -187,21 +191,39 @@ pub fn ablation(path: &Path, runs: &[AblationRun]) -> Result<(), PlotError> {
             .label_style((FONT, 14))
             .draw()
             .map_err(|e| err(path, e))?;
-        for (algo, label, colour) in [(Algo::Vdppo, "VDPPO", BLUE), (Algo::Ppo, "PPO", RED)] {
-            let pts = of(algo);
+        for (algo, label, colour) in METHODS {
+            let pts: Vec<(f64, f64)> = runs
+                .iter()
+                .filter(|r| in_panel(r) && r.algo == algo)
+                .map(|r| (r.n as f64, r.success_rate))
+                .collect();
             if pts.is_empty() {
                 continue;
             }
             let mut ns: Vec<f64> = pts.iter().map(|p| p.0).collect();
             ns.sort_by(f64::total_cmp);
             ns.dedup();
-            let means: Vec<(f64, f64)> = ns
+            // Per N: mean, lowest and highest over the seeds.
+            let spread: Vec<(f64, f64, f64, f64)> = ns
                 .iter()
                 .map(|&n| {
                     let v: Vec<f64> = pts.iter().filter(|p| p.0 == n).map(|p| p.1).collect();
-                    (n, v.iter().sum::<f64>() / v.len() as f64)
+                    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    (n, v.iter().sum::<f64>() / v.len() as f64, lo, hi)
                 })
                 .collect();
+            let band: Vec<(f64, f64)> = spread
+                .iter()
+                .map(|s| (s.0, s.3))
+                .chain(spread.iter().rev().map(|s| (s.0, s.2)))
+                .collect();
+            c.draw_series(std::iter::once(Polygon::new(
+                band,
+                colour.mix(0.15).filled(),
+            )))
+            .map_err(|e| err(path, e))?;
+            let means: Vec<(f64, f64)> = spread.iter().map(|s| (s.0, s.1)).collect();
             c.draw_series(LineSeries::new(means, colour.stroke_width(2)))
                 .map_err(|e| err(path, e))?
                 .label(label)

@@ -790,3 +790,37 @@ impl Generated {
         self.spec.aps.iter().position(|a| a.name == name).unwrap()
     }
 }
+
+/// An LCRL checkpoint reads the state and the automaton state's one-hot:
+/// it round-trips through JSON against the spec (the automaton rebuilt
+/// from the formula has the same states), evaluates, and is refused by
+/// the blob export with the reason; a checkpoint whose one-hot does not
+/// fit the automaton is refused.
+#[test]
+fn lcrl_checkpoints_round_trip_evaluate_and_are_not_compiled() {
+    use dvg_train::{Algo, Checkpoint};
+    use dvgc::gen::{spec_text, Family};
+    let ck = tiny_breadth2_run(|c| {
+        c.algo = Algo::Lcrl;
+        c.train_horizon = Some(300);
+    });
+    let text = spec_text(Family::Breadth, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
+    let states = dvg_train::lcrl::Product::of(&dvg).unwrap().states();
+    assert_eq!(ck.algo, Algo::Lcrl);
+    assert_eq!(ck.nodes, states);
+    assert_eq!(ck.actor.sizes[0], ck.state_dim + states);
+    let back = Checkpoint::from_json(&ck.to_json().unwrap(), &spec, &dvg).unwrap();
+    assert_eq!(back.actor, ck.actor);
+    let r = dvg_train::eval::evaluate(&spec, &dvg, &back, 16, 1, 1).unwrap();
+    assert_eq!(r.episodes, 16);
+    assert!((0.0..=1.0).contains(&r.success_rate));
+    let Err(refused) = dvg_train::export(&spec, &dvg, &back) else {
+        panic!("an LCRL checkpoint was exported to the blob");
+    };
+    let refused = refused.to_string();
+    assert!(refused.contains("VDPPO"), "{refused}");
+    let mut wrong = serde_json::to_value(&ck).unwrap();
+    wrong["nodes"] = serde_json::json!(states + 1);
+    assert!(Checkpoint::from_json(&wrong.to_string(), &spec, &dvg).is_err());
+}

@@ -33,31 +33,14 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use dvg_bench::protocol::{self, Purpose};
+use dvg_bench::learning::{self, case_key, family_name as name, recorded, Run};
+use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{
-    algo_name, checkpoint_dir, family_of, latest, load, record_id, setup_key, Every, RunArgs,
+    algo_name, algo_of, checkpoint_dir, family_of, latest, load, record_id, RunArgs,
 };
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
-
-#[derive(Debug, PartialEq)]
-struct Run {
-    family: Family,
-    n: usize,
-    algo: Algo,
-    seed: u64,
-    steps: u64,
-    purpose: Purpose,
-}
-
-fn name(f: Family) -> &'static str {
-    match f {
-        Family::Breadth => "breadth",
-        Family::Depth => "depth",
-        Family::Agents => "agents",
-    }
-}
 
 /// The scaling plan of a purpose: breadth 3–6 and depth 4–128, VDPPO,
 /// three seeds each, the budget by node count
@@ -77,23 +60,12 @@ fn plan(purpose: Purpose) -> Vec<Run> {
                 n,
                 algo: Algo::Vdppo,
                 seed,
-                steps: protocol::budget_for(nodes(family, n)),
+                steps: learning::budget(family, n),
                 purpose,
             });
         }
     }
     runs
-}
-
-/// DVG nodes of a generated spec.
-fn nodes(family: Family, n: usize) -> usize {
-    let text = gen::spec_text(family, n).expect("spec");
-    let source = dvgc::Source::new(format!("{} {n}", name(family)), text);
-    dvgc::spec_to_dvg(&source)
-        .expect("spec compiles")
-        .1
-        .nodes
-        .len()
 }
 
 /// The command line that makes one run, for a job list.
@@ -115,33 +87,12 @@ fn job(r: &Run, config: Option<&std::path::Path>) -> String {
     line
 }
 
-/// The setup key of a case: [`dvg_bench::records::setup_key`] with the
-/// double integrator's version.
-fn case_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
-    let sim = format!("double_int v{}", dvg_sim::double_int::VERSION);
-    setup_key(spec_text, &sim, cfg, algo)
-}
-
 /// The setup key of a recorded run's case under the current settings.
 fn current_key(v: &Value, base: &Config) -> Option<String> {
     let family = family_of(v)?;
     let text = gen::spec_text(family, v["n"].as_u64()? as usize).ok()?;
-    let algo = match v["algo"].as_str()? {
-        "ppo" => Algo::Ppo,
-        _ => Algo::Vdppo,
-    };
+    let algo = algo_of(v["algo"].as_str()?)?;
     Some(case_key(&text, base, algo))
-}
-
-fn recorded(runs: &[Value], r: &Run, key: &str) -> bool {
-    runs.iter().any(|v| {
-        v["family"] == name(r.family)
-            && v["n"] == r.n
-            && v["algo"] == algo_name(r.algo)
-            && v["seed"] == r.seed
-            && v["budget_env_steps"] == r.steps
-            && v["setup"] == key
-    })
 }
 
 /// The recorded runs of the current setup, each with its latest
@@ -267,8 +218,7 @@ fn single(args: &Args, purpose: Purpose) -> Run {
     }
 }
 
-/// Trains one run unless it is recorded, evaluates its kept and final
-/// checkpoints on the purpose's initial conditions, and appends the record.
+/// Trains one run unless it is recorded and appends its record.
 fn train_and_record(r: &Run, base: &Config, path: &std::path::Path) {
     let text = gen::spec_text(r.family, r.n).expect("spec");
     let key = case_key(&text, base, r.algo);
@@ -282,90 +232,8 @@ fn train_and_record(r: &Run, base: &Config, path: &std::path::Path) {
         );
         return;
     }
-    let source = dvgc::Source::new(format!("{} {}", name(r.family), r.n), text);
-    let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
-    let cfg = Config {
-        algo: r.algo,
-        seed: r.seed,
-        steps: r.steps,
-        ..base.clone()
-    };
-    eprintln!(
-        "{} {} ({} nodes) {} seed {} ({}): {} env steps",
-        name(r.family),
-        r.n,
-        dvg.nodes.len(),
-        algo_name(r.algo),
-        r.seed,
-        r.purpose.name(),
-        r.steps
-    );
-    let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).expect("training");
-    // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-    let ck_dir = checkpoint_dir(&key, name(r.family), r.n, algo_name(r.algo), r.seed);
-    let kept = std::fs::create_dir_all(&ck_dir)
-        .map_err(|e| e.to_string())
-        .and_then(|()| trained.checkpoint.to_json().map_err(|e| e.to_string()))
-        .and_then(|text| {
-            std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
-        });
-    if let Err(e) = kept {
-        eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
-    }
-    let eval_seed = r.purpose.eval_seed();
-    let evaluate = |ck: &train::Checkpoint| {
-        train::eval::evaluate(&spec, &dvg, ck, 256, eval_seed, cfg.threads).expect("evaluation")
-    };
-    let report = evaluate(&trained.checkpoint);
-    let final_success = evaluate(&trained.last_checkpoint).success_rate;
-    let validations: Vec<f64> = trained
-        .curve
-        .iter()
-        .filter_map(|p| p.success_rate)
-        .collect();
-    let stability = protocol::stability(&validations, report.success_rate);
-    eprintln!(
-        "  success {:.1} % (final checkpoint {:.1} %, median of the last 5 validations {}), {:.0} s, {:.0} env steps/s",
-        100.0 * report.success_rate,
-        100.0 * final_success,
-        stability.map_or("—".to_string(), |(m, stable)| format!(
-            "{:.1} %: {}",
-            100.0 * m,
-            if stable { "stable" } else { "not stable" }
-        )),
-        trained.wall_s,
-        trained.env_steps_per_s
-    );
-    dvg_bench::records::append(
-        "breadth_depth",
-        header(),
-        json!({
-        "family": name(r.family),
-        "n": r.n,
-        "algo": algo_name(r.algo),
-        "seed": r.seed,
-        "purpose": r.purpose.name(),
-        "nodes": dvg.nodes.len(),
-        "budget_env_steps": r.steps,
-        "env_steps": trained.checkpoint.env_steps,
-        "wall_s": trained.wall_s,
-        "env_steps_per_s": trained.env_steps_per_s,
-        "threads": cfg.threads,
-        "success_rate": report.success_rate,
-        "final_success_rate": final_success,
-        "median_last5_validation": stability.map(|s| s.0),
-        "stable": stability.map(|s| s.1),
-        "mean_robustness": report.mean_robustness,
-        "conjuncts": report.conjuncts,
-        "eval_episodes": report.episodes,
-        "eval_horizon": report.horizon,
-        "eval_seed": eval_seed,
-        "validation": dvg_bench::records::validation(&trained),
-        "config": cfg,
-        "revision": dvg_bench::revision(),
-        "setup": key,
-        }),
-    );
+    let record = learning::train_run(r, base);
+    dvg_bench::records::append("breadth_depth", header(), record);
     plot(&current(&load(path), base));
 }
 

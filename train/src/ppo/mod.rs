@@ -6,8 +6,9 @@
 //! 2. [`Learner::query_values`]: the critic at every state and node the
 //!    targets read;
 //! 3. [`Learner::targets`]: λ-returns of each node's Bellman operator with
-//!    child Values bootstrapped from the critic (VDPPO), or of the
-//!    robustness reward (PPO);
+//!    child Values bootstrapped from the critic (VDPPO), of the robustness
+//!    reward (PPO), or of the automaton's acceptance reward (LCRL, on the
+//!    product with the spec's Büchi automaton, `lcrl`);
 //! 4. [`Learner::advantages`] (in `update.rs`): returns minus the critic, normalised over the batch
 //!    or per node;
 //! 5. [`Learner::update`] (in `update.rs`): clipped-PPO epochs over shuffled minibatches,
@@ -26,6 +27,7 @@ use dvg_sim::rng::SplitMix64;
 use dvgc::logic::robustness::{on_lasso, Lasso};
 use dvgc::logic::{Arena, Fid};
 
+use super::lcrl::{self, Product};
 use super::mlp::{AdamW, AdamWConfig, Mlp};
 use super::task::{Reader as _, Task};
 use super::{Algo, Config};
@@ -45,6 +47,12 @@ pub struct Learner {
     rngs: Vec<SplitMix64>,
     /// Per environment, the propositions' values along the episode (PPO).
     history: Vec<Vec<f32>>,
+    /// LCRL: the automaton, and each environment's state in it.
+    product: Option<Product>,
+    automaton: Vec<usize>,
+    /// Width of the one-hot beside the state: DVG nodes (VDPPO),
+    /// automaton states (LCRL), none (PPO).
+    hot_width: usize,
     prefix_rho: Vec<f32>,
     pub env_steps: u64,
 }
@@ -88,12 +96,10 @@ pub(crate) fn lr_scale(cfg: &Config, env_steps: u64) -> f32 {
     (1.0 - env_steps as f64 / cfg.steps as f64).clamp(0.0, 1.0) as f32
 }
 
-fn one_hot_inputs(task: &Task, algo: Algo) -> usize {
-    task.dim
-        + match algo {
-            Algo::Vdppo => task.nodes.len(),
-            Algo::Ppo => 0,
-        }
+/// Steps a training episode lasts before it is truncated: the
+/// simulator's training horizon unless the settings give one.
+pub(crate) fn train_horizon(task: &Task, cfg: &Config) -> usize {
+    cfg.train_horizon.unwrap_or(task.env.train_horizon()).max(1)
 }
 
 /// Writes the network input of a state row for a node: the state scaled
@@ -173,8 +179,15 @@ fn node_shares(task: &Task, cfg: &Config, nodes: usize) -> Vec<usize> {
 }
 
 impl Learner {
-    pub fn new(task: &Task, cfg: &Config) -> Self {
-        let inputs = one_hot_inputs(task, cfg.algo);
+    /// A fresh learner; `product` is the LCRL baseline's automaton (and
+    /// only LCRL's).
+    pub fn new(task: &Task, cfg: &Config, product: Option<Product>) -> Self {
+        let hot_width = match (cfg.algo, &product) {
+            (Algo::Vdppo, _) => task.nodes.len(),
+            (Algo::Lcrl, Some(p)) => p.states(),
+            _ => 0,
+        };
+        let inputs = task.dim + hot_width;
         let mut sizes = vec![inputs];
         sizes.extend(&cfg.hidden);
         let mut actor_sizes = sizes.clone();
@@ -185,13 +198,13 @@ impl Learner {
         let batch = task.env.training_initial(cfg.envs, cfg.seed);
         let nodes = match cfg.algo {
             Algo::Vdppo => task.nodes.len(),
-            Algo::Ppo => 1,
+            Algo::Ppo | Algo::Lcrl => 1,
         };
         let rngs: Vec<SplitMix64> = (0..cfg.envs)
             .map(|e| SplitMix64::stream(cfg.seed ^ 0x5A3B, e as u64))
             .collect();
         // Stagger episode ages so resets spread over iterations.
-        let horizon = task.env.train_horizon();
+        let horizon = train_horizon(task, cfg);
         let age = (0..cfg.envs).map(|e| e * 7 % horizon).collect();
         let optimiser = |params: usize, lr: f32| {
             AdamW::new(
@@ -203,7 +216,7 @@ impl Learner {
                 },
             )
         };
-        Learner {
+        let mut learner = Learner {
             actor_opt: optimiser(actor.params.len(), cfg.actor_lr),
             critic_opt: optimiser(critic.params.len(), cfg.critic_lr),
             actor,
@@ -214,7 +227,125 @@ impl Learner {
             rngs,
             history: vec![Vec::new(); cfg.envs],
             prefix_rho: vec![0.0; cfg.envs],
+            product: product.filter(|_| cfg.algo == Algo::Lcrl),
+            automaton: vec![Product::START; cfg.envs],
+            hot_width,
             env_steps: 0,
+        };
+        let every: Vec<usize> = (0..cfg.envs).collect();
+        learner.start_automata(task, cfg, &every);
+        learner
+    }
+
+    /// Network inputs: the state and the one-hot.
+    pub(crate) fn inputs(&self, task: &Task) -> usize {
+        task.dim + self.hot_width
+    }
+
+    /// The one-hot beside a row's state: VDPPO's `node`, LCRL's automaton
+    /// state at the row, none for PPO.
+    pub(crate) fn hot(
+        &self,
+        cfg: &Config,
+        batch: &Rollout,
+        row: Row,
+        node: usize,
+    ) -> Option<(usize, f32)> {
+        match cfg.algo {
+            Algo::Vdppo => Some((node, cfg.node_input)),
+            Algo::Lcrl => Some((batch.automaton(row), 1.0)),
+            Algo::Ppo => None,
+        }
+    }
+
+    /// LCRL: the automaton move of each `(env, state)` of `from` at the
+    /// simulator state whose signals are `signals`' `k`-th row — the
+    /// critic's choice among the enabled moves, a uniform one with
+    /// probability ε (`lcrl` module doc); `None` where none is enabled.
+    fn automaton_moves(
+        &mut self,
+        task: &Task,
+        cfg: &Config,
+        from: &[(usize, usize)],
+        signals: &[f32],
+    ) -> Vec<Option<lcrl::Move>> {
+        let Some(product) = &self.product else {
+            return vec![None; from.len()];
+        };
+        let dim = task.dim;
+        let mut aps = vec![0.0f32; task.aps.len()];
+        let mut moves = Vec::with_capacity(from.len());
+        let mut asks: Vec<(usize, usize)> = Vec::new();
+        for (k, &(_, q)) in from.iter().enumerate() {
+            let sig = &signals[k * dim..][..dim];
+            for (a, code) in aps.iter_mut().zip(&task.aps) {
+                *a = dvg_runtime::vm::run(code, sig);
+            }
+            let m = product.moves(q, &aps);
+            if m.len() > 1 {
+                asks.extend(m.iter().map(|mv| (k, mv.to)));
+            }
+            moves.push(m);
+        }
+        let inputs = task.dim + self.hot_width;
+        let mut x = vec![0.0f32; asks.len() * inputs];
+        for (xi, &(k, to)) in x.chunks_exact_mut(inputs).zip(&asks) {
+            write_input(
+                xi,
+                &signals[k * dim..][..dim],
+                &task.scales,
+                Some((to, 1.0)),
+            );
+        }
+        let values = if asks.is_empty() {
+            Vec::new()
+        } else {
+            self.critic.forward_par(&x, asks.len(), cfg.threads)
+        };
+        let epsilon = cfg
+            .automaton_epsilon
+            .unwrap_or(crate::DEFAULT_AUTOMATON_EPSILON);
+        let mut at = 0;
+        let mut out = Vec::with_capacity(from.len());
+        for (m, &(e, _)) in moves.iter().zip(from) {
+            let pick = match m.len() {
+                0 => None,
+                1 => Some(0),
+                n => {
+                    let v: Vec<f32> = values[at..at + n]
+                        .iter()
+                        .map(|v| v.clamp(-1.0, 1.0))
+                        .collect();
+                    at += n;
+                    if self.rngs[e].unit() < epsilon {
+                        Some(self.rngs[e].below(n))
+                    } else {
+                        lcrl::best(m, &v, cfg.gamma)
+                    }
+                }
+            };
+            out.push(pick.map(|k| m[k]));
+        }
+        out
+    }
+
+    /// LCRL: the automaton state of each of `envs` after reading its
+    /// (new) episode's first state.
+    fn start_automata(&mut self, task: &Task, cfg: &Config, envs: &[usize]) {
+        if self.product.is_none() || envs.is_empty() {
+            return;
+        }
+        let mut signals = vec![0.0f32; envs.len() * task.dim];
+        for (k, &e) in envs.iter().enumerate() {
+            task.env
+                .signals(&self.batch, e, &mut signals[k * task.dim..][..task.dim]);
+        }
+        let from: Vec<(usize, usize)> = envs.iter().map(|&e| (e, Product::START)).collect();
+        let moves = self.automaton_moves(task, cfg, &from, &signals);
+        for (&e, m) in envs.iter().zip(moves) {
+            // An unsafe first state leaves no move: the first step ends
+            // the episode.
+            self.automaton[e] = m.map_or(Product::START, |m| m.to);
         }
     }
 
@@ -240,7 +371,7 @@ impl Learner {
         }
     }
 
-    /// The node environment `env` trains, `None` for the PPO baseline.
+    /// The node environment `env` trains, `None` for the baselines.
     fn node_of(&self, cfg: &Config, env: usize) -> Option<usize> {
         (cfg.algo == Algo::Vdppo).then(|| self.env_node[env])
     }
@@ -256,8 +387,9 @@ impl Learner {
         cfg: &Config,
     ) -> (Rollout, Episodes) {
         let (envs, steps, dim, agents) = (cfg.envs, cfg.rollout, task.dim, task.agents);
-        let inputs = one_hot_inputs(task, cfg.algo);
+        let inputs = self.inputs(task);
         let outputs = task.actor_outputs();
+        let horizon = train_horizon(task, cfg);
         let mut batch = Rollout::new(envs, steps, dim, agents);
         let mut episodes = Episodes::default();
         let mut obs = vec![0.0f32; envs * inputs];
@@ -266,18 +398,15 @@ impl Learner {
             for e in 0..envs {
                 let row = batch.signals_mut(Row::State { env: e, t });
                 task.env.signals(&self.batch, e, row);
+                batch.set_automaton(Row::State { env: e, t }, self.automaton[e]);
             }
             if t == steps {
                 break;
             }
             for (e, x) in obs.chunks_exact_mut(inputs).enumerate() {
-                let node = self.node_of(cfg, e).map(|n| (n, cfg.node_input));
-                write_input(
-                    x,
-                    batch.signals(Row::State { env: e, t }),
-                    &task.scales,
-                    node,
-                );
+                let row = Row::State { env: e, t };
+                let hot = self.hot(cfg, &batch, row, self.node_of(cfg, e).unwrap_or(0));
+                write_input(x, batch.signals(row), &task.scales, hot);
             }
             let logits = self.actor.forward_par(&obs, envs, cfg.threads);
             for (e, z) in logits.chunks_exact(outputs).enumerate() {
@@ -293,26 +422,58 @@ impl Learner {
             task.env
                 .step(&mut self.batch, &batch.step_actions(t), cfg.threads);
             self.env_steps += envs as u64;
+            let moves = self.automaton_step(task, cfg);
+            let mut restarted = Vec::new();
             for e in 0..envs {
                 self.age[e] += 1;
-                let done = task.env.terminated(&self.batch, e);
-                if cfg.algo == Algo::Ppo {
-                    let reward = self.robustness_reward(task, arena, formula, &batch, e, t);
-                    batch.transition_mut(e, t).reward = reward;
+                let crashed = task.env.terminated(&self.batch, e);
+                let mut done = crashed;
+                match cfg.algo {
+                    Algo::Ppo => {
+                        let reward = self.robustness_reward(task, arena, formula, &batch, e, t);
+                        batch.transition_mut(e, t).reward = reward;
+                    }
+                    Algo::Lcrl => match moves.get(e).copied().flatten() {
+                        Some(m) => {
+                            batch.transition_mut(e, t).reward = lcrl::reward(m, cfg.gamma);
+                            self.automaton[e] = m.to;
+                        }
+                        // The automaton rejected the run.
+                        None => done = true,
+                    },
+                    Algo::Vdppo => {}
                 }
-                if done || self.age[e] >= task.env.train_horizon() {
+                if done || self.age[e] >= horizon {
                     batch.transition_mut(e, t).end = if done { End::Done } else { End::Truncated };
                     episodes.ended += 1;
-                    episodes.crashed += usize::from(done);
+                    episodes.crashed += usize::from(crashed);
                     let last = batch.signals_mut(Row::Final { env: e, t });
                     task.env.signals(&self.batch, e, last);
+                    batch.set_automaton(Row::Final { env: e, t }, self.automaton[e]);
                     task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
                     self.age[e] = 0;
                     self.history[e].clear();
+                    restarted.push(e);
                 }
             }
+            self.start_automata(task, cfg, &restarted);
         }
         (batch, episodes)
+    }
+
+    /// LCRL: every environment's automaton move at the state the
+    /// simulator has just reached (empty for the other learners).
+    fn automaton_step(&mut self, task: &Task, cfg: &Config) -> Vec<Option<lcrl::Move>> {
+        if self.product.is_none() {
+            return Vec::new();
+        }
+        let envs = self.automaton.len();
+        let mut signals = vec![0.0f32; envs * task.dim];
+        for (e, out) in signals.chunks_exact_mut(task.dim).enumerate() {
+            task.env.signals(&self.batch, e, out);
+        }
+        let from: Vec<(usize, usize)> = self.automaton.iter().copied().enumerate().collect();
+        self.automaton_moves(task, cfg, &from, &signals)
     }
 
     /// The PPO baseline's reward for environment `env`'s transition `t`:
@@ -362,13 +523,12 @@ impl Learner {
             .map(|e| self.nodes_read(task, cfg, e))
             .collect();
         let queries = CriticValues::queries(batch, &reads);
-        let inputs = one_hot_inputs(task, cfg.algo);
-        let node_input = (cfg.algo == Algo::Vdppo).then_some(cfg.node_input);
+        let inputs = self.inputs(task);
         let mut values = Vec::with_capacity(queries.len());
         for chunk in queries.chunks(16384) {
             let mut x = vec![0.0f32; chunk.len() * inputs];
             for (xi, &(row, node)) in x.chunks_exact_mut(inputs).zip(chunk) {
-                let hot = node_input.map(|v| (node, v));
+                let hot = self.hot(cfg, batch, row, node);
                 write_input(xi, batch.signals(row), &task.scales, hot);
             }
             let v = self.critic.forward_par(&x, chunk.len(), cfg.threads);
@@ -389,7 +549,7 @@ impl Learner {
         let steps = batch.steps;
         let losses = match cfg.algo {
             Algo::Vdppo => task.nodes.len(),
-            Algo::Ppo => 1,
+            Algo::Ppo | Algo::Lcrl => 1,
         };
         let mut returns = Vec::with_capacity(batch.samples());
         let mut baseline = Vec::with_capacity(batch.samples());
@@ -553,5 +713,75 @@ mod tests {
         // The last iteration may overshoot the budget; the rate never goes negative.
         assert_eq!(lr_scale(&on, 1000), 0.0);
         assert_eq!(lr_scale(&on, 1200), 0.0);
+    }
+}
+
+#[cfg(test)]
+mod lcrl_tests {
+    use super::*;
+    use crate::lcrl::Product;
+
+    /// The product's rewards and rejections against the propositions
+    /// themselves, on breadth 1 (`G !oob & G !obstacles & F target0`) with
+    /// untrained networks: a transition pays only once `target0` has been
+    /// positive at a safe state of the episode (the state it reaches
+    /// included), and an episode ends `Done` only where a safety
+    /// proposition is not negative (a violation, or exactly 0, which
+    /// satisfies neither literal) or the simulator terminated.
+    #[test]
+    fn lcrl_pays_only_after_the_target_and_rejects_only_on_a_violation() {
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Breadth, 1).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("b1", text)).unwrap();
+        let task = Task::new(&spec, &dvg).unwrap();
+        let ap = |name: &str| spec.aps.iter().position(|a| a.name == name).unwrap();
+        let (oob, obstacles, target) = (ap("oob"), ap("obstacles"), ap("target0"));
+        let cfg = Config {
+            algo: Algo::Lcrl,
+            envs: 64,
+            rollout: 300,
+            threads: 1,
+            hidden: vec![16],
+            train_horizon: Some(250),
+            ..Config::default()
+        };
+        let mut l = Learner::new(&task, &cfg, Some(Product::of(&dvg).unwrap()));
+        let (batch, _) = l.collect(&task, &dvg.arena, dvg.formula, &cfg);
+        let value = |row: Row, a: usize| dvg_runtime::vm::run(&task.aps[a], batch.signals(row));
+        let safe = |row: Row| value(row, oob) < 0.0 && value(row, obstacles) < 0.0;
+        let (mut paid, mut rejected, mut truncated) = (0, 0, 0);
+        for env in 0..cfg.envs {
+            let start = Row::State { env, t: 0 };
+            let mut reached = safe(start) && value(start, target) > 0.0;
+            for t in 0..cfg.rollout {
+                let tr = batch.transition(env, t);
+                let next = match tr.end {
+                    End::No => Row::State { env, t: t + 1 },
+                    _ => Row::Final { env, t },
+                };
+                reached |= safe(next) && value(next, target) > 0.0;
+                if tr.reward > 0.0 {
+                    paid += 1;
+                    assert!(reached, "env {env} step {t} paid before the target");
+                    assert!((tr.reward - (1.0 - cfg.gamma)).abs() < 1e-7);
+                }
+                match tr.end {
+                    End::Done => {
+                        rejected += 1;
+                        assert!(!safe(next), "env {env} step {t} rejected at a safe state");
+                    }
+                    End::No => assert!(safe(next), "env {env} step {t} goes on after a violation"),
+                    End::Truncated => truncated += 1,
+                }
+                if tr.end != End::No {
+                    let first = Row::State { env, t: t + 1 };
+                    reached = safe(first) && value(first, target) > 0.0;
+                }
+            }
+        }
+        println!("{paid} paid transitions, {rejected} rejections, {truncated} truncations");
+        assert!(
+            paid > 0 && rejected > 0 && truncated > 0,
+            "the check saw every case"
+        );
     }
 }

@@ -34,7 +34,7 @@ pub(crate) struct Transition {
     /// The behaviour policy's log-probability of the joint action.
     pub logp: f32,
     pub end: End,
-    /// The PPO baseline's reward (unused by VDPPO).
+    /// The PPO and LCRL baselines' reward (unused by VDPPO).
     pub reward: f32,
 }
 
@@ -48,6 +48,8 @@ pub(crate) struct Rollout {
     pub agents: usize,
     /// Signals of every row.
     signals: Vec<f32>,
+    /// The LCRL baseline's automaton state at every row (0 otherwise).
+    automaton: Vec<u32>,
     /// Per transition, each agent's action.
     actions: Vec<u8>,
     transitions: Vec<Transition>,
@@ -62,6 +64,7 @@ impl Rollout {
             dim,
             agents,
             signals: vec![0.0; rows * dim],
+            automaton: vec![0; rows],
             actions: vec![0; envs * steps * agents],
             transitions: vec![
                 Transition {
@@ -123,6 +126,16 @@ impl Rollout {
     pub fn signals_mut(&mut self, row: Row) -> &mut [f32] {
         let at = self.row_index(row) * self.dim;
         &mut self.signals[at..][..self.dim]
+    }
+
+    /// The automaton state at the row (the LCRL baseline).
+    pub fn automaton(&self, row: Row) -> usize {
+        self.automaton[self.row_index(row)] as usize
+    }
+
+    pub fn set_automaton(&mut self, row: Row, q: usize) {
+        let at = self.row_index(row);
+        self.automaton[at] = q as u32;
     }
 
     pub fn actions(&self, env: usize, t: usize) -> &[u8] {

@@ -6,7 +6,7 @@ use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::rng::SplitMix64;
 
 use super::rollout::{Rollout, Row};
-use super::{log_softmax, one_hot_inputs, write_input, Learner, Targets};
+use super::{log_softmax, write_input, Learner, Targets};
 use crate::mlp::par_grad;
 use crate::task::Task;
 use crate::{Algo, Config};
@@ -112,12 +112,13 @@ impl Learner {
 
     /// The network inputs of a minibatch's samples.
     fn inputs_of(&self, task: &Task, batch: &Rollout, cfg: &Config, samples: &[usize]) -> Vec<f32> {
-        let inputs = one_hot_inputs(task, cfg.algo);
+        let inputs = self.inputs(task);
         let mut x = vec![0.0f32; samples.len() * inputs];
         for (xi, &i) in x.chunks_exact_mut(inputs).zip(samples) {
             let (env, t) = batch.sample(i);
-            let node = self.node_of(cfg, env).map(|n| (n, cfg.node_input));
-            write_input(xi, batch.signals(Row::State { env, t }), &task.scales, node);
+            let row = Row::State { env, t };
+            let hot = self.hot(cfg, batch, row, self.node_of(cfg, env).unwrap_or(0));
+            write_input(xi, batch.signals(row), &task.scales, hot);
         }
         x
     }

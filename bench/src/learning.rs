@@ -1,0 +1,157 @@
+//! One learning run of a generated ablation spec, as the learning
+//! benchmarks (`breadth_depth`, `baselines`) make it: train with a stated
+//! budget, keep the checkpoint, evaluate the kept and the final
+//! checkpoints on the purpose's initial conditions, and return the record
+//! (purpose, stability figures, settings, code revision, setup key).
+
+use dvg_train::{self as train, Algo, Config};
+use dvgc::gen::{self, Family};
+use serde_json::{json, Value};
+
+use crate::protocol::{self, Purpose};
+use crate::records::{algo_name, checkpoint_dir, setup_key, Every};
+
+/// One training run of a generated spec.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Run {
+    pub family: Family,
+    pub n: usize,
+    pub algo: Algo,
+    pub seed: u64,
+    pub steps: u64,
+    pub purpose: Purpose,
+}
+
+/// A family's name in records and on command lines.
+pub fn family_name(f: Family) -> &'static str {
+    match f {
+        Family::Breadth => "breadth",
+        Family::Depth => "depth",
+        Family::Agents => "agents",
+    }
+}
+
+/// The generated spec of a case and its DVG.
+pub fn case(family: Family, n: usize) -> (String, dvgc::spec::Spec, dvgc::dvg::Dvg) {
+    let text = gen::spec_text(family, n).expect("generated specs exist for every N the plans use");
+    let source = dvgc::Source::new(format!("{} {n}", family_name(family)), text.clone());
+    let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("generated specs compile");
+    (text, spec, dvg)
+}
+
+/// The budget of a case by its DVG's node count ([`protocol::budget_for`]).
+pub fn budget(family: Family, n: usize) -> u64 {
+    protocol::budget_for(case(family, n).2.nodes.len())
+}
+
+/// The setup key of a case: [`setup_key`] with the double integrator's
+/// version.
+pub fn case_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
+    let sim = format!("double_int v{}", dvg_sim::double_int::VERSION);
+    setup_key(spec_text, &sim, cfg, algo)
+}
+
+/// Whether `runs` hold run `r` of setup `key`.
+pub fn recorded(runs: &[Value], r: &Run, key: &str) -> bool {
+    runs.iter().any(|v| {
+        v["family"] == family_name(r.family)
+            && v["n"] == r.n
+            && v["algo"] == algo_name(r.algo)
+            && v["seed"] == r.seed
+            && v["budget_env_steps"] == r.steps
+            && v["setup"] == key
+    })
+}
+
+/// Trains run `r` with settings `base` (its algorithm, seed and budget
+/// put in), keeps its checkpoint under `out/bench/<setup>/`, evaluates
+/// the kept and final checkpoints on 256 of the purpose's initial
+/// conditions, and returns the record.
+pub fn train_run(r: &Run, base: &Config) -> Value {
+    let (text, spec, dvg) = case(r.family, r.n);
+    let key = case_key(&text, base, r.algo);
+    let cfg = Config {
+        algo: r.algo,
+        seed: r.seed,
+        steps: r.steps,
+        ..base.clone()
+    };
+    let name = family_name(r.family);
+    eprintln!(
+        "{name} {} ({} nodes) {} seed {} ({}): {} env steps",
+        r.n,
+        dvg.nodes.len(),
+        algo_name(r.algo),
+        r.seed,
+        r.purpose.name(),
+        r.steps
+    );
+    let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).unwrap_or_else(|e| {
+        eprintln!("error: training {name} {}: {e}", r.n);
+        std::process::exit(1)
+    });
+    // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
+    let ck_dir = checkpoint_dir(&key, name, r.n, algo_name(r.algo), r.seed);
+    let kept = std::fs::create_dir_all(&ck_dir)
+        .map_err(|e| e.to_string())
+        .and_then(|()| trained.checkpoint.to_json().map_err(|e| e.to_string()))
+        .and_then(|text| {
+            std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
+        });
+    if let Err(e) = kept {
+        eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
+    }
+    let eval_seed = r.purpose.eval_seed();
+    let evaluate = |ck: &train::Checkpoint| {
+        train::eval::evaluate(&spec, &dvg, ck, 256, eval_seed, cfg.threads).unwrap_or_else(|e| {
+            eprintln!("error: evaluating {name} {}: {e}", r.n);
+            std::process::exit(1)
+        })
+    };
+    let report = evaluate(&trained.checkpoint);
+    let final_success = evaluate(&trained.last_checkpoint).success_rate;
+    let validations: Vec<f64> = trained
+        .curve
+        .iter()
+        .filter_map(|p| p.success_rate)
+        .collect();
+    let stability = protocol::stability(&validations, report.success_rate);
+    eprintln!(
+        "  success {:.1} % (final checkpoint {:.1} %, median of the last 5 validations {}), {:.0} s, {:.0} env steps/s",
+        100.0 * report.success_rate,
+        100.0 * final_success,
+        stability.map_or("—".to_string(), |(m, stable)| format!(
+            "{:.1} %: {}",
+            100.0 * m,
+            if stable { "stable" } else { "not stable" }
+        )),
+        trained.wall_s,
+        trained.env_steps_per_s
+    );
+    json!({
+        "family": name,
+        "n": r.n,
+        "algo": algo_name(r.algo),
+        "seed": r.seed,
+        "purpose": r.purpose.name(),
+        "nodes": dvg.nodes.len(),
+        "budget_env_steps": r.steps,
+        "env_steps": trained.checkpoint.env_steps,
+        "wall_s": trained.wall_s,
+        "env_steps_per_s": trained.env_steps_per_s,
+        "threads": cfg.threads,
+        "success_rate": report.success_rate,
+        "final_success_rate": final_success,
+        "median_last5_validation": stability.map(|s| s.0),
+        "stable": stability.map(|s| s.1),
+        "mean_robustness": report.mean_robustness,
+        "conjuncts": report.conjuncts,
+        "eval_episodes": report.episodes,
+        "eval_horizon": report.horizon,
+        "eval_seed": eval_seed,
+        "validation": crate::records::validation(&trained),
+        "config": cfg,
+        "revision": crate::revision(),
+        "setup": key,
+    })
+}
