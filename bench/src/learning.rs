@@ -4,6 +4,7 @@
 //! checkpoints on the purpose's initial conditions, and return the record
 //! (purpose, stability figures, settings, code revision, setup key).
 
+use dvg_train::mppi::MppiConfig;
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
@@ -153,5 +154,76 @@ pub fn train_run(r: &Run, base: &Config) -> Value {
         "config": cfg,
         "revision": crate::revision(),
         "setup": key,
+    })
+}
+
+/// The setup key of a TL-MPPI case: the spec text, the simulator and the
+/// planner's settings (give them with seed 0: the seed is the run's).
+pub fn mppi_key(spec_text: &str, cfg: &MppiConfig) -> String {
+    let sim = format!("double_int v{}", dvg_sim::double_int::VERSION);
+    let settings = serde_json::to_string(cfg).expect("settings serialise");
+    crate::records::key_of_parts(spec_text, &sim, &settings)
+}
+
+/// Runs TL-MPPI (no training) on `episodes` of the purpose's initial
+/// conditions of run `r`'s case and returns the record: success as for
+/// the learners, and the simulator steps the planner spent an episode.
+pub fn plan_run(r: &Run, cfg: &MppiConfig, episodes: usize, threads: usize) -> Value {
+    let (text, spec, dvg) = case(r.family, r.n);
+    let name = family_name(r.family);
+    let cfg = MppiConfig {
+        seed: r.seed,
+        ..cfg.clone()
+    };
+    eprintln!(
+        "{name} {} TL-MPPI seed {} ({}): {} episodes, {} samples × {} steps × {} iterations a plan, a plan every {} steps",
+        r.n,
+        r.seed,
+        r.purpose.name(),
+        episodes,
+        cfg.samples,
+        cfg.horizon,
+        cfg.iterations,
+        cfg.replan_every
+    );
+    let eval_seed = r.purpose.eval_seed();
+    let start = std::time::Instant::now();
+    let (report, costs) = dvg_train::mppi::evaluate(
+        &spec, &dvg, &cfg, episodes, eval_seed, threads,
+    )
+    .unwrap_or_else(|e| {
+        eprintln!("error: TL-MPPI on {name} {}: {e}", r.n);
+        std::process::exit(1)
+    });
+    let wall_s = start.elapsed().as_secs_f64();
+    let sim_steps: u64 = costs.iter().map(|c| c.sim_steps).sum();
+    let per_episode = sim_steps as f64 / costs.len().max(1) as f64;
+    eprintln!(
+        "  success {:.1} %, {:.2e} simulator steps an episode, {:.0} s",
+        100.0 * report.success_rate,
+        per_episode,
+        wall_s
+    );
+    json!({
+        "family": name,
+        "n": r.n,
+        "algo": algo_name(r.algo),
+        "seed": r.seed,
+        "purpose": r.purpose.name(),
+        "nodes": dvg.nodes.len(),
+        "budget_env_steps": r.steps,
+        "sim_steps_per_episode": per_episode,
+        "plans_per_episode": costs.iter().map(|c| c.plans).sum::<usize>() as f64 / costs.len().max(1) as f64,
+        "wall_s": wall_s,
+        "threads": threads,
+        "success_rate": report.success_rate,
+        "mean_robustness": report.mean_robustness,
+        "conjuncts": report.conjuncts,
+        "eval_episodes": report.episodes,
+        "eval_horizon": report.horizon,
+        "eval_seed": eval_seed,
+        "config": cfg,
+        "revision": crate::revision(),
+        "setup": mppi_key(&text, &MppiConfig { seed: 0, ..cfg.clone() }),
     })
 }

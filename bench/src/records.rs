@@ -268,6 +268,12 @@ pub fn setup_key(spec_text: &str, sim: &str, cfg: &Config, algo: Algo) -> String
         ..cfg.clone()
     };
     let settings = serde_json::to_string(&norm).expect("settings serialise");
+    key_of_parts(spec_text, sim, &settings)
+}
+
+/// FNV-1a of the spec text, the simulator and the settings (JSON), NUL
+/// between them, in hex: the setup key of any method's run.
+pub fn key_of_parts(spec_text: &str, sim: &str, settings: &str) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let text = spec_text.bytes().chain([0]).chain(sim.bytes()).chain([0]);
     for b in text.chain(settings.bytes()) {

@@ -141,43 +141,51 @@ impl Env {
 impl EnvBatch {
     /// Environment `e` alone, as a batch of one.
     pub fn single(&self, e: usize) -> EnvBatch {
-        fn rows<T: Clone>(v: &[T], e: usize, n: usize) -> Vec<T> {
-            v[e * n..][..n].to_vec()
+        self.repeat(e, 1)
+    }
+
+    /// Environment `e`, `copies` times (a sample-based planner's rollouts
+    /// from one state).
+    pub fn repeat(&self, e: usize, copies: usize) -> EnvBatch {
+        fn tile<T: Clone>(v: &[T], e: usize, n: usize, copies: usize) -> Vec<T> {
+            (0..copies)
+                .flat_map(|_| v[e * n..][..n].iter().cloned())
+                .collect()
         }
         match self {
             EnvBatch::DoubleInt(b) => {
                 let n = b.px.len() / b.envs.max(1);
                 EnvBatch::DoubleInt(double_int::Batch {
-                    envs: 1,
-                    px: rows(&b.px, e, n),
-                    py: rows(&b.py, e, n),
-                    vx: rows(&b.vx, e, n),
-                    vy: rows(&b.vy, e, n),
+                    envs: copies,
+                    px: tile(&b.px, e, n, copies),
+                    py: tile(&b.py, e, n, copies),
+                    vx: tile(&b.vx, e, n, copies),
+                    vy: tile(&b.vy, e, n, copies),
                 })
             }
             EnvBatch::Delivery(b) => {
                 let (n, t) = (delivery::AGENTS, delivery::DRONES);
                 EnvBatch::Delivery(delivery::Batch {
-                    envs: 1,
-                    px: rows(&b.px, e, n),
-                    py: rows(&b.py, e, n),
-                    vx: rows(&b.vx, e, n),
-                    vy: rows(&b.vy, e, n),
-                    tx: rows(&b.tx, e, t),
-                    ty: rows(&b.ty, e, t),
-                    jumps: rows(&b.jumps, e, 1),
+                    envs: copies,
+                    px: tile(&b.px, e, n, copies),
+                    py: tile(&b.py, e, n, copies),
+                    vx: tile(&b.vx, e, n, copies),
+                    vy: tile(&b.vy, e, n, copies),
+                    tx: tile(&b.tx, e, t, copies),
+                    ty: tile(&b.ty, e, t, copies),
+                    jumps: tile(&b.jumps, e, 1, copies),
                 })
             }
             EnvBatch::Herding(b) => {
                 let (n, k) = (herding::HERDERS, herding::SHEEP);
                 EnvBatch::Herding(herding::Batch {
-                    envs: 1,
-                    sx: rows(&b.sx, e, k),
-                    sy: rows(&b.sy, e, k),
-                    px: rows(&b.px, e, n),
-                    py: rows(&b.py, e, n),
-                    vx: rows(&b.vx, e, n),
-                    vy: rows(&b.vy, e, n),
+                    envs: copies,
+                    sx: tile(&b.sx, e, k, copies),
+                    sy: tile(&b.sy, e, k, copies),
+                    px: tile(&b.px, e, n, copies),
+                    py: tile(&b.py, e, n, copies),
+                    vx: tile(&b.vx, e, n, copies),
+                    vy: tile(&b.vy, e, n, copies),
                 })
             }
         }
@@ -211,4 +219,39 @@ impl EnvBatch {
 /// the caller (every batch comes from its own `Env::initial`).
 fn mismatch() -> ! {
     panic!("a batch of one simulator was given to another")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::variant::Variant;
+
+    /// Every copy of a repeated environment is the environment: same
+    /// signals, and the same signals after the same steps (Delivery's
+    /// target jumps included).
+    #[test]
+    fn repeated_environments_are_the_environment() {
+        let envs = [
+            Env::DoubleInt(double_int::DoubleInt::new(2, 3)),
+            Env::Delivery(delivery::Delivery::new(Variant::Sim)),
+            Env::Herding(herding::Herding::new(Variant::Sim)),
+        ];
+        for env in envs {
+            let batch = env.initial(4, 9);
+            let mut one = batch.single(2);
+            let mut many = batch.repeat(2, 3);
+            let (mut a, mut b) = (vec![0.0; env.signal_dim()], vec![0.0; env.signal_dim()]);
+            let n = env.agents();
+            for step in 0..40u8 {
+                for k in 0..3 {
+                    env.signals(&one, 0, &mut a);
+                    env.signals(&many, k, &mut b);
+                    assert_eq!(a, b, "{} copy {k} step {step}", env.version());
+                }
+                let act: Vec<u8> = (0..n).map(|i| (step / 5 + i as u8) % 9).collect();
+                env.step(&mut one, &act, 1);
+                env.step(&mut many, &act.repeat(3), 1);
+            }
+        }
+    }
 }

@@ -357,6 +357,11 @@ fn episode(
                 path.nodes.push(None);
                 Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n))
             }
+            // Not a policy: `mppi::evaluate` runs the planner.
+            (Algo::Mppi, None) => {
+                path.nodes.push(None);
+                None
+            }
             (Algo::Lcrl, None) => {
                 path.nodes.push(None);
                 // A rejected run has nothing left to pursue: hover.

@@ -7,6 +7,7 @@
 pub mod eval;
 pub mod lcrl;
 pub mod mlp;
+pub mod mppi;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod ppo;
@@ -49,6 +50,9 @@ pub enum Algo {
     /// The LCRL baseline: one policy on the product with the spec's
     /// Büchi automaton, paid on accepting transitions ([`lcrl`]).
     Lcrl,
+    /// The TL-MPPI baseline: a planner, not trained ([`mppi`]); settings
+    /// naming it are refused by training.
+    Mppi,
 }
 
 impl Algo {
@@ -58,6 +62,7 @@ impl Algo {
             Algo::Vdppo => "vdppo",
             Algo::Ppo => "ppo",
             Algo::Lcrl => "lcrl",
+            Algo::Mppi => "mppi",
         }
     }
 }
@@ -211,6 +216,9 @@ impl Config {
         if self.keep_best && self.eval_every == 0 {
             return bad("keep_best needs periodic evaluations: set eval_every > 0");
         }
+        if self.algo == Algo::Mppi {
+            return bad("algo = \"mppi\" is TL-MPPI, a planner that does not train: `dvg_train::mppi::evaluate` (bench/baselines --algo mppi) runs it");
+        }
         if self.train_horizon == Some(0) {
             return bad("train_horizon must be at least 1 step");
         }
@@ -275,6 +283,11 @@ impl Checkpoint {
             Algo::Vdppo => dvg.nodes.len(),
             Algo::Ppo => 0,
             Algo::Lcrl => lcrl::Product::of(dvg)?.states(),
+            Algo::Mppi => {
+                return Err(TrainError::Checkpoint(
+                    "it names TL-MPPI, a planner that has no networks".into(),
+                ))
+            }
         };
         let fits = |m: &Mlp, outs: usize| {
             m.sizes.len() >= 2
@@ -424,7 +437,7 @@ fn checkpoint(
     let mut scales = task.scales.clone();
     let hot_value = match cfg.algo {
         Algo::Vdppo => cfg.node_input,
-        Algo::Ppo | Algo::Lcrl => 1.0,
+        Algo::Ppo | Algo::Lcrl | Algo::Mppi => 1.0,
     };
     scales.resize(task.dim + hot, hot_value);
     Ok(Checkpoint {

@@ -26,15 +26,21 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use dvg_bench::learning::{self, case_key, family_name, recorded, Run};
+use dvg_bench::learning::{self, case_key, family_name, mppi_key, recorded, Run};
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{algo_name, algo_of, family_of, latest, load};
+use dvg_train::mppi::MppiConfig;
 use dvg_train::{Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
 
 /// The learners compared, in the table's order.
-const METHODS: [Algo; 3] = [Algo::Vdppo, Algo::Ppo, Algo::Lcrl];
+const METHODS: [Algo; 4] = [Algo::Vdppo, Algo::Ppo, Algo::Lcrl, Algo::Mppi];
+
+/// Initial conditions TL-MPPI is evaluated on: fewer than the learners'
+/// 256, as each of its episodes costs about 10⁷ simulator steps (a
+/// training run's budget is 2·10⁷); the table says how many.
+const MPPI_EPISODES: usize = 64;
 
 /// The cases of the comparison.
 fn cases() -> Vec<(Family, usize)> {
@@ -71,28 +77,57 @@ fn config_file(algo: Algo) -> PathBuf {
     let name = match algo {
         Algo::Vdppo => "budget_20m.toml",
         Algo::Ppo | Algo::Lcrl => "baselines_20m.toml",
+        Algo::Mppi => "mppi.toml",
     };
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("configs")
         .join(name)
 }
 
-fn config(algo: Algo) -> Config {
+fn config_text(algo: Algo) -> (PathBuf, String) {
     let path = config_file(algo);
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());
         std::process::exit(2)
     });
+    (path, text)
+}
+
+/// A learner's training settings.
+fn config(algo: Algo) -> Config {
+    let (path, text) = config_text(algo);
     Config::from_toml(&text).unwrap_or_else(|e| {
         eprintln!("error: {}: {e}", path.display());
         std::process::exit(2)
     })
 }
 
-/// The setup key run `r` has under the current settings.
+/// TL-MPPI's settings (seed 0: a run's seed is its own).
+fn mppi_config() -> MppiConfig {
+    let (path, text) = config_text(Algo::Mppi);
+    let cfg: MppiConfig = toml::from_str(&text).unwrap_or_else(|e| {
+        eprintln!("error: {}: {e}", path.display());
+        std::process::exit(2)
+    });
+    if let Err(e) = cfg.check() {
+        eprintln!("error: {}: {e}", path.display());
+        std::process::exit(2)
+    }
+    MppiConfig { seed: 0, ..cfg }
+}
+
+/// The setup key a run of `algo` on a case has under the current
+/// settings.
+fn key_for(family: Family, n: usize, algo: Algo) -> Option<String> {
+    let text = gen::spec_text(family, n).ok()?;
+    Some(match algo {
+        Algo::Mppi => mppi_key(&text, &mppi_config()),
+        _ => case_key(&text, &config(algo), algo),
+    })
+}
+
 fn key_of(r: &Run) -> String {
-    let text = gen::spec_text(r.family, r.n).expect("generated specs exist for the plan's cases");
-    case_key(&text, &config(r.algo), r.algo)
+    key_for(r.family, r.n, r.algo).expect("generated specs exist for the plan's cases")
 }
 
 /// Both results files this harness reads: its own and breadth_depth's
@@ -115,10 +150,10 @@ fn current(all: &[Value]) -> Vec<Value> {
         ) else {
             continue;
         };
-        let Ok(text) = gen::spec_text(family, n as usize) else {
+        let Some(key) = key_for(family, n as usize, algo) else {
             continue;
         };
-        if v["setup"] != case_key(&text, &config(algo), algo).as_str() {
+        if v["setup"] != key.as_str() {
             continue;
         }
         let same = |w: &Value| {
@@ -158,6 +193,9 @@ struct Args {
     n: u64,
     #[arg(long, value_enum, default_value = "ppo")]
     algo: AlgoArg,
+    /// Threads (default: every core).
+    #[arg(long)]
+    threads: Option<usize>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Environment steps (default: the case's budget by node count).
@@ -177,6 +215,7 @@ enum AlgoArg {
     Vdppo,
     Ppo,
     Lcrl,
+    Mppi,
 }
 
 fn single(args: &Args, purpose: Purpose) -> Run {
@@ -193,6 +232,7 @@ fn single(args: &Args, purpose: Purpose) -> Run {
             AlgoArg::Vdppo => Algo::Vdppo,
             AlgoArg::Ppo => Algo::Ppo,
             AlgoArg::Lcrl => Algo::Lcrl,
+            AlgoArg::Mppi => Algo::Mppi,
         },
         seed: args.seed,
         steps: args.steps.unwrap_or_else(|| learning::budget(family, n)),
@@ -281,7 +321,19 @@ fn main() {
             }
             continue;
         }
-        let record = learning::train_run(r, &config(r.algo));
+        let threads = args
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |t| t.get()));
+        let record = match r.algo {
+            Algo::Mppi => learning::plan_run(r, &mppi_config(), MPPI_EPISODES, threads),
+            _ => learning::train_run(
+                r,
+                &Config {
+                    threads,
+                    ..config(r.algo)
+                },
+            ),
+        };
         dvg_bench::records::append("baselines", header(), record);
         plot(&current(&recorded_runs()));
     }

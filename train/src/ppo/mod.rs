@@ -198,7 +198,7 @@ impl Learner {
         let batch = task.env.training_initial(cfg.envs, cfg.seed);
         let nodes = match cfg.algo {
             Algo::Vdppo => task.nodes.len(),
-            Algo::Ppo | Algo::Lcrl => 1,
+            Algo::Ppo | Algo::Lcrl | Algo::Mppi => 1,
         };
         let rngs: Vec<SplitMix64> = (0..cfg.envs)
             .map(|e| SplitMix64::stream(cfg.seed ^ 0x5A3B, e as u64))
@@ -254,7 +254,7 @@ impl Learner {
         match cfg.algo {
             Algo::Vdppo => Some((node, cfg.node_input)),
             Algo::Lcrl => Some((batch.automaton(row), 1.0)),
-            Algo::Ppo => None,
+            Algo::Ppo | Algo::Mppi => None,
         }
     }
 
@@ -441,7 +441,7 @@ impl Learner {
                         // The automaton rejected the run.
                         None => done = true,
                     },
-                    Algo::Vdppo => {}
+                    Algo::Vdppo | Algo::Mppi => {}
                 }
                 if done || self.age[e] >= horizon {
                     batch.transition_mut(e, t).end = if done { End::Done } else { End::Truncated };
@@ -549,7 +549,7 @@ impl Learner {
         let steps = batch.steps;
         let losses = match cfg.algo {
             Algo::Vdppo => task.nodes.len(),
-            Algo::Ppo | Algo::Lcrl => 1,
+            Algo::Ppo | Algo::Lcrl | Algo::Mppi => 1,
         };
         let mut returns = Vec::with_capacity(batch.samples());
         let mut baseline = Vec::with_capacity(batch.samples());
