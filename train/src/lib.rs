@@ -6,6 +6,7 @@
 
 pub mod eval;
 pub mod lcrl;
+pub mod lstm;
 pub mod mlp;
 pub mod mppi;
 #[cfg(feature = "plot")]

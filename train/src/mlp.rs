@@ -71,7 +71,7 @@ impl Tape {
     }
 }
 
-fn gemm(
+pub(crate) fn gemm(
     m: usize,
     k: usize,
     n: usize,
