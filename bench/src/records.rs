@@ -209,6 +209,7 @@ pub enum AlgoArg {
     Vdppo,
     Ppo,
     Lcrl,
+    PpoLstm,
 }
 
 impl RunArgs {
@@ -217,6 +218,7 @@ impl RunArgs {
             AlgoArg::Vdppo => Algo::Vdppo,
             AlgoArg::Ppo => Algo::Ppo,
             AlgoArg::Lcrl => Algo::Lcrl,
+            AlgoArg::PpoLstm => Algo::PpoLstm,
         }
     }
 
@@ -244,9 +246,15 @@ pub fn algo_name(a: Algo) -> &'static str {
 
 /// The algorithm a record names.
 pub fn algo_of(name: &str) -> Option<Algo> {
-    [Algo::Vdppo, Algo::Ppo, Algo::Lcrl]
-        .into_iter()
-        .find(|a| a.name() == name)
+    [
+        Algo::Vdppo,
+        Algo::Ppo,
+        Algo::PpoLstm,
+        Algo::Lcrl,
+        Algo::Mppi,
+    ]
+    .into_iter()
+    .find(|a| a.name() == name)
 }
 
 /// What makes two runs of a case comparable: the simulator and its

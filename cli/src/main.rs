@@ -265,6 +265,8 @@ enum AlgoArg {
     /// The LCRL baseline: one policy on the product with the spec's Büchi
     /// automaton, paid on accepting transitions.
     Lcrl,
+    /// The PPO-LSTM baseline: PPO's reward, a recurrent trunk.
+    PpoLstm,
 }
 
 impl From<AlgoArg> for dvg_train::Algo {
@@ -273,6 +275,7 @@ impl From<AlgoArg> for dvg_train::Algo {
             AlgoArg::Vdppo => dvg_train::Algo::Vdppo,
             AlgoArg::Ppo => dvg_train::Algo::Ppo,
             AlgoArg::Lcrl => dvg_train::Algo::Lcrl,
+            AlgoArg::PpoLstm => dvg_train::Algo::PpoLstm,
         }
     }
 }

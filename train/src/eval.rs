@@ -295,6 +295,11 @@ fn episode(
     let mut actions = vec![4u8; n];
     // LCRL: the automaton state after reading the trace so far.
     let mut q = Some(Product::START);
+    // PPO-LSTM: the trunk's state, `(h, c)`.
+    let mut memory = ck
+        .lstm
+        .as_ref()
+        .map(|l| (vec![0.0f32; l.hidden], vec![0.0f32; l.hidden]));
     for t in 0..=horizon {
         task.env.signals(&b, 0, &mut sig);
         trace.extend(task.aps.iter().map(|p| dvg_runtime::vm::run(p, &sig)));
@@ -361,6 +366,17 @@ fn episode(
             (Algo::Mppi, None) => {
                 path.nodes.push(None);
                 None
+            }
+            (Algo::PpoLstm, None) => {
+                path.nodes.push(None);
+                match (&ck.lstm, memory.as_mut()) {
+                    (Some(lstm), Some((h, c))) => {
+                        let tape = lstm.forward(&sig, h, c, &[false], 1, 1);
+                        (*h, *c) = tape.last_state();
+                        Some(joint_argmax(ck.actor.forward(&tape.h, 1).output(), n))
+                    }
+                    _ => None,
+                }
             }
             (Algo::Lcrl, None) => {
                 path.nodes.push(None);

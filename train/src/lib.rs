@@ -12,6 +12,7 @@ pub mod mppi;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod ppo;
+pub mod ppo_lstm;
 pub mod task;
 
 use serde::{Deserialize, Serialize};
@@ -54,6 +55,10 @@ pub enum Algo {
     /// The TL-MPPI baseline: a planner, not trained ([`mppi`]); settings
     /// naming it are refused by training.
     Mppi,
+    /// The PPO-LSTM baseline: PPO's reward, a recurrent trunk
+    /// ([`ppo_lstm`]).
+    #[serde(rename = "ppo-lstm")]
+    PpoLstm,
 }
 
 impl Algo {
@@ -64,6 +69,7 @@ impl Algo {
             Algo::Ppo => "ppo",
             Algo::Lcrl => "lcrl",
             Algo::Mppi => "mppi",
+            Algo::PpoLstm => "ppo-lstm",
         }
     }
 }
@@ -252,9 +258,13 @@ pub struct Checkpoint {
     /// The settings it was trained with (as written then: newer or older
     /// dvgc versions may name other keys, so this is kept as data).
     pub config: serde_json::Value,
-    /// Networks on the unscaled state vector (input scales folded in).
+    /// Networks on the unscaled state vector (input scales folded in);
+    /// PPO-LSTM's heads, which read its LSTM's output.
     pub actor: Mlp,
     pub critic: Mlp,
+    /// PPO-LSTM's recurrent trunk (input scales folded in).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lstm: Option<lstm::Lstm>,
 }
 
 pub const CHECKPOINT_FORMAT: &str = "dvg-checkpoint-1";
@@ -282,7 +292,7 @@ impl Checkpoint {
         }
         let nodes = match c.algo {
             Algo::Vdppo => dvg.nodes.len(),
-            Algo::Ppo => 0,
+            Algo::Ppo | Algo::PpoLstm => 0,
             Algo::Lcrl => lcrl::Product::of(dvg)?.states(),
             Algo::Mppi => {
                 return Err(TrainError::Checkpoint(
@@ -290,9 +300,23 @@ impl Checkpoint {
                 ))
             }
         };
+        let task = Task::new(spec, dvg)?;
+        // The one-hot's width is recorded (a PPO checkpoint has none and
+        // records the DVG's node count).
+        let recorded_fits = matches!(c.algo, Algo::Ppo | Algo::PpoLstm) || c.nodes == nodes;
+        // PPO-LSTM's heads read the trunk, which reads the state.
+        let head_inputs = match (&c.lstm, c.algo) {
+            (Some(l), Algo::PpoLstm)
+                if l.inputs == c.state_dim && l.params.len() == l.expected_params() =>
+            {
+                Some(l.hidden)
+            }
+            (None, Algo::PpoLstm) | (Some(_), _) => None,
+            (None, _) => Some(c.state_dim + nodes),
+        };
         let fits = |m: &Mlp, outs: usize| {
             m.sizes.len() >= 2
-                && m.sizes[0] == c.state_dim + nodes
+                && Some(m.sizes[0]) == head_inputs
                 && m.outputs() == outs
                 && m.params.len()
                     == m.sizes
@@ -300,10 +324,6 @@ impl Checkpoint {
                         .map(|w| w[0] * w[1] + w[1])
                         .sum::<usize>()
         };
-        let task = Task::new(spec, dvg)?;
-        // The one-hot's width is recorded (a PPO checkpoint has none and
-        // records the DVG's node count).
-        let recorded_fits = c.algo == Algo::Ppo || c.nodes == nodes;
         if !recorded_fits
             || c.state_dim != task.dim
             || !fits(&c.actor, task.actor_outputs())
@@ -367,7 +387,10 @@ pub fn train(
         _ => None,
     };
     let hot = product.as_ref().map_or(dvg.nodes.len(), |p| p.states());
-    let mut learner = ppo::Learner::new(&task, cfg, product);
+    let mut learner = match cfg.algo {
+        Algo::PpoLstm => Learner::Recurrent(ppo_lstm::Recurrent::new(&task, cfg)),
+        _ => Learner::Feedforward(ppo::Learner::new(&task, cfg, product), hot),
+    };
     let start = std::time::Instant::now();
     let mut curve = Vec::new();
     // The best validated checkpoint (`keep_best`): PPO's last policy is
@@ -379,20 +402,20 @@ pub fn train(
     } else {
         cfg.eval_every
     };
-    while learner.env_steps < cfg.steps {
+    while learner.env_steps() < cfg.steps {
         let s = learner.iterate(&task, &dvg.arena, dvg.formula, cfg);
         let mut point = CurvePoint {
-            env_steps: learner.env_steps,
+            env_steps: learner.env_steps(),
             wall_s: start.elapsed().as_secs_f64(),
             value_loss: s.value_loss.iter().sum::<f64>() / s.value_loss.len().max(1) as f64,
             entropy: s.entropy,
             crash_rate: s.crashes as f64 / s.episodes.max(1) as f64,
             success_rate: None,
         };
-        let last = learner.env_steps >= cfg.steps;
-        if learner.env_steps >= next_eval || (last && cfg.eval_every > 0) {
+        let last = learner.env_steps() >= cfg.steps;
+        if learner.env_steps() >= next_eval || (last && cfg.eval_every > 0) {
             next_eval += cfg.eval_every;
-            let ck = checkpoint(spec, cfg, &task, &learner, hot)?;
+            let ck = learner.checkpoint(spec, cfg, &task)?;
             let r = eval::evaluate(
                 spec,
                 dvg,
@@ -411,7 +434,7 @@ pub fn train(
         curve.push(point);
     }
     let wall_s = start.elapsed().as_secs_f64();
-    let last_checkpoint = checkpoint(spec, cfg, &task, &learner, hot)?;
+    let last_checkpoint = learner.checkpoint(spec, cfg, &task)?;
     let kept = match best {
         Some((_, ck)) => ck,
         None => last_checkpoint.clone(),
@@ -421,8 +444,56 @@ pub fn train(
         last_checkpoint,
         curve,
         wall_s,
-        env_steps_per_s: learner.env_steps as f64 / wall_s.max(1e-9),
+        env_steps_per_s: learner.env_steps() as f64 / wall_s.max(1e-9),
     })
+}
+
+/// The learner [`train`] drives: the feed-forward one (VDPPO, PPO, LCRL;
+/// with the width of its one-hot) or PPO-LSTM's.
+enum Learner {
+    Feedforward(ppo::Learner, usize),
+    Recurrent(ppo_lstm::Recurrent),
+}
+
+impl Learner {
+    fn iterate(
+        &mut self,
+        task: &Task,
+        arena: &dvgc::logic::Arena,
+        formula: dvgc::logic::Fid,
+        cfg: &Config,
+    ) -> ppo::IterStats {
+        match self {
+            Learner::Feedforward(l, _) => l.iterate(task, arena, formula, cfg),
+            Learner::Recurrent(l) => l.iterate(task, arena, formula, cfg),
+        }
+    }
+
+    fn env_steps(&self) -> u64 {
+        match self {
+            Learner::Feedforward(l, _) => l.env_steps,
+            Learner::Recurrent(l) => l.env_steps,
+        }
+    }
+
+    fn checkpoint(&self, spec: &Spec, cfg: &Config, task: &Task) -> Result<Checkpoint, TrainError> {
+        match self {
+            Learner::Feedforward(l, hot) => checkpoint(spec, cfg, task, l, *hot),
+            Learner::Recurrent(l) => Ok(Checkpoint {
+                format: CHECKPOINT_FORMAT.into(),
+                algo: cfg.algo,
+                spec_hash: dvgc::blob::spec_hash(&spec.source.text),
+                nodes: 0,
+                state_dim: task.dim,
+                env_steps: l.env_steps,
+                config: serde_json::to_value(cfg)
+                    .map_err(|e| TrainError::Config(format!("cannot record the settings: {e}")))?,
+                actor: l.nets.actor.clone(),
+                critic: l.nets.critic.clone(),
+                lstm: Some(l.nets.lstm.fold_input_scales(&task.scales)),
+            }),
+        }
+    }
 }
 
 /// The learner's networks as a checkpoint; `hot` is the width of the
@@ -438,7 +509,7 @@ fn checkpoint(
     let mut scales = task.scales.clone();
     let hot_value = match cfg.algo {
         Algo::Vdppo => cfg.node_input,
-        Algo::Ppo | Algo::Lcrl | Algo::Mppi => 1.0,
+        Algo::Ppo | Algo::Lcrl | Algo::Mppi | Algo::PpoLstm => 1.0,
     };
     scales.resize(task.dim + hot, hot_value);
     Ok(Checkpoint {
@@ -452,6 +523,7 @@ fn checkpoint(
             .map_err(|e| TrainError::Config(format!("cannot record the settings: {e}")))?,
         actor: l.actor.fold_input_scales(&scales),
         critic: l.critic.fold_input_scales(&scales),
+        lstm: None,
     })
 }
 
@@ -465,7 +537,7 @@ pub fn export(
 ) -> Result<dvgc::blob::networks::NetPolicy, TrainError> {
     if ck.algo != Algo::Vdppo {
         return Err(TrainError::Checkpoint(
-            "a baseline policy (PPO, LCRL) has no node inputs, so the runtime cannot compose it over the DVG; compile a VDPPO checkpoint".into(),
+            "a baseline policy (PPO, PPO-LSTM, LCRL) has no node inputs, so the runtime cannot compose it over the DVG; compile a VDPPO checkpoint".into(),
         ));
     }
     let task = Task::new(spec, dvg)?;

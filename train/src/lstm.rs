@@ -77,6 +77,23 @@ impl Lstm {
         }
     }
 
+    /// The parameter count of its shape (`4H·(I + H + 1)`).
+    pub fn expected_params(&self) -> usize {
+        4 * self.hidden * (self.inputs + self.hidden + 1)
+    }
+
+    /// The layer that takes unscaled inputs: input `k`'s weights
+    /// multiplied by `scales[k]`.
+    pub fn fold_input_scales(&self, scales: &[f32]) -> Lstm {
+        let mut out = self.clone();
+        for row in out.params[..4 * self.hidden * self.inputs].chunks_exact_mut(self.inputs) {
+            for (w, s) in row.iter_mut().zip(scales) {
+                *w *= s;
+            }
+        }
+        out
+    }
+
     fn split(&self) -> (&[f32], &[f32], &[f32]) {
         let g = 4 * self.hidden;
         let (w, rest) = self.params.split_at(g * self.inputs);

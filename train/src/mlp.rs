@@ -208,6 +208,17 @@ impl Mlp {
     /// Gradient of `Σ_rows dL/dy · y` with respect to the parameters,
     /// given the tape of a forward pass and `dy` (rows × outputs).
     pub fn backward(&self, tape: &Tape, dy: &[f32]) -> Vec<f32> {
+        self.backward_to(tape, dy, false).0
+    }
+
+    /// [`Mlp::backward`], and the gradient with respect to the inputs
+    /// (rows × inputs): what a trunk below the network (PPO-LSTM's LSTM)
+    /// back-propagates.
+    pub fn backward_with_input(&self, tape: &Tape, dy: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        self.backward_to(tape, dy, true)
+    }
+
+    fn backward_to(&self, tape: &Tape, dy: &[f32], to_input: bool) -> (Vec<f32>, Vec<f32>) {
         let mut grad = vec![0.0f32; self.params.len()];
         let rows = tape.rows;
         let mut delta = dy.to_vec();
@@ -231,10 +242,11 @@ impl Mlp {
                     *g += d;
                 }
             }
-            if k == 0 {
-                break;
+            if k == 0 && !to_input {
+                return (grad, Vec::new());
             }
-            // δ_prev (rows×i) = δ (rows×o) · W (o×i), times tanh'.
+            // δ_prev (rows×i) = δ (rows×o) · W (o×i), times tanh' below
+            // the first layer (the input is not an activation).
             let w = &self.params[off..off + i * o];
             let mut prev = vec![0.0f32; rows * i];
             gemm(
@@ -246,12 +258,15 @@ impl Mlp {
                 0.0,
                 (&mut prev, i as isize),
             );
+            if k == 0 {
+                return (grad, prev);
+            }
             for (p, h) in prev.iter_mut().zip(input) {
                 *p *= 1.0 - h * h;
             }
             delta = prev;
         }
-        grad
+        (grad, Vec::new())
     }
 
     /// The network that takes unscaled inputs: the first layer's weight

@@ -143,10 +143,12 @@ pub struct AblationRun {
 }
 
 /// The learners the ablation figures draw, with their colours.
-const METHODS: [(Algo, &str, RGBColor); 3] = [
+const METHODS: [(Algo, &str, RGBColor); 5] = [
     (Algo::Vdppo, "VDPPO", BLUE),
     (Algo::Ppo, "PPO", RED),
+    (Algo::PpoLstm, "PPO-LSTM", RGBColor(230, 130, 0)),
     (Algo::Lcrl, "LCRL", RGBColor(0, 150, 60)),
+    (Algo::Mppi, "TL-MPPI", RGBColor(130, 60, 170)),
 ];
 
 /// The paper's ablation figure from recorded benchmark runs: success

@@ -163,6 +163,28 @@ fn gradient_matches_finite_differences() {
         checked += 1;
     }
     assert!(checked > 50);
+    // The gradient with respect to the inputs (what PPO-LSTM's trunk
+    // receives from its heads), against the same finite differences.
+    let (same, dx) = net.backward_with_input(&net.forward(&x, rows), &c);
+    assert_eq!(same, grad);
+    for k in 0..x.len() {
+        let loss_at = |d: f32| {
+            let mut xx = x.clone();
+            xx[k] += d;
+            let t = net.forward(&xx, rows);
+            t.output()
+                .iter()
+                .zip(&c)
+                .map(|(y, c)| f64::from(*y) * f64::from(*c))
+                .sum::<f64>()
+        };
+        let fd = (loss_at(eps) - loss_at(-eps)) / (2.0 * f64::from(eps));
+        let g = f64::from(dx[k]);
+        assert!(
+            (fd - g).abs() <= 2e-3 + 1e-2 * fd.abs(),
+            "input {k}: backward {g}, finite difference {fd}"
+        );
+    }
     // A planted error in the backward pass is caught by the same check.
     let mut wrong = grad.clone();
     wrong[0] += 0.05;
@@ -789,6 +811,36 @@ impl Generated {
     fn ap(&self, name: &str) -> usize {
         self.spec.aps.iter().position(|a| a.name == name).unwrap()
     }
+}
+
+/// A PPO-LSTM checkpoint (trunk and heads) round-trips through JSON,
+/// evaluates with its memory carried through the episode, and is refused
+/// by the blob export; one whose heads do not read the trunk's width is
+/// refused.
+#[test]
+fn ppo_lstm_checkpoints_round_trip_evaluate_and_are_not_compiled() {
+    use dvg_train::{Algo, Checkpoint};
+    use dvgc::gen::{spec_text, Family};
+    let ck = tiny_breadth2_run(|c| {
+        c.algo = Algo::PpoLstm;
+        c.train_horizon = Some(300);
+    });
+    let text = spec_text(Family::Breadth, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
+    let lstm = ck.lstm.clone().expect("a trunk");
+    assert_eq!((lstm.inputs, lstm.hidden), (ck.state_dim, 16));
+    assert_eq!(ck.actor.sizes[0], 16);
+    let back = Checkpoint::from_json(&ck.to_json().unwrap(), &spec, &dvg).unwrap();
+    assert_eq!(back.lstm, ck.lstm);
+    let r = dvg_train::eval::evaluate(&spec, &dvg, &back, 16, 1, 1).unwrap();
+    assert_eq!(r.episodes, 16);
+    assert!(dvg_train::export(&spec, &dvg, &back).is_err());
+    let mut wrong = serde_json::to_value(&ck).unwrap();
+    wrong["lstm"]["hidden"] = serde_json::json!(17);
+    assert!(Checkpoint::from_json(&wrong.to_string(), &spec, &dvg).is_err());
+    let mut no_trunk = serde_json::to_value(&ck).unwrap();
+    no_trunk.as_object_mut().unwrap().remove("lstm");
+    assert!(Checkpoint::from_json(&no_trunk.to_string(), &spec, &dvg).is_err());
 }
 
 /// An LCRL checkpoint reads the state and the automaton state's one-hot:

@@ -35,7 +35,13 @@ use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
 
 /// The learners compared, in the table's order.
-const METHODS: [Algo; 4] = [Algo::Vdppo, Algo::Ppo, Algo::Lcrl, Algo::Mppi];
+const METHODS: [Algo; 5] = [
+    Algo::Vdppo,
+    Algo::Ppo,
+    Algo::PpoLstm,
+    Algo::Lcrl,
+    Algo::Mppi,
+];
 
 /// Initial conditions TL-MPPI is evaluated on: fewer than the learners'
 /// 256, as each of its episodes costs about 10⁷ simulator steps (a
@@ -76,7 +82,7 @@ fn plan(purpose: Purpose) -> Vec<Run> {
 fn config_file(algo: Algo) -> PathBuf {
     let name = match algo {
         Algo::Vdppo => "budget_20m.toml",
-        Algo::Ppo | Algo::Lcrl => "baselines_20m.toml",
+        Algo::Ppo | Algo::PpoLstm | Algo::Lcrl => "baselines_20m.toml",
         Algo::Mppi => "mppi.toml",
     };
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -214,6 +220,7 @@ enum FamilyArg {
 enum AlgoArg {
     Vdppo,
     Ppo,
+    PpoLstm,
     Lcrl,
     Mppi,
 }
@@ -233,6 +240,7 @@ fn single(args: &Args, purpose: Purpose) -> Run {
             AlgoArg::Ppo => Algo::Ppo,
             AlgoArg::Lcrl => Algo::Lcrl,
             AlgoArg::Mppi => Algo::Mppi,
+            AlgoArg::PpoLstm => Algo::PpoLstm,
         },
         seed: args.seed,
         steps: args.steps.unwrap_or_else(|| learning::budget(family, n)),

@@ -189,7 +189,7 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
             evaluate_int8(&spec, &dvg, ck, EPISODES, EVAL_SEED, cfg.threads)
                 .unwrap_or_else(|e| fail(&e.to_string())),
         ),
-        Algo::Ppo | Algo::Lcrl | Algo::Mppi => None,
+        Algo::Ppo | Algo::PpoLstm | Algo::Lcrl | Algo::Mppi => None,
     };
     let trajectory_agreement = int8.as_ref().map(|q| node_agreement(&float, q));
     let agreement = int8.as_ref().and_then(|q| q.node_agreement);
@@ -380,6 +380,7 @@ fn figure(base: &Config, budget: u64) {
                     Algo::Ppo => push("PPO", v["success_rate"].as_f64()),
                     Algo::Lcrl => push("LCRL", v["success_rate"].as_f64()),
                     Algo::Mppi => push("TL-MPPI", v["success_rate"].as_f64()),
+                    Algo::PpoLstm => push("PPO-LSTM", v["success_rate"].as_f64()),
                 }
             }
         }

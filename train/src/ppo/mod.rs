@@ -20,6 +20,7 @@ mod update;
 
 pub use rollout::End;
 pub use targets::{bellman_targets, reward_targets, Sequence};
+pub(crate) use update::{clipped_policy_gradient, Taken};
 
 use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::env::EnvBatch;
@@ -45,15 +46,14 @@ pub struct Learner {
     env_node: Vec<usize>,
     age: Vec<usize>,
     rngs: Vec<SplitMix64>,
-    /// Per environment, the propositions' values along the episode (PPO).
-    history: Vec<Vec<f32>>,
+    /// PPO's reward: the robustness of each environment's episode so far.
+    robustness: RobustnessReward,
     /// LCRL: the automaton, and each environment's state in it.
     product: Option<Product>,
     automaton: Vec<usize>,
     /// Width of the one-hot beside the state: DVG nodes (VDPPO),
     /// automaton states (LCRL), none (PPO).
     hot_width: usize,
-    prefix_rho: Vec<f32>,
     pub env_steps: u64,
 }
 
@@ -104,7 +104,12 @@ pub(crate) fn train_horizon(task: &Task, cfg: &Config) -> usize {
 
 /// Writes the network input of a state row for a node: the state scaled
 /// by [`Task::scales`], then the node's one-hot.
-fn write_input(out: &mut [f32], sig: &[f32], scales: &[f32], node: Option<(usize, f32)>) {
+pub(crate) fn write_input(
+    out: &mut [f32],
+    sig: &[f32],
+    scales: &[f32],
+    node: Option<(usize, f32)>,
+) {
     let (s, hot) = out.split_at_mut(sig.len());
     for ((o, x), k) in s.iter_mut().zip(sig).zip(scales) {
         *o = x * k;
@@ -116,7 +121,7 @@ fn write_input(out: &mut [f32], sig: &[f32], scales: &[f32], node: Option<(usize
 }
 
 /// Log-softmax of one agent's logits into `out`; returns the entropy.
-fn log_softmax(z: &[f32], out: &mut [f32]) -> f32 {
+pub(crate) fn log_softmax(z: &[f32], out: &mut [f32]) -> f32 {
     let m = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
     let lse = m + z.iter().map(|v| (v - m).exp()).sum::<f32>().ln();
     let mut h = 0.0;
@@ -198,7 +203,7 @@ impl Learner {
         let batch = task.env.training_initial(cfg.envs, cfg.seed);
         let nodes = match cfg.algo {
             Algo::Vdppo => task.nodes.len(),
-            Algo::Ppo | Algo::Lcrl | Algo::Mppi => 1,
+            Algo::Ppo | Algo::Lcrl | Algo::Mppi | Algo::PpoLstm => 1,
         };
         let rngs: Vec<SplitMix64> = (0..cfg.envs)
             .map(|e| SplitMix64::stream(cfg.seed ^ 0x5A3B, e as u64))
@@ -225,8 +230,7 @@ impl Learner {
             env_node: node_shares(task, cfg, nodes),
             age,
             rngs,
-            history: vec![Vec::new(); cfg.envs],
-            prefix_rho: vec![0.0; cfg.envs],
+            robustness: RobustnessReward::new(cfg.envs),
             product: product.filter(|_| cfg.algo == Algo::Lcrl),
             automaton: vec![Product::START; cfg.envs],
             hot_width,
@@ -254,7 +258,7 @@ impl Learner {
         match cfg.algo {
             Algo::Vdppo => Some((node, cfg.node_input)),
             Algo::Lcrl => Some((batch.automaton(row), 1.0)),
-            Algo::Ppo | Algo::Mppi => None,
+            Algo::Ppo | Algo::Mppi | Algo::PpoLstm => None,
         }
     }
 
@@ -441,7 +445,8 @@ impl Learner {
                         // The automaton rejected the run.
                         None => done = true,
                     },
-                    Algo::Vdppo | Algo::Mppi => {}
+                    // PPO-LSTM has its own learner (`ppo_lstm`).
+                    Algo::Vdppo | Algo::Mppi | Algo::PpoLstm => {}
                 }
                 if done || self.age[e] >= horizon {
                     batch.transition_mut(e, t).end = if done { End::Done } else { End::Truncated };
@@ -452,7 +457,7 @@ impl Learner {
                     batch.set_automaton(Row::Final { env: e, t }, self.automaton[e]);
                     task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
                     self.age[e] = 0;
-                    self.history[e].clear();
+                    self.robustness.restart(e);
                     restarted.push(e);
                 }
             }
@@ -489,15 +494,9 @@ impl Learner {
     ) -> f32 {
         let mut now = vec![0.0; task.dim];
         task.env.signals(&self.batch, env, &mut now);
-        let history = &mut self.history[env];
-        if history.is_empty() {
-            let first = batch.signals(Row::State { env, t });
-            self.prefix_rho[env] = prefix_robustness(task, arena, formula, history, first);
-        }
-        let rho = prefix_robustness(task, arena, formula, history, &now);
-        let reward = rho - self.prefix_rho[env];
-        self.prefix_rho[env] = rho;
-        reward
+        let before = batch.signals(Row::State { env, t });
+        self.robustness
+            .step(task, arena, formula, env, before, &now)
     }
 
     /// The nodes environment `env`'s targets read: its own, its Bellman
@@ -549,7 +548,7 @@ impl Learner {
         let steps = batch.steps;
         let losses = match cfg.algo {
             Algo::Vdppo => task.nodes.len(),
-            Algo::Ppo | Algo::Lcrl | Algo::Mppi => 1,
+            Algo::Ppo | Algo::Lcrl | Algo::Mppi | Algo::PpoLstm => 1,
         };
         let mut returns = Vec::with_capacity(batch.samples());
         let mut baseline = Vec::with_capacity(batch.samples());
@@ -664,7 +663,7 @@ fn node_returns(
 
 /// Samples an action from log-probabilities `lp` with a uniform `u`
 /// (inverse CDF; the last action takes what rounding leaves).
-fn sample(lp: &[f32], u: f32) -> usize {
+pub(crate) fn sample(lp: &[f32], u: f32) -> usize {
     let mut acc = 0.0;
     for (k, l) in lp.iter().enumerate() {
         acc += l.exp();
@@ -673,6 +672,51 @@ fn sample(lp: &[f32], u: f32) -> usize {
         }
     }
     lp.len().saturating_sub(1)
+}
+
+/// The PPO baselines' reward: per environment, the change of the spec's
+/// finite-trace robustness of the episode so far, so an episode's return
+/// telescopes to its robustness (minus the first state's).
+pub(crate) struct RobustnessReward {
+    /// Per environment, the propositions' values along the episode.
+    history: Vec<Vec<f32>>,
+    /// Per environment, the robustness of the episode so far.
+    prefix_rho: Vec<f32>,
+}
+
+impl RobustnessReward {
+    pub fn new(envs: usize) -> Self {
+        RobustnessReward {
+            history: vec![Vec::new(); envs],
+            prefix_rho: vec![0.0; envs],
+        }
+    }
+
+    /// The reward of environment `env`'s step from the state whose signals
+    /// are `before` (read only at an episode's first step) to `after`.
+    pub fn step(
+        &mut self,
+        task: &Task,
+        arena: &Arena,
+        formula: Fid,
+        env: usize,
+        before: &[f32],
+        after: &[f32],
+    ) -> f32 {
+        let history = &mut self.history[env];
+        if history.is_empty() {
+            self.prefix_rho[env] = prefix_robustness(task, arena, formula, history, before);
+        }
+        let rho = prefix_robustness(task, arena, formula, history, after);
+        let reward = rho - self.prefix_rho[env];
+        self.prefix_rho[env] = rho;
+        reward
+    }
+
+    /// Environment `env` starts a new episode.
+    pub fn restart(&mut self, env: usize) {
+        self.history[env].clear();
+    }
 }
 
 /// The robustness of the spec on the episode so far after appending the

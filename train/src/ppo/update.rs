@@ -135,14 +135,11 @@ impl Learner {
         samples: &[usize],
         minibatch: usize,
     ) -> (Vec<f32>, f64) {
-        const A: usize = ACTIONS_PER_AGENT;
         let n = minibatch as f32;
         let out = task.actor_outputs();
         let x = self.inputs_of(task, batch, cfg, samples);
         let tape = self.actor.forward(&x, samples.len());
         let mut dz = vec![0.0f32; samples.len() * out];
-        let mut lp = vec![0.0f32; A];
-        let mut probs = vec![0.0f32; out];
         let mut ent = 0.0f64;
         for ((z, dz), &i) in tape
             .output()
@@ -151,32 +148,12 @@ impl Learner {
             .zip(samples)
         {
             let (env, t) = batch.sample(i);
-            let actions = batch.actions(env, t);
-            let mut new_logp = 0.0;
-            let mut hs = [0.0f32; MAX_AGENTS];
-            for (ag, zz) in z.chunks_exact(A).enumerate() {
-                hs[ag] = log_softmax(zz, &mut lp);
-                new_logp += lp[usize::from(actions[ag])];
-                for (p, l) in probs[ag * A..][..A].iter_mut().zip(&lp) {
-                    *p = l.exp();
-                }
-            }
-            let ratio = (new_logp - batch.transition(env, t).logp).exp();
-            let a_i = adv[i];
-            let clipped =
-                (a_i >= 0.0 && ratio > 1.0 + cfg.clip) || (a_i < 0.0 && ratio < 1.0 - cfg.clip);
-            let coef = if clipped { 0.0 } else { -ratio * a_i / n };
-            for (ag, &act) in actions.iter().enumerate() {
-                let h = hs[ag];
-                ent += f64::from(h);
-                for c in 0..A {
-                    let p = probs[ag * A + c];
-                    let ind = if c == usize::from(act) { 1.0 } else { 0.0 };
-                    // dH/dz_c = −p_c (log p_c + H).
-                    let dh = -p * (p.max(1e-30).ln() + h);
-                    dz[ag * A + c] = coef * (ind - p) - cfg.entropy * dh / n;
-                }
-            }
+            let taken = Taken {
+                actions: batch.actions(env, t),
+                logp: batch.transition(env, t).logp,
+                advantage: adv[i],
+            };
+            ent += clipped_policy_gradient(z, &taken, cfg, n, dz);
         }
         (self.actor.backward(&tape, &dz), ent)
     }
@@ -202,4 +179,54 @@ impl Learner {
             .collect();
         (self.critic.backward(&tape, &dv), 0.0)
     }
+}
+
+/// What the behaviour policy did at a sample: each agent's action, the
+/// joint action's log-probability then, and the sample's advantage.
+pub(crate) struct Taken<'a> {
+    pub actions: &'a [u8],
+    pub logp: f32,
+    pub advantage: f32,
+}
+
+/// The gradient, with respect to one sample's logits `z` (per agent
+/// [`ACTIONS_PER_AGENT`] of them), of the clipped-PPO loss plus the
+/// entropy bonus, each divided by the minibatch size `n`, written into
+/// `dz`; returns the sum of the agents' entropies.
+pub(crate) fn clipped_policy_gradient(
+    z: &[f32],
+    taken: &Taken,
+    cfg: &Config,
+    n: f32,
+    dz: &mut [f32],
+) -> f64 {
+    const A: usize = ACTIONS_PER_AGENT;
+    let mut lp = vec![0.0f32; A];
+    let mut probs = vec![0.0f32; z.len()];
+    let mut new_logp = 0.0;
+    let mut hs = [0.0f32; MAX_AGENTS];
+    for (ag, zz) in z.chunks_exact(A).enumerate() {
+        hs[ag] = log_softmax(zz, &mut lp);
+        new_logp += lp[usize::from(taken.actions[ag])];
+        for (p, l) in probs[ag * A..][..A].iter_mut().zip(&lp) {
+            *p = l.exp();
+        }
+    }
+    let ratio = (new_logp - taken.logp).exp();
+    let a_i = taken.advantage;
+    let clipped = (a_i >= 0.0 && ratio > 1.0 + cfg.clip) || (a_i < 0.0 && ratio < 1.0 - cfg.clip);
+    let coef = if clipped { 0.0 } else { -ratio * a_i / n };
+    let mut ent = 0.0f64;
+    for (ag, &act) in taken.actions.iter().enumerate() {
+        let h = hs[ag];
+        ent += f64::from(h);
+        for c in 0..A {
+            let p = probs[ag * A + c];
+            let ind = if c == usize::from(act) { 1.0 } else { 0.0 };
+            // dH/dz_c = −p_c (log p_c + H).
+            let dh = -p * (p.max(1e-30).ln() + h);
+            dz[ag * A + c] = coef * (ind - p) - cfg.entropy * dh / n;
+        }
+    }
+    ent
 }
