@@ -23,6 +23,60 @@ pub struct Run {
     pub purpose: Purpose,
 }
 
+/// A spec family on a benchmark's command line.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum FamilyArg {
+    Breadth,
+    Depth,
+    Agents,
+}
+
+impl FamilyArg {
+    pub fn family(self) -> Family {
+        match self {
+            FamilyArg::Breadth => Family::Breadth,
+            FamilyArg::Depth => Family::Depth,
+            FamilyArg::Agents => Family::Agents,
+        }
+    }
+}
+
+/// Exits with the reason when a run's seed is not one of its purpose's.
+pub fn check_seeds(runs: &[Run]) {
+    for r in runs {
+        if let Err(e) = r.purpose.check_seed(r.seed) {
+            eprintln!("error: {e}");
+            std::process::exit(2)
+        }
+    }
+}
+
+/// The fields that name a run in its record.
+fn run_fields(r: &Run, nodes: usize) -> serde_json::Map<String, Value> {
+    let v = json!({
+        "family": family_name(r.family),
+        "n": r.n,
+        "algo": algo_name(r.algo),
+        "seed": r.seed,
+        "purpose": r.purpose.name(),
+        "nodes": nodes,
+        "budget_env_steps": r.steps,
+    });
+    match v {
+        Value::Object(m) => m,
+        _ => serde_json::Map::new(),
+    }
+}
+
+/// A record: the run's naming fields, then `rest`'s.
+fn record(r: &Run, nodes: usize, rest: Value) -> Value {
+    let mut m = run_fields(r, nodes);
+    if let Value::Object(more) = rest {
+        m.extend(more);
+    }
+    Value::Object(m)
+}
+
 /// A family's name in records and on command lines.
 pub fn family_name(f: Family) -> &'static str {
     match f {
@@ -129,32 +183,29 @@ pub fn train_run(r: &Run, base: &Config) -> Value {
         trained.wall_s,
         trained.env_steps_per_s
     );
-    json!({
-        "family": name,
-        "n": r.n,
-        "algo": algo_name(r.algo),
-        "seed": r.seed,
-        "purpose": r.purpose.name(),
-        "nodes": dvg.nodes.len(),
-        "budget_env_steps": r.steps,
-        "env_steps": trained.checkpoint.env_steps,
-        "wall_s": trained.wall_s,
-        "env_steps_per_s": trained.env_steps_per_s,
-        "threads": cfg.threads,
-        "success_rate": report.success_rate,
-        "final_success_rate": final_success,
-        "median_last5_validation": stability.map(|s| s.0),
-        "stable": stability.map(|s| s.1),
-        "mean_robustness": report.mean_robustness,
-        "conjuncts": report.conjuncts,
-        "eval_episodes": report.episodes,
-        "eval_horizon": report.horizon,
-        "eval_seed": eval_seed,
-        "validation": crate::records::validation(&trained),
-        "config": cfg,
-        "revision": crate::revision(),
-        "setup": key,
-    })
+    record(
+        r,
+        dvg.nodes.len(),
+        json!({
+            "env_steps": trained.checkpoint.env_steps,
+            "wall_s": trained.wall_s,
+            "env_steps_per_s": trained.env_steps_per_s,
+            "threads": cfg.threads,
+            "success_rate": report.success_rate,
+            "final_success_rate": final_success,
+            "median_last5_validation": stability.map(|s| s.0),
+            "stable": stability.map(|s| s.1),
+            "mean_robustness": report.mean_robustness,
+            "conjuncts": report.conjuncts,
+            "eval_episodes": report.episodes,
+            "eval_horizon": report.horizon,
+            "eval_seed": eval_seed,
+            "validation": crate::records::validation(&trained),
+            "config": cfg,
+            "revision": crate::revision(),
+            "setup": key,
+        }),
+    )
 }
 
 /// The setup key of a TL-MPPI case: the spec text, the simulator and the
@@ -204,26 +255,23 @@ pub fn plan_run(r: &Run, cfg: &MppiConfig, episodes: usize, threads: usize) -> V
         per_episode,
         wall_s
     );
-    json!({
-        "family": name,
-        "n": r.n,
-        "algo": algo_name(r.algo),
-        "seed": r.seed,
-        "purpose": r.purpose.name(),
-        "nodes": dvg.nodes.len(),
-        "budget_env_steps": r.steps,
-        "sim_steps_per_episode": per_episode,
-        "plans_per_episode": costs.iter().map(|c| c.plans).sum::<usize>() as f64 / costs.len().max(1) as f64,
-        "wall_s": wall_s,
-        "threads": threads,
-        "success_rate": report.success_rate,
-        "mean_robustness": report.mean_robustness,
-        "conjuncts": report.conjuncts,
-        "eval_episodes": report.episodes,
-        "eval_horizon": report.horizon,
-        "eval_seed": eval_seed,
-        "config": cfg,
-        "revision": crate::revision(),
-        "setup": mppi_key(&text, &MppiConfig { seed: 0, ..cfg.clone() }),
-    })
+    record(
+        r,
+        dvg.nodes.len(),
+        json!({
+            "sim_steps_per_episode": per_episode,
+            "plans_per_episode": costs.iter().map(|c| c.plans).sum::<usize>() as f64 / costs.len().max(1) as f64,
+            "wall_s": wall_s,
+            "threads": threads,
+            "success_rate": report.success_rate,
+            "mean_robustness": report.mean_robustness,
+            "conjuncts": report.conjuncts,
+            "eval_episodes": report.episodes,
+            "eval_horizon": report.horizon,
+            "eval_seed": eval_seed,
+            "config": cfg,
+            "revision": crate::revision(),
+            "setup": mppi_key(&text, &MppiConfig { seed: 0, ..cfg.clone() }),
+        }),
+    )
 }

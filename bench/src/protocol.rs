@@ -31,6 +31,15 @@ pub enum Purpose {
 }
 
 impl Purpose {
+    /// The purpose a `--report` flag names.
+    pub fn of_flag(report: bool) -> Purpose {
+        if report {
+            Purpose::Report
+        } else {
+            Purpose::Development
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Purpose::Development => "development",

@@ -239,6 +239,18 @@ impl RunArgs {
     }
 }
 
+/// Merges other hosts' results files into `into` ([`merge`]), saying
+/// what it added; exits with the reason when it cannot, merging nothing.
+pub fn merge_or_exit(into: &Path, header: Value, from: &[PathBuf]) {
+    match merge(into, header, from) {
+        Ok((added, already)) => eprintln!("merged: {added} records added, {already} already there"),
+        Err(e) => {
+            eprintln!("error: {e}; nothing was merged");
+            std::process::exit(2)
+        }
+    }
+}
+
 /// An algorithm's name in records.
 pub fn algo_name(a: Algo) -> &'static str {
     a.name()

@@ -24,10 +24,10 @@ use dvg_sim::rng::SplitMix64;
 use dvgc::logic::{Arena, Fid};
 
 use super::lstm::Lstm;
-use super::mlp::{AdamW, AdamWConfig, Mlp};
+use super::mlp::{AdamW, Mlp};
 use super::ppo::{
-    clipped_policy_gradient, log_softmax, lr_scale, reward_targets, sample, train_horizon, End,
-    IterStats, RobustnessReward, Taken,
+    clipped_policy_gradient, log_softmax, lr_scale, optimiser, reward_targets, sample,
+    train_horizon, End, IterStats, RobustnessReward, Taken,
 };
 use super::task::Task;
 use super::Config;
@@ -103,16 +103,7 @@ const VALUE_COEF: f32 = 0.5;
 impl Recurrent {
     pub fn new(task: &Task, cfg: &Config) -> Self {
         let nets = Networks::new(task, cfg);
-        let optimiser = |params: usize, lr: f32| {
-            AdamW::new(
-                params,
-                AdamWConfig {
-                    lr,
-                    max_grad_norm: cfg.max_grad_norm,
-                    ..AdamWConfig::default()
-                },
-            )
-        };
+        let optimiser = |params: usize, lr: f32| optimiser(params, lr, cfg);
         let hidden = nets.lstm.hidden;
         let horizon = train_horizon(task, cfg);
         Recurrent {

@@ -26,7 +26,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use dvg_bench::learning::{self, case_key, family_name, mppi_key, recorded, Run};
+use dvg_bench::learning::{self, case_key, family_name, mppi_key, recorded, FamilyArg, Run};
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{algo_name, algo_of, family_of, latest, load};
 use dvg_train::mppi::MppiConfig;
@@ -210,13 +210,6 @@ struct Args {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum FamilyArg {
-    Breadth,
-    Depth,
-    Agents,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
 enum AlgoArg {
     Vdppo,
     Ppo,
@@ -226,11 +219,7 @@ enum AlgoArg {
 }
 
 fn single(args: &Args, purpose: Purpose) -> Run {
-    let family = match args.family {
-        FamilyArg::Breadth => Family::Breadth,
-        FamilyArg::Depth => Family::Depth,
-        FamilyArg::Agents => Family::Agents,
-    };
+    let family = args.family.family();
     let n = args.n as usize;
     Run {
         family,
@@ -276,15 +265,7 @@ fn main() {
     let args = Args::parse();
     let path = dvg_bench::results_path("baselines");
     if !args.merge.is_empty() {
-        match dvg_bench::records::merge(&path, header(), &args.merge) {
-            Ok((added, already)) => {
-                eprintln!("merged: {added} records added, {already} already there")
-            }
-            Err(e) => {
-                eprintln!("error: {e}; nothing was merged");
-                std::process::exit(2)
-            }
-        }
+        dvg_bench::records::merge_or_exit(&path, header(), &args.merge);
     }
     if args.table || !args.merge.is_empty() {
         let runs = current(&recorded_runs());
@@ -292,22 +273,13 @@ fn main() {
         plot(&runs);
         return;
     }
-    let purpose = if args.report {
-        Purpose::Report
-    } else {
-        Purpose::Development
-    };
+    let purpose = Purpose::of_flag(args.report);
     let runs = if args.plan {
         plan(purpose)
     } else {
         vec![single(&args, purpose)]
     };
-    for r in &runs {
-        if let Err(e) = r.purpose.check_seed(r.seed) {
-            eprintln!("error: {e}");
-            std::process::exit(2)
-        }
-    }
+    learning::check_seeds(&runs);
     for r in &runs {
         let key = key_of(r);
         if recorded(&recorded_runs(), r, &key) {
@@ -474,11 +446,7 @@ mod tests {
                 let args =
                     Args::try_parse_from(std::iter::once("baselines").chain(argv.split(' ')))
                         .unwrap();
-                let p = if args.report {
-                    Purpose::Report
-                } else {
-                    Purpose::Development
-                };
+                let p = Purpose::of_flag(args.report);
                 assert_eq!(&single(&args, p), r, "{line}");
             }
             for c in runs.chunks(METHODS.len()) {

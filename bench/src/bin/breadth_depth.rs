@@ -31,9 +31,9 @@
 
 use std::path::PathBuf;
 
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 
-use dvg_bench::learning::{self, case_key, family_name as name, recorded, Run};
+use dvg_bench::learning::{self, case_key, family_name as name, recorded, FamilyArg, Run};
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{
     algo_name, algo_of, checkpoint_dir, family_of, latest, load, record_id, RunArgs,
@@ -138,27 +138,12 @@ struct Args {
     run: RunArgs,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum FamilyArg {
-    Breadth,
-    Depth,
-    Agents,
-}
-
 fn main() {
     let args = Args::parse();
     let base = args.run.base_config();
     let path = dvg_bench::results_path("breadth_depth");
     if !args.merge.is_empty() {
-        match dvg_bench::records::merge(&path, header(), &args.merge) {
-            Ok((added, already)) => {
-                eprintln!("merged: {added} records added, {already} already there")
-            }
-            Err(e) => {
-                eprintln!("error: {e}; nothing was merged");
-                std::process::exit(2)
-            }
-        }
+        dvg_bench::records::merge_or_exit(&path, header(), &args.merge);
         plot(&current(&load(&path), &base));
         return;
     }
@@ -170,22 +155,13 @@ fn main() {
         plot(&current(&load(&path), &base));
         return;
     }
-    let purpose = if args.report {
-        Purpose::Report
-    } else {
-        Purpose::Development
-    };
+    let purpose = Purpose::of_flag(args.report);
     let runs = if args.plan {
         plan(purpose)
     } else {
         vec![single(&args, purpose)]
     };
-    for r in &runs {
-        if let Err(e) = r.purpose.check_seed(r.seed) {
-            eprintln!("error: {e}");
-            std::process::exit(2)
-        }
-    }
+    learning::check_seeds(&runs);
     if args.jobs {
         let recorded_now = load(&path);
         for r in &runs {
@@ -205,11 +181,7 @@ fn main() {
 /// The single run the command line names.
 fn single(args: &Args, purpose: Purpose) -> Run {
     Run {
-        family: match args.family {
-            FamilyArg::Breadth => Family::Breadth,
-            FamilyArg::Depth => Family::Depth,
-            FamilyArg::Agents => Family::Agents,
-        },
+        family: args.family.family(),
         n: args.n as usize,
         algo: args.run.algo(),
         seed: args.run.seed,
@@ -390,11 +362,7 @@ mod tests {
                 let args =
                     Args::try_parse_from(std::iter::once("breadth_depth").chain(argv.split(' ')))
                         .unwrap();
-                let purpose = if args.report {
-                    Purpose::Report
-                } else {
-                    Purpose::Development
-                };
+                let purpose = Purpose::of_flag(args.report);
                 assert_eq!(single(&args, purpose), r, "{line}");
                 assert!(r.purpose.check_seed(r.seed).is_ok());
             }

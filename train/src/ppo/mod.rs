@@ -96,6 +96,19 @@ pub(crate) fn lr_scale(cfg: &Config, env_steps: u64) -> f32 {
     (1.0 - env_steps as f64 / cfg.steps as f64).clamp(0.0, 1.0) as f32
 }
 
+/// AdamW for `params` parameters at learning rate `lr`, the settings'
+/// gradient clipping, the rest AdamW's defaults.
+pub(crate) fn optimiser(params: usize, lr: f32, cfg: &Config) -> AdamW {
+    AdamW::new(
+        params,
+        AdamWConfig {
+            lr,
+            max_grad_norm: cfg.max_grad_norm,
+            ..AdamWConfig::default()
+        },
+    )
+}
+
 /// Steps a training episode lasts before it is truncated: the
 /// simulator's training horizon unless the settings give one.
 pub(crate) fn train_horizon(task: &Task, cfg: &Config) -> usize {
@@ -211,16 +224,7 @@ impl Learner {
         // Stagger episode ages so resets spread over iterations.
         let horizon = train_horizon(task, cfg);
         let age = (0..cfg.envs).map(|e| e * 7 % horizon).collect();
-        let optimiser = |params: usize, lr: f32| {
-            AdamW::new(
-                params,
-                AdamWConfig {
-                    lr,
-                    max_grad_norm: cfg.max_grad_norm,
-                    ..AdamWConfig::default()
-                },
-            )
-        };
+        let optimiser = |params: usize, lr: f32| optimiser(params, lr, cfg);
         let mut learner = Learner {
             actor_opt: optimiser(actor.params.len(), cfg.actor_lr),
             critic_opt: optimiser(critic.params.len(), cfg.critic_lr),
