@@ -24,7 +24,7 @@ use dvg_sim::rng::SplitMix64;
 use dvgc::logic::{Arena, Fid};
 
 use super::lstm::Lstm;
-use super::mlp::{AdamW, Mlp};
+use super::mlp::{par_grad, AdamW, Mlp};
 use super::ppo::{
     clipped_policy_gradient, log_softmax, lr_scale, optimiser, reward_targets, sample,
     train_horizon, End, IterStats, RobustnessReward, Taken,
@@ -307,7 +307,9 @@ impl Recurrent {
     }
 
     /// Phase 3: `cfg.epochs` passes over the environments in shuffled
-    /// minibatches of whole sequences; returns the mean entropy per agent.
+    /// minibatches of whole sequences, each minibatch's gradient summed
+    /// over `cfg.threads` threads (each a share of its sequences); returns
+    /// the mean entropy per agent.
     fn update(
         &mut self,
         task: &Task,
@@ -316,9 +318,8 @@ impl Recurrent {
         adv: &[f32],
         cfg: &Config,
     ) -> f64 {
-        let (envs, steps, dim, agents) = (b.envs, b.steps, task.dim, task.agents);
-        let hidden = self.nets.lstm.hidden;
-        let outputs = task.actor_outputs();
+        let envs = b.envs;
+        let (na, nc) = (self.nets.actor.params.len(), self.nets.critic.params.len());
         let mut order: Vec<usize> = (0..envs).collect();
         let mut rng = SplitMix64(cfg.seed ^ self.env_steps);
         let per = envs.div_ceil(cfg.minibatches.max(1));
@@ -328,62 +329,87 @@ impl Recurrent {
                 order.swap(k, rng.below(k + 1));
             }
             for group in order.chunks(per) {
-                let rows = group.len();
-                let n = (rows * steps) as f32;
-                // The group's sequences, step-major as the LSTM reads them.
-                let at = |t: usize, j: usize| t * envs + group[j];
-                let mut x = Vec::with_capacity(steps * rows * dim);
-                let mut starts = Vec::with_capacity(steps * rows);
-                for t in 0..steps {
-                    for j in 0..rows {
-                        x.extend_from_slice(&b.x[at(t, j) * dim..][..dim]);
-                        starts.push(b.starts[at(t, j)]);
-                    }
-                }
-                let (mut h0, mut c0) = (Vec::new(), Vec::new());
-                for &e in group {
-                    h0.extend_from_slice(&b.h0[e * hidden..][..hidden]);
-                    c0.extend_from_slice(&b.c0[e * hidden..][..hidden]);
-                }
-                let trunk = self.nets.lstm.forward(&x, &h0, &c0, &starts, steps, rows);
-                let actor = self.nets.actor.forward(&trunk.h, steps * rows);
-                let critic = self.nets.critic.forward(&trunk.h, steps * rows);
-                let mut dz = vec![0.0f32; steps * rows * outputs];
-                let mut dv = vec![0.0f32; steps * rows];
-                for t in 0..steps {
-                    for j in 0..rows {
-                        let (i, s) = (at(t, j), t * rows + j);
-                        let taken = Taken {
-                            actions: &b.actions[i * agents..][..agents],
-                            logp: b.logp[i],
-                            advantage: adv[i],
-                        };
-                        let z = &actor.output()[s * outputs..][..outputs];
-                        entropy += clipped_policy_gradient(
-                            z,
-                            &taken,
-                            cfg,
-                            n,
-                            &mut dz[s * outputs..][..outputs],
-                        );
-                        entropy_n += 1;
-                        dv[s] = VALUE_COEF * (critic.output()[s] - returns[i]) / n;
-                    }
-                }
-                let (ga, dh_actor) = self.nets.actor.backward_with_input(&actor, &dz);
-                let (gc, dh_critic) = self.nets.critic.backward_with_input(&critic, &dv);
-                let dh: Vec<f32> = dh_actor
-                    .iter()
-                    .zip(&dh_critic)
-                    .map(|(a, c)| a + c)
-                    .collect();
-                let (gl, _) = self.nets.lstm.backward(&trunk, &dh);
-                self.actor_opt.step(&mut self.nets.actor.params, &ga);
-                self.critic_opt.step(&mut self.nets.critic.params, &gc);
-                self.lstm_opt.step(&mut self.nets.lstm.params, &gl);
+                let n = (group.len() * b.steps) as f32;
+                let (g, h) = par_grad(group.len(), cfg.threads, |from, to| {
+                    self.sequences_gradient(task, b, returns, adv, cfg, &group[from..to], n)
+                });
+                entropy += h;
+                entropy_n += group.len() * b.steps;
+                let (ga, rest) = g.split_at(na);
+                let (gc, gl) = rest.split_at(nc);
+                self.actor_opt.step(&mut self.nets.actor.params, ga);
+                self.critic_opt.step(&mut self.nets.critic.params, gc);
+                self.lstm_opt.step(&mut self.nets.lstm.params, gl);
             }
         }
-        entropy / entropy_n.max(1) as f64 / agents as f64
+        entropy / entropy_n.max(1) as f64 / task.agents as f64
+    }
+
+    /// The loss's gradient over the sequences of environments `group`
+    /// (part of a minibatch of `n` samples), as one vector: the actor
+    /// head's, the critic head's, the trunk's; and the sum of the agents'
+    /// entropies.
+    #[allow(clippy::too_many_arguments)]
+    fn sequences_gradient(
+        &self,
+        task: &Task,
+        b: &Batch,
+        returns: &[f32],
+        adv: &[f32],
+        cfg: &Config,
+        group: &[usize],
+        n: f32,
+    ) -> (Vec<f32>, f64) {
+        let (envs, steps, dim, agents) = (b.envs, b.steps, task.dim, task.agents);
+        let hidden = self.nets.lstm.hidden;
+        let outputs = task.actor_outputs();
+        let rows = group.len();
+        // The group's sequences, step-major as the LSTM reads them.
+        let at = |t: usize, j: usize| t * envs + group[j];
+        let mut x = Vec::with_capacity(steps * rows * dim);
+        let mut starts = Vec::with_capacity(steps * rows);
+        for t in 0..steps {
+            for j in 0..rows {
+                x.extend_from_slice(&b.x[at(t, j) * dim..][..dim]);
+                starts.push(b.starts[at(t, j)]);
+            }
+        }
+        let (mut h0, mut c0) = (Vec::new(), Vec::new());
+        for &e in group {
+            h0.extend_from_slice(&b.h0[e * hidden..][..hidden]);
+            c0.extend_from_slice(&b.c0[e * hidden..][..hidden]);
+        }
+        let trunk = self.nets.lstm.forward(&x, &h0, &c0, &starts, steps, rows);
+        let actor = self.nets.actor.forward(&trunk.h, steps * rows);
+        let critic = self.nets.critic.forward(&trunk.h, steps * rows);
+        let mut dz = vec![0.0f32; steps * rows * outputs];
+        let mut dv = vec![0.0f32; steps * rows];
+        let mut entropy = 0.0f64;
+        for t in 0..steps {
+            for j in 0..rows {
+                let (i, s) = (at(t, j), t * rows + j);
+                let taken = Taken {
+                    actions: &b.actions[i * agents..][..agents],
+                    logp: b.logp[i],
+                    advantage: adv[i],
+                };
+                let z = &actor.output()[s * outputs..][..outputs];
+                let dzs = &mut dz[s * outputs..][..outputs];
+                entropy += clipped_policy_gradient(z, &taken, cfg, n, dzs);
+                dv[s] = VALUE_COEF * (critic.output()[s] - returns[i]) / n;
+            }
+        }
+        let (mut g, dh_actor) = self.nets.actor.backward_with_input(&actor, &dz);
+        let (gc, dh_critic) = self.nets.critic.backward_with_input(&critic, &dv);
+        let dh: Vec<f32> = dh_actor
+            .iter()
+            .zip(&dh_critic)
+            .map(|(a, c)| a + c)
+            .collect();
+        let (gl, _) = self.nets.lstm.backward(&trunk, &dh);
+        g.extend(gc);
+        g.extend(gl);
+        (g, entropy)
     }
 }
 
