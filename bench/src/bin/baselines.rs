@@ -332,12 +332,12 @@ fn table(runs: &[Value]) -> String {
             continue;
         }
         out.push_str(&format!(
-            "\n{} runs: success over 256 initial conditions, mean over seeds (lowest–highest, seeds)\n\n",
+            "\n{} runs: success over 256 initial conditions (TL-MPPI: the first {MPPI_EPISODES} of them), mean over seeds (lowest–highest, seeds)\n\n",
             purpose.name()
         ));
         out.push_str("| spec | nodes | budget |");
         for a in METHODS {
-            out.push_str(&format!(" {} |", algo_name(a).to_uppercase()));
+            out.push_str(&format!(" {} |", label(a)));
         }
         out.push_str("\n| --- | --- | --- |");
         out.push_str(&" --- |".repeat(METHODS.len()));
@@ -377,6 +377,17 @@ fn table(runs: &[Value]) -> String {
         }
     }
     out
+}
+
+/// A method's name in the table.
+fn label(a: Algo) -> &'static str {
+    match a {
+        Algo::Vdppo => "VDPPO",
+        Algo::Ppo => "PPO",
+        Algo::PpoLstm => "PPO-LSTM",
+        Algo::Lcrl => "LCRL",
+        Algo::Mppi => "TL-MPPI",
+    }
 }
 
 /// A table cell: mean %, range and count of the seeds' success rates.
