@@ -876,3 +876,40 @@ fn lcrl_checkpoints_round_trip_evaluate_and_are_not_compiled() {
     wrong["nodes"] = serde_json::json!(states + 1);
     assert!(Checkpoint::from_json(&wrong.to_string(), &spec, &dvg).is_err());
 }
+
+/// Settings that cannot train are refused with the reason: TL-MPPI is a
+/// planner, a training episode needs a step, ε is a share; the baselines'
+/// names parse.
+#[test]
+fn baseline_settings_are_checked() {
+    use dvg_train::{Algo, Config};
+    let err = |t: &str| Config::from_toml(t).unwrap_err().to_string();
+    assert!(
+        err("algo = \"mppi\"").contains("planner"),
+        "{}",
+        err("algo = \"mppi\"")
+    );
+    assert!(err("train_horizon = 0").contains("train_horizon"));
+    assert!(err("automaton_epsilon = 1.5").contains("automaton_epsilon"));
+    assert_eq!(
+        Config::from_toml("algo = \"ppo-lstm\"").unwrap().algo,
+        Algo::PpoLstm
+    );
+    assert_eq!(
+        Config::from_toml("algo = \"lcrl\"").unwrap().algo,
+        Algo::Lcrl
+    );
+    for a in [
+        Algo::Vdppo,
+        Algo::Ppo,
+        Algo::PpoLstm,
+        Algo::Lcrl,
+        Algo::Mppi,
+    ] {
+        assert_eq!(
+            serde_json::to_value(a).unwrap(),
+            a.name(),
+            "records name {a:?} as settings do"
+        );
+    }
+}
