@@ -23,6 +23,31 @@ pub struct Run {
     pub purpose: Purpose,
 }
 
+/// The plan, protocol and merge flags the learning benchmarks share.
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    /// Run the whole plan, skipping runs already recorded.
+    #[arg(long, conflicts_with_all = ["family", "n", "algo", "seed"])]
+    pub plan: bool,
+    /// With --plan: print the runs not yet recorded as command lines, one
+    /// per line (for GNU parallel or a Slurm array), and run nothing.
+    #[arg(long, requires = "plan")]
+    pub jobs: bool,
+    /// Report runs (report seeds 1000–1002, report initial conditions);
+    /// without it, development runs.
+    #[arg(long)]
+    pub report: bool,
+    /// Add the records of results files written on other hosts.
+    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with = "plan")]
+    pub merge: Vec<std::path::PathBuf>,
+}
+
+impl PlanArgs {
+    pub fn purpose(&self) -> Purpose {
+        Purpose::of_flag(self.report)
+    }
+}
+
 /// A spec family on a benchmark's command line.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum FamilyArg {

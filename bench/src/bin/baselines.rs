@@ -26,7 +26,9 @@ use std::path::PathBuf;
 
 use clap::{Parser, ValueEnum};
 
-use dvg_bench::learning::{self, case_key, family_name, mppi_key, recorded, FamilyArg, Run};
+use dvg_bench::learning::{
+    self, case_key, family_name, mppi_key, recorded, FamilyArg, PlanArgs, Run,
+};
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{algo_name, algo_of, family_of, latest, load};
 use dvg_train::mppi::MppiConfig;
@@ -174,25 +176,16 @@ fn current(all: &[Value]) -> Vec<Value> {
     out
 }
 
+/// VDPPO against PPO, PPO-LSTM, LCRL and TL-MPPI, the same budget per
+/// case: one run, the plan, or the table.
 #[derive(Parser)]
 struct Args {
-    /// Run the whole comparison, skipping runs already recorded.
-    #[arg(long, conflicts_with_all = ["family", "n", "algo", "seed"])]
-    plan: bool,
-    /// With --plan: print the runs not yet recorded as command lines (for
-    /// GNU parallel or a Slurm array), and run nothing.
-    #[arg(long, requires = "plan")]
-    jobs: bool,
-    /// Report runs (seeds 1000–1002, report initial conditions).
-    #[arg(long)]
-    report: bool,
+    #[command(flatten)]
+    sweep: PlanArgs,
     /// Print the results table (Markdown) and redraw the picture; run
     /// nothing.
     #[arg(long, conflicts_with_all = ["plan", "merge"])]
     table: bool,
-    /// Add the records of results files written on other hosts.
-    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with = "plan")]
-    merge: Vec<PathBuf>,
     #[arg(long, value_enum, default_value = "breadth")]
     family: FamilyArg,
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=8))]
@@ -264,17 +257,17 @@ fn header() -> Value {
 fn main() {
     let args = Args::parse();
     let path = dvg_bench::results_path("baselines");
-    if !args.merge.is_empty() {
-        dvg_bench::records::merge_or_exit(&path, header(), &args.merge);
+    if !args.sweep.merge.is_empty() {
+        dvg_bench::records::merge_or_exit(&path, header(), &args.sweep.merge);
     }
-    if args.table || !args.merge.is_empty() {
+    if args.table || !args.sweep.merge.is_empty() {
         let runs = current(&recorded_runs());
         print!("{}", table(&runs));
         plot(&runs);
         return;
     }
-    let purpose = Purpose::of_flag(args.report);
-    let runs = if args.plan {
+    let purpose = args.sweep.purpose();
+    let runs = if args.sweep.plan {
         plan(purpose)
     } else {
         vec![single(&args, purpose)]
@@ -283,7 +276,7 @@ fn main() {
     for r in &runs {
         let key = key_of(r);
         if recorded(&recorded_runs(), r, &key) {
-            if !args.jobs {
+            if !args.sweep.jobs {
                 eprintln!(
                     "skip {} {} {} seed {} (recorded)",
                     family_name(r.family),
@@ -294,7 +287,7 @@ fn main() {
             }
             continue;
         }
-        if args.jobs {
+        if args.sweep.jobs {
             // A reader that went away (`| head`) ends the list quietly.
             if writeln!(std::io::stdout(), "{}", job(r)).is_err() {
                 return;
@@ -457,7 +450,7 @@ mod tests {
                 let args =
                     Args::try_parse_from(std::iter::once("baselines").chain(argv.split(' ')))
                         .unwrap();
-                let p = Purpose::of_flag(args.report);
+                let p = args.sweep.purpose();
                 assert_eq!(&single(&args, p), r, "{line}");
             }
             for c in runs.chunks(METHODS.len()) {

@@ -29,11 +29,11 @@
 //! the result as a new record naming the run (`reeval_of`); the run's
 //! own record stays as it was.
 
-use std::path::PathBuf;
-
 use clap::Parser;
 
-use dvg_bench::learning::{self, case_key, family_name as name, recorded, FamilyArg, Run};
+use dvg_bench::learning::{
+    self, case_key, family_name as name, recorded, FamilyArg, PlanArgs, Run,
+};
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{
     algo_name, algo_of, checkpoint_dir, family_of, latest, load, record_id, RunArgs,
@@ -107,17 +107,8 @@ fn current(runs: &[Value], base: &Config) -> Vec<Value> {
 /// VDPPO against PPO on breadth N / depth N, one run or the whole plan.
 #[derive(Parser)]
 struct Args {
-    /// Run the scaling plan, skipping runs already recorded.
-    #[arg(long, conflicts_with_all = ["family", "n", "algo", "seed"])]
-    plan: bool,
-    /// With --plan: print the runs not yet recorded as command lines, one
-    /// per line (for GNU parallel or a Slurm array), and run nothing.
-    #[arg(long, requires = "plan")]
-    jobs: bool,
-    /// A report run (report seeds 1000–1002, report initial conditions);
-    /// without it, a development run.
-    #[arg(long)]
-    report: bool,
+    #[command(flatten)]
+    sweep: PlanArgs,
     /// Evaluate every current run's saved checkpoint again; the results
     /// are appended as new records.
     #[arg(long, conflicts_with_all = ["plan", "merge"])]
@@ -125,9 +116,6 @@ struct Args {
     /// Redraw the pictures from the recorded runs, and run nothing.
     #[arg(long, conflicts_with_all = ["plan", "reeval"])]
     plot: bool,
-    /// Add the records of results files written on other hosts.
-    #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with = "plan")]
-    merge: Vec<PathBuf>,
     /// The spec family of a single run.
     #[arg(long, value_enum, default_value = "breadth")]
     family: FamilyArg,
@@ -142,8 +130,8 @@ fn main() {
     let args = Args::parse();
     let base = args.run.base_config();
     let path = dvg_bench::results_path("breadth_depth");
-    if !args.merge.is_empty() {
-        dvg_bench::records::merge_or_exit(&path, header(), &args.merge);
+    if !args.sweep.merge.is_empty() {
+        dvg_bench::records::merge_or_exit(&path, header(), &args.sweep.merge);
         plot(&current(&load(&path), &base));
         return;
     }
@@ -155,14 +143,14 @@ fn main() {
         plot(&current(&load(&path), &base));
         return;
     }
-    let purpose = Purpose::of_flag(args.report);
-    let runs = if args.plan {
+    let purpose = args.sweep.purpose();
+    let runs = if args.sweep.plan {
         plan(purpose)
     } else {
         vec![single(&args, purpose)]
     };
     learning::check_seeds(&runs);
-    if args.jobs {
+    if args.sweep.jobs {
         let recorded_now = load(&path);
         for r in &runs {
             let text = gen::spec_text(r.family, r.n).expect("spec");
@@ -362,7 +350,7 @@ mod tests {
                 let args =
                     Args::try_parse_from(std::iter::once("breadth_depth").chain(argv.split(' ')))
                         .unwrap();
-                let purpose = Purpose::of_flag(args.report);
+                let purpose = args.sweep.purpose();
                 assert_eq!(single(&args, purpose), r, "{line}");
                 assert!(r.purpose.check_seed(r.seed).is_ok());
             }
