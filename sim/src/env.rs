@@ -226,8 +226,9 @@ mod tests {
     use super::*;
     use crate::variant::Variant;
 
-    /// Every copy of a repeated environment is the environment: same
-    /// signals, and the same signals after the same steps (Delivery's
+    /// Every copy of a repeated environment is the environment: the same
+    /// signals as environment 2 stepped inside its own four-environment
+    /// batch (not through `repeat`), after the same steps (Delivery's
     /// target jumps included).
     #[test]
     fn repeated_environments_are_the_environment() {
@@ -237,19 +238,18 @@ mod tests {
             Env::Herding(herding::Herding::new(Variant::Sim)),
         ];
         for env in envs {
-            let batch = env.initial(4, 9);
-            let mut one = batch.single(2);
+            let mut batch = env.initial(4, 9);
             let mut many = batch.repeat(2, 3);
             let (mut a, mut b) = (vec![0.0; env.signal_dim()], vec![0.0; env.signal_dim()]);
             let n = env.agents();
             for step in 0..40u8 {
                 for k in 0..3 {
-                    env.signals(&one, 0, &mut a);
+                    env.signals(&batch, 2, &mut a);
                     env.signals(&many, k, &mut b);
                     assert_eq!(a, b, "{} copy {k} step {step}", env.version());
                 }
                 let act: Vec<u8> = (0..n).map(|i| (step / 5 + i as u8) % 9).collect();
-                env.step(&mut one, &act, 1);
+                env.step(&mut batch, &act.repeat(4), 1);
                 env.step(&mut many, &act.repeat(3), 1);
             }
         }
