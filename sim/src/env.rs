@@ -191,6 +191,63 @@ impl EnvBatch {
         }
     }
 
+    /// Overwrites environment `to` with environment `e` of `from` (a
+    /// snapshot taken with [`EnvBatch::single`]). Returns false, changing
+    /// nothing, when the batches are of different simulators or an index
+    /// is out of range.
+    pub fn set_env(&mut self, to: usize, from: &EnvBatch, e: usize) -> bool {
+        fn put<T: Clone>(dst: &mut [T], to: usize, src: &[T], e: usize, n: usize) -> bool {
+            match (
+                dst.get_mut(to * n..(to + 1) * n),
+                src.get(e * n..(e + 1) * n),
+            ) {
+                (Some(d), Some(s)) => {
+                    d.clone_from_slice(s);
+                    true
+                }
+                _ => false,
+            }
+        }
+        match (self, from) {
+            (EnvBatch::DoubleInt(d), EnvBatch::DoubleInt(s)) => {
+                let n = d.px.len() / d.envs.max(1);
+                if n == 0 || s.px.len() / s.envs.max(1) != n || to >= d.envs || e >= s.envs {
+                    return false;
+                }
+                put(&mut d.px, to, &s.px, e, n)
+                    && put(&mut d.py, to, &s.py, e, n)
+                    && put(&mut d.vx, to, &s.vx, e, n)
+                    && put(&mut d.vy, to, &s.vy, e, n)
+            }
+            (EnvBatch::Delivery(d), EnvBatch::Delivery(s)) => {
+                let (n, t) = (delivery::AGENTS, delivery::DRONES);
+                if to >= d.envs || e >= s.envs {
+                    return false;
+                }
+                put(&mut d.px, to, &s.px, e, n)
+                    && put(&mut d.py, to, &s.py, e, n)
+                    && put(&mut d.vx, to, &s.vx, e, n)
+                    && put(&mut d.vy, to, &s.vy, e, n)
+                    && put(&mut d.tx, to, &s.tx, e, t)
+                    && put(&mut d.ty, to, &s.ty, e, t)
+                    && put(&mut d.jumps, to, &s.jumps, e, 1)
+            }
+            (EnvBatch::Herding(d), EnvBatch::Herding(s)) => {
+                let (n, k) = (herding::HERDERS, herding::SHEEP);
+                if to >= d.envs || e >= s.envs {
+                    return false;
+                }
+                put(&mut d.sx, to, &s.sx, e, k)
+                    && put(&mut d.sy, to, &s.sy, e, k)
+                    && put(&mut d.px, to, &s.px, e, n)
+                    && put(&mut d.py, to, &s.py, e, n)
+                    && put(&mut d.vx, to, &s.vx, e, n)
+                    && put(&mut d.vy, to, &s.vy, e, n)
+            }
+            _ => false,
+        }
+    }
+
     /// Each agent's position in environment `e` (the agents the policy
     /// commands; Herding's sheep are in [`EnvBatch::others`]).
     pub fn positions(&self, e: usize) -> Vec<[f32; 2]> {
@@ -251,6 +308,81 @@ mod tests {
                 let act: Vec<u8> = (0..n).map(|i| (step / 5 + i as u8) % 9).collect();
                 env.step(&mut batch, &act.repeat(4), 1);
                 env.step(&mut many, &act.repeat(3), 1);
+            }
+        }
+    }
+
+    /// An environment overwritten with another batch's environment steps
+    /// as that environment does in its own batch, and the environments
+    /// beside it step as if nothing had been written; a snapshot of
+    /// another simulator or an index out of range changes nothing.
+    #[test]
+    fn a_written_environment_is_the_environment_it_copies() {
+        let envs = [
+            Env::DoubleInt(double_int::DoubleInt::new(2, 3)),
+            Env::Delivery(delivery::Delivery::new(Variant::Sim)),
+            Env::Herding(herding::Herding::new(Variant::Sim)),
+        ];
+        let other = Env::DoubleInt(double_int::DoubleInt::new(1, 1)).initial(1, 5);
+        for env in envs {
+            let source = env.initial(4, 77);
+            let mut written = env.initial(4, 9);
+            let mut untouched = env.initial(4, 9);
+            let mut source_run = env.initial(4, 77);
+            let dim = env.signal_dim();
+            let mut before = vec![0.0; dim];
+            env.signals(&written, 1, &mut before);
+            assert!(
+                !written.set_env(4, &source.single(3), 0),
+                "{}",
+                env.version()
+            );
+            assert!(
+                !written.set_env(1, &source.single(3), 1),
+                "{}",
+                env.version()
+            );
+            if !matches!(env, Env::DoubleInt(_)) {
+                assert!(!written.set_env(1, &other, 0), "{}", env.version());
+            }
+            let mut after = vec![0.0; dim];
+            env.signals(&written, 1, &mut after);
+            assert_eq!(
+                before,
+                after,
+                "{}: a refused write changed the batch",
+                env.version()
+            );
+            assert!(
+                written.set_env(1, &source.single(3), 0),
+                "{}",
+                env.version()
+            );
+            let (mut a, mut b) = (vec![0.0; dim], vec![0.0; dim]);
+            let n = env.agents();
+            for step in 0..40u8 {
+                env.signals(&written, 1, &mut a);
+                env.signals(&source_run, 3, &mut b);
+                assert_eq!(
+                    a,
+                    b,
+                    "{} step {step}: the written environment",
+                    env.version()
+                );
+                for k in [0, 2, 3] {
+                    env.signals(&written, k, &mut a);
+                    env.signals(&untouched, k, &mut b);
+                    assert_eq!(
+                        a,
+                        b,
+                        "{} step {step}: environment {k} beside it",
+                        env.version()
+                    );
+                }
+                let act: Vec<u8> = (0..n).map(|i| (step / 5 + i as u8) % 9).collect();
+                for batch in [&mut written, &mut untouched, &mut source_run] {
+                    env.step(batch, &act.repeat(4), 1);
+                }
             }
         }
     }

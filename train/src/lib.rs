@@ -153,6 +153,12 @@ pub struct Config {
     /// [`DEFAULT_AUTOMATON_EPSILON`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub automaton_epsilon: Option<f32>,
+    /// VDPPO: the share of a node's training episodes that start where
+    /// the executive entered the node on another node's rollout (its
+    /// predecessor's target, at the arrival velocity) instead of at a
+    /// reset; unset: none (`ppo::entry`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub entry_starts: Option<f32>,
 }
 
 impl Default for Config {
@@ -186,6 +192,7 @@ impl Default for Config {
             anneal_lr: false,
             train_horizon: None,
             automaton_epsilon: None,
+            entry_starts: None,
         }
     }
 }
@@ -234,6 +241,14 @@ impl Config {
             .is_some_and(|e| !(0.0..=1.0).contains(&e))
         {
             return bad("automaton_epsilon is a share: it must be in [0, 1]");
+        }
+        if let Some(share) = self.entry_starts {
+            if !(0.0..=1.0).contains(&share) {
+                return bad("entry_starts is a share of episodes: it must be in [0, 1]");
+            }
+            if self.algo != Algo::Vdppo {
+                return bad("entry_starts starts a DVG node's episodes where the node is entered: only VDPPO has nodes (leave it out for the baselines)");
+            }
         }
         if !(self.node_input.is_finite() && self.node_input > 0.0) {
             return bad("node_input must be a positive number (1 is the authors' one-hot)");

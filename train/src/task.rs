@@ -54,6 +54,33 @@ impl TExpr {
         }
     }
 
+    /// Whether a node whose target is this expression hands over at a
+    /// state with proposition values `props`, as the executive's trigger
+    /// decides it (every proposition the target needs positive, node
+    /// Values and `X` taken as met): `None` when it does not, else the
+    /// node it hands over to (`Some(None)`: none, the target is only
+    /// propositions). Of a disjunction's met branches the first one
+    /// counts (the executive picks by Value, which needs the critic).
+    pub fn entry(&self, props: &[f32]) -> Option<Option<usize>> {
+        match self {
+            TExpr::Const(c) => (*c > 0.0).then_some(None),
+            TExpr::Prop(p) => (props.get(*p).copied().unwrap_or(-1.0) > 0.0).then_some(None),
+            TExpr::Value(n) => Some(Some(*n)),
+            TExpr::Next(_) => Some(None),
+            TExpr::Min(es) => {
+                let mut node = None;
+                for e in es {
+                    node = node.or(e.entry(props)?);
+                }
+                Some(node)
+            }
+            TExpr::Max(es) => {
+                let met: Vec<Option<usize>> = es.iter().filter_map(|e| e.entry(props)).collect();
+                met.iter().find(|n| n.is_some()).or(met.first()).copied()
+            }
+        }
+    }
+
     fn values(&self, out: &mut Vec<usize>) {
         match self {
             TExpr::Const(_) | TExpr::Prop(_) => {}
@@ -103,6 +130,18 @@ pub struct Task {
 }
 
 impl Task {
+    /// The node the executive enters from node `n` at a state with
+    /// signals `sig` (see [`TExpr::entry`]), if it leaves `n` there.
+    pub fn entered(&self, n: usize, sig: &[f32]) -> Option<usize> {
+        let reach = self.nodes.get(n)?.reach.as_ref()?;
+        let props: Vec<f32> = self
+            .props
+            .iter()
+            .map(|code| dvg_runtime::vm::run(code, sig))
+            .collect();
+        reach.entry(&props).flatten().filter(|&c| c != n)
+    }
+
     pub fn new(spec: &Spec, dvg: &Dvg) -> Result<Self, TrainError> {
         if dvg.has_tableau_groups() {
             return Err(TrainError::TableauGroups);

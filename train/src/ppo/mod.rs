@@ -14,6 +14,7 @@
 //! 5. [`Learner::update`] (in `update.rs`): clipped-PPO epochs over shuffled minibatches,
 //!    actor then critic.
 
+mod entry;
 mod rollout;
 mod targets;
 mod update;
@@ -51,6 +52,8 @@ pub struct Learner {
     /// LCRL: the automaton, and each environment's state in it.
     product: Option<Product>,
     automaton: Vec<usize>,
+    /// VDPPO with `entry_starts`: the states where nodes were entered.
+    entries: Option<entry::EntryStarts>,
     /// Width of the one-hot beside the state: DVG nodes (VDPPO),
     /// automaton states (LCRL), none (PPO).
     hot_width: usize,
@@ -237,6 +240,10 @@ impl Learner {
             robustness: RobustnessReward::new(cfg.envs),
             product: product.filter(|_| cfg.algo == Algo::Lcrl),
             automaton: vec![Product::START; cfg.envs],
+            entries: cfg
+                .entry_starts
+                .filter(|_| cfg.algo == Algo::Vdppo)
+                .map(|share| entry::EntryStarts::new(task, cfg.envs, share)),
             hot_width,
             env_steps: 0,
         };
@@ -432,6 +439,11 @@ impl Learner {
             self.env_steps += envs as u64;
             let moves = self.automaton_step(task, cfg);
             let mut restarted = Vec::new();
+            if let Some(entries) = self.entries.as_mut() {
+                for (e, &node) in self.env_node.iter().enumerate() {
+                    entries.observe(task, &self.batch, e, node);
+                }
+            }
             for e in 0..envs {
                 self.age[e] += 1;
                 let crashed = task.env.terminated(&self.batch, e);
@@ -460,6 +472,9 @@ impl Learner {
                     task.env.signals(&self.batch, e, last);
                     batch.set_automaton(Row::Final { env: e, t }, self.automaton[e]);
                     task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
+                    if let Some(entries) = self.entries.as_mut() {
+                        entries.restart(&mut self.batch, e, self.env_node[e], &mut self.rngs[e]);
+                    }
                     self.age[e] = 0;
                     self.robustness.restart(e);
                     restarted.push(e);
