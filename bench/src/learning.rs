@@ -10,7 +10,7 @@ use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
 
 use crate::protocol::{self, Purpose};
-use crate::records::{algo_name, checkpoint_dir, setup_key, Every};
+use crate::records::{algo_name, checkpoint_dir, latest, setup_key, standing_id, Every};
 
 /// One training run of a generated spec.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,6 +37,12 @@ pub struct PlanArgs {
     /// without it, development runs.
     #[arg(long)]
     pub report: bool,
+    /// Train runs even when they are recorded (the code changed since):
+    /// each new record names the one it takes the place of
+    /// (`retrain_of`); both stay in the file, tables and pictures read
+    /// the new one.
+    #[arg(long, conflicts_with = "jobs")]
+    pub again: bool,
     /// Add the records of results files written on other hosts.
     #[arg(long, num_args = 1.., value_name = "FILE", conflicts_with = "plan")]
     pub merge: Vec<std::path::PathBuf>,
@@ -131,16 +137,21 @@ pub fn case_key(spec_text: &str, cfg: &Config, algo: Algo) -> String {
     setup_key(spec_text, &sim, cfg, algo)
 }
 
-/// Whether `runs` hold run `r` of setup `key`.
-pub fn recorded(runs: &[Value], r: &Run, key: &str) -> bool {
-    runs.iter().any(|v| {
-        v["family"] == family_name(r.family)
-            && v["n"] == r.n
-            && v["algo"] == algo_name(r.algo)
-            && v["seed"] == r.seed
-            && v["budget_env_steps"] == r.steps
-            && v["setup"] == key
-    })
+/// The record standing for run `r` of setup `key` in `runs`, if any, by
+/// the id a retraining names (`retrain_of`).
+pub fn recorded(runs: &[Value], r: &Run, key: &str) -> Option<String> {
+    latest(runs)
+        .iter()
+        .rev()
+        .find(|v| {
+            v["family"] == family_name(r.family)
+                && v["n"] == r.n
+                && v["algo"] == algo_name(r.algo)
+                && v["seed"] == r.seed
+                && v["budget_env_steps"] == r.steps
+                && v["setup"] == key
+        })
+        .map(standing_id)
 }
 
 /// Trains run `r` with settings `base` (its algorithm, seed and budget

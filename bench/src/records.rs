@@ -117,16 +117,25 @@ pub fn record_id(v: &Value) -> String {
 }
 
 /// The records as they stand now: a re-evaluation (a record with
-/// `reeval_of`) takes the place of the run it evaluates, the latest one
-/// winning; every other record is kept as it is, in order.
+/// `reeval_of`) or a retraining (`retrain_of`, `--again`) takes the place
+/// of the run it names, the latest one winning; every other record is
+/// kept as it is, in order.
 pub fn latest(runs: &[Value]) -> Vec<Value> {
     let mut out: Vec<Value> = Vec::new();
     let mut at: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     for v in runs {
-        match v["reeval_of"].as_str() {
+        let reeval = v["reeval_of"].as_str();
+        match reeval.or(v["retrain_of"].as_str()) {
             Some(of) => match at.get(of) {
-                Some(&i) => out[i] = v.clone(),
-                None => eprintln!("a re-evaluation of {of}, a run not in the records: skipped"),
+                Some(&i) => {
+                    out[i] = v.clone();
+                    // A retraining is a run of its own: later
+                    // re-evaluations name it.
+                    if reeval.is_none() {
+                        at.insert(record_id(v), i);
+                    }
+                }
+                None => eprintln!("a record in place of {of}, a run not in the records: skipped"),
             },
             None => {
                 at.insert(record_id(v), out.len());
@@ -135,6 +144,14 @@ pub fn latest(runs: &[Value]) -> Vec<Value> {
         }
     }
     out
+}
+
+/// The id of the run a standing record (from [`latest`]) stands for: its
+/// own, or the run's it re-evaluates.
+pub fn standing_id(v: &Value) -> String {
+    v["reeval_of"]
+        .as_str()
+        .map_or_else(|| record_id(v), str::to_owned)
 }
 
 /// Merges the runs of result files written elsewhere (other hosts of a
@@ -371,6 +388,31 @@ mod tests {
         let now = super::latest(&[a.clone(), b.clone(), r1, r2.clone()]);
         assert_eq!(now, vec![r2, b]);
         assert_ne!(super::record_id(&a), super::record_id(&now[1]));
+    }
+
+    /// A retraining takes its run's place, a re-evaluation of the
+    /// retraining takes the retraining's, and a record in place of a run
+    /// that is not there is left out.
+    #[test]
+    fn a_retraining_stands_for_its_run() {
+        let a = json!({ "seed": 0, "success_rate": 0.5 });
+        let b = json!({ "seed": 1, "success_rate": 0.6 });
+        let again = json!({ "seed": 0, "success_rate": 0.9, "retrain_of": super::record_id(&a) });
+        assert_eq!(
+            super::latest(&[a.clone(), b.clone(), again.clone()]),
+            vec![again.clone(), b.clone()]
+        );
+        let id = super::standing_id(&again);
+        assert_eq!(id, super::record_id(&again));
+        let mut reeval = again.clone();
+        reeval["reeval_of"] = json!(id);
+        reeval["success_rate"] = json!(0.8);
+        assert_eq!(super::standing_id(&reeval), id);
+        let stray = json!({ "seed": 2, "retrain_of": "0000000000000000" });
+        assert_eq!(
+            super::latest(&[a, b.clone(), again, reeval.clone(), stray]),
+            vec![reeval, b]
+        );
     }
     /// Reading the recorded results and writing them again changes no
     /// byte (it changed the last digit of some floats before

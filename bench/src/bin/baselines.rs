@@ -9,8 +9,10 @@
 //! budget) are drawn from the recorded runs.
 //!
 //! `cargo run --release -p dvg-bench --bin baselines -- [--plan [--jobs]]
-//!  [--report] | [--family F --n N --algo vdppo|ppo|lcrl --seed S]
-//!  | --table | --merge FILE...`
+//!  [--report] [--again] | [--family F --n N
+//!  --algo vdppo|ppo|ppo-lstm|lcrl|mppi --seed S] | --table | --merge FILE...`
+//! (`--again`: train recorded runs anew after a change to the code, the
+//! new record naming the one it takes the place of, `retrain_of`)
 //!
 //! Settings: VDPPO trains with bench/configs/budget_20m.toml (its budget
 //! settings), the baselines with bench/configs/baselines_20m.toml (the
@@ -275,7 +277,8 @@ fn main() {
     learning::check_seeds(&runs);
     for r in &runs {
         let key = key_of(r);
-        if recorded(&recorded_runs(), r, &key) {
+        let standing = recorded(&recorded_runs(), r, &key);
+        if standing.is_some() && !args.sweep.again {
             if !args.sweep.jobs {
                 eprintln!(
                     "skip {} {} {} seed {} (recorded)",
@@ -297,7 +300,7 @@ fn main() {
         let threads = args
             .threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |t| t.get()));
-        let record = match r.algo {
+        let mut record = match r.algo {
             Algo::Mppi => learning::plan_run(r, &mppi_config(), MPPI_EPISODES, threads),
             _ => learning::train_run(
                 r,
@@ -307,6 +310,9 @@ fn main() {
                 },
             ),
         };
+        if let Some(of) = standing {
+            record["retrain_of"] = json!(of);
+        }
         dvg_bench::records::append("baselines", header(), record);
         plot(&current(&recorded_runs()));
     }

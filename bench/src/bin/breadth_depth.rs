@@ -7,7 +7,7 @@
 //!
 //! `cargo run --release -p dvg-bench --bin breadth_depth -- [--plan [--jobs]]
 //!  [--report] | [--family breadth|depth --n N --algo vdppo|ppo --seed S]
-//!  [--steps S] [--config FILE.toml] | --reeval | --merge FILE...`
+//!  [--steps S] [--config FILE.toml] [--again] | --reeval | --merge FILE...`
 //!
 //! The reporting protocol ([`dvg_bench::protocol`], docs/train.md):
 //! development runs (seeds 0–999, the development initial conditions) are
@@ -22,7 +22,10 @@
 //! skipping runs already recorded with the same budget and setup (spec
 //! text and settings, see [`case_key`]); stop it any time. `--plan --jobs`
 //! prints those runs as one command line each instead, for GNU parallel or
-//! a Slurm array; `--merge` adds the records other hosts wrote.
+//! a Slurm array; `--merge` adds the records other hosts wrote. The
+//! setup key does not see the training code, so after a change to it
+//! `--again` trains recorded runs anew: the new record names the one it
+//! takes the place of (`retrain_of`) and both stay in the file.
 //!
 //! `--reeval` evaluates the saved checkpoint of every current run again
 //! with the current code (after a change to the executive) and appends
@@ -36,7 +39,7 @@ use dvg_bench::learning::{
 };
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{
-    algo_name, algo_of, checkpoint_dir, family_of, latest, load, record_id, RunArgs,
+    algo_name, algo_of, checkpoint_dir, family_of, latest, load, standing_id, RunArgs,
 };
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
@@ -154,14 +157,14 @@ fn main() {
         let recorded_now = load(&path);
         for r in &runs {
             let text = gen::spec_text(r.family, r.n).expect("spec");
-            if !recorded(&recorded_now, r, &case_key(&text, &base, r.algo)) {
+            if recorded(&recorded_now, r, &case_key(&text, &base, r.algo)).is_none() {
                 println!("{}", job(r, args.run.config.as_deref()));
             }
         }
         return;
     }
     for r in runs {
-        train_and_record(&r, &base, &path);
+        train_and_record(&r, &base, &path, args.sweep.again);
     }
     plot(&current(&load(&path), &base));
 }
@@ -178,11 +181,13 @@ fn single(args: &Args, purpose: Purpose) -> Run {
     }
 }
 
-/// Trains one run unless it is recorded and appends its record.
-fn train_and_record(r: &Run, base: &Config, path: &std::path::Path) {
+/// Trains one run unless it is recorded (or `again`) and appends its
+/// record.
+fn train_and_record(r: &Run, base: &Config, path: &std::path::Path, again: bool) {
     let text = gen::spec_text(r.family, r.n).expect("spec");
     let key = case_key(&text, base, r.algo);
-    if recorded(&load(path), r, &key) {
+    let standing = recorded(&load(path), r, &key);
+    if standing.is_some() && !again {
         eprintln!(
             "skip {} {} {} seed {} (recorded)",
             name(r.family),
@@ -192,7 +197,10 @@ fn train_and_record(r: &Run, base: &Config, path: &std::path::Path) {
         );
         return;
     }
-    let record = learning::train_run(r, base);
+    let mut record = learning::train_run(r, base);
+    if let Some(of) = standing {
+        record["retrain_of"] = json!(of);
+    }
     dvg_bench::records::append("breadth_depth", header(), record);
     plot(&current(&load(path), base));
 }
@@ -235,9 +243,7 @@ fn reeval(path: &std::path::Path, base: &Config) {
         );
         // The run this evaluates: the original training record, also when
         // `v` is itself an earlier re-evaluation.
-        let of = v["reeval_of"]
-            .as_str()
-            .map_or_else(|| record_id(&v), str::to_owned);
+        let of = standing_id(&v);
         let mut again = v.clone();
         again["reeval_of"] = json!(of);
         again["success_rate"] = json!(report.success_rate);
