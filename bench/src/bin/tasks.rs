@@ -1,12 +1,15 @@
-//! The team tasks and the agents ablation: VDPPO against the PPO baseline
-//! on Herding, Delivery (and their hardware layouts) and `dvgc gen agents
-//! N`, each with a stated budget of environment steps; and the simulators'
-//! own speed. Records append to bench/results/tasks.json, and the figure
+//! The team tasks and the agents ablation: VDPPO against the learning
+//! baselines (PPO, PPO-LSTM, LCRL) on Herding, Delivery (and their
+//! hardware layouts) and `dvgc gen agents N`, each with a stated budget of
+//! environment steps; and the simulators' own speed. The baselines train
+//! on episodes as long as the task's evaluation episodes (200 steps on
+//! Delivery, 512 on Herding and the double integrator), as in
+//! bench/baselines. Records append to bench/results/tasks.json, and the figure
 //! bench/results/tasks.png is redrawn from the current setup's runs.
 //!
 //! `cargo run --release -p dvg-bench --bin tasks -- --task T --algo A
 //!  --seed S [--steps N] [--config FILE.toml]` trains one run,
-//! `-- --plan` every task with both algorithms on seeds 0, 1, 2 (skipping
+//! `-- --plan` every task with every learner on seeds 0, 1, 2 (skipping
 //! runs already recorded with the same budget and setup), `-- --speed`
 //! measures the simulators.
 //!
@@ -101,11 +104,32 @@ struct Run {
     spec: Option<PathBuf>,
 }
 
+/// The learners a plan trains on every task: VDPPO and the baselines
+/// that learn (TL-MPPI plans instead: bench/baselines).
+const LEARNERS: [Algo; 4] = [Algo::Vdppo, Algo::Ppo, Algo::PpoLstm, Algo::Lcrl];
+
+/// The settings a run of `algo` trains with: `base`, and for a baseline
+/// training episodes as long as the task's evaluation episodes unless
+/// `base` sets a length (bench/baselines' rule: a baseline trains on
+/// episodes as long as those it is scored on; VDPPO's nodes each learn a
+/// sub-task, on the simulator's training horizon).
+fn run_config(base: &Config, algo: Algo, env: &dvg_sim::env::Env) -> Config {
+    let train_horizon = match algo {
+        Algo::Vdppo => base.train_horizon,
+        _ => base.train_horizon.or(Some(env.eval_horizon())),
+    };
+    Config {
+        algo,
+        train_horizon,
+        ..base.clone()
+    }
+}
+
 fn plan() -> Vec<Run> {
     let mut runs = Vec::new();
     for seed in 0..3 {
         for task in TASKS {
-            for algo in [Algo::Vdppo, Algo::Ppo] {
+            for algo in LEARNERS {
                 runs.push(Run {
                     task,
                     algo,
@@ -128,7 +152,8 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
     let source = dvgc::Source::new(format!("{}.tl", r.task), text.clone());
     let (spec, dvg) = dvgc::spec_to_dvg(&source).unwrap_or_else(|e| fail(&e.render()));
     let task = train::task::Task::new(&spec, &dvg).unwrap_or_else(|e| fail(&e.to_string()));
-    let key = setup_key(&text, &task.env.version(), base, r.algo);
+    let settings = run_config(base, r.algo, &task.env);
+    let key = setup_key(&text, &task.env.version(), &settings, r.algo);
     let path = dvg_bench::results_path("tasks");
     let done = load(&path).iter().any(|v| {
         v["kind"] == "training"
@@ -148,10 +173,9 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
         return;
     }
     let cfg = Config {
-        algo: r.algo,
         seed: r.seed,
         steps: budget,
-        ..base.clone()
+        ..settings
     };
     eprintln!(
         "{} ({} nodes, {}) {} seed {}: {budget} env steps",
@@ -353,8 +377,13 @@ fn figure(base: &Config, budget: u64) {
         let Ok(task) = train::task::Task::new(&spec, &dvg) else {
             continue;
         };
-        for algo in [Algo::Vdppo, Algo::Ppo] {
-            let key = setup_key(&text, &task.env.version(), base, algo);
+        for algo in LEARNERS {
+            let key = setup_key(
+                &text,
+                &task.env.version(),
+                &run_config(base, algo, &task.env),
+                algo,
+            );
             for v in runs.iter().filter(|v| {
                 v["kind"] == "training"
                     && v["task"] == task_name
@@ -407,7 +436,8 @@ fn fail(msg: &str) -> ! {
 /// Team tasks: one run, the plan, or the simulators' speed.
 #[derive(Parser)]
 struct Args {
-    /// Every task, both algorithms, seeds 0..3, skipping recorded runs.
+    /// Every task, VDPPO and the learning baselines, seeds 0..3, skipping
+    /// recorded runs.
     #[arg(long, conflicts_with_all = ["task", "algo", "seed", "speed"])]
     plan: bool,
     /// Measure the simulators alone.
@@ -452,5 +482,59 @@ fn main() {
     for r in &runs {
         train_one(r, &base, args.run.steps);
         figure(&base, args.run.steps);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env_of(task: &str) -> dvg_sim::env::Env {
+        let text = spec_text(task).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(task, text)).unwrap();
+        train::task::Task::new(&spec, &dvg).unwrap().env
+    }
+
+    /// The baselines train on the evaluation's episode length (Delivery
+    /// 200 steps, Herding 512: docs/design.md, the simulators),
+    /// VDPPO on the simulator's; a length the settings give stands.
+    #[test]
+    fn baselines_train_on_episodes_as_long_as_the_evaluation() {
+        let base = Config::default();
+        let (delivery, herding) = (env_of("delivery"), env_of("herding"));
+        for algo in [Algo::Ppo, Algo::PpoLstm, Algo::Lcrl] {
+            assert_eq!(run_config(&base, algo, &delivery).train_horizon, Some(200));
+            assert_eq!(run_config(&base, algo, &herding).train_horizon, Some(512));
+            let set = Config {
+                train_horizon: Some(300),
+                ..base.clone()
+            };
+            assert_eq!(run_config(&set, algo, &herding).train_horizon, Some(300));
+            assert_eq!(run_config(&base, algo, &herding).algo, algo);
+        }
+        assert_eq!(run_config(&base, Algo::Vdppo, &herding).train_horizon, None);
+    }
+
+    /// VDPPO's recorded runs keep their setup: the key of the agents-3
+    /// VDPPO record is the one its settings give now.
+    #[test]
+    fn vdppo_records_keep_their_setup() {
+        let runs = load(&dvg_bench::results_path("tasks"));
+        let last = runs
+            .iter()
+            .rev()
+            .find(|v| v["kind"] == "training" && v["task"] == "agents3" && v["algo"] == "vdppo")
+            .expect("an agents-3 VDPPO record");
+        let text = spec_text("agents3").unwrap();
+        let env = env_of("agents3");
+        let cfg_path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/budget_20m.toml");
+        let base = Config::from_toml(&std::fs::read_to_string(cfg_path).unwrap()).unwrap();
+        let key = setup_key(
+            &text,
+            &env.version(),
+            &run_config(&base, Algo::Vdppo, &env),
+            Algo::Vdppo,
+        );
+        assert_eq!(last["setup"], key.as_str());
     }
 }
