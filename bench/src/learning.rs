@@ -244,6 +244,28 @@ pub fn train_run(r: &Run, base: &Config) -> Value {
     )
 }
 
+/// Initial conditions TL-MPPI is evaluated on: the first 64 of the
+/// learners' 256, as each of its episodes costs about 10⁷ simulator steps
+/// (a training run's budget is 2·10⁷); the tables say how many.
+pub const MPPI_EPISODES: usize = 64;
+
+/// TL-MPPI's settings, bench/configs/mppi.toml (seed 0: a run's seed is
+/// its own); a file that cannot be read or holds bad settings ends the
+/// program with the reason.
+pub fn mppi_config() -> MppiConfig {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/mppi.toml");
+    let fail = |e: String| -> ! {
+        eprintln!("error: {}: {e}", path.display());
+        std::process::exit(2)
+    };
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| fail(e.to_string()));
+    let cfg: MppiConfig = toml::from_str(&text).unwrap_or_else(|e| fail(e.to_string()));
+    if let Err(e) = cfg.check() {
+        fail(e.to_string())
+    }
+    MppiConfig { seed: 0, ..cfg }
+}
+
 /// The setup key of a TL-MPPI case: the spec text, the simulator and the
 /// planner's settings (give them with seed 0: the seed is the run's).
 pub fn mppi_key(spec_text: &str, cfg: &MppiConfig) -> String {

@@ -227,6 +227,9 @@ pub enum AlgoArg {
     Ppo,
     Lcrl,
     PpoLstm,
+    /// TL-MPPI, a planner (bench/tasks; bench/breadth_depth trains only
+    /// and refuses it).
+    Mppi,
 }
 
 impl RunArgs {
@@ -236,6 +239,7 @@ impl RunArgs {
             AlgoArg::Ppo => Algo::Ppo,
             AlgoArg::Lcrl => Algo::Lcrl,
             AlgoArg::PpoLstm => Algo::PpoLstm,
+            AlgoArg::Mppi => Algo::Mppi,
         }
     }
 

@@ -29,11 +29,11 @@ use std::path::PathBuf;
 use clap::{Parser, ValueEnum};
 
 use dvg_bench::learning::{
-    self, case_key, family_name, mppi_key, recorded, FamilyArg, PlanArgs, Run,
+    self, case_key, family_name, mppi_config, mppi_key, recorded, FamilyArg, PlanArgs, Run,
+    MPPI_EPISODES,
 };
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{algo_name, algo_of, family_of, latest, load};
-use dvg_train::mppi::MppiConfig;
 use dvg_train::{Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
@@ -46,11 +46,6 @@ const METHODS: [Algo; 5] = [
     Algo::Lcrl,
     Algo::Mppi,
 ];
-
-/// Initial conditions TL-MPPI is evaluated on: fewer than the learners'
-/// 256, as each of its episodes costs about 10⁷ simulator steps (a
-/// training run's budget is 2·10⁷); the table says how many.
-const MPPI_EPISODES: usize = 64;
 
 /// The cases of the comparison.
 fn cases() -> Vec<(Family, usize)> {
@@ -110,20 +105,6 @@ fn config(algo: Algo) -> Config {
         eprintln!("error: {}: {e}", path.display());
         std::process::exit(2)
     })
-}
-
-/// TL-MPPI's settings (seed 0: a run's seed is its own).
-fn mppi_config() -> MppiConfig {
-    let (path, text) = config_text(Algo::Mppi);
-    let cfg: MppiConfig = toml::from_str(&text).unwrap_or_else(|e| {
-        eprintln!("error: {}: {e}", path.display());
-        std::process::exit(2)
-    });
-    if let Err(e) = cfg.check() {
-        eprintln!("error: {}: {e}", path.display());
-        std::process::exit(2)
-    }
-    MppiConfig { seed: 0, ..cfg }
 }
 
 /// The setup key a run of `algo` on a case has under the current

@@ -9,7 +9,9 @@
 //!
 //! `cargo run --release -p dvg-bench --bin tasks -- --task T --algo A
 //!  --seed S [--steps N] [--config FILE.toml]` trains one run,
-//! `-- --plan` every task with every learner on seeds 0, 1, 2 (skipping
+//! `--algo mppi` runs TL-MPPI (bench/configs/mppi.toml) on the first 64
+//! evaluation starts instead of training;
+//! `-- --plan` every task with every learner and TL-MPPI on seeds 0, 1, 2 (skipping
 //! runs already recorded with the same budget and setup), `-- --speed`
 //! measures the simulators.
 //!
@@ -30,6 +32,7 @@ use std::time::Instant;
 
 use clap::Parser;
 
+use dvg_bench::learning::{mppi_config, MPPI_EPISODES};
 use dvg_bench::records::{algo_name, load, setup_key, Every, RunArgs};
 use dvg_train::eval::{evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
@@ -129,7 +132,7 @@ fn plan() -> Vec<Run> {
     let mut runs = Vec::new();
     for seed in 0..3 {
         for task in TASKS {
-            for algo in LEARNERS {
+            for algo in LEARNERS.into_iter().chain([Algo::Mppi]) {
                 runs.push(Run {
                     task,
                     algo,
@@ -362,6 +365,77 @@ fn speed() {
     }
 }
 
+/// The setup key of TL-MPPI on a task: the spec text, the simulator and
+/// the planner's settings.
+fn mppi_task_key(text: &str, env: &dvg_sim::env::Env) -> String {
+    let settings = serde_json::to_string(&mppi_config()).expect("settings serialise");
+    dvg_bench::records::key_of_parts(text, &env.version(), &settings)
+}
+
+/// Runs TL-MPPI (a planner: nothing is trained) on the first
+/// [`MPPI_EPISODES`] evaluation starts of a task and appends the record
+/// (`kind: "planning"`), with the simulator steps it spent an episode.
+fn plan_one(r: &Run) {
+    let text = spec_text(r.task).unwrap_or_else(|e| fail(&e));
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(format!("{}.tl", r.task), text.clone()))
+        .unwrap_or_else(|e| fail(&e.render()));
+    let task = train::task::Task::new(&spec, &dvg).unwrap_or_else(|e| fail(&e.to_string()));
+    let key = mppi_task_key(&text, &task.env);
+    let path = dvg_bench::results_path("tasks");
+    if load(&path).iter().any(|v| {
+        v["kind"] == "planning"
+            && v["task"] == r.task
+            && v["seed"] == r.seed
+            && v["setup"] == key.as_str()
+    }) {
+        eprintln!("skip {} mppi seed {} (recorded)", r.task, r.seed);
+        return;
+    }
+    let cfg = dvg_train::mppi::MppiConfig {
+        seed: r.seed,
+        ..mppi_config()
+    };
+    let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
+    eprintln!(
+        "{} TL-MPPI seed {}: {MPPI_EPISODES} episodes, {} samples × {} steps × {} iterations a plan, a plan every {} steps",
+        r.task, r.seed, cfg.samples, cfg.horizon, cfg.iterations, cfg.replan_every
+    );
+    let start = Instant::now();
+    let (report, costs) =
+        dvg_train::mppi::evaluate(&spec, &dvg, &cfg, MPPI_EPISODES, EVAL_SEED, threads)
+            .unwrap_or_else(|e| fail(&e.to_string()));
+    let wall_s = start.elapsed().as_secs_f64();
+    let per_episode =
+        costs.iter().map(|c| c.sim_steps).sum::<u64>() as f64 / costs.len().max(1) as f64;
+    eprintln!(
+        "  success {:.1} %, {per_episode:.2e} simulator steps an episode, {wall_s:.0} s",
+        100.0 * report.success_rate
+    );
+    dvg_bench::records::append(
+        "tasks",
+        header(),
+        json!({
+            "kind": "planning",
+            "task": r.task,
+            "algo": algo_name(Algo::Mppi),
+            "seed": r.seed,
+            "nodes": dvg.nodes.len(),
+            "simulator": task.env.version(),
+            "sim_steps_per_episode": per_episode,
+            "wall_s": wall_s,
+            "threads": threads,
+            "eval_episodes": report.episodes,
+            "eval_horizon": report.horizon,
+            "eval_seed": EVAL_SEED,
+            "success_rate": report.success_rate,
+            "float": summary(&report),
+            "config": cfg,
+            "revision": dvg_bench::revision(),
+            "setup": key,
+        }),
+    );
+}
+
 /// Redraws bench/results/tasks.png from the training runs of the current
 /// setup (each task's key under `base`).
 fn figure(base: &Config, budget: u64) {
@@ -411,6 +485,29 @@ fn figure(base: &Config, budget: u64) {
                     Algo::Mppi => push("TL-MPPI", v["success_rate"].as_f64()),
                     Algo::PpoLstm => push("PPO-LSTM", v["success_rate"].as_f64()),
                 }
+            }
+        }
+    }
+    for task_name in TASKS {
+        let Ok(text) = spec_text(task_name) else {
+            continue;
+        };
+        let Ok((spec, dvg)) = dvgc::spec_to_dvg(&dvgc::Source::new(task_name, text.clone())) else {
+            continue;
+        };
+        let Ok(task) = train::task::Task::new(&spec, &dvg) else {
+            continue;
+        };
+        let key = mppi_task_key(&text, &task.env);
+        for v in runs.iter().filter(|v| {
+            v["kind"] == "planning" && v["task"] == task_name && v["setup"] == key.as_str()
+        }) {
+            if let Some(s) = v["success_rate"].as_f64() {
+                bars.push(train::plot::TaskRun {
+                    task: task_name.to_string(),
+                    label: format!("TL-MPPI ({MPPI_EPISODES} starts)"),
+                    success_rate: s,
+                });
             }
         }
     }
@@ -480,7 +577,14 @@ fn main() {
         }]
     };
     for r in &runs {
-        train_one(r, &base, args.run.steps);
+        if r.algo == Algo::Mppi {
+            if r.spec.is_some() {
+                fail("--spec trains a development spec; TL-MPPI plans on the shipped ones")
+            }
+            plan_one(r);
+        } else {
+            train_one(r, &base, args.run.steps);
+        }
         figure(&base, args.run.steps);
     }
 }
