@@ -362,11 +362,27 @@ mod tests {
     }
 
     /// The best plan scores what its actions score when the episode is
-    /// scored afresh, and never falls below the warm start's.
+    /// scored afresh, and never falls below the warm start's — on the
+    /// double integrator and on both team simulators (several agents,
+    /// Herding's sheep, Delivery's jumping targets).
     #[test]
     fn a_plan_scores_what_its_actions_score() {
-        let text = dvgc::gen::spec_text(dvgc::gen::Family::Breadth, 2).unwrap();
-        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("b2", text)).unwrap();
+        let shipped = |name: &str| {
+            let path = format!("{}/../specs/{name}.tl", env!("CARGO_MANIFEST_DIR"));
+            std::fs::read_to_string(path).unwrap()
+        };
+        let texts = [
+            dvgc::gen::spec_text(dvgc::gen::Family::Breadth, 2).unwrap(),
+            shipped("herding"),
+            shipped("delivery"),
+        ];
+        for text in texts {
+            plan_scores_what_its_actions_score(text);
+        }
+    }
+
+    fn plan_scores_what_its_actions_score(text: String) {
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("spec", text)).unwrap();
         let task = Task::new(&spec, &dvg).unwrap();
         let problem = Problem {
             task: &task,
@@ -387,12 +403,17 @@ mod tests {
             iterations: 4,
             ..MppiConfig::default()
         };
-        let warm = vec![HOVER; 30];
+        let warm = vec![HOVER; 30 * task.agents];
         let hover = problem.scores(&start, &prefix, &warm, 30, 1)[0];
         let plan = problem.plan(&start, &prefix, &warm, &cfg, &mut SplitMix64(1), 2);
         let again = problem.scores(&start, &prefix, &plan.actions, 30, 1)[0];
         assert_eq!(plan.robustness, again);
         assert!(plan.robustness >= hover, "{} < {hover}", plan.robustness);
         assert_eq!(plan.sim_steps, 64 * 30 * 4);
+        assert_eq!(
+            plan.actions.len(),
+            30 * task.agents,
+            "an action per agent and step"
+        );
     }
 }
