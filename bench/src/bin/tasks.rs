@@ -482,22 +482,12 @@ fn figure(base: &Config, budget: u64) {
                     }
                     Algo::Ppo => push("PPO", v["success_rate"].as_f64()),
                     Algo::Lcrl => push("LCRL", v["success_rate"].as_f64()),
-                    Algo::Mppi => push("TL-MPPI", v["success_rate"].as_f64()),
                     Algo::PpoLstm => push("PPO-LSTM", v["success_rate"].as_f64()),
+                    // Not a learner: its planning records are read below.
+                    Algo::Mppi => {}
                 }
             }
         }
-    }
-    for task_name in TASKS {
-        let Ok(text) = spec_text(task_name) else {
-            continue;
-        };
-        let Ok((spec, dvg)) = dvgc::spec_to_dvg(&dvgc::Source::new(task_name, text.clone())) else {
-            continue;
-        };
-        let Ok(task) = train::task::Task::new(&spec, &dvg) else {
-            continue;
-        };
         let key = mppi_task_key(&text, &task.env);
         for v in runs.iter().filter(|v| {
             v["kind"] == "planning" && v["task"] == task_name && v["setup"] == key.as_str()
