@@ -75,8 +75,14 @@ impl TExpr {
                 Some(node)
             }
             TExpr::Max(es) => {
-                let met: Vec<Option<usize>> = es.iter().filter_map(|e| e.entry(props)).collect();
-                met.iter().find(|n| n.is_some()).or(met.first()).copied()
+                let mut first = None;
+                for met in es.iter().filter_map(|e| e.entry(props)) {
+                    if met.is_some() {
+                        return Some(met);
+                    }
+                    first = first.or(Some(met));
+                }
+                first
             }
         }
     }
@@ -131,15 +137,18 @@ pub struct Task {
 
 impl Task {
     /// The node the executive enters from node `n` at a state with
-    /// signals `sig` (see [`TExpr::entry`]), if it leaves `n` there.
-    pub fn entered(&self, n: usize, sig: &[f32]) -> Option<usize> {
+    /// signals `sig` (see [`TExpr::entry`]), if it leaves `n` there;
+    /// `props` is scratch for the proposition values (no allocation in
+    /// the rollout loop).
+    pub fn entered(&self, n: usize, sig: &[f32], props: &mut Vec<f32>) -> Option<usize> {
         let reach = self.nodes.get(n)?.reach.as_ref()?;
-        let props: Vec<f32> = self
-            .props
-            .iter()
-            .map(|code| dvg_runtime::vm::run(code, sig))
-            .collect();
-        reach.entry(&props).flatten().filter(|&c| c != n)
+        props.clear();
+        props.extend(
+            self.props
+                .iter()
+                .map(|code| dvg_runtime::vm::run(code, sig)),
+        );
+        reach.entry(props).flatten().filter(|&c| c != n)
     }
 
     pub fn new(spec: &Spec, dvg: &Dvg) -> Result<Self, TrainError> {

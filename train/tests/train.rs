@@ -891,6 +891,14 @@ fn baseline_settings_are_checked() {
     );
     assert!(err("train_horizon = 0").contains("train_horizon"));
     assert!(err("automaton_epsilon = 1.5").contains("automaton_epsilon"));
+    assert!(err("entry_starts = 1.5").contains("entry_starts"));
+    assert!(err("algo = \"ppo\"\nentry_starts = 0.5").contains("only VDPPO"));
+    assert_eq!(
+        Config::from_toml("entry_starts = 0.2")
+            .unwrap()
+            .entry_starts,
+        Some(0.2)
+    );
     assert_eq!(
         Config::from_toml("algo = \"ppo-lstm\"").unwrap().algo,
         Algo::PpoLstm

@@ -82,6 +82,7 @@ fn config_file(algo: Algo) -> PathBuf {
     let name = match algo {
         Algo::Vdppo => "budget_20m.toml",
         Algo::Ppo | Algo::PpoLstm | Algo::Lcrl => "baselines_20m.toml",
+        // Read by `learning::mppi_config`.
         Algo::Mppi => "mppi.toml",
     };
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -89,18 +90,13 @@ fn config_file(algo: Algo) -> PathBuf {
         .join(name)
 }
 
-fn config_text(algo: Algo) -> (PathBuf, String) {
+/// A learner's training settings.
+fn config(algo: Algo) -> Config {
     let path = config_file(algo);
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());
         std::process::exit(2)
     });
-    (path, text)
-}
-
-/// A learner's training settings.
-fn config(algo: Algo) -> Config {
-    let (path, text) = config_text(algo);
     Config::from_toml(&text).unwrap_or_else(|e| {
         eprintln!("error: {}: {e}", path.display());
         std::process::exit(2)

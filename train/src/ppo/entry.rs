@@ -32,6 +32,7 @@ pub(crate) struct EntryStarts {
     /// Per environment: it has recorded its entry this episode.
     entered: Vec<bool>,
     sig: Vec<f32>,
+    props: Vec<f32>,
 }
 
 impl EntryStarts {
@@ -42,6 +43,7 @@ impl EntryStarts {
             next: vec![0; task.nodes.len()],
             entered: vec![false; envs],
             sig: vec![0.0; task.dim],
+            props: Vec::with_capacity(task.props.len()),
         }
     }
 
@@ -53,7 +55,7 @@ impl EntryStarts {
             return;
         }
         task.env.signals(batch, e, &mut self.sig);
-        let Some(c) = task.entered(node, &self.sig) else {
+        let Some(c) = task.entered(node, &self.sig, &mut self.props) else {
             return;
         };
         self.entered[e] = true;
@@ -145,7 +147,7 @@ mod tests {
         let mut at = |b: &mut EnvBatch, s: [f32; 4], n: usize| {
             place(b, 0, s);
             task.env.signals(b, 0, &mut sig);
-            task.entered(n, &sig)
+            task.entered(n, &sig, &mut Vec::new())
         };
         assert_eq!(at(&mut b, [-2.0, 0.05, 0.3, -0.2], root), Some(next));
         assert_eq!(at(&mut b, [4.0, 4.0, 0.0, 0.0], root), None);
