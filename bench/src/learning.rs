@@ -274,58 +274,81 @@ pub fn mppi_key(spec_text: &str, cfg: &MppiConfig) -> String {
     crate::records::key_of_parts(spec_text, &sim, &settings)
 }
 
+/// What one TL-MPPI evaluation measured: the evaluator's report and the
+/// planner's cost an episode.
+pub struct Planned {
+    pub report: dvg_train::eval::EvalReport,
+    /// Simulator steps the planner spent an episode (its rollouts).
+    pub sim_steps_per_episode: f64,
+    pub plans_per_episode: f64,
+    pub wall_s: f64,
+}
+
+/// Runs TL-MPPI with `cfg` (its seed the run's) on `episodes` initial
+/// conditions drawn from `eval_seed` on `threads` threads, printing what
+/// it does under `label`; an evaluation that fails ends the program with
+/// the reason. Both planning benchmarks (bench/baselines, bench/tasks)
+/// measure through it.
+pub fn plan_measured(
+    label: &str,
+    spec: &dvgc::spec::Spec,
+    dvg: &dvgc::dvg::Dvg,
+    cfg: &MppiConfig,
+    episodes: usize,
+    eval_seed: u64,
+    threads: usize,
+) -> Planned {
+    eprintln!(
+        "{label} TL-MPPI seed {}: {episodes} episodes, {} samples × {} steps × {} iterations a plan, a plan every {} steps",
+        cfg.seed, cfg.samples, cfg.horizon, cfg.iterations, cfg.replan_every
+    );
+    let start = std::time::Instant::now();
+    let (report, costs) = dvg_train::mppi::evaluate(spec, dvg, cfg, episodes, eval_seed, threads)
+        .unwrap_or_else(|e| {
+            eprintln!("error: TL-MPPI on {label}: {e}");
+            std::process::exit(1)
+        });
+    let wall_s = start.elapsed().as_secs_f64();
+    let per = |total: f64| total / costs.len().max(1) as f64;
+    let planned = Planned {
+        sim_steps_per_episode: per(costs.iter().map(|c| c.sim_steps as f64).sum()),
+        plans_per_episode: per(costs.iter().map(|c| c.plans as f64).sum()),
+        wall_s,
+        report,
+    };
+    eprintln!(
+        "  success {:.1} %, {:.2e} simulator steps an episode, {wall_s:.0} s",
+        100.0 * planned.report.success_rate,
+        planned.sim_steps_per_episode,
+    );
+    planned
+}
+
 /// Runs TL-MPPI (no training) on `episodes` of the purpose's initial
 /// conditions of run `r`'s case and returns the record: success as for
 /// the learners, and the simulator steps the planner spent an episode.
 pub fn plan_run(r: &Run, cfg: &MppiConfig, episodes: usize, threads: usize) -> Value {
     let (text, spec, dvg) = case(r.family, r.n);
-    let name = family_name(r.family);
     let cfg = MppiConfig {
         seed: r.seed,
         ..cfg.clone()
     };
-    eprintln!(
-        "{name} {} TL-MPPI seed {} ({}): {} episodes, {} samples × {} steps × {} iterations a plan, a plan every {} steps",
-        r.n,
-        r.seed,
-        r.purpose.name(),
-        episodes,
-        cfg.samples,
-        cfg.horizon,
-        cfg.iterations,
-        cfg.replan_every
-    );
+    let label = format!("{} {} ({})", family_name(r.family), r.n, r.purpose.name());
     let eval_seed = r.purpose.eval_seed();
-    let start = std::time::Instant::now();
-    let (report, costs) = dvg_train::mppi::evaluate(
-        &spec, &dvg, &cfg, episodes, eval_seed, threads,
-    )
-    .unwrap_or_else(|e| {
-        eprintln!("error: TL-MPPI on {name} {}: {e}", r.n);
-        std::process::exit(1)
-    });
-    let wall_s = start.elapsed().as_secs_f64();
-    let sim_steps: u64 = costs.iter().map(|c| c.sim_steps).sum();
-    let per_episode = sim_steps as f64 / costs.len().max(1) as f64;
-    eprintln!(
-        "  success {:.1} %, {:.2e} simulator steps an episode, {:.0} s",
-        100.0 * report.success_rate,
-        per_episode,
-        wall_s
-    );
+    let p = plan_measured(&label, &spec, &dvg, &cfg, episodes, eval_seed, threads);
     record(
         r,
         dvg.nodes.len(),
         json!({
-            "sim_steps_per_episode": per_episode,
-            "plans_per_episode": costs.iter().map(|c| c.plans).sum::<usize>() as f64 / costs.len().max(1) as f64,
-            "wall_s": wall_s,
+            "sim_steps_per_episode": p.sim_steps_per_episode,
+            "plans_per_episode": p.plans_per_episode,
+            "wall_s": p.wall_s,
             "threads": threads,
-            "success_rate": report.success_rate,
-            "mean_robustness": report.mean_robustness,
-            "conjuncts": report.conjuncts,
-            "eval_episodes": report.episodes,
-            "eval_horizon": report.horizon,
+            "success_rate": p.report.success_rate,
+            "mean_robustness": p.report.mean_robustness,
+            "conjuncts": p.report.conjuncts,
+            "eval_episodes": p.report.episodes,
+            "eval_horizon": p.report.horizon,
             "eval_seed": eval_seed,
             "config": cfg,
             "revision": crate::revision(),

@@ -396,20 +396,14 @@ fn plan_one(r: &Run) {
         ..mppi_config()
     };
     let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
-    eprintln!(
-        "{} TL-MPPI seed {}: {MPPI_EPISODES} episodes, {} samples × {} steps × {} iterations a plan, a plan every {} steps",
-        r.task, r.seed, cfg.samples, cfg.horizon, cfg.iterations, cfg.replan_every
-    );
-    let start = Instant::now();
-    let (report, costs) =
-        dvg_train::mppi::evaluate(&spec, &dvg, &cfg, MPPI_EPISODES, EVAL_SEED, threads)
-            .unwrap_or_else(|e| fail(&e.to_string()));
-    let wall_s = start.elapsed().as_secs_f64();
-    let per_episode =
-        costs.iter().map(|c| c.sim_steps).sum::<u64>() as f64 / costs.len().max(1) as f64;
-    eprintln!(
-        "  success {:.1} %, {per_episode:.2e} simulator steps an episode, {wall_s:.0} s",
-        100.0 * report.success_rate
+    let p = dvg_bench::learning::plan_measured(
+        r.task,
+        &spec,
+        &dvg,
+        &cfg,
+        MPPI_EPISODES,
+        EVAL_SEED,
+        threads,
     );
     dvg_bench::records::append(
         "tasks",
@@ -421,14 +415,15 @@ fn plan_one(r: &Run) {
             "seed": r.seed,
             "nodes": dvg.nodes.len(),
             "simulator": task.env.version(),
-            "sim_steps_per_episode": per_episode,
-            "wall_s": wall_s,
+            "sim_steps_per_episode": p.sim_steps_per_episode,
+            "plans_per_episode": p.plans_per_episode,
+            "wall_s": p.wall_s,
             "threads": threads,
-            "eval_episodes": report.episodes,
-            "eval_horizon": report.horizon,
+            "eval_episodes": p.report.episodes,
+            "eval_horizon": p.report.horizon,
             "eval_seed": EVAL_SEED,
-            "success_rate": report.success_rate,
-            "float": summary(&report),
+            "success_rate": p.report.success_rate,
+            "float": summary(&p.report),
             "config": cfg,
             "revision": dvg_bench::revision(),
             "setup": key,
