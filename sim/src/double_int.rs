@@ -31,9 +31,10 @@ pub const TARGET_REACH: f32 = 0.3;
 pub const COLLIDE: f32 = 0.4;
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 100;
-/// Steps per evaluation episode. The authors give none for DoubleInt;
-/// a chain of 8 targets is ≈ 40 units of path (200 steps at full speed),
-/// so we use Herding's 512.
+/// Fewest steps per evaluation episode. The authors give none for
+/// DoubleInt; a chain of 8 targets is ≈ 40 units of path (200 steps at
+/// full speed), so we use Herding's 512 — and longer for arenas of more
+/// targets ([`DoubleInt::eval_horizon`]).
 pub const EVAL_HORIZON: usize = 512;
 /// What an agent's action commands: the 3 × 3 lattice `(ax, ay) ∈
 /// {-1, 0, 1}²`, index `(ay + 1) · 3 + (ax + 1)`; index 4 is `(0, 0)`.
@@ -269,6 +270,24 @@ impl DoubleInt {
         }
     }
 
+    /// Steps per evaluation episode: [`EVAL_HORIZON`], or, where the
+    /// arena's targets are too many for it, twice the steps a full-speed
+    /// flight takes from the arena's farthest corner to target 0 and then
+    /// through every target in order (the depth chain; a breadth run's best
+    /// order is shorter) — twice for the detours round the boxes, turning
+    /// and braking. A fixed 512 would fail a chain of 32 targets (≈ 800
+    /// steps of flight) whatever the policy.
+    pub fn eval_horizon(&self) -> usize {
+        let corner = 2.0 * ARENA * std::f32::consts::SQRT_2;
+        let legs: f32 = self
+            .centres
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+            .sum();
+        let flight = (corner + legs) / (VEL_MAX * DT);
+        EVAL_HORIZON.max((2.0 * flight).ceil() as usize)
+    }
+
     /// The signals, in the order [`DoubleInt::signals`] writes them (the
     /// spec schema's order).
     pub fn signal_layout(agents: usize, targets: usize) -> Vec<Signal> {
@@ -472,6 +491,25 @@ mod tests {
         let (mut px, mut py, mut vx, mut vy) = ([0.0f32], [0.0f32], [0.9f32], [0.0f32]);
         step_agents(&mut px, &mut py, &mut vx, &mut vy, &[5]);
         assert_eq!(vx[0], 1.0);
+    }
+
+    /// Evaluation horizons against the tour measured by hand from the
+    /// authors' ten centres (corner diagonal 14.14, legs 5.10, 3.35, 5.85,
+    /// 8.06, 2.79, 2.44, 7.49, 4.96, 4.52): up to 8 targets the tour fits
+    /// 512 steps twice over (8: 492.3 steps), 9 needs 541.8, 10 587.0;
+    /// a chain of 128 targets needs far more than 512.
+    #[test]
+    fn eval_horizon_grows_with_the_chain() {
+        let h = |n| DoubleInt::new(1, n).eval_horizon();
+        assert_eq!(h(1), 512);
+        assert_eq!(h(8), 512);
+        assert_eq!(h(9), 542);
+        assert_eq!(h(10), 588);
+        assert!(h(128) > 128 * 20, "{}", h(128));
+        assert_eq!(
+            crate::env::Env::DoubleInt(DoubleInt::new(2, 10)).eval_horizon(),
+            588
+        );
     }
 
     #[test]

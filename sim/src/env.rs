@@ -74,7 +74,7 @@ impl Env {
     /// Steps per evaluation episode.
     pub fn eval_horizon(&self) -> usize {
         match self {
-            Env::DoubleInt(_) => double_int::EVAL_HORIZON,
+            Env::DoubleInt(d) => d.eval_horizon(),
             Env::Delivery(_) => delivery::EVAL_HORIZON,
             Env::Herding(_) => herding::EVAL_HORIZON,
         }
