@@ -165,6 +165,7 @@ pub fn train_run(r: &Run, base: &Config) -> Value {
         algo: r.algo,
         seed: r.seed,
         steps: r.steps,
+        eval_every: protocol::validation_every(base.eval_every, r.steps),
         ..base.clone()
     };
     let name = family_name(r.family);

@@ -129,9 +129,34 @@ pub fn budget_for(nodes: usize) -> u64 {
     }
 }
 
+/// Validations a run makes at most: the settings' cadence (every 0.5 M
+/// steps, 40 in a 20 M run) stretched so that a longer budget validates
+/// as often, not more — a 100 M depth-128 run validating every 0.5 M
+/// steps would spend more environment steps on its 6 480-step
+/// validation episodes than on training.
+pub const VALIDATIONS: u64 = 40;
+
+/// The validation cadence of a run of `budget` steps whose settings
+/// validate every `every` steps (0: only at the end, kept).
+pub fn validation_every(every: u64, budget: u64) -> u64 {
+    if every == 0 {
+        0
+    } else {
+        every.max(budget / VALIDATIONS)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn long_budgets_validate_as_often_as_short_ones() {
+        assert_eq!(validation_every(500_000, 20_000_000), 500_000);
+        assert_eq!(validation_every(500_000, 100_000_000), 2_500_000);
+        assert_eq!(validation_every(500_000, 1_000_000), 500_000);
+        assert_eq!(validation_every(0, 100_000_000), 0);
+    }
 
     #[test]
     fn seeds_of_the_other_purpose_are_refused() {
