@@ -178,3 +178,36 @@ proptest! {
         drive(&blob);
     }
 }
+
+/// A task whose networks' input is wider than the runtime's layers is
+/// refused with the widths and what to change: depth 64 has a state of
+/// 264 numbers (an agent's position and velocity, 4; its obstacle
+/// clearance, 1; each target's centre, sparse and dense predicate, 4 × 64;
+/// obstacles, oob and collide, 3) and 65 nodes (a node per target and
+/// the safety node), 329 in all; depth 32 (133 + 33) fits.
+#[test]
+fn networks_wider_than_the_runtime_are_refused_with_the_fix() {
+    let policy = |n| {
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, n).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("depth.tl", text)).unwrap();
+        dvgc::blob::networks::random_policy(&spec, &dvg, 0).map(|_| ())
+    };
+    let err = policy(64).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            dvgc::blob::BlobWriteError::InputTooWide {
+                state: 264,
+                nodes: 65
+            }
+        ),
+        "{err:?}"
+    );
+    let text = err.to_string();
+    assert!(
+        text.contains("329 wide") && text.contains("at most 256"),
+        "{text}"
+    );
+    assert!(text.contains("fewer agents or targets"), "{text}");
+    assert!(policy(32).is_ok());
+}

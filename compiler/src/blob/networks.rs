@@ -57,7 +57,10 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, Blo
     let nodes = dvg.nodes.len();
     let inputs = layout.dim + nodes;
     if inputs > dvg_runtime::networks::MAX_WIDTH {
-        return Err(BlobWriteError::TooWide(inputs));
+        return Err(BlobWriteError::InputTooWide {
+            state: layout.dim,
+            nodes,
+        });
     }
     let outputs = usize::from(agents) * usize::from(ACTIONS.count());
     let actor = FloatMlp::random(
@@ -101,7 +104,10 @@ pub fn trained_policy(
     let layout = StateLayout::of(&spec.env.schema);
     let inputs = actor.layers.first().map_or(0, |l| l.inputs);
     if inputs > dvg_runtime::networks::MAX_WIDTH {
-        return Err(BlobWriteError::TooWide(inputs));
+        return Err(BlobWriteError::InputTooWide {
+            state: layout.dim,
+            nodes: inputs.saturating_sub(layout.dim),
+        });
     }
     let actor_q = quantize(&actor, calibration);
     let critic_q = quantize(&critic, calibration);
