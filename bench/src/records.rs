@@ -245,10 +245,24 @@ impl RunArgs {
 
     /// The training settings `--config` names (or the budget config),
     /// exiting with the reason when they cannot be read.
-    pub fn base_config(&self) -> Config {
-        let path = self.config.clone().unwrap_or_else(|| {
+    /// The settings file's path (default bench/configs/budget_20m.toml).
+    pub fn config_path(&self) -> PathBuf {
+        self.config.clone().unwrap_or_else(|| {
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
-        });
+        })
+    }
+
+    /// The settings file's name, for pictures that show one setup.
+    pub fn config_name(&self) -> String {
+        let path = self.config_path();
+        path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    }
+
+    pub fn base_config(&self) -> Config {
+        let path = self.config_path();
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
             eprintln!("error: cannot read {}: {e}", path.display());
             std::process::exit(2)

@@ -132,18 +132,19 @@ struct Args {
 fn main() {
     let args = Args::parse();
     let base = args.run.base_config();
+    let settings = args.run.config_name();
     let path = dvg_bench::results_path("breadth_depth");
     if !args.sweep.merge.is_empty() {
         dvg_bench::records::merge_or_exit(&path, header(), &args.sweep.merge);
-        plot(&current(&load(&path), &base));
+        plot(&current(&load(&path), &base), &settings);
         return;
     }
     if args.reeval {
-        reeval(&path, &base);
+        reeval(&path, &base, &settings);
         return;
     }
     if args.plot {
-        plot(&current(&load(&path), &base));
+        plot(&current(&load(&path), &base), &settings);
         return;
     }
     let purpose = args.sweep.purpose();
@@ -164,9 +165,9 @@ fn main() {
         return;
     }
     for r in runs {
-        train_and_record(&r, &base, &path, args.sweep.again);
+        train_and_record(&r, &base, &settings, &path, args.sweep.again);
     }
-    plot(&current(&load(&path), &base));
+    plot(&current(&load(&path), &base), &settings);
 }
 
 /// The single run the command line names.
@@ -183,7 +184,7 @@ fn single(args: &Args, purpose: Purpose) -> Run {
 
 /// Trains one run unless it is recorded (or `again`) and appends its
 /// record.
-fn train_and_record(r: &Run, base: &Config, path: &std::path::Path, again: bool) {
+fn train_and_record(r: &Run, base: &Config, settings: &str, path: &std::path::Path, again: bool) {
     let text = gen::spec_text(r.family, r.n).expect("spec");
     let key = case_key(&text, base, r.algo);
     let standing = recorded(&load(path), r, &key);
@@ -202,12 +203,12 @@ fn train_and_record(r: &Run, base: &Config, path: &std::path::Path, again: bool)
         record["retrain_of"] = json!(of);
     }
     dvg_bench::records::append("breadth_depth", header(), record);
-    plot(&current(&load(path), base));
+    plot(&current(&load(path), base), settings);
 }
 
 /// Evaluates every current run's kept checkpoint again and appends each
 /// result as a record of its own (`reeval_of` names the run's record).
-fn reeval(path: &std::path::Path, base: &Config) {
+fn reeval(path: &std::path::Path, base: &Config, settings: &str) {
     let all = load(path);
     for v in current(&all, base) {
         let (Some(family), Some(n), Some(algo), Some(seed)) = (
@@ -259,7 +260,7 @@ fn reeval(path: &std::path::Path, base: &Config) {
         }
         dvg_bench::records::append("breadth_depth", header(), again);
     }
-    plot(&current(&load(path), base));
+    plot(&current(&load(path), base), settings);
 }
 
 /// The results file's header.
@@ -271,9 +272,10 @@ fn header() -> Value {
     })
 }
 
-/// The learning curves of the current setup's VDPPO runs: one picture
-/// per family and purpose, `bench/results/breadth_depth_<purpose>_<family>.png`.
-fn plot_curves(runs: &[Value]) {
+/// The learning curves of the current setup's VDPPO runs (trained with
+/// the settings file `settings`): one picture per family and purpose,
+/// `bench/results/breadth_depth_<purpose>_<family>.png`.
+fn plot_curves(runs: &[Value], settings: &str) {
     for purpose in [Purpose::Development, Purpose::Report] {
         for family in ["breadth", "depth"] {
             let curves: Vec<dvg_train::plot::CurveRun> = runs
@@ -304,7 +306,7 @@ fn plot_curves(runs: &[Value]) {
                 dvg_bench::results_path(&format!("breadth_depth_{}_{family}", purpose.name()))
                     .with_extension("png");
             let title = format!(
-                "VDPPO, {family} N, {} runs: validated success while training (dot: kept checkpoint, final evaluation)",
+                "VDPPO, {family} N, {} runs, {settings}: validated success while training (dot: kept checkpoint's evaluation)",
                 purpose.name()
             );
             match dvg_train::plot::learning_curves(&out, &title, &curves) {
@@ -315,8 +317,8 @@ fn plot_curves(runs: &[Value]) {
     }
 }
 
-fn plot(runs: &[Value]) {
-    plot_curves(runs);
+fn plot(runs: &[Value], settings: &str) {
+    plot_curves(runs, settings);
     let out = dvg_bench::results_path("breadth_depth").with_extension("png");
     let typed: Result<Vec<dvg_train::plot::AblationRun>, _> = runs
         .iter()
