@@ -302,9 +302,12 @@ fn plot_curves(runs: &[Value], settings: &str) {
             if curves.is_empty() {
                 continue;
             }
-            let out =
-                dvg_bench::results_path(&format!("breadth_depth_{}_{family}", purpose.name()))
-                    .with_extension("png");
+            let out = dvg_bench::results_path(&format!(
+                "breadth_depth_{}_{family}{}",
+                purpose.name(),
+                picture_suffix(settings)
+            ))
+            .with_extension("png");
             let title = format!(
                 "VDPPO, {family} N, {} runs, {settings}: validated success while training (dot: kept checkpoint's evaluation)",
                 purpose.name()
@@ -317,9 +320,20 @@ fn plot_curves(runs: &[Value], settings: &str) {
     }
 }
 
+/// What the pictures of a setup add to their names: nothing for the
+/// budget settings, `_<file stem>` for any other settings file, so that
+/// runs of other settings do not draw over the budget setup's pictures.
+fn picture_suffix(settings: &str) -> String {
+    match settings.strip_suffix(".toml").unwrap_or(settings) {
+        "budget_20m" => String::new(),
+        stem => format!("_{stem}"),
+    }
+}
+
 fn plot(runs: &[Value], settings: &str) {
     plot_curves(runs, settings);
-    let out = dvg_bench::results_path("breadth_depth").with_extension("png");
+    let out = dvg_bench::results_path(&format!("breadth_depth{}", picture_suffix(settings)))
+        .with_extension("png");
     let typed: Result<Vec<dvg_train::plot::AblationRun>, _> = runs
         .iter()
         .map(|r| serde_json::from_value(r.clone()))
@@ -341,6 +355,12 @@ fn plot(runs: &[Value], settings: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pictures_of_other_settings_keep_their_own_names() {
+        assert_eq!(picture_suffix("budget_20m.toml"), "");
+        assert_eq!(picture_suffix("entry02_20m.toml"), "_entry02_20m");
+    }
 
     /// Every job line is a command this binary parses back into the run
     /// it stands for.
