@@ -232,6 +232,10 @@ pub enum AlgoArg {
     Mppi,
 }
 
+/// The settings file the learning benchmarks use unless `--config` names
+/// another (in bench/configs/).
+pub const BUDGET_CONFIG: &str = "budget_20m.toml";
+
 impl RunArgs {
     pub fn algo(&self) -> Algo {
         match self.algo {
@@ -243,12 +247,12 @@ impl RunArgs {
         }
     }
 
-    /// The training settings `--config` names (or the budget config),
-    /// exiting with the reason when they cannot be read.
-    /// The settings file's path (default bench/configs/budget_20m.toml).
+    /// The settings file's path (default bench/configs/[`BUDGET_CONFIG`]).
     pub fn config_path(&self) -> PathBuf {
         self.config.clone().unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/budget_20m.toml")
+            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("configs")
+                .join(BUDGET_CONFIG)
         })
     }
 
@@ -261,6 +265,8 @@ impl RunArgs {
         )
     }
 
+    /// The training settings `--config` names (or the budget config),
+    /// exiting with the reason when they cannot be read.
     pub fn base_config(&self) -> Config {
         let path = self.config_path();
         let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {

@@ -324,9 +324,10 @@ fn plot_curves(runs: &[Value], settings: &str) {
 /// budget settings, `_<file stem>` for any other settings file, so that
 /// runs of other settings do not draw over the budget setup's pictures.
 fn picture_suffix(settings: &str) -> String {
-    match settings.strip_suffix(".toml").unwrap_or(settings) {
-        "budget_20m" => String::new(),
-        stem => format!("_{stem}"),
+    if settings == dvg_bench::records::BUDGET_CONFIG {
+        String::new()
+    } else {
+        format!("_{}", settings.strip_suffix(".toml").unwrap_or(settings))
     }
 }
 
