@@ -38,8 +38,14 @@ impl dvg_train::Progress for Bar {
             .map(|s| format!(" | success {:.0} %", 100.0 * s))
             .unwrap_or_default();
         if p.success_rate.is_some() {
+            let shares = if p.envs_per_node.is_empty() {
+                String::new()
+            } else {
+                let counts: Vec<String> = p.envs_per_node.iter().map(|c| c.to_string()).collect();
+                format!(", environments per node {}", counts.join(" "))
+            };
             self.0.println(format!(
-                "{:>12} steps: success {:.1} %, crash rate {:.3}, value loss {:.4}",
+                "{:>12} steps: success {:.1} %, crash rate {:.3}, value loss {:.4}{shares}",
                 p.env_steps,
                 100.0 * p.success_rate.unwrap_or(0.0),
                 p.crash_rate,

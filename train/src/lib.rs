@@ -159,6 +159,13 @@ pub struct Config {
     /// reset; unset: none (`ppo::entry`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub entry_starts: Option<f32>,
+    /// VDPPO: the share of environments re-apportioned as training goes
+    /// in proportion to each node's recent critic error (the rest by the
+    /// standing shares, even or `dependency_shares`), so the node at the
+    /// frontier of a chain — its successors learned, itself not — trains
+    /// on the most data (`ppo::shares`); unset: fixed shares.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub difficulty_shares: Option<f32>,
 }
 
 impl Default for Config {
@@ -193,6 +200,7 @@ impl Default for Config {
             train_horizon: None,
             automaton_epsilon: None,
             entry_starts: None,
+            difficulty_shares: None,
         }
     }
 }
@@ -248,6 +256,14 @@ impl Config {
             }
             if self.algo != Algo::Vdppo {
                 return bad("entry_starts starts a DVG node's episodes where the node is entered: only VDPPO has nodes (leave it out for the baselines)");
+            }
+        }
+        if let Some(share) = self.difficulty_shares {
+            if !(0.0..=1.0).contains(&share) {
+                return bad("difficulty_shares is a share of environments: it must be in [0, 1]");
+            }
+            if self.algo != Algo::Vdppo {
+                return bad("difficulty_shares apportions environments among DVG nodes: only VDPPO has nodes (leave it out for the baselines)");
             }
         }
         if !(self.node_input.is_finite() && self.node_input > 0.0) {
@@ -362,6 +378,9 @@ pub struct CurvePoint {
     pub crash_rate: f64,
     /// Success rate of the periodic evaluation, when one ran.
     pub success_rate: Option<f64>,
+    /// With `difficulty_shares`: environments per node (empty otherwise).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub envs_per_node: Vec<usize>,
 }
 
 /// The result of a training run.
@@ -426,6 +445,7 @@ pub fn train(
             entropy: s.entropy,
             crash_rate: s.crashes as f64 / s.episodes.max(1) as f64,
             success_rate: None,
+            envs_per_node: s.envs_per_node,
         };
         let last = learner.env_steps() >= cfg.steps;
         if learner.env_steps() >= next_eval || (last && cfg.eval_every > 0) {

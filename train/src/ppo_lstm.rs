@@ -140,6 +140,7 @@ impl Recurrent {
             entropy,
             crashes: crashed,
             episodes: ended,
+            envs_per_node: Vec::new(),
         }
     }
 

@@ -16,6 +16,7 @@
 
 mod entry;
 mod rollout;
+mod shares;
 mod targets;
 mod update;
 
@@ -43,8 +44,8 @@ pub struct Learner {
     actor_opt: AdamW,
     critic_opt: AdamW,
     batch: EnvBatch,
-    /// Node each environment trains (VDPPO), fixed.
-    env_node: Vec<usize>,
+    /// Node each environment trains (VDPPO).
+    shares: shares::NodeShares,
     age: Vec<usize>,
     rngs: Vec<SplitMix64>,
     /// PPO's reward: the robustness of each environment's episode so far.
@@ -69,6 +70,9 @@ pub struct IterStats {
     /// Episodes that ended in a terminating event.
     pub crashes: usize,
     pub episodes: usize,
+    /// With `difficulty_shares`: environments per node after the
+    /// iteration's re-apportionment (empty otherwise).
+    pub envs_per_node: Vec<usize>,
 }
 
 /// Episodes that ended during a collection.
@@ -148,57 +152,6 @@ pub(crate) fn log_softmax(z: &[f32], out: &mut [f32]) -> f32 {
     h
 }
 
-/// The node each environment trains: evenly (the authors'), or with
-/// `dependency_shares`, in proportion to 1 + the number of nodes that
-/// read the node's Value, directly or not — every parent's targets
-/// bootstrap from its children's critics, so the leaves (above all the
-/// safety node every other node reads) get the most data.
-fn node_shares(task: &Task, cfg: &Config, nodes: usize) -> Vec<usize> {
-    if cfg.algo != Algo::Vdppo || !cfg.dependency_shares {
-        return (0..cfg.envs).map(|e| e % nodes).collect();
-    }
-    let n = task.nodes.len();
-    // readers[k]: nodes that read k, transitively (children come first).
-    let mut readers = vec![std::collections::BTreeSet::new(); n];
-    for p in (0..n).rev() {
-        let above: Vec<usize> = readers[p].iter().copied().collect();
-        for &c in &task.nodes[p].deps {
-            if c < n && c != p {
-                readers[c].insert(p);
-                readers[c].extend(above.iter().copied());
-            }
-        }
-    }
-    let weights: Vec<f64> = readers.iter().map(|r| 1.0 + r.len() as f64).collect();
-    let total: f64 = weights.iter().sum();
-    // Largest-remainder apportionment, at least one environment a node.
-    let mut count: Vec<usize> = weights
-        .iter()
-        .map(|w| ((w / total) * cfg.envs as f64).floor().max(1.0) as usize)
-        .collect();
-    while count.iter().sum::<usize>() < cfg.envs {
-        let k = (0..n)
-            .max_by(|&a, &b| {
-                let ra = weights[a] / total * cfg.envs as f64 - count[a] as f64;
-                let rb = weights[b] / total * cfg.envs as f64 - count[b] as f64;
-                ra.total_cmp(&rb)
-            })
-            .unwrap_or(0);
-        count[k] += 1;
-    }
-    let mut out: Vec<usize> = Vec::with_capacity(cfg.envs);
-    // Interleave so every node's environments spread over the batch.
-    while out.len() < cfg.envs {
-        for (k, left) in count.iter_mut().enumerate() {
-            if *left > 0 && out.len() < cfg.envs {
-                out.push(k);
-                *left -= 1;
-            }
-        }
-    }
-    out
-}
-
 impl Learner {
     /// A fresh learner; `product` is the LCRL baseline's automaton (and
     /// only LCRL's).
@@ -234,7 +187,7 @@ impl Learner {
             actor,
             critic,
             batch,
-            env_node: node_shares(task, cfg, nodes),
+            shares: shares::NodeShares::new(task, cfg, nodes),
             age,
             rngs,
             robustness: RobustnessReward::new(cfg.envs),
@@ -377,18 +330,39 @@ impl Learner {
         let targets = self.targets(task, &batch, &values, &props, cfg);
         let adv = self.advantages(task, &batch, &targets, cfg);
         let entropy = self.update(task, &batch, &targets, &adv, cfg);
+        self.reshare(task, &targets.value_loss);
 
         IterStats {
             value_loss: targets.value_loss,
             entropy,
             crashes: episodes.crashed,
             episodes: episodes.ended,
+            envs_per_node: self.shares.counts(),
+        }
+    }
+
+    /// With `difficulty_shares`: moves environments towards the nodes
+    /// whose critics err most (`shares`); a moved environment starts a
+    /// fresh episode for its new node (a reset, or one of the node's entry
+    /// states), so no episode mixes two nodes' samples.
+    fn reshare(&mut self, task: &Task, value_loss: &[f64]) {
+        for e in self.shares.reshare(value_loss, &self.age) {
+            task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
+            if let Some(entries) = self.entries.as_mut() {
+                entries.restart(
+                    &mut self.batch,
+                    e,
+                    self.shares.env_node[e],
+                    &mut self.rngs[e],
+                );
+            }
+            self.age[e] = 0;
         }
     }
 
     /// The node environment `env` trains, `None` for the baselines.
     fn node_of(&self, cfg: &Config, env: usize) -> Option<usize> {
-        (cfg.algo == Algo::Vdppo).then(|| self.env_node[env])
+        (cfg.algo == Algo::Vdppo).then(|| self.shares.env_node[env])
     }
 
     /// Phase 1: `cfg.rollout` steps of every environment. Episodes that
@@ -440,7 +414,7 @@ impl Learner {
             let moves = self.automaton_step(task, cfg);
             let mut restarted = Vec::new();
             if let Some(entries) = self.entries.as_mut() {
-                for (e, &node) in self.env_node.iter().enumerate() {
+                for (e, &node) in self.shares.env_node.iter().enumerate() {
                     entries.observe(task, &self.batch, e, node);
                 }
             }
@@ -473,7 +447,12 @@ impl Learner {
                     batch.set_automaton(Row::Final { env: e, t }, self.automaton[e]);
                     task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
                     if let Some(entries) = self.entries.as_mut() {
-                        entries.restart(&mut self.batch, e, self.env_node[e], &mut self.rngs[e]);
+                        entries.restart(
+                            &mut self.batch,
+                            e,
+                            self.shares.env_node[e],
+                            &mut self.rngs[e],
+                        );
                     }
                     self.age[e] = 0;
                     self.robustness.restart(e);

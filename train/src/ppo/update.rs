@@ -34,7 +34,7 @@ impl Learner {
         let groups = if per_node { task.nodes.len() } else { 1 };
         let group_of = |i: usize| {
             if groups > 1 {
-                self.env_node[batch.sample(i).0]
+                self.shares.env_node[batch.sample(i).0]
             } else {
                 0
             }

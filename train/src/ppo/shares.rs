@@ -1,0 +1,256 @@
+//! Which DVG node each environment trains (VDPPO): evenly (the
+//! authors'), in proportion to the nodes that read a node's Value
+//! (`Config::dependency_shares`), and, with `Config::difficulty_shares`,
+//! re-apportioned as training goes by each node's recent critic error.
+//!
+//! Why the critic error: in a chain of reach nodes a node can only learn
+//! once the nodes after it have, because its targets read their Values.
+//! A node whose successors are still unlearned sees targets that are a
+//! smooth function of the state (its reach predicate under a flat
+//! successor Value) and fits them at once; a learned node sees returns
+//! that are consistently high; the node in between — its successor just
+//! learned, its own policy not — sees returns split between the
+//! successor's Value and failure, and its critic error is the largest.
+//! Giving that node the environments is a backward curriculum that follows
+//! training instead of a schedule written per spec.
+
+use std::collections::BTreeSet;
+
+use crate::task::Task;
+use crate::{Algo, Config};
+
+/// Share of the error average kept at each iteration (an exponential
+/// moving average over about ten iterations, 77 k steps at 256
+/// environments × 30).
+const ERROR_MEMORY: f64 = 0.9;
+
+/// At most one environment in this many changes node an iteration, so the
+/// apportionment drifts over tens of iterations instead of jumping with a
+/// noisy error.
+const MOVES_PER_ENVS: usize = 64;
+
+/// The node each environment trains, and (with `difficulty_shares`) the
+/// state that re-apportions them.
+pub(crate) struct NodeShares {
+    /// Node each environment trains.
+    pub env_node: Vec<usize>,
+    /// The standing weights: even, or by dependency, summing to 1.
+    prior: Vec<f64>,
+    /// Share of environments apportioned by critic error (0: fixed).
+    mix: f64,
+    /// Per node, the moving average of the critic's squared error.
+    error: Vec<Option<f64>>,
+}
+
+impl NodeShares {
+    pub fn new(task: &Task, cfg: &Config, nodes: usize) -> Self {
+        let vdppo = cfg.algo == Algo::Vdppo;
+        let prior = if vdppo && cfg.dependency_shares {
+            dependency_weights(task)
+        } else {
+            vec![1.0 / nodes as f64; nodes]
+        };
+        let env_node = if vdppo && cfg.dependency_shares {
+            interleave(&apportion(&prior, cfg.envs))
+        } else {
+            // The authors' round robin (and the baselines' one "node").
+            (0..cfg.envs).map(|e| e % nodes).collect()
+        };
+        NodeShares {
+            env_node,
+            mix: cfg
+                .difficulty_shares
+                .filter(|_| vdppo)
+                .map_or(0.0, f64::from),
+            error: vec![None; nodes],
+            prior,
+        }
+    }
+
+    /// After an iteration: folds the per-node critic errors in and, with
+    /// `difficulty_shares`, returns the environments to move (to their new
+    /// node, already set in `env_node`), the longest-running episode of an
+    /// over-served node first. The caller restarts them.
+    pub fn reshare(&mut self, value_loss: &[f64], age: &[usize]) -> Vec<usize> {
+        if self.mix == 0.0 {
+            return Vec::new();
+        }
+        for (avg, &l) in self.error.iter_mut().zip(value_loss) {
+            *avg = Some(match *avg {
+                Some(a) => ERROR_MEMORY * a + (1.0 - ERROR_MEMORY) * l,
+                None => l,
+            });
+        }
+        let envs = self.env_node.len();
+        let target = apportion(&self.weights(), envs);
+        let mut count = vec![0usize; target.len()];
+        for &n in &self.env_node {
+            count[n] += 1;
+        }
+        let mut moved = Vec::new();
+        for _ in 0..(envs / MOVES_PER_ENVS).max(1) {
+            let surplus = |k: usize| count[k] as isize - target[k] as isize;
+            let (Some(from), Some(to)) = (
+                (0..count.len())
+                    .filter(|&k| surplus(k) > 0)
+                    .max_by_key(|&k| (surplus(k), std::cmp::Reverse(k))),
+                (0..count.len())
+                    .filter(|&k| surplus(k) < 0)
+                    .min_by_key(|&k| (surplus(k), k)),
+            ) else {
+                break;
+            };
+            let Some(e) = (0..envs)
+                .filter(|&e| self.env_node[e] == from && !moved.contains(&e))
+                .max_by_key(|&e| (age[e], std::cmp::Reverse(e)))
+            else {
+                break;
+            };
+            self.env_node[e] = to;
+            count[from] -= 1;
+            count[to] += 1;
+            moved.push(e);
+        }
+        moved
+    }
+
+    /// Environments per node while shares move (empty when fixed: the
+    /// standing apportionment is in the settings).
+    pub fn counts(&self) -> Vec<usize> {
+        if self.mix == 0.0 {
+            return Vec::new();
+        }
+        let mut count = vec![0usize; self.prior.len()];
+        for &n in &self.env_node {
+            count[n] += 1;
+        }
+        count
+    }
+
+    /// The weights the apportionment aims at: `1 − mix` of the prior, `mix`
+    /// in proportion to the nodes' error averages (the prior alone until
+    /// every node has one, or where all are zero).
+    fn weights(&self) -> Vec<f64> {
+        let errors: Option<Vec<f64>> = self.error.iter().copied().collect();
+        let total: f64 = errors.iter().flatten().sum();
+        match errors {
+            Some(err) if total > 0.0 => self
+                .prior
+                .iter()
+                .zip(&err)
+                .map(|(p, e)| (1.0 - self.mix) * p + self.mix * e / total)
+                .collect(),
+            _ => self.prior.clone(),
+        }
+    }
+}
+
+/// Weights in proportion to 1 + the number of nodes that read a node's
+/// Value, directly or not — every parent's targets bootstrap from its
+/// children's critics, so the leaves (above all the safety node every
+/// other node reads) get the most data. They sum to 1.
+fn dependency_weights(task: &Task) -> Vec<f64> {
+    let n = task.nodes.len();
+    // readers[k]: nodes that read k, transitively (children come first).
+    let mut readers = vec![BTreeSet::new(); n];
+    for p in (0..n).rev() {
+        let above: Vec<usize> = readers[p].iter().copied().collect();
+        for &c in &task.nodes[p].deps {
+            if c < n && c != p {
+                readers[c].insert(p);
+                readers[c].extend(above.iter().copied());
+            }
+        }
+    }
+    let weights: Vec<f64> = readers.iter().map(|r| 1.0 + r.len() as f64).collect();
+    let total: f64 = weights.iter().sum();
+    weights.iter().map(|w| w / total).collect()
+}
+
+/// Environments per node for weights summing to 1: largest remainder, at
+/// least one a node, a tie to the later node.
+fn apportion(weights: &[f64], envs: usize) -> Vec<usize> {
+    let quota = |k: usize| weights[k] * envs as f64;
+    let mut count: Vec<usize> = (0..weights.len())
+        .map(|k| quota(k).floor().max(1.0) as usize)
+        .collect();
+    while count.iter().sum::<usize>() < envs {
+        let k = (0..weights.len())
+            .max_by(|&a, &b| (quota(a) - count[a] as f64).total_cmp(&(quota(b) - count[b] as f64)))
+            .unwrap_or(0);
+        count[k] += 1;
+    }
+    count
+}
+
+/// Environment → node, every node's environments spread over the batch.
+fn interleave(count: &[usize]) -> Vec<usize> {
+    let envs: usize = count.iter().sum();
+    let mut left = count.to_vec();
+    let mut out = Vec::with_capacity(envs);
+    while out.len() < envs {
+        for (k, l) in left.iter_mut().enumerate() {
+            if *l > 0 {
+                out.push(k);
+                *l -= 1;
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Largest remainder by hand: 12 environments at 0.625 / 0.25 / 0.125
+    /// are quotas 7.5 / 3 / 1.5: floors 7 / 3 / 1, the two remainders 0.5
+    /// tie and the later node wins (as `Iterator::max_by` has always
+    /// picked here); a tiny weight still gets one environment.
+    #[test]
+    fn apportionment_by_hand() {
+        assert_eq!(apportion(&[0.625, 0.25, 0.125], 12), vec![7, 3, 2]);
+        assert_eq!(apportion(&[0.99, 0.01], 10), vec![9, 1]);
+        assert_eq!(interleave(&[3, 1, 2]), vec![0, 1, 2, 0, 2, 0]);
+    }
+
+    fn shares(mix: f64, env_node: Vec<usize>) -> NodeShares {
+        let n = 1 + env_node.iter().copied().max().unwrap_or(0);
+        NodeShares {
+            env_node,
+            prior: vec![1.0 / n as f64; n],
+            mix,
+            error: vec![None; n],
+        }
+    }
+
+    /// 128 environments, two nodes evenly, mix 0.5: node 1's critic error
+    /// three times node 0's aims at 0.5·0.5 + 0.5·0.75 = 0.625 of them
+    /// (80 environments), so 16 must move; at most 128 / 64 = 2 move an
+    /// iteration, the oldest episodes of node 0 first, and the moving
+    /// average starts at the first error seen.
+    #[test]
+    fn environments_drift_towards_the_node_with_the_larger_error() {
+        let mut s = shares(0.5, (0..128).map(|e| e % 2).collect());
+        let mut age = vec![0usize; 128];
+        age[10] = 50;
+        age[4] = 40;
+        age[3] = 99; // node 1's: not a candidate
+        let moved = s.reshare(&[0.1, 0.3], &age);
+        assert_eq!(moved, vec![10, 4]);
+        assert_eq!((s.env_node[10], s.env_node[4]), (1, 1));
+        let mut total = moved.len();
+        for _ in 0..20 {
+            total += s.reshare(&[0.1, 0.3], &age).len();
+        }
+        assert_eq!(total, 16, "stops at the apportionment");
+        assert_eq!(s.env_node.iter().filter(|&&n| n == 1).count(), 80);
+    }
+
+    /// Mix 0 (the setting unset) never moves an environment.
+    #[test]
+    fn without_difficulty_shares_nothing_moves() {
+        let mut s = shares(0.0, (0..128).map(|e| e % 2).collect());
+        assert!(s.reshare(&[0.0, 5.0], &[0; 128]).is_empty());
+    }
+}
