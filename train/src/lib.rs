@@ -166,6 +166,15 @@ pub struct Config {
     /// on the most data (`ppo::shares`); unset: fixed shares.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub difficulty_shares: Option<f32>,
+    /// VDPPO: every node's actor also climbs the Value of its Avoid node
+    /// (the one `safety_bound` reads) along its own trajectories, with
+    /// this weight on the normalised safety advantage. Why: a reach-avoid
+    /// node's target never falls below its reach value, so where that
+    /// value is flat (the next node still unlearned) a crash costs the
+    /// node nothing and its policy has no reason to keep off an obstacle;
+    /// the safety advantage is that reason. Unset: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safety_advantage: Option<f32>,
 }
 
 impl Default for Config {
@@ -201,6 +210,7 @@ impl Default for Config {
             automaton_epsilon: None,
             entry_starts: None,
             difficulty_shares: None,
+            safety_advantage: None,
         }
     }
 }
@@ -264,6 +274,14 @@ impl Config {
             }
             if self.algo != Algo::Vdppo {
                 return bad("difficulty_shares apportions environments among DVG nodes: only VDPPO has nodes (leave it out for the baselines)");
+            }
+        }
+        if let Some(w) = self.safety_advantage {
+            if !(w.is_finite() && w >= 0.0) {
+                return bad("safety_advantage is a weight: it must be a number ≥ 0");
+            }
+            if self.algo != Algo::Vdppo {
+                return bad("safety_advantage weighs a DVG node's Avoid node: only VDPPO has nodes (leave it out for the baselines)");
             }
         }
         if !(self.node_input.is_finite() && self.node_input > 0.0) {

@@ -552,6 +552,31 @@ fn safety_bound_floor_limits_the_bound() {
     assert_ne!(run(true, Some(0.1)), bound);
 }
 
+/// `difficulty_shares` moves environments only when it is above 0: at 0
+/// training is bit-identical to the setting unset; at 0.5 the breadth 2
+/// DVG's nodes' critic errors differ, environments move, and so do the
+/// networks.
+#[test]
+fn difficulty_shares_move_environments_only_when_set() {
+    let run = |share: Option<f32>| {
+        tiny_breadth2_run(|c| c.difficulty_shares = share)
+            .critic
+            .params
+    };
+    let unset = run(None);
+    assert_eq!(run(Some(0.0)), unset);
+    assert_ne!(run(Some(0.5)), unset);
+}
+
+/// `safety_advantage` changes what the actor climbs (breadth 2: every
+/// reach node has the `G` safety node as its Avoid node), so the actor
+/// differs from the run without it.
+#[test]
+fn safety_advantage_changes_the_actor() {
+    let run = |w: Option<f32>| tiny_breadth2_run(|c| c.safety_advantage = w).actor.params;
+    assert_ne!(run(Some(0.5)), run(None));
+}
+
 /// The ablation figure's typed record reads every run the benchmark has
 /// recorded, and the figure draws from them.
 #[test]
@@ -893,6 +918,10 @@ fn baseline_settings_are_checked() {
     assert!(err("automaton_epsilon = 1.5").contains("automaton_epsilon"));
     assert!(err("entry_starts = 1.5").contains("entry_starts"));
     assert!(err("algo = \"ppo\"\nentry_starts = 0.5").contains("only VDPPO"));
+    assert!(err("difficulty_shares = -0.1").contains("difficulty_shares"));
+    assert!(err("safety_advantage = -1").contains("safety_advantage"));
+    assert!(err("algo = \"ppo\"\nsafety_advantage = 0.5").contains("only VDPPO"));
+    assert!(err("algo = \"lcrl\"\ndifficulty_shares = 0.5").contains("only VDPPO"));
     assert_eq!(
         Config::from_toml("entry_starts = 0.2")
             .unwrap()

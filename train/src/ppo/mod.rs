@@ -91,6 +91,10 @@ struct Targets {
     /// Mean squared error of the critic against the returns, per node
     /// (VDPPO) or of the one critic.
     value_loss: Vec<f64>,
+    /// With `safety_advantage`: per sample, the λ-return of the node's
+    /// Avoid node along the sample's trajectory minus that node's critic
+    /// (none where the node has no Avoid node).
+    safety: Option<Vec<Option<f32>>>,
 }
 
 /// The share of the configured learning rates an iteration starting at
@@ -505,7 +509,13 @@ impl Learner {
         };
         let mut read = vec![n];
         read.extend(&task.nodes[n].deps);
-        if let Some(a) = safety_bound_of(task, cfg, n) {
+        for a in [
+            safety_bound_of(task, cfg, n),
+            safety_advantage_of(task, cfg, n),
+        ]
+        .into_iter()
+        .flatten()
+        {
             if !read.contains(&a) {
                 read.push(a);
             }
@@ -552,7 +562,16 @@ impl Learner {
         let mut baseline = Vec::with_capacity(batch.samples());
         let mut loss_sum = vec![0.0f64; losses];
         let mut loss_n = vec![0usize; losses];
+        let mut safety = cfg
+            .safety_advantage
+            .map(|_| Vec::with_capacity(batch.samples()));
         for e in 0..batch.envs {
+            if let Some(out) = safety.as_mut() {
+                match self.safety_advantages(task, batch, values, props, cfg, e) {
+                    Some(a) => out.extend(a.into_iter().map(Some)),
+                    None => out.extend(std::iter::repeat_n(None, steps)),
+                }
+            }
             let v: Vec<f32> = (0..=steps).map(|t| values.at_state(e, t, 0)).collect();
             let ends = batch.ends(e);
             let g = match self.node_of(cfg, e) {
@@ -584,8 +603,39 @@ impl Learner {
             returns,
             baseline,
             value_loss,
+            safety,
         }
     }
+
+    /// With `safety_advantage`: along environment `env`'s trajectory, the
+    /// λ-returns of its node's Avoid node's Bellman operator minus that
+    /// node's critic — how much safer each step left the agent than the
+    /// safety critic expected (none where the node has no Avoid node).
+    fn safety_advantages(
+        &self,
+        task: &Task,
+        batch: &Rollout,
+        values: &CriticValues,
+        props: &PropValues,
+        cfg: &Config,
+        env: usize,
+    ) -> Option<Vec<f32>> {
+        let a = safety_advantage_of(task, cfg, self.node_of(cfg, env)?)?;
+        let j = values.reads[env].iter().position(|&k| k == a)?;
+        let v: Vec<f32> = (0..=batch.steps)
+            .map(|t| values.at_state(env, t, j))
+            .collect();
+        let g = node_returns(task, batch, values, props, cfg, env, a, &v);
+        Some(g.iter().zip(&v).map(|(g, v)| g - v).collect())
+    }
+}
+
+/// The Avoid node whose safety advantage joins node `n`'s
+/// (`safety_advantage`): the same Avoid node `safety_bound` reads, never
+/// `n` itself.
+fn safety_advantage_of(task: &Task, cfg: &Config, n: usize) -> Option<usize> {
+    cfg.safety_advantage?;
+    task.nodes[n].safety.filter(|&a| a != n)
 }
 
 /// The Avoid node bounding node `n`'s avoid value (`safety_bound`).

@@ -70,6 +70,9 @@ impl Learner {
             let (m, sd) = norm[group_of(i)];
             *a = (*a - m) / sd;
         }
+        if let (Some(weight), Some(safety)) = (cfg.safety_advantage, &targets.safety) {
+            add_safety(&mut adv, safety, weight);
+        }
         adv
     }
 
@@ -181,6 +184,24 @@ impl Learner {
     }
 }
 
+/// `safety_advantage`: adds `weight` times the safety advantages, scaled
+/// to unit spread over the samples that have one (a node without an Avoid
+/// node has none), to the normalised node advantages.
+fn add_safety(adv: &mut [f32], safety: &[Option<f32>], weight: f32) {
+    let with: Vec<f64> = safety.iter().flatten().map(|&s| f64::from(s)).collect();
+    if with.is_empty() {
+        return;
+    }
+    let n = with.len() as f64;
+    let mean = with.iter().sum::<f64>() / n;
+    let sd = (with.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / n).sqrt() as f32 + 1e-8;
+    for (a, s) in adv.iter_mut().zip(safety) {
+        if let Some(s) = s {
+            *a += weight * (s - mean as f32) / sd;
+        }
+    }
+}
+
 /// What the behaviour policy did at a sample: each agent's action, the
 /// joint action's log-probability then, and the sample's advantage.
 pub(crate) struct Taken<'a> {
@@ -229,4 +250,23 @@ pub(crate) fn clipped_policy_gradient(
         }
     }
     ent
+}
+
+#[cfg(test)]
+mod tests {
+    use super::add_safety;
+
+    /// By hand: safety advantages 1 and 3 (mean 2, spread 1) at weight 0.5
+    /// add −0.5 and +0.5; a sample without one is left as it was.
+    #[test]
+    fn safety_advantages_are_normalised_over_the_samples_that_have_one() {
+        let mut adv = [0.25, -1.0, 2.0];
+        add_safety(&mut adv, &[Some(1.0), None, Some(3.0)], 0.5);
+        assert!((adv[0] - (0.25 - 0.5)).abs() < 1e-6, "{adv:?}");
+        assert_eq!(adv[1], -1.0);
+        assert!((adv[2] - 2.5).abs() < 1e-6, "{adv:?}");
+        let mut none = [1.0, 2.0];
+        add_safety(&mut none, &[None, None], 0.5);
+        assert_eq!(none, [1.0, 2.0]);
+    }
 }
