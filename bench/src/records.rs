@@ -236,6 +236,17 @@ pub enum AlgoArg {
 /// another (in bench/configs/).
 pub const BUDGET_CONFIG: &str = "budget_20m.toml";
 
+/// What the pictures of a setup add to their names: nothing for the
+/// budget settings, `_<file stem>` for any other settings file, so that
+/// runs of other settings do not draw over the budget setup's pictures.
+pub fn picture_suffix(settings: &str) -> String {
+    if settings == BUDGET_CONFIG {
+        String::new()
+    } else {
+        format!("_{}", settings.strip_suffix(".toml").unwrap_or(settings))
+    }
+}
+
 impl RunArgs {
     pub fn algo(&self) -> Algo {
         match self.algo {
@@ -356,6 +367,12 @@ pub fn validation(trained: &train::Trained) -> Value {
 #[cfg(test)]
 mod tests {
     use serde_json::json;
+
+    #[test]
+    fn pictures_of_other_settings_keep_their_own_names() {
+        assert_eq!(super::picture_suffix("budget_20m.toml"), "");
+        assert_eq!(super::picture_suffix("entry02_20m.toml"), "_entry02_20m");
+    }
 
     fn results_file(
         dir: &std::path::Path,

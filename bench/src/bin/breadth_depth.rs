@@ -39,7 +39,8 @@ use dvg_bench::learning::{
 };
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{
-    algo_name, algo_of, checkpoint_dir, family_of, latest, load, standing_id, RunArgs,
+    algo_name, algo_of, checkpoint_dir, family_of, latest, load, picture_suffix, standing_id,
+    RunArgs,
 };
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
@@ -320,17 +321,6 @@ fn plot_curves(runs: &[Value], settings: &str) {
     }
 }
 
-/// What the pictures of a setup add to their names: nothing for the
-/// budget settings, `_<file stem>` for any other settings file, so that
-/// runs of other settings do not draw over the budget setup's pictures.
-fn picture_suffix(settings: &str) -> String {
-    if settings == dvg_bench::records::BUDGET_CONFIG {
-        String::new()
-    } else {
-        format!("_{}", settings.strip_suffix(".toml").unwrap_or(settings))
-    }
-}
-
 fn plot(runs: &[Value], settings: &str) {
     plot_curves(runs, settings);
     let out = dvg_bench::results_path(&format!("breadth_depth{}", picture_suffix(settings)))
@@ -356,12 +346,6 @@ fn plot(runs: &[Value], settings: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn pictures_of_other_settings_keep_their_own_names() {
-        assert_eq!(picture_suffix("budget_20m.toml"), "");
-        assert_eq!(picture_suffix("entry02_20m.toml"), "_entry02_20m");
-    }
 
     /// Every job line is a command this binary parses back into the run
     /// it stands for.

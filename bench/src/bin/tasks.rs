@@ -5,7 +5,8 @@
 //! on episodes as long as the task's evaluation episodes (200 steps on
 //! Delivery, 512 on Herding and the double integrator), as in
 //! bench/baselines. Records append to bench/results/tasks.json, and the figure
-//! bench/results/tasks.png is redrawn from the current setup's runs.
+//! bench/results/tasks.png is redrawn from the current setup's runs (a
+//! settings file other than the budget one draws tasks_<its stem>.png).
 //!
 //! `cargo run --release -p dvg-bench --bin tasks -- --task T --algo A
 //!  --seed S [--steps N] [--config FILE.toml]` trains one run,
@@ -21,7 +22,8 @@
 //! `dvg_runtime::Runtime`; the record has both successes, every top-level
 //! conjunct's rate, and how often the int8 policy acted in the same DVG
 //! node as the float one. The paths of the int8 evaluation are drawn to
-//! bench/results/tasks/<task>-<algo>-s<seed>.png.
+//! bench/results/tasks/<task>-<algo>-s<seed>.png (`…-s<seed>_<settings
+//! stem>.png` under another settings file).
 //!
 //! Tuning: the settings are bench/configs/budget_20m.toml, tuned on
 //! double-integrator breadth and depth runs; no setting was chosen by
@@ -33,7 +35,7 @@ use std::time::Instant;
 use clap::Parser;
 
 use dvg_bench::learning::{mppi_config, MPPI_EPISODES};
-use dvg_bench::records::{algo_name, load, setup_key, Every, RunArgs};
+use dvg_bench::records::{algo_name, load, picture_suffix, setup_key, Every, RunArgs};
 use dvg_train::eval::{evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
@@ -145,7 +147,7 @@ fn plan() -> Vec<Run> {
     runs
 }
 
-fn train_one(r: &Run, base: &Config, budget: u64) {
+fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
     let text = match &r.spec {
         Some(p) => {
             std::fs::read_to_string(p).unwrap_or_else(|e| fail(&format!("{}: {e}", p.display())))
@@ -232,7 +234,7 @@ fn train_one(r: &Run, base: &Config, budget: u64) {
         trained.env_steps_per_s
     );
     let pictures = dvg_bench::results_path("tasks").with_extension("");
-    let picture = pictures.join(format!("{run_name}.png"));
+    let picture = pictures.join(format!("{run_name}{}.png", picture_suffix(settings_name)));
     let drawn = std::fs::create_dir_all(&pictures)
         .map_err(|e| e.to_string())
         .and_then(|()| {
@@ -431,9 +433,10 @@ fn plan_one(r: &Run) {
     );
 }
 
-/// Redraws bench/results/tasks.png from the training runs of the current
-/// setup (each task's key under `base`).
-fn figure(base: &Config, budget: u64) {
+/// Redraws bench/results/tasks.png (tasks_<settings stem>.png for a
+/// settings file other than the budget one) from the training runs of
+/// the current setup (each task's key under `base`).
+fn figure(base: &Config, budget: u64, settings_name: &str) {
     let mut bars = Vec::new();
     let runs = load(&dvg_bench::results_path("tasks"));
     for task_name in TASKS {
@@ -499,9 +502,10 @@ fn figure(base: &Config, budget: u64) {
     if bars.is_empty() {
         return;
     }
-    let out = dvg_bench::results_path("tasks").with_extension("png");
+    let out = dvg_bench::results_path(&format!("tasks{}", picture_suffix(settings_name)))
+        .with_extension("png");
     let title = format!(
-        "success on 256 evaluation starts, {} M env steps per run",
+        "success on 256 evaluation starts, {} M env steps per run, {settings_name}",
         budget / 1_000_000
     );
     match train::plot::tasks(&out, &title, &bars) {
@@ -544,6 +548,7 @@ fn main() {
         return;
     }
     let base = args.run.base_config();
+    let settings_name = args.run.config_name();
     let runs = if args.plan {
         plan()
     } else {
@@ -568,9 +573,9 @@ fn main() {
             }
             plan_one(r);
         } else {
-            train_one(r, &base, args.run.steps);
+            train_one(r, &base, args.run.steps, &settings_name);
         }
-        figure(&base, args.run.steps);
+        figure(&base, args.run.steps, &settings_name);
     }
 }
 

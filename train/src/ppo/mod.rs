@@ -9,10 +9,14 @@
 //!    child Values bootstrapped from the critic (VDPPO), of the robustness
 //!    reward (PPO), or of the automaton's acceptance reward (LCRL, on the
 //!    product with the spec's Büchi automaton, `lcrl`);
-//! 4. [`Learner::advantages`] (in `update.rs`): returns minus the critic, normalised over the batch
-//!    or per node;
+//! 4. [`Learner::advantages`] (in `update.rs`): returns minus the critic,
+//!    normalised over the batch or per node (with `safety_advantage`, plus
+//!    the weighted, normalised advantage of the node's Avoid node);
 //! 5. [`Learner::update`] (in `update.rs`): clipped-PPO epochs over shuffled minibatches,
-//!    actor then critic.
+//!    actor then critic;
+//!
+//! and, with `difficulty_shares`, `Learner::reshare`: environments move
+//! towards the nodes whose critics erred most (`shares`).
 
 mod entry;
 mod rollout;
