@@ -135,6 +135,8 @@ pub(crate) fn train(
         &serde_json::to_string_pretty(&trained.curve).into_diagnostic()?,
     )?;
     dvg_train::plot::curve(&dir.join("curve.png"), &stem, &trained.curve).into_diagnostic()?;
+    let shares_drawn = dvg_train::plot::shares(&dir.join("shares.png"), &stem, &trained.curve)
+        .into_diagnostic()?;
     let report = dvg_train::eval::evaluate(
         &spec,
         &dvg,
@@ -157,8 +159,9 @@ pub(crate) fn train(
         100.0 * report.success_rate
     );
     println!(
-        "wrote {} (and curve.json, curve.png, eval.json, robustness.png)",
-        ck.display()
+        "wrote {} (and curve.json, curve.png, eval.json, robustness.png{})",
+        ck.display(),
+        if shares_drawn { ", shares.png" } else { "" }
     );
     Ok(())
 }

@@ -98,6 +98,74 @@ pub fn curve(path: &Path, title: &str, points: &[CurvePoint]) -> Result<(), Plot
     Ok(())
 }
 
+/// With `difficulty_shares`: writes the environments each DVG node
+/// trained on against environment steps to `path`, one row a node (node
+/// 0 at the bottom), darker for more; `false` (nothing written) when the
+/// curve has no shares.
+pub fn shares(path: &Path, title: &str, points: &[CurvePoint]) -> Result<bool, PlotError> {
+    let rows: Vec<&CurvePoint> = points
+        .iter()
+        .filter(|p| !p.envs_per_node.is_empty())
+        .collect();
+    let Some(first) = rows.first() else {
+        return Ok(false);
+    };
+    let nodes = first.envs_per_node.len();
+    let most = rows
+        .iter()
+        .flat_map(|p| p.envs_per_node.iter().copied())
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let root = BitMapBackend::new(path, (1000, 120 + 24 * nodes as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let max_steps = rows.last().map_or(1, |p| p.env_steps.max(1)) as f64 / 1e6;
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            format!("{title}: environments per node (darkest: {most})"),
+            (FONT, 20),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..max_steps, 0.0..nodes as f64)
+        .map_err(|e| err(path, e))?;
+    c.configure_mesh()
+        .x_desc("environment steps (millions)")
+        .y_desc("node (row n spans n to n + 1)")
+        .y_labels(nodes.min(20))
+        .y_label_formatter(&|y| format!("{}", y.round() as usize))
+        .disable_x_mesh()
+        .disable_y_mesh()
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    // At most 500 columns: every `stride`-th iteration.
+    let stride = rows.len().div_ceil(500).max(1);
+    let mut cells = Vec::new();
+    let mut x0 = 0.0;
+    for p in rows.iter().step_by(stride) {
+        let x1 = p.env_steps as f64 / 1e6;
+        for (n, &count) in p.envs_per_node.iter().enumerate() {
+            let shade = 1.0 - count as f64 / most as f64;
+            let colour = RGBColor(
+                (20.0 + 235.0 * shade) as u8,
+                (60.0 + 195.0 * shade) as u8,
+                (160.0 + 95.0 * shade) as u8,
+            );
+            cells.push(Rectangle::new(
+                [(x0, n as f64), (x1, n as f64 + 1.0)],
+                colour.filled(),
+            ));
+        }
+        x0 = x1;
+    }
+    c.draw_series(cells).map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))?;
+    Ok(true)
+}
+
 /// Writes the robustness histogram of an evaluation to `path`.
 pub fn histogram(path: &Path, title: &str, r: &EvalReport) -> Result<(), PlotError> {
     let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());

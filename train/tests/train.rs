@@ -577,6 +577,45 @@ fn safety_advantage_changes_the_actor() {
     assert_ne!(run(Some(0.5)), run(None));
 }
 
+/// With `difficulty_shares` every curve point records environments per
+/// node that add up to the batch (64) over every node of the breadth 2
+/// DVG, and `plot::shares` draws them; without it the points record none
+/// and no picture is drawn.
+#[test]
+fn difficulty_shares_are_recorded_and_drawn() {
+    use dvgc::gen::{spec_text, Family};
+    let text = spec_text(Family::Breadth, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 2", text)).unwrap();
+    let curve = |share: Option<f32>| {
+        let cfg = dvg_train::Config {
+            steps: 12_000,
+            envs: 64,
+            epochs: 1,
+            minibatches: 2,
+            hidden: vec![16],
+            threads: 1,
+            eval_every: 0,
+            difficulty_shares: share,
+            ..Default::default()
+        };
+        dvg_train::train(&spec, &dvg, &cfg, &mut ()).unwrap().curve
+    };
+    let with = curve(Some(0.5));
+    assert!(!with.is_empty());
+    for p in &with {
+        assert_eq!(p.envs_per_node.len(), dvg.nodes.len());
+        assert_eq!(p.envs_per_node.iter().sum::<usize>(), 64);
+    }
+    let out = std::env::temp_dir().join(format!("dvg-shares-{}.png", std::process::id()));
+    assert!(dvg_train::plot::shares(&out, "breadth 2", &with).unwrap());
+    assert!(std::fs::metadata(&out).unwrap().len() > 1000);
+    std::fs::remove_file(&out).ok();
+    let without = curve(None);
+    assert!(without.iter().all(|p| p.envs_per_node.is_empty()));
+    assert!(!dvg_train::plot::shares(&out, "breadth 2", &without).unwrap());
+    assert!(std::fs::metadata(&out).is_err());
+}
+
 /// The ablation figure's typed record reads every run the benchmark has
 /// recorded, and the figure draws from them.
 #[test]
