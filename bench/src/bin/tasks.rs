@@ -609,16 +609,23 @@ mod tests {
         assert_eq!(run_config(&base, Algo::Vdppo, &herding).train_horizon, None);
     }
 
-    /// VDPPO's recorded runs keep their setup: the key of the agents-3
-    /// VDPPO record is the one its settings give now.
+    /// VDPPO's recorded runs keep their setup: the key of the last
+    /// agents-3 VDPPO record of the budget settings (no setting of a later
+    /// settings file, such as `entry_starts`, in its config) is the one
+    /// those settings give now.
     #[test]
     fn vdppo_records_keep_their_setup() {
         let runs = load(&dvg_bench::results_path("tasks"));
         let last = runs
             .iter()
             .rev()
-            .find(|v| v["kind"] == "training" && v["task"] == "agents3" && v["algo"] == "vdppo")
-            .expect("an agents-3 VDPPO record");
+            .find(|v| {
+                v["kind"] == "training"
+                    && v["task"] == "agents3"
+                    && v["algo"] == "vdppo"
+                    && v["config"].get("entry_starts").is_none()
+            })
+            .expect("an agents-3 VDPPO record of the budget settings");
         let text = spec_text("agents3").unwrap();
         let env = env_of("agents3");
         let cfg_path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/budget_20m.toml");
