@@ -355,17 +355,24 @@ impl Learner {
     /// states), so no episode mixes two nodes' samples.
     fn reshare(&mut self, task: &Task, value_loss: &[f64]) {
         for e in self.shares.reshare(value_loss, &self.age) {
-            task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
-            if let Some(entries) = self.entries.as_mut() {
-                entries.restart(
-                    &mut self.batch,
-                    e,
-                    self.shares.env_node[e],
-                    &mut self.rngs[e],
-                );
-            }
-            self.age[e] = 0;
+            self.restart(task, e);
         }
+    }
+
+    /// Environment `e` starts a new episode for its node: a reset (or, with
+    /// entry starts, one of the node's entry states), age 0, no history.
+    fn restart(&mut self, task: &Task, e: usize) {
+        task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
+        if let Some(entries) = self.entries.as_mut() {
+            entries.restart(
+                &mut self.batch,
+                e,
+                self.shares.env_node[e],
+                &mut self.rngs[e],
+            );
+        }
+        self.age[e] = 0;
+        self.robustness.restart(e);
     }
 
     /// The node environment `env` trains, `None` for the baselines.
@@ -453,17 +460,7 @@ impl Learner {
                     let last = batch.signals_mut(Row::Final { env: e, t });
                     task.env.signals(&self.batch, e, last);
                     batch.set_automaton(Row::Final { env: e, t }, self.automaton[e]);
-                    task.env.reset(&mut self.batch, e, &mut self.rngs[e]);
-                    if let Some(entries) = self.entries.as_mut() {
-                        entries.restart(
-                            &mut self.batch,
-                            e,
-                            self.shares.env_node[e],
-                            &mut self.rngs[e],
-                        );
-                    }
-                    self.age[e] = 0;
-                    self.robustness.restart(e);
+                    self.restart(task, e);
                     restarted.push(e);
                 }
             }
