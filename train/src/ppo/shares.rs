@@ -83,10 +83,7 @@ impl NodeShares {
         }
         let envs = self.env_node.len();
         let target = apportion(&self.weights(), envs);
-        let mut count = vec![0usize; target.len()];
-        for &n in &self.env_node {
-            count[n] += 1;
-        }
+        let mut count = self.tally();
         let mut moved = Vec::new();
         for _ in 0..(envs / MOVES_PER_ENVS).max(1) {
             let surplus = |k: usize| count[k] as isize - target[k] as isize;
@@ -100,8 +97,10 @@ impl NodeShares {
             ) else {
                 break;
             };
+            // A moved environment is never taken again: its new node only
+            // fills up to its target, so it is never over-served.
             let Some(e) = (0..envs)
-                .filter(|&e| self.env_node[e] == from && !moved.contains(&e))
+                .filter(|&e| self.env_node[e] == from)
                 .max_by_key(|&e| (age[e], std::cmp::Reverse(e)))
             else {
                 break;
@@ -120,6 +119,11 @@ impl NodeShares {
         if self.mix == 0.0 {
             return Vec::new();
         }
+        self.tally()
+    }
+
+    /// Environments per node now.
+    fn tally(&self) -> Vec<usize> {
         let mut count = vec![0usize; self.prior.len()];
         for &n in &self.env_node {
             count[n] += 1;
