@@ -29,7 +29,39 @@ struct Forms {
 }
 
 impl Forms {
+    /// Interns `g` after folding the constants out of it by the textbook
+    /// identities (`false & x = false`, `a U false = false`,
+    /// `true R b = b`, …). Without this, a random formula such as
+    /// `G (!true U (b & false)) & …`, false as a whole, makes the tableau
+    /// expand every obligation set of its other conjuncts (24 GiB on one
+    /// drawn case).
     fn add(&mut self, g: G) -> usize {
+        let constant = |i: usize| match self.nodes[i] {
+            G::Const(c) => Some(c),
+            _ => None,
+        };
+        let folded = match g {
+            G::And(x, y) | G::Or(x, y) => {
+                let absorbing = matches!(g, G::Or(..));
+                match (constant(x), constant(y)) {
+                    (Some(c), _) if c == absorbing => Some(x),
+                    (_, Some(c)) if c == absorbing => Some(y),
+                    (Some(_), _) => Some(y),
+                    (_, Some(_)) => Some(x),
+                    _ if x == y => Some(x),
+                    _ => None,
+                }
+            }
+            G::X(x) => constant(x).map(|_| x),
+            // `a U c = c` and `a R c = c` for a constant c.
+            G::U(_, y) | G::R(_, y) if constant(y).is_some() => Some(y),
+            G::U(x, y) if constant(x) == Some(false) => Some(y),
+            G::R(x, y) if constant(x) == Some(true) => Some(y),
+            _ => None,
+        };
+        if let Some(i) = folded {
+            return i;
+        }
         if let Some(&i) = self.ids.get(&g) {
             return i;
         }
@@ -91,6 +123,13 @@ impl Forms {
     }
 }
 
+impl Forms {
+    /// Whether expanding `f` splits the branch in two.
+    fn branches(&self, f: usize) -> bool {
+        matches!(self.nodes[f], G::Or(..) | G::U(..) | G::R(..))
+    }
+}
+
 type Obligations = Vec<usize>;
 /// One-step expansions: next obligations and the untils left pending.
 type Expansions = Vec<(Obligations, BTreeSet<usize>)>;
@@ -117,7 +156,7 @@ impl Checker<'_> {
 
     /// One-step expansions of `obl` at state s: (next obligations, pending untils).
     fn expand(&self, obl: &[usize], s: usize, lambda: f64) -> Expansions {
-        let mut out = Vec::new();
+        let mut out = BTreeSet::new();
         let mut stack = vec![(
             obl.to_vec(),
             BTreeSet::new(),
@@ -126,7 +165,14 @@ impl Checker<'_> {
         )];
         while let Some((mut todo, mut done, mut next, pending)) = stack.pop() {
             let mut alive = true;
-            while let Some(f) = todo.pop() {
+            // Conjuncts before choices: a literal that fails kills the
+            // branch before its disjunctions are split 2^k ways.
+            while let Some(k) = todo
+                .iter()
+                .rposition(|&f| !self.forms.branches(f))
+                .or(todo.len().checked_sub(1))
+            {
+                let f = todo.swap_remove(k);
                 if !done.insert(f) {
                     continue;
                 }
@@ -176,10 +222,11 @@ impl Checker<'_> {
                 }
             }
             if alive {
-                out.push((next.into_iter().collect(), pending));
+                out.insert((next.into_iter().collect(), pending));
             }
         }
-        out
+        // Branches that end in the same obligations are one edge.
+        out.into_iter().collect()
     }
 
     /// For each state, whether some path from it satisfies `root` at λ.
@@ -341,7 +388,21 @@ pub fn optimal_values(
     let mut value = vec![f64::NAN; n];
     let mut open = n;
     for &lambda in &lambdas {
-        let sat = checker.satisfiable(root, lambda, &untils);
+        // Where every literal and `false` hold, every NNF formula holds on
+        // every path (it is monotone in its literals): no product needed.
+        // At the lowest λ, `c & !c` holds too, and the product of a
+        // formula's every obligation set is what would be built (14.8 M
+        // edges on one drawn case).
+        let everything_holds = lambda <= -1.0
+            && ap_values
+                .iter()
+                .flatten()
+                .all(|&v| v >= lambda && -v >= lambda);
+        let sat = if everything_holds {
+            vec![true; n]
+        } else {
+            checker.satisfiable(root, lambda, &untils)
+        };
         for s in 0..n {
             if value[s].is_nan() && sat[s] {
                 value[s] = lambda;
