@@ -236,6 +236,12 @@ pub enum AlgoArg {
 /// another (in bench/configs/).
 pub const BUDGET_CONFIG: &str = "budget_20m.toml";
 
+/// The settings frozen for the report plan (docs/train.md, "Reporting
+/// protocol"): `breadth_depth --plan --report` is run with them, and
+/// bench/baselines trains VDPPO with them, so the comparison is against
+/// the VDPPO that is reported, not an older setup.
+pub const REPORT_PLAN_CONFIG: &str = "entry02_20m.toml";
+
 /// What the pictures of a setup add to their names: nothing for the
 /// budget settings, `_<file stem>` for any other settings file, so that
 /// runs of other settings do not draw over the budget setup's pictures.

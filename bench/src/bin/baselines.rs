@@ -14,10 +14,11 @@
 //! (`--again`: train recorded runs anew after a change to the code, the
 //! new record naming the one it takes the place of, `retrain_of`)
 //!
-//! Settings: VDPPO trains with bench/configs/budget_20m.toml (its budget
-//! settings), the baselines with bench/configs/baselines_20m.toml (the
-//! same budget settings without VDPPO's own, and training episodes as long
-//! as the evaluation's). VDPPO runs already in bench/results/
+//! Settings: VDPPO trains with the report plan's settings
+//! ([`REPORT_PLAN_CONFIG`]: the budget settings with entry starts), the
+//! baselines with bench/configs/baselines_20m.toml (the same budget
+//! settings without VDPPO's own, and training episodes as long as the
+//! evaluation's). VDPPO runs already in bench/results/
 //! breadth_depth.json with the same setup, seed, budget and purpose count
 //! here and are not run again. The reporting protocol is
 //! breadth_depth's ([`dvg_bench::protocol`]): development seeds 0–999 for
@@ -33,7 +34,7 @@ use dvg_bench::learning::{
     MPPI_EPISODES,
 };
 use dvg_bench::protocol::Purpose;
-use dvg_bench::records::{algo_name, algo_of, family_of, latest, load};
+use dvg_bench::records::{algo_name, algo_of, family_of, latest, load, REPORT_PLAN_CONFIG};
 use dvg_train::{Algo, Config};
 use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
@@ -80,7 +81,7 @@ fn plan(purpose: Purpose) -> Vec<Run> {
 /// The settings a method trains with (module doc).
 fn config_file(algo: Algo) -> PathBuf {
     let name = match algo {
-        Algo::Vdppo => "budget_20m.toml",
+        Algo::Vdppo => REPORT_PLAN_CONFIG,
         Algo::Ppo | Algo::PpoLstm | Algo::Lcrl => "baselines_20m.toml",
         // Read by `learning::mppi_config`.
         Algo::Mppi => "mppi.toml",
@@ -444,9 +445,11 @@ mod tests {
         let eval_horizon = dvg_sim::double_int::EVAL_HORIZON;
         assert_eq!(b.train_horizon, Some(eval_horizon));
         assert_eq!(v.train_horizon, None);
+        assert_eq!(v.entry_starts, Some(0.2));
         let same = Config {
             node_input: v.node_input,
             dependency_shares: v.dependency_shares,
+            entry_starts: v.entry_starts,
             train_horizon: None,
             ..b
         };
