@@ -81,6 +81,44 @@ fn node_agreement(float: &EvalReport, int8: &EvalReport) -> f64 {
     same as f64 / all.max(1) as f64
 }
 
+/// The float and the int8 flights from the same starts, paired: how
+/// many starts only the float policy satisfies, how many only the int8
+/// one, and the exact two-sided sign test's p-value of that split (how
+/// likely a split at least this uneven is when neither policy is the
+/// better, each discordant start a fair coin). Two flights part at the
+/// first differing action and a barely trained policy's outcomes are
+/// chaotic in it, so a success gap of a few points can be rounding's
+/// noise rather than its bias; the p-value tells which.
+fn paired(float: &[f64], int8: &[f64]) -> Value {
+    let mut only = (0u64, 0u64);
+    for (f, q) in float.iter().zip(int8) {
+        match (*f > 0.0, *q > 0.0) {
+            (true, false) => only.0 += 1,
+            (false, true) => only.1 += 1,
+            _ => {}
+        }
+    }
+    json!({
+        "float_only": only.0,
+        "int8_only": only.1,
+        "sign_test_p": sign_test_p(only.0, only.1),
+    })
+}
+
+/// Exact two-sided sign test: `2 · P(K ≤ min(a, b))` for K ~ Binomial(a +
+/// b, ½), at most 1. The binomial terms are built by their ratio from
+/// `2^-n` (n ≤ a few thousand starts stays inside f64).
+fn sign_test_p(a: u64, b: u64) -> f64 {
+    let n = a + b;
+    let mut term = 0.5f64.powi(n as i32);
+    let mut tail = 0.0;
+    for k in 0..=a.min(b) {
+        tail += term;
+        term *= (n - k) as f64 / (k + 1) as f64;
+    }
+    (2.0 * tail).min(1.0)
+}
+
 fn summary(r: &EvalReport) -> Value {
     json!({
         "success_rate": r.success_rate,
@@ -273,6 +311,7 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
             "success_rate": float.success_rate,
             "float": summary(&float),
             "int8": int8.as_ref().map(summary),
+            "int8_vs_float": int8.as_ref().map(|q| paired(&float.robustness, &q.robustness)),
             // Same node at the same step of the int8 and the float flight
             // (the first records' only measure, hence the plain name).
             "node_agreement": trajectory_agreement,
@@ -607,6 +646,39 @@ mod tests {
             assert_eq!(run_config(&base, algo, &herding).algo, algo);
         }
         assert_eq!(run_config(&base, Algo::Vdppo, &herding).train_horizon, None);
+    }
+
+    /// The sign test against binomial tails by hand: 0 against 5 is
+    /// 2/32; 1 against 9 is 2 · 11/1024; an even split is 1; no
+    /// discordant start is 1.
+    #[test]
+    fn sign_test_by_hand() {
+        assert_eq!(sign_test_p(0, 5), 0.0625);
+        assert_eq!(sign_test_p(9, 1), 22.0 / 1024.0);
+        assert_eq!(sign_test_p(3, 3), 1.0);
+        assert_eq!(sign_test_p(0, 0), 1.0);
+        // 10 against 30 of 40: 2 · Σ_{k≤10} C(40, k) / 2^40, summed here
+        // with exact integers.
+        let c: Vec<u128> = (0..=10u128)
+            .scan(1u128, |c, k| {
+                let v = *c;
+                *c = *c * (40 - k) / (k + 1);
+                Some(v)
+            })
+            .collect();
+        let exact = 2.0 * c.iter().sum::<u128>() as f64 / (1u128 << 40) as f64;
+        assert!((sign_test_p(10, 30) - exact).abs() < 1e-15, "{exact}");
+    }
+
+    /// Pairing counts a start by both flights' outcomes (robustness > 0).
+    #[test]
+    fn pairing_counts_discordant_starts() {
+        let f = [0.5, 0.5, -0.2, -0.1, 0.3, 0.0];
+        let q = [0.4, -0.5, 0.2, -0.3, -0.1, 0.1];
+        let v = paired(&f, &q);
+        assert_eq!(v["float_only"], 2);
+        assert_eq!(v["int8_only"], 2);
+        assert_eq!(v["sign_test_p"], 1.0);
     }
 
     /// VDPPO's recorded runs keep their setup: the key of the last
