@@ -237,10 +237,13 @@ pub enum AlgoArg {
 pub const BUDGET_CONFIG: &str = "budget_20m.toml";
 
 /// The settings frozen for the report plan (docs/train.md, "Reporting
-/// protocol"): `breadth_depth --plan --report` is run with them, and
+/// protocol"): the budget settings with entry starts at 0.2 and
+/// difficulty shares at 0.5, chosen on development runs only (no report
+/// run had been made with entry starts alone). `breadth_depth --plan
+/// --report` is run with them, and
 /// bench/baselines trains VDPPO with them, so the comparison is against
 /// the VDPPO that is reported, not an older setup.
-pub const REPORT_PLAN_CONFIG: &str = "entry02_20m.toml";
+pub const REPORT_PLAN_CONFIG: &str = "difficulty_20m.toml";
 
 /// What the pictures of a setup add to their names: nothing for the
 /// budget settings, `_<file stem>` for any other settings file, so that

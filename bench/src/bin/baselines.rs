@@ -15,7 +15,8 @@
 //! new record naming the one it takes the place of, `retrain_of`)
 //!
 //! Settings: VDPPO trains with the report plan's settings
-//! ([`REPORT_PLAN_CONFIG`]: the budget settings with entry starts), the
+//! ([`REPORT_PLAN_CONFIG`]: the budget settings with entry starts and
+//! difficulty shares), the
 //! baselines with bench/configs/baselines_20m.toml (the same budget
 //! settings without VDPPO's own, and training episodes as long as the
 //! evaluation's). VDPPO runs already in bench/results/
@@ -446,10 +447,12 @@ mod tests {
         assert_eq!(b.train_horizon, Some(eval_horizon));
         assert_eq!(v.train_horizon, None);
         assert_eq!(v.entry_starts, Some(0.2));
+        assert_eq!(v.difficulty_shares, Some(0.5));
         let same = Config {
             node_input: v.node_input,
             dependency_shares: v.dependency_shares,
             entry_starts: v.entry_starts,
+            difficulty_shares: v.difficulty_shares,
             train_horizon: None,
             ..b
         };
