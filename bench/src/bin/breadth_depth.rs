@@ -15,7 +15,11 @@
 //! conditions no development run sees) give the quoted numbers. Every
 //! record carries its purpose, code revision and setup, and its stability
 //! figures (the final checkpoint's success, the median of the last five
-//! validations).
+//! validations). `--report` without `--config` trains with the report
+//! plan's frozen settings ([`REPORT_PLAN_CONFIG`]), so a report run
+//! cannot be made with other settings by leaving the flag out; the
+//! budget config's own report runs need `--config
+//! bench/configs/budget_20m.toml`.
 //!
 //! `--plan` runs the scaling plan (breadth 3–6, depth 4–128, VDPPO, the
 //! purpose's three seeds, 20 M steps up to 16 nodes and 100 M beyond),
@@ -32,6 +36,8 @@
 //! the result as a new record naming the run (`reeval_of`); the run's
 //! own record stays as it was.
 
+use std::path::PathBuf;
+
 use clap::Parser;
 
 use dvg_bench::learning::{
@@ -40,7 +46,7 @@ use dvg_bench::learning::{
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{
     algo_name, algo_of, checkpoint_dir, family_of, latest, load, picture_suffix, standing_id,
-    RunArgs,
+    RunArgs, REPORT_PLAN_CONFIG,
 };
 use dvg_train::{self as train, Algo, Config};
 use dvgc::gen::{self, Family};
@@ -131,7 +137,11 @@ struct Args {
 }
 
 fn main() {
-    let args = Args::parse();
+    let mut args = Args::parse();
+    // What job lines carry: the settings file as the command line named
+    // it, or the report plan's by the path it has from the repository
+    // root (where the job lines run), not this checkout's absolute path.
+    let job_config = report_default_config(&mut args);
     let base = args.run.base_config();
     let settings = args.run.config_name();
     let path = dvg_bench::results_path("breadth_depth");
@@ -160,7 +170,7 @@ fn main() {
         for r in &runs {
             let text = gen::spec_text(r.family, r.n).expect("spec");
             if recorded(&recorded_now, r, &case_key(&text, &base, r.algo)).is_none() {
-                println!("{}", job(r, args.run.config.as_deref()));
+                println!("{}", job(r, job_config.as_deref()));
             }
         }
         return;
@@ -169,6 +179,19 @@ fn main() {
         train_and_record(&r, &base, &settings, &path, args.sweep.again);
     }
     plot(&current(&load(&path), &base), &settings);
+}
+
+/// With `--report` and no `--config`, points the run's settings at the
+/// report plan's ([`REPORT_PLAN_CONFIG`]) and says so; returns the
+/// settings path job lines name.
+fn report_default_config(args: &mut Args) -> Option<PathBuf> {
+    if !(args.sweep.report && args.run.config.is_none()) {
+        return args.run.config.clone();
+    }
+    let configs = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
+    args.run.config = Some(configs.join(REPORT_PLAN_CONFIG));
+    eprintln!("--report: the report plan's settings, bench/configs/{REPORT_PLAN_CONFIG} (--config names others)");
+    Some(PathBuf::from("bench/configs").join(REPORT_PLAN_CONFIG))
 }
 
 /// The single run the command line names.
@@ -346,6 +369,40 @@ fn plot(runs: &[Value], settings: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn parse(argv: &[&str]) -> Args {
+        Args::try_parse_from(std::iter::once("breadth_depth").chain(argv.iter().copied())).unwrap()
+    }
+
+    /// `--report` alone trains with the report plan's settings file, by
+    /// its name as bench/configs holds it, and its job lines carry it; a
+    /// named `--config` stands, and development runs keep the budget
+    /// config.
+    #[test]
+    fn report_runs_default_to_the_report_plans_settings() {
+        let mut report = parse(&["--plan", "--report"]);
+        let jobs = report_default_config(&mut report);
+        assert_eq!(
+            jobs,
+            Some(PathBuf::from("bench/configs/difficulty_20m.toml"))
+        );
+        assert_eq!(report.run.config_name(), "difficulty_20m.toml");
+        assert_eq!(report.run.base_config().difficulty_shares, Some(0.5));
+        let line = job(&plan(Purpose::Report)[0], jobs.as_deref());
+        assert!(
+            line.ends_with(" --report --config bench/configs/difficulty_20m.toml"),
+            "{line}"
+        );
+
+        let mut named = parse(&["--report", "--config", "bench/configs/budget_20m.toml"]);
+        let jobs = report_default_config(&mut named);
+        assert_eq!(jobs, Some(PathBuf::from("bench/configs/budget_20m.toml")));
+        assert_eq!(named.run.config, jobs);
+
+        let mut development = parse(&["--plan"]);
+        assert_eq!(report_default_config(&mut development), None);
+        assert_eq!(development.run.config_name(), "budget_20m.toml");
+    }
 
     /// Every job line is a command this binary parses back into the run
     /// it stands for.
