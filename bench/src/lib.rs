@@ -4,6 +4,7 @@ pub mod learning;
 pub mod protocol;
 pub mod qemu;
 pub mod records;
+pub mod team_tasks;
 
 use std::path::PathBuf;
 use std::time::Instant;

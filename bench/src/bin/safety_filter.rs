@@ -3,18 +3,22 @@
 //! disk, its int8 blob flown through `dvg_runtime::Runtime` on the run's
 //! own final-evaluation initial conditions (the report set for report
 //! runs, docs/train.md "Reporting protocol"), without the filter and with
-//! it. Appends one record per run and margin to
+//! it. With `--tasks`, every VDPPO run of `bench/tasks` instead (the
+//! latest record of each checkpoint kept on disk), on the tasks'
+//! evaluation starts. Appends one record per run and margin to
 //! bench/results/safety_filter.json; the margin is a deployment setting,
-//! chosen on development runs.
+//! chosen on development runs (the team tasks have no report runs: their
+//! records are development numbers).
 //!
 //! `cargo run --release -p dvg-bench --bin safety_filter -- [--margin M]
-//!  [--release R] [--purpose report|development]`
+//!  [--release R] [--purpose report|development | --tasks]`
 
 use clap::{Parser, ValueEnum};
 use serde_json::{json, Value};
 
 use dvg_bench::protocol::Purpose;
 use dvg_bench::records::{checkpoint_dir, family_of, latest, load, record_id};
+use dvg_bench::team_tasks;
 use dvg_train as train;
 use dvgc::gen;
 
@@ -29,6 +33,9 @@ struct Args {
     /// Which runs.
     #[arg(long, value_enum, default_value = "report")]
     purpose: PurposeArg,
+    /// bench/tasks' VDPPO runs instead of bench/breadth_depth's.
+    #[arg(long, conflicts_with = "purpose")]
+    tasks: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -44,8 +51,12 @@ fn main() {
         PurposeArg::Development => Purpose::Development,
     };
     let release = args.release.unwrap_or(args.margin + 0.05);
-    let runs = latest(&load(&dvg_bench::results_path("breadth_depth")));
     let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
+    if args.tasks {
+        team_tasks_filtered(args.margin, release, threads);
+        return;
+    }
+    let runs = latest(&load(&dvg_bench::results_path("breadth_depth")));
     let mut measured = 0;
     for v in runs
         .iter()
@@ -72,20 +83,14 @@ fn main() {
         let (spec, dvg) = dvgc::spec_to_dvg(&source).expect("spec compiles");
         let ck = train::Checkpoint::from_json(&ck_text, &spec, &dvg).expect("checkpoint fits");
         let eval_seed = purpose.eval_seed();
-        let plain = train::eval::int8_blob(&spec, &dvg, &ck).expect("int8 blob");
-        let filtered =
-            match dvgc::blob::with_safety_filter(&plain, &dvg, None, args.margin, release) {
-                Ok(b) => b,
-                Err(e) => {
-                    eprintln!("{family} {n} seed {seed}: {e}");
-                    continue;
-                }
-            };
-        let fly = |blob: &[u8]| {
-            train::eval::evaluate_blob(&spec, &dvg, &ck, blob, 256, eval_seed, threads)
-                .expect("evaluation")
+        let filter = (args.margin, release);
+        let (without, with) = match without_and_with(&spec, &dvg, &ck, filter, eval_seed, threads) {
+            Ok(pair) => pair,
+            Err(e) => {
+                eprintln!("{family} {n} seed {seed}: {e}");
+                continue;
+            }
         };
-        let (without, with) = (fly(&plain), fly(&filtered));
         eprintln!(
             "{family} {n} seed {seed}: {:.1} % success, {} crashes without; {:.1} %, {} with (acted on {:.2} % of steps)",
             100.0 * without.success_rate,
@@ -104,6 +109,112 @@ fn main() {
                 "purpose": purpose.name(),
                 "run": record_id(v),
                 "margin": args.margin,
+                "release": release,
+                "episodes": 256,
+                "eval_seed": eval_seed,
+                "without": { "success_rate": without.success_rate, "crashes": without.terminated },
+                "with": {
+                    "success_rate": with.success_rate,
+                    "crashes": with.terminated,
+                    "filter_share": with.filter_share,
+                },
+                "revision": dvg_bench::revision(),
+            }),
+        );
+        measured += 1;
+    }
+    eprintln!("{measured} runs measured");
+}
+
+/// The blob of checkpoint `ck` flown without and with the filter on 256
+/// starts of `eval_seed`: (without, with).
+fn without_and_with(
+    spec: &dvgc::spec::Spec,
+    dvg: &dvgc::dvg::Dvg,
+    ck: &train::Checkpoint,
+    filter: (f32, f32),
+    eval_seed: u64,
+    threads: usize,
+) -> Result<(train::eval::EvalReport, train::eval::EvalReport), String> {
+    let plain = train::eval::int8_blob(spec, dvg, ck).map_err(|e| e.to_string())?;
+    let filtered = dvgc::blob::with_safety_filter(&plain, dvg, None, filter.0, filter.1)
+        .map_err(|e| e.to_string())?;
+    let fly = |blob: &[u8]| {
+        train::eval::evaluate_blob(spec, dvg, ck, blob, 256, eval_seed, threads)
+            .map_err(|e| e.to_string())
+    };
+    Ok((fly(&plain)?, fly(&filtered)?))
+}
+
+/// `--tasks`: bench/tasks' VDPPO runs, each checkpoint by the last record
+/// that wrote it (a later run of the same setup and name overwrites it).
+fn team_tasks_filtered(margin: f32, release: f32, threads: usize) {
+    let records = load(&dvg_bench::results_path("tasks"));
+    let training: Vec<&Value> = records
+        .iter()
+        .filter(|v| v["kind"] == "training" && v["algo"] == "vdppo")
+        .collect();
+    let mut measured = 0;
+    for (k, v) in training.iter().enumerate() {
+        let (Some(task), Some(seed), Some(setup)) =
+            (v["task"].as_str(), v["seed"].as_u64(), v["setup"].as_str())
+        else {
+            continue;
+        };
+        let spec_file = v["spec_file"].as_str().map(std::path::Path::new);
+        let name = team_tasks::run_name(task, spec_file, "vdppo", seed);
+        let later = training[k + 1..].iter().any(|w| {
+            w["setup"] == v["setup"]
+                && team_tasks::run_name(
+                    w["task"].as_str().unwrap_or(""),
+                    w["spec_file"].as_str().map(std::path::Path::new),
+                    "vdppo",
+                    w["seed"].as_u64().unwrap_or(u64::MAX),
+                ) == name
+        });
+        let ck_path = team_tasks::checkpoint_dir(setup, &name).join("checkpoint.json");
+        let (false, Ok(ck_text)) = (later, std::fs::read_to_string(&ck_path)) else {
+            continue;
+        };
+        let text = match v["spec_text"].as_str() {
+            Some(t) => t.to_owned(),
+            None => match team_tasks::spec_text(task) {
+                Ok(t) => t,
+                Err(e) => {
+                    eprintln!("{name}: {e}");
+                    continue;
+                }
+            },
+        };
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(format!("{task}.tl"), text))
+            .expect("spec compiles");
+        let ck = train::Checkpoint::from_json(&ck_text, &spec, &dvg).expect("checkpoint fits");
+        let eval_seed = train::eval::EVAL_SEED;
+        let (without, with) =
+            match without_and_with(&spec, &dvg, &ck, (margin, release), eval_seed, threads) {
+                Ok(pair) => pair,
+                Err(e) => {
+                    eprintln!("{name}: {e}");
+                    continue;
+                }
+            };
+        eprintln!(
+            "{name}: {:.1} % success, {} crashes without; {:.1} %, {} with (acted on {:.2} % of steps)",
+            100.0 * without.success_rate,
+            without.terminated,
+            100.0 * with.success_rate,
+            with.terminated,
+            100.0 * with.filter_share.unwrap_or(0.0)
+        );
+        dvg_bench::records::append(
+            "safety_filter",
+            header(),
+            json!({
+                "task": task,
+                "seed": seed,
+                "purpose": "development",
+                "run": record_id(v),
+                "margin": margin,
                 "release": release,
                 "episodes": 256,
                 "eval_seed": eval_seed,

@@ -36,9 +36,9 @@ use clap::Parser;
 
 use dvg_bench::learning::{mppi_config, MPPI_EPISODES};
 use dvg_bench::records::{algo_name, load, picture_suffix, setup_key, Every, RunArgs};
+use dvg_bench::team_tasks::{self, spec_text};
 use dvg_train::eval::{evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
-use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
 
 /// The tasks, by the name records carry.
@@ -55,16 +55,6 @@ const TASKS: [&str; 8] = [
 
 /// Evaluation initial states per run.
 const EPISODES: usize = 256;
-
-/// One task's spec text: `dvgc gen agents N` or the shipped spec.
-fn spec_text(task: &str) -> Result<String, String> {
-    if let Some(n) = task.strip_prefix("agents") {
-        let n: usize = n.parse().map_err(|_| format!("bad task `{task}`"))?;
-        return gen::spec_text(Family::Agents, n).map_err(|e| e.to_string());
-    }
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../specs/{task}.tl"));
-    std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
-}
 
 /// Steps where the int8 flight and the float flight from the same start
 /// are in the same node at the same step, over all steps either took (a
@@ -232,16 +222,8 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
         .unwrap_or_else(|e| fail(&e.to_string()));
     let ck = &trained.checkpoint;
     // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-    let variant = r
-        .spec
-        .as_ref()
-        .and_then(|p| p.file_stem())
-        .map_or(String::new(), |s| format!("-{}", s.to_string_lossy()));
-    let run_name = format!("{}{variant}-{}-s{}", r.task, algo_name(r.algo), r.seed);
-    let ck_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../out/bench/tasks")
-        .join(&key)
-        .join(&run_name);
+    let run_name = team_tasks::run_name(r.task, r.spec.as_deref(), algo_name(r.algo), r.seed);
+    let ck_dir = team_tasks::checkpoint_dir(&key, &run_name);
     let kept = std::fs::create_dir_all(&ck_dir)
         .map_err(|e| e.to_string())
         .and_then(|()| ck.to_json().map_err(|e| e.to_string()))
