@@ -91,35 +91,21 @@ fn main() {
                 continue;
             }
         };
-        eprintln!(
-            "{family} {n} seed {seed}: {:.1} % success, {} crashes without; {:.1} %, {} with (acted on {:.2} % of steps)",
-            100.0 * without.success_rate,
-            without.terminated,
-            100.0 * with.success_rate,
-            with.terminated,
-            100.0 * with.filter_share.unwrap_or(0.0)
-        );
-        dvg_bench::records::append(
-            "safety_filter",
-            header(),
-            json!({
-                "family": family,
-                "n": n,
-                "seed": seed,
-                "purpose": purpose.name(),
-                "run": record_id(v),
-                "margin": args.margin,
-                "release": release,
-                "episodes": 256,
-                "eval_seed": eval_seed,
-                "without": { "success_rate": without.success_rate, "crashes": without.terminated },
-                "with": {
-                    "success_rate": with.success_rate,
-                    "crashes": with.terminated,
-                    "filter_share": with.filter_share,
-                },
-                "revision": dvg_bench::revision(),
-            }),
+        let case = json!({
+            "family": family,
+            "n": n,
+            "seed": seed,
+            "purpose": purpose.name(),
+        });
+        let name = format!("{family} {n} seed {seed}");
+        record(
+            &name,
+            case,
+            v,
+            (args.margin, release),
+            eval_seed,
+            &without,
+            &with,
         );
         measured += 1;
     }
@@ -198,38 +184,64 @@ fn team_tasks_filtered(margin: f32, release: f32, threads: usize) {
                     continue;
                 }
             };
-        eprintln!(
-            "{name}: {:.1} % success, {} crashes without; {:.1} %, {} with (acted on {:.2} % of steps)",
-            100.0 * without.success_rate,
-            without.terminated,
-            100.0 * with.success_rate,
-            with.terminated,
-            100.0 * with.filter_share.unwrap_or(0.0)
-        );
-        dvg_bench::records::append(
-            "safety_filter",
-            header(),
-            json!({
-                "task": task,
-                "seed": seed,
-                "purpose": "development",
-                "run": record_id(v),
-                "margin": margin,
-                "release": release,
-                "episodes": 256,
-                "eval_seed": eval_seed,
-                "without": { "success_rate": without.success_rate, "crashes": without.terminated },
-                "with": {
-                    "success_rate": with.success_rate,
-                    "crashes": with.terminated,
-                    "filter_share": with.filter_share,
-                },
-                "revision": dvg_bench::revision(),
-            }),
+        let case = json!({
+            "task": task,
+            "seed": seed,
+            "purpose": "development",
+        });
+        record(
+            &name,
+            case,
+            v,
+            (margin, release),
+            eval_seed,
+            &without,
+            &with,
         );
         measured += 1;
     }
     eprintln!("{measured} runs measured");
+}
+
+/// Says what the filter did to run `v` (a results record) and appends
+/// the measurement: `case` (which run, by its family and size or its
+/// task) with the settings and both flights' outcomes.
+fn record(
+    name: &str,
+    case: Value,
+    v: &Value,
+    (margin, release): (f32, f32),
+    eval_seed: u64,
+    without: &train::eval::EvalReport,
+    with: &train::eval::EvalReport,
+) {
+    eprintln!(
+        "{name}: {:.1} % success, {} crashes without; {:.1} %, {} with (acted on {:.2} % of steps)",
+        100.0 * without.success_rate,
+        without.terminated,
+        100.0 * with.success_rate,
+        with.terminated,
+        100.0 * with.filter_share.unwrap_or(0.0)
+    );
+    let mut entry = case;
+    let common = json!({
+        "run": record_id(v),
+        "margin": margin,
+        "release": release,
+        "episodes": 256,
+        "eval_seed": eval_seed,
+        "without": { "success_rate": without.success_rate, "crashes": without.terminated },
+        "with": {
+            "success_rate": with.success_rate,
+            "crashes": with.terminated,
+            "filter_share": with.filter_share,
+        },
+        "revision": dvg_bench::revision(),
+    });
+    if let (Some(e), Value::Object(c)) = (entry.as_object_mut(), common) {
+        e.extend(c);
+    }
+    dvg_bench::records::append("safety_filter", header(), entry);
 }
 
 fn header() -> Value {
