@@ -140,26 +140,30 @@ fn team_tasks_filtered(margin: f32, release: f32, threads: usize) {
         .iter()
         .filter(|v| v["kind"] == "training" && v["algo"] == "vdppo")
         .collect();
+    // Where a record's checkpoint is kept: its setup and run name.
+    let place = |v: &Value| {
+        let task = v["task"].as_str()?;
+        let spec_file = v["spec_file"].as_str().map(std::path::Path::new);
+        let name = team_tasks::run_name(task, spec_file, "vdppo", v["seed"].as_u64()?);
+        Some((v["setup"].as_str()?.to_owned(), name))
+    };
     let mut measured = 0;
     for (k, v) in training.iter().enumerate() {
-        let (Some(task), Some(seed), Some(setup)) =
-            (v["task"].as_str(), v["seed"].as_u64(), v["setup"].as_str())
+        let (Some((setup, name)), Some(task), Some(seed)) =
+            (place(v), v["task"].as_str(), v["seed"].as_u64())
         else {
             continue;
         };
-        let spec_file = v["spec_file"].as_str().map(std::path::Path::new);
-        let name = team_tasks::run_name(task, spec_file, "vdppo", seed);
-        let later = training[k + 1..].iter().any(|w| {
-            w["setup"] == v["setup"]
-                && team_tasks::run_name(
-                    w["task"].as_str().unwrap_or(""),
-                    w["spec_file"].as_str().map(std::path::Path::new),
-                    "vdppo",
-                    w["seed"].as_u64().unwrap_or(u64::MAX),
-                ) == name
+        let overwritten = training[k + 1..].iter().any(|w| {
+            place(w)
+                .as_ref()
+                .is_some_and(|(s, n)| *s == setup && *n == name)
         });
-        let ck_path = team_tasks::checkpoint_dir(setup, &name).join("checkpoint.json");
-        let (false, Ok(ck_text)) = (later, std::fs::read_to_string(&ck_path)) else {
+        if overwritten {
+            continue;
+        }
+        let ck_path = team_tasks::checkpoint_dir(&setup, &name).join("checkpoint.json");
+        let Ok(ck_text) = std::fs::read_to_string(&ck_path) else {
             continue;
         };
         let text = match v["spec_text"].as_str() {
