@@ -4,7 +4,7 @@
 //! no gradient flows back across it).
 //!
 //! Hand-written for the reason [`crate::mlp`] is: the GEMMs go through
-//! `matrixmultiply` (the same `gemm` helper) and the gates through the
+//! `matrixmultiply` (the same `sgemm` helper, [`crate::dense`]) and the gates through the
 //! rational [`tanh`] (σ(x) = (1 + tanh(x/2)) / 2), so the layer shares
 //! the MLP's numerics; no tensor crate is needed for one layer.
 //!
@@ -15,7 +15,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::mlp::{gemm, tanh};
+use super::dense::sgemm;
+use super::mlp::tanh;
 use dvg_sim::rng::SplitMix64;
 
 fn sigmoid(x: f32) -> f32 {
@@ -144,7 +145,7 @@ impl Lstm {
             }
             let xt = &x[t * rows * i_n..][..rows * i_n];
             // z (rows × 4H) += x (rows × I) · Wᵀ + h (rows × H) · Uᵀ.
-            gemm(
+            sgemm(
                 rows,
                 i_n,
                 g_n,
@@ -153,7 +154,7 @@ impl Lstm {
                 1.0,
                 (z, g_n as isize),
             );
-            gemm(
+            sgemm(
                 rows,
                 h_n,
                 g_n,
@@ -219,7 +220,7 @@ impl Lstm {
             let xt = &tape.x[t * rows * i_n..][..rows * i_n];
             let ht = &tape.h_in[t * rows * h_n..][..rows * h_n];
             // dW (4H × I) += dzᵀ · x; dU += dzᵀ · h_in; db += Σ dz.
-            gemm(
+            sgemm(
                 g_n,
                 rows,
                 i_n,
@@ -228,7 +229,7 @@ impl Lstm {
                 1.0,
                 (gw, i_n as isize),
             );
-            gemm(
+            sgemm(
                 g_n,
                 rows,
                 h_n,
@@ -243,7 +244,7 @@ impl Lstm {
                 }
             }
             // dx (rows × I) = dz · W; dh_prev (rows × H) = dz · U.
-            gemm(
+            sgemm(
                 rows,
                 g_n,
                 i_n,
@@ -252,7 +253,7 @@ impl Lstm {
                 0.0,
                 (&mut dx[t * rows * i_n..][..rows * i_n], i_n as isize),
             );
-            gemm(
+            sgemm(
                 rows,
                 g_n,
                 h_n,

@@ -1,5 +1,6 @@
 //! The training network: a tanh MLP with flat parameters, batched forward
-//! and backward over `matrixmultiply`'s sgemm, AdamW and global-norm
+//! and backward over `matrixmultiply`'s sgemm (row by row for narrow
+//! layers, [`crate::dense`]), AdamW and global-norm
 //! clipping, split across threads by rows.
 //!
 //! Why hand-written over a GEMM crate and not candle: on this machine
@@ -19,6 +20,8 @@ use dvg_runtime::mlp::Activation;
 use serde::{Deserialize, Serialize};
 
 use dvgc::quant::{FloatLayer, FloatMlp, SplitMix64};
+
+use crate::dense::{self, Kernel};
 
 /// Largest difference between [`Mlp::forward`] and the float reference on
 /// the same parameters, per output, for inputs of magnitude ≤ 10 and
@@ -68,42 +71,6 @@ impl Tape {
     /// The network's outputs (`rows × outputs`).
     pub fn output(&self) -> &[f32] {
         self.acts.last().map_or(&[], |a| a.as_slice())
-    }
-}
-
-pub(crate) fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: (&[f32], isize, isize),
-    b: (&[f32], isize, isize),
-    beta: f32,
-    c: (&mut [f32], isize),
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    // Bounds: the callers pass row-major buffers of exactly these shapes.
-    debug_assert!(c.0.len() >= m * n);
-    // SAFETY: `a` is m×k, `b` k×n and `c` m×n with the given strides, all
-    // inside their slices (checked by the callers' shapes).
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.0.as_ptr(),
-            a.1,
-            a.2,
-            b.0.as_ptr(),
-            b.1,
-            b.2,
-            beta,
-            c.0.as_mut_ptr(),
-            c.1,
-            1,
-        );
     }
 }
 
@@ -165,17 +132,8 @@ impl Mlp {
             for r in y.chunks_exact_mut(o) {
                 r.copy_from_slice(b);
             }
-            let input = &acts[k];
             // y (rows×o) += x (rows×i) · Wᵀ (i×o).
-            gemm(
-                rows,
-                i,
-                o,
-                (input, i as isize, 1),
-                (w, 1, i as isize),
-                1.0,
-                (&mut y, o as isize),
-            );
+            dense::forward(Kernel::for_outputs(o), &acts[k], rows, i, w, o, &mut y);
             if k + 1 < self.layers() {
                 y.iter_mut().for_each(|v| *v = tanh(*v));
             }
@@ -226,17 +184,10 @@ impl Mlp {
             let (i, o) = (self.sizes[k], self.sizes[k + 1]);
             let off = self.offset(k);
             let input = &tape.acts[k];
+            let kernel = Kernel::for_outputs(o);
             // dW (o×i) = δᵀ (o×rows) · x (rows×i); db = Σ_rows δ.
             let (gw, gb) = grad[off..off + i * o + o].split_at_mut(i * o);
-            gemm(
-                o,
-                rows,
-                i,
-                (&delta, 1, o as isize),
-                (input, i as isize, 1),
-                0.0,
-                (gw, i as isize),
-            );
+            dense::weight_grad(kernel, &delta, input, rows, i, o, gw);
             for r in delta.chunks_exact(o) {
                 for (g, d) in gb.iter_mut().zip(r) {
                     *g += d;
@@ -249,15 +200,7 @@ impl Mlp {
             // the first layer (the input is not an activation).
             let w = &self.params[off..off + i * o];
             let mut prev = vec![0.0f32; rows * i];
-            gemm(
-                rows,
-                o,
-                i,
-                (&delta, o as isize, 1),
-                (w, i as isize, 1),
-                0.0,
-                (&mut prev, i as isize),
-            );
+            dense::input_grad(kernel, &delta, w, rows, i, o, &mut prev);
             if k == 0 {
                 return (grad, prev);
             }
