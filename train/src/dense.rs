@@ -13,7 +13,9 @@
 //! layers, bench/results/train_step.json, `narrow_layers`): row by row is
 //! 3–4× faster at one output and slower from 9 outputs on (0.6× there,
 //! 0.2× at 128 — sgemm's register blocking wins once a row of x is reused
-//! across outputs), so only single-output layers take it. The two differ
+//! across outputs), so only single-output layers take it — and calls on
+//! a few rows (one state at a time in evaluation: there sgemm packs a
+//! whole weight matrix to use it once; 4–6× at one row). The two differ
 //! only in the order of their f32 sums (tested against an f64 product).
 
 /// How a layer's products are computed.
@@ -30,7 +32,24 @@ pub enum Kernel {
 /// (bench/train_step's `narrow_layers` has the crossing, between 1 and 9).
 pub const ROW_WISE_MAX_OUTPUTS: usize = 1;
 
+/// Calls on at most this many rows take [`Kernel::RowWise`] at every
+/// width ([`Kernel::for_shape`]): sgemm packs the whole weight matrix to
+/// use it on a few rows (bench/train_step: row by row 4.1× faster at one
+/// row and 512 outputs, 1.2× at four rows, 0.33× at sixteen).
+pub const ROW_WISE_MAX_ROWS: usize = 4;
+
 impl Kernel {
+    /// The kernel for `rows` rows of a layer with `outputs` outputs. For
+    /// callers that never split a batch by rows (a split batch's parts
+    /// would otherwise round differently from the whole): the LSTM.
+    pub fn for_shape(rows: usize, outputs: usize) -> Kernel {
+        if rows <= ROW_WISE_MAX_ROWS {
+            Kernel::RowWise
+        } else {
+            Kernel::for_outputs(outputs)
+        }
+    }
+
     /// The kernel for a layer with `outputs` outputs.
     pub fn for_outputs(outputs: usize) -> Kernel {
         if outputs <= ROW_WISE_MAX_OUTPUTS {
@@ -287,10 +306,13 @@ mod tests {
     }
 
     #[test]
-    fn single_output_layers_take_the_row_wise_kernel() {
+    fn single_output_layers_and_few_rows_take_the_row_wise_kernel() {
         assert_eq!(Kernel::for_outputs(1), Kernel::RowWise);
         assert_eq!(Kernel::for_outputs(2), Kernel::Sgemm);
         assert_eq!(Kernel::for_outputs(9), Kernel::Sgemm);
         assert_eq!(Kernel::for_outputs(128), Kernel::Sgemm);
+        assert_eq!(Kernel::for_shape(4, 512), Kernel::RowWise);
+        assert_eq!(Kernel::for_shape(5, 512), Kernel::Sgemm);
+        assert_eq!(Kernel::for_shape(960, 1), Kernel::RowWise);
     }
 }

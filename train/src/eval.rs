@@ -119,7 +119,7 @@ pub trait Forward {
 
 impl Forward for Mlp {
     fn run(&self, x: &[f32]) -> Vec<f32> {
-        self.forward(x, 1).output().to_vec()
+        self.forward_row(x)
     }
 }
 
@@ -360,7 +360,7 @@ fn episode(
             }
             (Algo::Ppo, None) => {
                 path.nodes.push(None);
-                Some(joint_argmax(ck.actor.forward(&sig, 1).output(), n))
+                Some(joint_argmax(&ck.actor.forward_row(&sig), n))
             }
             // Not a policy: `mppi::evaluate` runs the planner.
             (Algo::Mppi, None) => {
@@ -373,7 +373,7 @@ fn episode(
                     (Some(lstm), Some((h, c))) => {
                         let tape = lstm.forward(&sig, h, c, &[false], 1, 1);
                         (*h, *c) = tape.last_state();
-                        Some(joint_argmax(ck.actor.forward(&tape.h, 1).output(), n))
+                        Some(joint_argmax(&ck.actor.forward_row(&tape.h), n))
                     }
                     _ => None,
                 }
@@ -383,7 +383,7 @@ fn episode(
                 // A rejected run has nothing left to pursue: hover.
                 q.zip(automaton).map(|(q, a)| {
                     let x = automaton_input(&sig, a.product.states(), q);
-                    joint_argmax(ck.actor.forward(&x, 1).output(), n)
+                    joint_argmax(&ck.actor.forward_row(&x), n)
                 })
             }
         };

@@ -15,7 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::dense::sgemm;
+use super::dense::{self, sgemm, Kernel};
 use super::mlp::tanh;
 use dvg_sim::rng::SplitMix64;
 
@@ -144,25 +144,12 @@ impl Lstm {
                 row.copy_from_slice(b);
             }
             let xt = &x[t * rows * i_n..][..rows * i_n];
-            // z (rows × 4H) += x (rows × I) · Wᵀ + h (rows × H) · Uᵀ.
-            sgemm(
-                rows,
-                i_n,
-                g_n,
-                (xt, i_n as isize, 1),
-                (w, 1, i_n as isize),
-                1.0,
-                (z, g_n as isize),
-            );
-            sgemm(
-                rows,
-                h_n,
-                g_n,
-                (&h, h_n as isize, 1),
-                (u, 1, h_n as isize),
-                1.0,
-                (z, g_n as isize),
-            );
+            // z (rows × 4H) += x (rows × I) · Wᵀ + h (rows × H) · Uᵀ; row
+            // by row when evaluation steps one episode (`rows` 1): the
+            // LSTM never splits a batch by rows.
+            let kernel = Kernel::for_shape(rows, g_n);
+            dense::forward(kernel, xt, rows, i_n, w, g_n, z);
+            dense::forward(kernel, &h, rows, h_n, u, g_n, z);
             for r in 0..rows {
                 let zr = &mut z[r * g_n..][..g_n];
                 for k in 0..h_n {

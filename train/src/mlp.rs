@@ -118,7 +118,28 @@ impl Mlp {
     }
 
     /// Forward pass over `rows` inputs (`x`: rows × inputs), single thread.
+    /// A single-output layer is computed row by row, the others by sgemm
+    /// ([`Kernel::for_outputs`]): the choice never depends on `rows`, so a
+    /// batch split over threads computes every row as the whole batch
+    /// would.
     pub fn forward(&self, x: &[f32], rows: usize) -> Tape {
+        self.forward_by(x, rows, Kernel::for_outputs)
+    }
+
+    /// The outputs at one input row, every layer row by row: with one row
+    /// sgemm packs the whole weight matrix to use it once, and row by row
+    /// is 4–6× faster on 9- to 512-wide layers (bench/train_step,
+    /// `narrow_layers`). What evaluation and the executive's oracle call,
+    /// one state at a time; equal to [`Mlp::forward`] up to the order of
+    /// the f32 sums.
+    pub fn forward_row(&self, x: &[f32]) -> Vec<f32> {
+        self.forward_by(x, 1, |_| Kernel::RowWise)
+            .acts
+            .pop()
+            .unwrap_or_default()
+    }
+
+    fn forward_by(&self, x: &[f32], rows: usize, kernel: impl Fn(usize) -> Kernel) -> Tape {
         let mut acts = Vec::with_capacity(self.sizes.len());
         acts.push(x.to_vec());
         for k in 0..self.layers() {
@@ -133,7 +154,7 @@ impl Mlp {
                 r.copy_from_slice(b);
             }
             // y (rows×o) += x (rows×i) · Wᵀ (i×o).
-            dense::forward(Kernel::for_outputs(o), &acts[k], rows, i, w, o, &mut y);
+            dense::forward(kernel(o), &acts[k], rows, i, w, o, &mut y);
             if k + 1 < self.layers() {
                 y.iter_mut().for_each(|v| *v = tanh(*v));
             }

@@ -206,13 +206,24 @@ fn forward_matches_the_float_reference() {
     let ours = net.forward_par(&x, rows, 2);
     let reference = net.to_float();
     let mut worst = 0.0f32;
+    let mut worst_row = 0.0f32;
     for r in 0..rows {
         let y = reference.forward(&x[r * 40..][..40]);
         for (a, b) in y.iter().zip(&ours[r * 18..][..18]) {
             worst = worst.max((a - b).abs());
         }
+        // One state at a time (evaluation's path, row by row).
+        let one = net.forward_row(&x[r * 40..][..40]);
+        assert_eq!(one.len(), 18);
+        for (a, b) in y.iter().zip(&one) {
+            worst_row = worst_row.max((a - b).abs());
+        }
     }
     assert!(worst <= FORWARD_TOLERANCE, "worst difference {worst}");
+    assert!(
+        worst_row <= FORWARD_TOLERANCE,
+        "worst difference one row at a time {worst_row}"
+    );
 }
 
 #[test]

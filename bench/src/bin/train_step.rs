@@ -81,7 +81,7 @@ fn layer_products(kernel: Kernel, rows: usize, o: usize) -> f64 {
     };
     let (x, w, delta) = (data(rows * i, 1), data(o * i, 2), data(rows * o, 3));
     let (mut y, mut gw, mut prev) = (vec![0.0; rows * o], vec![0.0; o * i], vec![0.0; rows * i]);
-    let reps = 200;
+    let reps = 200 * (256 / rows).clamp(1, 64);
     let (median, _) = dvg_bench::time(9, || {
         for _ in 0..reps {
             dense::forward(kernel, &x, rows, i, &w, o, &mut y);
@@ -95,8 +95,8 @@ fn layer_products(kernel: Kernel, rows: usize, o: usize) -> f64 {
 
 fn narrow_layers() -> serde_json::Value {
     let mut out = Vec::new();
-    for rows in [960, 256] {
-        for o in [1, 9, 16, 18, 36, 64, 128] {
+    for rows in [960, 256, 16, 4, 2, 1] {
+        for o in [1, 9, 18, 36, 128, 512] {
             let sgemm = layer_products(Kernel::Sgemm, rows, o);
             let row_wise = layer_products(Kernel::RowWise, rows, o);
             let r = json!({
