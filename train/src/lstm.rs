@@ -8,6 +8,13 @@
 //! rational [`tanh`] (σ(x) = (1 + tanh(x/2)) / 2), so the layer shares
 //! the MLP's numerics; no tensor crate is needed for one layer.
 //!
+//! Only the recurrence is stepped: the input part of every step's gates
+//! is one product before the steps, and the gradients of `W`, `U` and the
+//! inputs one product each after them, since sgemm packs its operands on
+//! every call (a profile of PPO-LSTM training put as much time in packing
+//! as in multiplying); PPO-LSTM training 1.19× faster than stepping every
+//! product (bench/results/training_kernels.json).
+//!
 //! Parameters are flat: `W` (`4H × I`, row-major), `U` (`4H × H`), `b`
 //! (`4H`), the gates in the order input, forget, cell, output. Step `t`
 //! of row `r`: `z = W x + U h + b`, `i, f, o = σ(z)`, `g = tanh(z)`,
@@ -129,6 +136,29 @@ impl Lstm {
             h: vec![0.0; steps * rows * h_n],
             starts: starts.to_vec(),
         };
+        // The input part of every step's gates at once, z = b + x·Wᵀ
+        // (`steps·rows × 4H`): it does not depend on the recurrence, and
+        // one product packs W once instead of once a step.
+        for row in tape.gates.chunks_exact_mut(g_n) {
+            row.copy_from_slice(b);
+        }
+        let all = steps * rows;
+        dense::forward(
+            Kernel::for_shape(all, g_n),
+            x,
+            all,
+            i_n,
+            w,
+            g_n,
+            &mut tape.gates,
+        );
+        // Uᵀ (H × 4H) row-major for the steps' h·Uᵀ when sgemm computes
+        // them: sgemm packs its right operand on every call, and packing
+        // reads the stored U (4H × H) with a stride of H per element,
+        // Uᵀ contiguously; transposed once, the copy serves every step
+        // (packing only copies, so the products are bit for bit the same).
+        let recurrent = Kernel::for_shape(rows, g_n);
+        let u_t = (recurrent == Kernel::Sgemm && steps > 1).then(|| transpose(u, g_n, h_n));
         let (mut h, mut c) = (h0.to_vec(), c0.to_vec());
         for t in 0..steps {
             for r in 0..rows {
@@ -140,16 +170,21 @@ impl Lstm {
             tape.h_in[t * rows * h_n..][..rows * h_n].copy_from_slice(&h);
             tape.c_in[t * rows * h_n..][..rows * h_n].copy_from_slice(&c);
             let z = &mut tape.gates[t * rows * g_n..][..rows * g_n];
-            for row in z.chunks_exact_mut(g_n) {
-                row.copy_from_slice(b);
+            // z (rows × 4H) += h (rows × H) · Uᵀ; row by row when
+            // evaluation steps one episode (`rows` 1): the LSTM never
+            // splits a batch by rows.
+            match &u_t {
+                Some(u_t) => sgemm(
+                    rows,
+                    h_n,
+                    g_n,
+                    (&h, h_n as isize, 1),
+                    (u_t, g_n as isize, 1),
+                    1.0,
+                    (z, g_n as isize),
+                ),
+                None => dense::forward(recurrent, &h, rows, h_n, u, g_n, z),
             }
-            let xt = &x[t * rows * i_n..][..rows * i_n];
-            // z (rows × 4H) += x (rows × I) · Wᵀ + h (rows × H) · Uᵀ; row
-            // by row when evaluation steps one episode (`rows` 1): the
-            // LSTM never splits a batch by rows.
-            let kernel = Kernel::for_shape(rows, g_n);
-            dense::forward(kernel, xt, rows, i_n, w, g_n, z);
-            dense::forward(kernel, &h, rows, h_n, u, g_n, z);
             for r in 0..rows {
                 let zr = &mut z[r * g_n..][..g_n];
                 for k in 0..h_n {
@@ -183,9 +218,13 @@ impl Lstm {
         let mut dx = vec![0.0f32; steps * rows * i_n];
         let mut dh_next = vec![0.0f32; rows * h_n];
         let mut dc_next = vec![0.0f32; rows * h_n];
-        let mut dz = vec![0.0f32; rows * g_n];
+        // Every step's gate gradients, `steps × rows × 4H`: the
+        // recurrence needs only dz·U inside the loop; the weight and input
+        // gradients are one product each over all steps after it.
+        let mut dz_all = vec![0.0f32; steps * rows * g_n];
         for t in (0..steps).rev() {
             let gates = &tape.gates[t * rows * g_n..][..rows * g_n];
+            let dz = &mut dz_all[t * rows * g_n..][..rows * g_n];
             for r in 0..rows {
                 for k in 0..h_n {
                     let at = (t * rows + r) * h_n + k;
@@ -202,49 +241,12 @@ impl Lstm {
                     dc_next[r * h_n + k] = dct * fg;
                 }
             }
-            let (gw, rest) = grad.split_at_mut(g_n * i_n);
-            let (gu, gb) = rest.split_at_mut(g_n * h_n);
-            let xt = &tape.x[t * rows * i_n..][..rows * i_n];
-            let ht = &tape.h_in[t * rows * h_n..][..rows * h_n];
-            // dW (4H × I) += dzᵀ · x; dU += dzᵀ · h_in; db += Σ dz.
-            sgemm(
-                g_n,
-                rows,
-                i_n,
-                (&dz, 1, g_n as isize),
-                (xt, i_n as isize, 1),
-                1.0,
-                (gw, i_n as isize),
-            );
-            sgemm(
-                g_n,
-                rows,
-                h_n,
-                (&dz, 1, g_n as isize),
-                (ht, h_n as isize, 1),
-                1.0,
-                (gu, h_n as isize),
-            );
-            for row in dz.chunks_exact(g_n) {
-                for (g, d) in gb.iter_mut().zip(row) {
-                    *g += d;
-                }
-            }
-            // dx (rows × I) = dz · W; dh_prev (rows × H) = dz · U.
-            sgemm(
-                rows,
-                g_n,
-                i_n,
-                (&dz, g_n as isize, 1),
-                (w, i_n as isize, 1),
-                0.0,
-                (&mut dx[t * rows * i_n..][..rows * i_n], i_n as isize),
-            );
+            // dh_prev (rows × H) = dz · U.
             sgemm(
                 rows,
                 g_n,
                 h_n,
-                (&dz, g_n as isize, 1),
+                (dz, g_n as isize, 1),
                 (u, h_n as isize, 1),
                 0.0,
                 (&mut dh_next, h_n as isize),
@@ -257,8 +259,56 @@ impl Lstm {
                 }
             }
         }
+        let all = steps * rows;
+        let (gw, rest) = grad.split_at_mut(g_n * i_n);
+        let (gu, gb) = rest.split_at_mut(g_n * h_n);
+        // dW (4H × I) = dzᵀ · x; dU = dzᵀ · h_in; db = Σ dz; dx = dz · W,
+        // each over every step and row.
+        dense::weight_grad(
+            Kernel::for_shape(all, g_n),
+            &dz_all,
+            &tape.x,
+            all,
+            i_n,
+            g_n,
+            gw,
+        );
+        dense::weight_grad(
+            Kernel::for_shape(all, g_n),
+            &dz_all,
+            &tape.h_in,
+            all,
+            h_n,
+            g_n,
+            gu,
+        );
+        for row in dz_all.chunks_exact(g_n) {
+            for (g, d) in gb.iter_mut().zip(row) {
+                *g += d;
+            }
+        }
+        dense::input_grad(
+            Kernel::for_shape(all, g_n),
+            &dz_all,
+            w,
+            all,
+            i_n,
+            g_n,
+            &mut dx,
+        );
         (grad, dx)
     }
+}
+
+/// `m` (`rows × cols`, row-major) transposed: `cols × rows`, row-major.
+fn transpose(m: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut t = vec![0.0f32; rows * cols];
+    for (r, row) in m.chunks_exact(cols).enumerate().take(rows) {
+        for (c, &v) in row.iter().enumerate() {
+            t[c * rows + r] = v;
+        }
+    }
+    t
 }
 
 #[cfg(test)]
@@ -351,6 +401,38 @@ mod tests {
     }
 
     /// The state after the last step is the last step's output.
+    /// A sequence run at once (its input part in one product, Uᵀ
+    /// transposed once) equals the same sequence stepped one call at a
+    /// time with the state carried by hand, bit for bit: sgemm's products
+    /// per element do not depend on how many rows a call has, and packing
+    /// only copies. Rows above the row-wise limit, so sgemm runs both.
+    #[test]
+    fn a_sequence_equals_its_steps_one_at_a_time() {
+        let (i_n, h_n, steps, rows) = (5, 16, 6, 8);
+        let net = Lstm::new(i_n, h_n, 3);
+        let x: Vec<f32> = (0..steps * rows * i_n)
+            .map(|k| ((k * 53 % 17) as f32 - 8.0) * 0.15)
+            .collect();
+        let mut starts = vec![false; steps * rows];
+        starts[2 * rows + 3] = true;
+        starts[4 * rows] = true;
+        let h0: Vec<f32> = (0..rows * h_n)
+            .map(|k| ((k % 7) as f32 - 3.0) * 0.1)
+            .collect();
+        let c0: Vec<f32> = (0..rows * h_n)
+            .map(|k| ((k % 5) as f32 - 2.0) * 0.2)
+            .collect();
+        let whole = net.forward(&x, &h0, &c0, &starts, steps, rows);
+        let (mut h, mut c) = (h0.clone(), c0.clone());
+        for t in 0..steps {
+            let xt = &x[t * rows * i_n..][..rows * i_n];
+            let one = net.forward(xt, &h, &c, &starts[t * rows..][..rows], 1, rows);
+            assert_eq!(one.h, whole.h[t * rows * h_n..][..rows * h_n], "step {t}");
+            (h, c) = one.last_state();
+        }
+        assert_eq!((h, c), whole.last_state());
+    }
+
     #[test]
     fn the_last_state_is_the_last_output() {
         let net = Lstm::new(2, 3, 1);
