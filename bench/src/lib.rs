@@ -9,6 +9,11 @@ pub mod team_tasks;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// The allocator `dvgc` trains with (cli/src/main.rs says why), so the
+/// learning benchmarks run as `dvgc train` does.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// A Herding-sized task: 2 agents and 4 targets on the double integrator
 /// (a 30-number state), 3 goals and a `G` (an 8-node DVG).
 pub const HERDING_SIZED_SPEC: &str = "env double_int { agents = 2, targets = 4 }

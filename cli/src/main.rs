@@ -16,6 +16,15 @@ use miette::{IntoDiagnostic, Report, WrapErr};
 use dvgc::gen::{self, Family};
 use dvgc::{spec_to_dvg, Source};
 
+/// mimalloc instead of the system allocator: training allocates and frees
+/// megabyte buffers on every minibatch (an LSTM's tape, sgemm's packing
+/// buffers), and glibc hands the memory of its threads' arenas back to
+/// the kernel as they are freed, so the next minibatch faults it in again
+/// (18 % of a PPO-LSTM run in page faults). Measured in
+/// bench/results/training_kernels.json (`allocator`).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "dvgc",
