@@ -242,15 +242,7 @@ impl Lstm {
                 }
             }
             // dh_prev (rows × H) = dz · U.
-            sgemm(
-                rows,
-                g_n,
-                h_n,
-                (dz, g_n as isize, 1),
-                (u, h_n as isize, 1),
-                0.0,
-                (&mut dh_next, h_n as isize),
-            );
+            dense::input_grad(Kernel::Sgemm, dz, u, rows, h_n, g_n, &mut dh_next);
             // An episode start zeroed the state: nothing flows back past it.
             for r in 0..rows {
                 if tape.starts[t * rows + r] {
@@ -260,42 +252,19 @@ impl Lstm {
             }
         }
         let all = steps * rows;
+        let kernel = Kernel::for_shape(all, g_n);
         let (gw, rest) = grad.split_at_mut(g_n * i_n);
         let (gu, gb) = rest.split_at_mut(g_n * h_n);
         // dW (4H × I) = dzᵀ · x; dU = dzᵀ · h_in; db = Σ dz; dx = dz · W,
         // each over every step and row.
-        dense::weight_grad(
-            Kernel::for_shape(all, g_n),
-            &dz_all,
-            &tape.x,
-            all,
-            i_n,
-            g_n,
-            gw,
-        );
-        dense::weight_grad(
-            Kernel::for_shape(all, g_n),
-            &dz_all,
-            &tape.h_in,
-            all,
-            h_n,
-            g_n,
-            gu,
-        );
+        dense::weight_grad(kernel, &dz_all, &tape.x, all, i_n, g_n, gw);
+        dense::weight_grad(kernel, &dz_all, &tape.h_in, all, h_n, g_n, gu);
         for row in dz_all.chunks_exact(g_n) {
             for (g, d) in gb.iter_mut().zip(row) {
                 *g += d;
             }
         }
-        dense::input_grad(
-            Kernel::for_shape(all, g_n),
-            &dz_all,
-            w,
-            all,
-            i_n,
-            g_n,
-            &mut dx,
-        );
+        dense::input_grad(kernel, &dz_all, w, all, i_n, g_n, &mut dx);
         (grad, dx)
     }
 }
