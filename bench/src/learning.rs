@@ -10,7 +10,7 @@ use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
 
 use crate::protocol::{self, Purpose};
-use crate::records::{algo_name, checkpoint_dir, latest, setup_key, standing_id, Every};
+use crate::records::{algo_name, checkpoint_dir, latest, setup_key, standing_id, Every, Resumable};
 
 /// One training run of a generated spec.
 #[derive(Clone, Debug, PartialEq)]
@@ -157,8 +157,9 @@ pub fn recorded(runs: &[Value], r: &Run, key: &str) -> Option<String> {
 /// Trains run `r` with settings `base` (its algorithm, seed and budget
 /// put in), keeps its checkpoint under `out/bench/<setup>/`, evaluates
 /// the kept and final checkpoints on 256 of the purpose's initial
-/// conditions, and returns the record.
-pub fn train_run(r: &Run, base: &Config) -> Value {
+/// conditions, and hands the record to `keep` (which saves it); then the
+/// run's snapshot goes, as a recorded run has nothing to resume.
+pub fn train_run(r: &Run, base: &Config, keep: impl FnOnce(Value)) {
     let (text, spec, dvg) = case(r.family, r.n);
     let key = case_key(&text, base, r.algo);
     let cfg = Config {
@@ -178,15 +179,42 @@ pub fn train_run(r: &Run, base: &Config) -> Value {
         r.purpose.name(),
         r.steps
     );
-    let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000)).unwrap_or_else(|e| {
+    // Checkpoints stay out of git (out/ is ignored), for re-evaluation;
+    // beside them the run so far, named by the code revision, so that a
+    // run stopped part-way (a session's end, a preempted job) goes on
+    // where it was when started again by the same binary.
+    let ck_dir = checkpoint_dir(&key, name, r.n, algo_name(r.algo), r.seed);
+    if let Err(e) = std::fs::create_dir_all(&ck_dir) {
+        eprintln!("error: cannot create `{}`: {e}", ck_dir.display());
+        std::process::exit(1)
+    }
+    let snapshot_path = ck_dir.join(format!("snapshot-{}.json", crate::revision()));
+    let resume = snapshot_path
+        .exists()
+        .then(|| match train::Snapshot::load(&snapshot_path) {
+            Ok(s) => {
+                eprintln!(
+                    "  resuming from `{}` at {} env steps",
+                    snapshot_path.display(),
+                    s.env_steps()
+                );
+                Some(s)
+            }
+            Err(e) => {
+                eprintln!("  {e}: training afresh");
+                None
+            }
+        })
+        .flatten();
+    let mut progress = Resumable(snapshot_path.clone(), Every(2_000_000));
+    let trained = train::train_from(&spec, &dvg, &cfg, resume, &mut progress).unwrap_or_else(|e| {
         eprintln!("error: training {name} {}: {e}", r.n);
         std::process::exit(1)
     });
-    // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
-    let ck_dir = checkpoint_dir(&key, name, r.n, algo_name(r.algo), r.seed);
-    let kept = std::fs::create_dir_all(&ck_dir)
+    let kept = trained
+        .checkpoint
+        .to_json()
         .map_err(|e| e.to_string())
-        .and_then(|()| trained.checkpoint.to_json().map_err(|e| e.to_string()))
         .and_then(|text| {
             std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
         });
@@ -220,7 +248,7 @@ pub fn train_run(r: &Run, base: &Config) -> Value {
         trained.wall_s,
         trained.env_steps_per_s
     );
-    record(
+    keep(record(
         r,
         dvg.nodes.len(),
         json!({
@@ -240,9 +268,15 @@ pub fn train_run(r: &Run, base: &Config) -> Value {
             "validation": crate::records::validation(&trained),
             "config": cfg,
             "revision": crate::revision(),
+            "resumed_at": trained.resumed_at,
             "setup": key,
         }),
-    )
+    ));
+    // Recorded: the snapshot would only make a retraining resume at the
+    // end.
+    if let Err(e) = std::fs::remove_file(&snapshot_path) {
+        eprintln!("cannot remove `{}`: {e}", snapshot_path.display());
+    }
 }
 
 /// Initial conditions TL-MPPI is evaluated on: the first 64 of the

@@ -32,6 +32,23 @@ impl train::Progress for Every {
     }
 }
 
+/// [`Every`]'s lines, and the run so far kept in `.0` after every
+/// validation, so that a stopped run goes on from there when started
+/// again ([`crate::learning::train_run`]).
+pub struct Resumable(pub std::path::PathBuf, pub Every);
+
+impl train::Progress for Resumable {
+    fn iteration(&mut self, p: &train::CurvePoint, per_node: &[f64]) {
+        self.1.iteration(p, per_node);
+    }
+
+    fn snapshot(&mut self, s: &train::Snapshot) {
+        if let Err(e) = s.save(&self.0) {
+            eprintln!("{e} (training goes on)");
+        }
+    }
+}
+
 /// A lock file next to the results (`…json.lock`) held while a run loads,
 /// appends and saves, so runs in parallel never lose each other's records.
 /// A lock still there after a minute is taken to be left by a killed run.

@@ -12,7 +12,16 @@ use dvgc::spec_to_dvg;
 
 struct Bar(indicatif::ProgressBar, PathBuf);
 
+/// Where `dvgc train` keeps the run so far, in its output folder.
+const SNAPSHOT: &str = "snapshot.json";
+
 impl dvg_train::Progress for Bar {
+    fn snapshot(&mut self, s: &dvg_train::Snapshot) {
+        if let Err(e) = s.save(&self.1.join(SNAPSHOT)) {
+            self.0.println(format!("{e} (training goes on)"));
+        }
+    }
+
     fn checkpoint(&mut self, ck: &dvg_train::Checkpoint) {
         let p = self.1.join(format!("checkpoint_{:010}.json", ck.env_steps));
         let written = ck
@@ -59,13 +68,19 @@ impl dvg_train::Progress for Bar {
     }
 }
 
+/// The command line's overrides of the budget and seed.
+pub(crate) struct Budget {
+    pub steps: Option<u64>,
+    pub seed: Option<u64>,
+}
+
 pub(crate) fn train(
     file: &Path,
-    steps: Option<u64>,
-    seed: Option<u64>,
+    Budget { steps, seed }: Budget,
     out: Option<PathBuf>,
     config: Option<PathBuf>,
     algo: Option<Algo>,
+    resume: bool,
 ) -> miette::Result<()> {
     use dvg_train::Config;
     let source = read_source(file)?;
@@ -82,15 +97,18 @@ pub(crate) fn train(
         }
         None => Config::default(),
     };
-    if let Some(s) = steps {
-        cfg.steps = s;
-    }
-    if let Some(s) = seed {
-        cfg.seed = s;
-    }
-    if let Some(a) = algo {
-        cfg.algo = a;
-    }
+    let overridden = |cfg: &mut Config| {
+        if let Some(s) = steps {
+            cfg.steps = s;
+        }
+        if let Some(s) = seed {
+            cfg.seed = s;
+        }
+        if let Some(a) = algo {
+            cfg.algo = a;
+        }
+    };
+    overridden(&mut cfg);
     cfg.check().into_diagnostic()?;
     let algo_name = cfg.algo.name();
     let stem = stem(file);
@@ -99,6 +117,31 @@ pub(crate) fn train(
     std::fs::create_dir_all(&dir)
         .into_diagnostic()
         .wrap_err_with(|| format!("cannot create `{}`", dir.display()))?;
+    let snapshot_path = dir.join(SNAPSHOT);
+    let snapshot = if resume {
+        let s = dvg_train::Snapshot::load(&snapshot_path).into_diagnostic().wrap_err(
+            "nothing to resume: `--resume` goes on from the snapshot a run with the same `--out` wrote",
+        )?;
+        eprintln!(
+            "resuming from `{}` at {} env steps",
+            snapshot_path.display(),
+            s.env_steps()
+        );
+        // Without `--config`, the settings are the run's own.
+        if config.is_none() {
+            cfg = s.config().clone();
+            overridden(&mut cfg);
+        }
+        Some(s)
+    } else {
+        if snapshot_path.exists() {
+            eprintln!(
+                "note: training afresh replaces `{}` of an earlier run (`--resume` goes on from it)",
+                snapshot_path.display()
+            );
+        }
+        None
+    };
     eprintln!(
         "training {algo_name} on `{}`: {} nodes, {} env steps, {} envs × {} steps per iteration, {} threads",
         file.display(),
@@ -117,7 +160,7 @@ pub(crate) fn train(
         .progress_chars("=> "),
     );
     let mut bar = Bar(pb, dir.clone());
-    let trained = dvg_train::train(&spec, &dvg, &cfg, &mut bar).into_diagnostic()?;
+    let trained = dvg_train::train_from(&spec, &dvg, &cfg, snapshot, &mut bar).into_diagnostic()?;
     bar.0.finish_and_clear();
     let write = |name: &str, text: &str| -> miette::Result<PathBuf> {
         let p = dir.join(name);

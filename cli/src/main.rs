@@ -90,6 +90,12 @@ enum Command {
         /// The learner (default: the config's, VDPPO).
         #[arg(long, value_enum)]
         algo: Option<AlgoArg>,
+        /// Go on from DIR/snapshot.json (written after every validation)
+        /// where a stopped run left off, with the settings it trained with;
+        /// `--steps` may raise the budget. The result is the one the run
+        /// would have had uninterrupted.
+        #[arg(long)]
+        resume: bool,
     },
     /// Evaluate a trained checkpoint: success rate, per-conjunct
     /// satisfaction and the robustness histogram.
@@ -377,7 +383,15 @@ fn run(cli: Cli) -> miette::Result<()> {
             out,
             config,
             algo,
-        } => learn::train(&file, steps, seed, out, config, algo.map(Into::into)),
+            resume,
+        } => learn::train(
+            &file,
+            learn::Budget { steps, seed },
+            out,
+            config,
+            algo.map(Into::into),
+            resume,
+        ),
         Command::Eval {
             file,
             policy,

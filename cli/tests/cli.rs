@@ -416,6 +416,56 @@ fn train_eval_and_compile_a_policy_end_to_end() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// A run stopped at half its budget and resumed (`--resume --steps`, the
+/// settings taken from the snapshot) ends with the checkpoint the whole run
+/// trained uninterrupted writes, byte for byte; resuming where no run left
+/// a snapshot, or with another seed, is refused with the reason.
+#[test]
+fn a_resumed_run_ends_where_the_whole_run_does() {
+    let dir = std::env::temp_dir().join(format!("dvgc-resume-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("d2.tl");
+    let (ok, _, err) = dvgc(&["gen", "depth", "2", "-o", spec.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "envs = 32\nhidden = [16, 16]\neval_every = 1920\neval_episodes = 8\nkeep_best = true\nthreads = 2\n",
+    )
+    .unwrap();
+    let train = |out: &str, steps: &str, more: &[&str]| {
+        let out = dir.join(out);
+        let mut args = vec![
+            "train",
+            spec.to_str().unwrap(),
+            "--steps",
+            steps,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(more);
+        let (ok, _, err) = dvgc(&args);
+        (ok, err, out)
+    };
+    let config = ["--config", cfg.to_str().unwrap()];
+    let (ok, err, whole) = train("whole", "7680", &config);
+    assert!(ok, "{err}");
+    let (ok, err, part) = train("part", "3840", &config);
+    assert!(ok, "{err}");
+    let (ok, err, _) = train("part", "7680", &["--resume"]);
+    assert!(ok && err.contains("resuming from"), "{err}");
+    let read = |d: &std::path::Path| std::fs::read(d.join("checkpoint.json")).unwrap();
+    assert!(
+        read(&part) == read(&whole),
+        "the resumed run's checkpoint differs"
+    );
+    let (ok, err, _) = train("part", "7680", &["--resume", "--seed", "5"]);
+    assert!(!ok && err.contains("differing: seed"), "{err}");
+    let (ok, err, _) = train("nothing", "7680", &["--resume"]);
+    assert!(!ok && err.contains("nothing to resume"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn train_rejects_bad_settings_and_grid_worlds() {
     let dir = std::env::temp_dir().join(format!("dvgc-train-bad-{}", std::process::id()));

@@ -75,7 +75,7 @@ pub const LIMITS: [Limits; AGENTS] = [
 
 /// A batch of environments, struct of arrays (`[env · AGENTS + agent]`,
 /// targets `[env · DRONES + drone]`).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Batch {
     pub envs: usize,
     pub px: Vec<f32>,

@@ -240,7 +240,7 @@ pub struct DoubleInt {
 }
 
 /// A batch of environments, struct of arrays.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Batch {
     pub envs: usize,
     pub px: Vec<f32>,

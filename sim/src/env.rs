@@ -18,7 +18,7 @@ pub enum Env {
 }
 
 /// A batch of environments of one [`Env`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum EnvBatch {
     DoubleInt(double_int::Batch),
     Delivery(delivery::Batch),

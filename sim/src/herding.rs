@@ -80,7 +80,7 @@ impl Default for Herding {
 
 /// A batch of environments, struct of arrays: sheep `[env · SHEEP + k]`,
 /// herders `[env · HERDERS + i]`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Batch {
     pub envs: usize,
     pub sx: Vec<f32>,

@@ -2,7 +2,7 @@
 //! crate versions, so that the same seed gives the same initial states,
 //! the same random networks and the same blob everywhere.
 
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct SplitMix64(pub u64);
 
 impl SplitMix64 {

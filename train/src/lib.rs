@@ -38,6 +38,8 @@ pub enum TrainError {
     Config(String),
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    #[error("snapshot: {0}")]
+    Snapshot(String),
     #[error("the DVG has tableau groups (a scoped pattern outside the Value Decomposition Rules' shapes), which VDPPO does not train; exact DP solves such a spec on a grid")]
     TableauGroups,
 }
@@ -388,7 +390,7 @@ impl Checkpoint {
 }
 
 /// One point of the training curve.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CurvePoint {
     pub env_steps: u64,
     pub wall_s: f64,
@@ -398,7 +400,7 @@ pub struct CurvePoint {
     /// Success rate of the periodic evaluation, when one ran.
     pub success_rate: Option<f64>,
     /// With `difficulty_shares`: environments per node (empty otherwise).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub envs_per_node: Vec<usize>,
 }
 
@@ -411,8 +413,13 @@ pub struct Trained {
     /// yardstick: a kept checkpoint far above it was a lucky validation).
     pub last_checkpoint: Checkpoint,
     pub curve: Vec<CurvePoint>,
+    /// Seconds of training, every part of a resumed run included.
     pub wall_s: f64,
+    /// Of this part (since the run started or was last resumed).
     pub env_steps_per_s: f64,
+    /// The environment steps at which the run was resumed (none: it ran
+    /// uninterrupted).
+    pub resumed_at: Vec<u64>,
 }
 
 /// What the trainer reports as it goes.
@@ -420,6 +427,9 @@ pub trait Progress {
     fn iteration(&mut self, point: &CurvePoint, per_node_loss: &[f64]);
     /// A checkpoint taken at a periodic evaluation.
     fn checkpoint(&mut self, _: &Checkpoint) {}
+    /// The run so far, after each periodic evaluation: keep it
+    /// ([`Snapshot::to_json`]) and [`train_from`] goes on from here.
+    fn snapshot(&mut self, _: &Snapshot) {}
 }
 
 impl Progress for () {
@@ -433,43 +443,48 @@ pub fn train(
     cfg: &Config,
     progress: &mut dyn Progress,
 ) -> Result<Trained, TrainError> {
+    train_from(spec, dvg, cfg, None, progress)
+}
+
+/// Trains a policy for the spec, going on from `resume` (a [`Snapshot`]
+/// of a run of the same spec and settings, `steps` aside) where given: the
+/// result is the one the run would have had uninterrupted, to the bit.
+pub fn train_from(
+    spec: &Spec,
+    dvg: &Dvg,
+    cfg: &Config,
+    resume: Option<Snapshot>,
+    progress: &mut dyn Progress,
+) -> Result<Trained, TrainError> {
     cfg.check()?;
     let task = Task::new(spec, dvg)?;
     let product = match cfg.algo {
         Algo::Lcrl => Some(lcrl::Product::of(dvg)?),
         _ => None,
     };
-    let hot = product.as_ref().map_or(dvg.nodes.len(), |p| p.states());
-    let mut learner = match cfg.algo {
-        Algo::PpoLstm => Learner::Recurrent(ppo_lstm::Recurrent::new(&task, cfg)),
-        _ => Learner::Feedforward(ppo::Learner::new(&task, cfg, product), hot),
+    let mut run = match resume {
+        Some(snapshot) => snapshot.resumed(spec, cfg, product)?,
+        None => Snapshot::fresh(spec, &task, dvg, cfg, product),
     };
     let start = std::time::Instant::now();
-    let mut curve = Vec::new();
-    // The best validated checkpoint (`keep_best`): PPO's last policy is
-    // not always its best (breadth 4, seed 1: 96 % after 10 M steps,
-    // 18 % after 20 M at a constant learning rate).
-    let mut best: Option<(f64, Checkpoint)> = None;
-    let mut next_eval = if cfg.eval_every == 0 {
-        u64::MAX
-    } else {
-        cfg.eval_every
-    };
-    while learner.env_steps() < cfg.steps {
-        let s = learner.iterate(&task, &dvg.arena, dvg.formula, cfg);
+    let wall_before = run.wall_s;
+    let steps_before = run.learner.env_steps();
+    while run.learner.env_steps() < cfg.steps {
+        let s = run.learner.iterate(&task, &dvg.arena, dvg.formula, cfg);
         let mut point = CurvePoint {
-            env_steps: learner.env_steps(),
-            wall_s: start.elapsed().as_secs_f64(),
+            env_steps: run.learner.env_steps(),
+            wall_s: wall_before + start.elapsed().as_secs_f64(),
             value_loss: s.value_loss.iter().sum::<f64>() / s.value_loss.len().max(1) as f64,
             entropy: s.entropy,
             crash_rate: s.crashes as f64 / s.episodes.max(1) as f64,
             success_rate: None,
             envs_per_node: s.envs_per_node,
         };
-        let last = learner.env_steps() >= cfg.steps;
-        if learner.env_steps() >= next_eval || (last && cfg.eval_every > 0) {
-            next_eval += cfg.eval_every;
-            let ck = learner.checkpoint(spec, cfg, &task)?;
+        let last = run.learner.env_steps() >= cfg.steps;
+        let validate = run.learner.env_steps() >= run.next_eval || (last && cfg.eval_every > 0);
+        if validate {
+            run.next_eval += cfg.eval_every;
+            let ck = run.learner.checkpoint(spec, cfg, &task)?;
             let r = eval::evaluate(
                 spec,
                 dvg,
@@ -480,30 +495,211 @@ pub fn train(
             )?;
             point.success_rate = Some(r.success_rate);
             progress.checkpoint(&ck);
-            if cfg.keep_best && best.as_ref().is_none_or(|(b, _)| r.success_rate >= *b) {
-                best = Some((r.success_rate, ck));
+            if cfg.keep_best && run.best.as_ref().is_none_or(|(b, _)| r.success_rate >= *b) {
+                run.best = Some((r.success_rate, ck));
             }
         }
         progress.iteration(&point, &s.value_loss);
-        curve.push(point);
+        run.curve.push(point);
+        if validate {
+            run.wall_s = wall_before + start.elapsed().as_secs_f64();
+            progress.snapshot(&run);
+        }
     }
-    let wall_s = start.elapsed().as_secs_f64();
-    let last_checkpoint = learner.checkpoint(spec, cfg, &task)?;
-    let kept = match best {
+    let part_s = start.elapsed().as_secs_f64();
+    let last_checkpoint = run.learner.checkpoint(spec, cfg, &task)?;
+    let kept = match run.best {
         Some((_, ck)) => ck,
         None => last_checkpoint.clone(),
     };
     Ok(Trained {
         checkpoint: kept,
         last_checkpoint,
-        curve,
-        wall_s,
-        env_steps_per_s: learner.env_steps() as f64 / wall_s.max(1e-9),
+        curve: run.curve,
+        wall_s: wall_before + part_s,
+        env_steps_per_s: (run.learner.env_steps() - steps_before) as f64 / part_s.max(1e-9),
+        resumed_at: run.resumed_at,
     })
+}
+
+/// A training run part-way, as [`train_from`] goes on from it: the
+/// learner (networks, optimiser moments, every environment's state and
+/// random stream, node shares, entry pools), the curve, the best
+/// validated checkpoint and when the next validation falls. Written
+/// after every periodic evaluation, so a run stopped (a session's end, a
+/// preempted job) loses at most one validation interval.
+#[derive(Serialize, Deserialize)]
+pub struct Snapshot {
+    format: String,
+    spec_hash: u64,
+    config: Config,
+    learner: Learner,
+    curve: Vec<CurvePoint>,
+    /// `keep_best`'s checkpoint so far and its validation success.
+    best: Option<(f64, Checkpoint)>,
+    next_eval: u64,
+    /// Seconds trained until the snapshot, every earlier part included.
+    wall_s: f64,
+    /// The environment steps at which the run was resumed, in order.
+    resumed_at: Vec<u64>,
+}
+
+pub const SNAPSHOT_FORMAT: &str = "dvg-snapshot-1";
+
+impl Snapshot {
+    /// The state of a run that has not started.
+    fn fresh(
+        spec: &Spec,
+        task: &Task,
+        dvg: &Dvg,
+        cfg: &Config,
+        product: Option<lcrl::Product>,
+    ) -> Self {
+        let hot = product.as_ref().map_or(dvg.nodes.len(), |p| p.states());
+        let learner = match cfg.algo {
+            Algo::PpoLstm => Learner::Recurrent(ppo_lstm::Recurrent::new(task, cfg)),
+            _ => Learner::Feedforward(ppo::Learner::new(task, cfg, product), hot),
+        };
+        Snapshot {
+            format: SNAPSHOT_FORMAT.into(),
+            spec_hash: dvgc::blob::spec_hash(&spec.source.text),
+            config: cfg.clone(),
+            learner,
+            curve: Vec::new(),
+            // PPO's last policy is not always its best (breadth 4, seed 1:
+            // 96 % after 10 M steps, 18 % after 20 M at a constant
+            // learning rate), hence `keep_best`.
+            best: None,
+            next_eval: if cfg.eval_every == 0 {
+                u64::MAX
+            } else {
+                cfg.eval_every
+            },
+            wall_s: 0.0,
+            resumed_at: Vec::new(),
+        }
+    }
+
+    /// Environment steps trained until the snapshot.
+    pub fn env_steps(&self) -> u64 {
+        self.learner.env_steps()
+    }
+
+    /// The settings the run trains with (`steps` as it was then).
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    pub fn to_json(&self) -> Result<String, TrainError> {
+        serde_json::to_string(self).map_err(|e| TrainError::Snapshot(e.to_string()))
+    }
+
+    /// Writes the snapshot to `path` whole or not at all (through a
+    /// temporary file renamed over it), so a run killed while writing
+    /// leaves the previous snapshot intact.
+    pub fn save(&self, path: &std::path::Path) -> Result<(), TrainError> {
+        let fail = |e: std::io::Error| {
+            TrainError::Snapshot(format!("cannot write `{}`: {e}", path.display()))
+        };
+        let partial = path.with_extension("json.partial");
+        std::fs::write(&partial, self.to_json()?).map_err(fail)?;
+        std::fs::rename(&partial, path).map_err(fail)
+    }
+
+    /// Reads the snapshot [`Snapshot::save`] wrote to `path`.
+    pub fn load(path: &std::path::Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| TrainError::Snapshot(format!("cannot read `{}`: {e}", path.display())))?;
+        Snapshot::from_json(&text).map_err(|e| match e {
+            TrainError::Snapshot(m) => TrainError::Snapshot(format!("`{}`: {m}", path.display())),
+            e => e,
+        })
+    }
+
+    /// Reads a snapshot ([`train_from`] checks it fits the run).
+    pub fn from_json(text: &str) -> Result<Self, TrainError> {
+        // The format first, so an older or foreign file says what it is
+        // rather than which field it lacks.
+        #[derive(Deserialize)]
+        struct Format {
+            format: String,
+        }
+        let f: Format = serde_json::from_str(text)
+            .map_err(|e| TrainError::Snapshot(format!("not a training snapshot: {e}")))?;
+        if f.format != SNAPSHOT_FORMAT {
+            return Err(TrainError::Snapshot(format!(
+                "format `{}`, this dvgc reads `{SNAPSHOT_FORMAT}`",
+                f.format
+            )));
+        }
+        serde_json::from_str(text).map_err(|e| TrainError::Snapshot(e.to_string()))
+    }
+
+    /// The snapshot as the state of a run of `spec` with settings `cfg`:
+    /// the same spec and settings but for a budget (`steps`) at least what
+    /// was trained, which may differ only without `anneal_lr` (annealing
+    /// follows the budget).
+    fn resumed(
+        mut self,
+        spec: &Spec,
+        cfg: &Config,
+        product: Option<lcrl::Product>,
+    ) -> Result<Self, TrainError> {
+        let bad = |m: String| Err(TrainError::Snapshot(m));
+        if self.spec_hash != dvgc::blob::spec_hash(&spec.source.text) {
+            return bad("it was taken on a different spec (the spec's hash differs); pass the spec it was trained on, or start afresh".into());
+        }
+        let same_but_budget = Config {
+            steps: cfg.steps,
+            ..self.config.clone()
+        };
+        if same_but_budget != *cfg {
+            let (was, now) = (
+                serde_json::to_value(&same_but_budget),
+                serde_json::to_value(cfg),
+            );
+            let differ: Vec<String> = match (was, now) {
+                (Ok(serde_json::Value::Object(was)), Ok(now)) => was
+                    .iter()
+                    .filter(|(k, v)| now.get(k.as_str()) != Some(v))
+                    .map(|(k, _)| k.clone())
+                    .collect(),
+                _ => Vec::new(),
+            };
+            return bad(format!(
+                "it was trained with other settings ({}); resume with the settings it was trained with, or start afresh",
+                if differ.is_empty() {
+                    "they differ".to_string()
+                } else {
+                    format!("differing: {}", differ.join(", "))
+                }
+            ));
+        }
+        if cfg.steps < self.env_steps() {
+            return bad(format!(
+                "it has trained {} environment steps already, more than the budget of {}",
+                self.env_steps(),
+                cfg.steps
+            ));
+        }
+        if cfg.anneal_lr && cfg.steps != self.config.steps {
+            return bad(format!(
+                "with anneal_lr the learning rates fall to 0 at the budget, so the budget must stay {} steps",
+                self.config.steps
+            ));
+        }
+        self.config.steps = cfg.steps;
+        self.resumed_at.push(self.env_steps());
+        if let Learner::Feedforward(l, _) = &mut self.learner {
+            l.restore_product(product);
+        }
+        Ok(self)
+    }
 }
 
 /// The learner [`train`] drives: the feed-forward one (VDPPO, PPO, LCRL;
 /// with the width of its one-hot) or PPO-LSTM's.
+#[derive(Serialize, Deserialize)]
 enum Learner {
     Feedforward(ppo::Learner, usize),
     Recurrent(ppo_lstm::Recurrent),

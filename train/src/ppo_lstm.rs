@@ -33,7 +33,7 @@ use super::task::Task;
 use super::Config;
 
 /// The networks: the trunk and the two heads.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Networks {
     pub lstm: Lstm,
     pub actor: Mlp,
@@ -79,7 +79,9 @@ struct Batch {
     c0: Vec<f32>,
 }
 
-/// The learner's state between iterations.
+/// The learner's state between iterations (what a [`crate::Snapshot`]
+/// keeps).
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Recurrent {
     pub nets: Networks,
     lstm_opt: AdamW,

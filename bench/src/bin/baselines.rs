@@ -279,20 +279,28 @@ fn main() {
         let threads = args
             .threads
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |t| t.get()));
-        let mut record = match r.algo {
-            Algo::Mppi => learning::plan_run(r, &mppi_config(), MPPI_EPISODES, threads),
+        let keep = |mut record: serde_json::Value| {
+            if let Some(of) = standing {
+                record["retrain_of"] = json!(of);
+            }
+            dvg_bench::records::append("baselines", header(), record);
+        };
+        match r.algo {
+            Algo::Mppi => keep(learning::plan_run(
+                r,
+                &mppi_config(),
+                MPPI_EPISODES,
+                threads,
+            )),
             _ => learning::train_run(
                 r,
                 &Config {
                     threads,
                     ..config(r.algo)
                 },
+                keep,
             ),
-        };
-        if let Some(of) = standing {
-            record["retrain_of"] = json!(of);
         }
-        dvg_bench::records::append("baselines", header(), record);
         plot(&current(&recorded_runs()));
     }
 }

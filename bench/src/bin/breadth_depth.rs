@@ -222,11 +222,12 @@ fn train_and_record(r: &Run, base: &Config, settings: &str, path: &std::path::Pa
         );
         return;
     }
-    let mut record = learning::train_run(r, base);
-    if let Some(of) = standing {
-        record["retrain_of"] = json!(of);
-    }
-    dvg_bench::records::append("breadth_depth", header(), record);
+    learning::train_run(r, base, |mut record| {
+        if let Some(of) = standing {
+            record["retrain_of"] = json!(of);
+        }
+        dvg_bench::records::append("breadth_depth", header(), record);
+    });
     plot(&current(&load(path), base), settings);
 }
 

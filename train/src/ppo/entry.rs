@@ -23,6 +23,7 @@ use crate::task::Task;
 pub(crate) const POOL: usize = 512;
 
 /// The entry states seen so far, per node.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct EntryStarts {
     /// Share of a node's resets that start from its pool (when it has one).
     share: f32,

@@ -41,7 +41,9 @@ use super::{Algo, Config};
 use rollout::{Rollout, Row};
 use targets::{Along, CriticValues, PropValues};
 
-/// The learner's state between iterations.
+/// The learner's state between iterations (what a [`crate::Snapshot`]
+/// keeps, but for the automaton: fixed by the spec, it is rebuilt).
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Learner {
     pub actor: Mlp,
     pub critic: Mlp,
@@ -55,6 +57,7 @@ pub struct Learner {
     /// PPO's reward: the robustness of each environment's episode so far.
     robustness: RobustnessReward,
     /// LCRL: the automaton, and each environment's state in it.
+    #[serde(skip)]
     product: Option<Product>,
     automaton: Vec<usize>,
     /// VDPPO with `entry_starts`: the states where nodes were entered.
@@ -211,6 +214,12 @@ impl Learner {
         let every: Vec<usize> = (0..cfg.envs).collect();
         learner.start_automata(task, cfg, &every);
         learner
+    }
+
+    /// LCRL's automaton after a [`crate::Snapshot`] is read (a snapshot
+    /// does not keep it: the spec fixes it).
+    pub(crate) fn restore_product(&mut self, product: Option<Product>) {
+        self.product = product;
     }
 
     /// Network inputs: the state and the one-hot.
@@ -726,6 +735,7 @@ pub(crate) fn sample(lp: &[f32], u: f32) -> usize {
 /// The PPO baselines' reward: per environment, the change of the spec's
 /// finite-trace robustness of the episode so far, so an episode's return
 /// telescopes to its robustness (minus the first state's).
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct RobustnessReward {
     /// Per environment, the propositions' values along the episode.
     history: Vec<Vec<f32>>,

@@ -31,6 +31,7 @@ const MOVES_PER_ENVS: usize = 64;
 
 /// The node each environment trains, and (with `difficulty_shares`) the
 /// state that re-apportions them.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct NodeShares {
     /// Node each environment trains.
     pub env_node: Vec<usize>,
