@@ -10,7 +10,9 @@ use dvgc::gen::{self, Family};
 use serde_json::{json, Value};
 
 use crate::protocol::{self, Purpose};
-use crate::records::{algo_name, checkpoint_dir, latest, setup_key, standing_id, Every, Resumable};
+use crate::records::{
+    algo_name, checkpoint_dir, forget_snapshot, latest, setup_key, standing_id, train_resumable,
+};
 
 /// One training run of a generated spec.
 #[derive(Clone, Debug, PartialEq)]
@@ -179,48 +181,11 @@ pub fn train_run(r: &Run, base: &Config, keep: impl FnOnce(Value)) {
         r.purpose.name(),
         r.steps
     );
-    // Checkpoints stay out of git (out/ is ignored), for re-evaluation;
-    // beside them the run so far, named by the code revision, so that a
-    // run stopped part-way (a session's end, a preempted job) goes on
-    // where it was when started again by the same binary.
     let ck_dir = checkpoint_dir(&key, name, r.n, algo_name(r.algo), r.seed);
-    if let Err(e) = std::fs::create_dir_all(&ck_dir) {
-        eprintln!("error: cannot create `{}`: {e}", ck_dir.display());
-        std::process::exit(1)
-    }
-    let snapshot_path = ck_dir.join(format!("snapshot-{}.json", crate::revision()));
-    let resume = snapshot_path
-        .exists()
-        .then(|| match train::Snapshot::load(&snapshot_path) {
-            Ok(s) => {
-                eprintln!(
-                    "  resuming from `{}` at {} env steps",
-                    snapshot_path.display(),
-                    s.env_steps()
-                );
-                Some(s)
-            }
-            Err(e) => {
-                eprintln!("  {e}: training afresh");
-                None
-            }
-        })
-        .flatten();
-    let mut progress = Resumable(snapshot_path.clone(), Every(2_000_000));
-    let trained = train::train_from(&spec, &dvg, &cfg, resume, &mut progress).unwrap_or_else(|e| {
+    let (trained, snapshot) = train_resumable(&spec, &dvg, &cfg, &ck_dir).unwrap_or_else(|e| {
         eprintln!("error: training {name} {}: {e}", r.n);
         std::process::exit(1)
     });
-    let kept = trained
-        .checkpoint
-        .to_json()
-        .map_err(|e| e.to_string())
-        .and_then(|text| {
-            std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
-        });
-    if let Err(e) = kept {
-        eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
-    }
     let eval_seed = r.purpose.eval_seed();
     let evaluate = |ck: &train::Checkpoint| {
         train::eval::evaluate(&spec, &dvg, ck, 256, eval_seed, cfg.threads).unwrap_or_else(|e| {
@@ -272,11 +237,7 @@ pub fn train_run(r: &Run, base: &Config, keep: impl FnOnce(Value)) {
             "setup": key,
         }),
     ));
-    // Recorded: the snapshot would only make a retraining resume at the
-    // end.
-    if let Err(e) = std::fs::remove_file(&snapshot_path) {
-        eprintln!("cannot remove `{}`: {e}", snapshot_path.display());
-    }
+    forget_snapshot(&snapshot);
 }
 
 /// Initial conditions TL-MPPI is evaluated on: the first 64 of the

@@ -49,6 +49,65 @@ impl train::Progress for Resumable {
     }
 }
 
+/// Trains `cfg` on the spec with [`Every`]'s lines, going on from the
+/// snapshot a stopped run of this binary's revision left in `ck_dir`
+/// (`snapshot-<rev>.json`, kept after every validation: the result is
+/// the uninterrupted run's), and keeps the kept checkpoint there as
+/// `checkpoint.json` (out/ is ignored by git; the checkpoint is for
+/// re-evaluation). Returns the result and the snapshot's path, to be
+/// removed once the run is recorded. A binary of another revision trains
+/// afresh: its training would not be the same.
+pub fn train_resumable(
+    spec: &dvgc::spec::Spec,
+    dvg: &dvgc::dvg::Dvg,
+    cfg: &Config,
+    ck_dir: &Path,
+) -> Result<(train::Trained, PathBuf), String> {
+    std::fs::create_dir_all(ck_dir)
+        .map_err(|e| format!("cannot create `{}`: {e}", ck_dir.display()))?;
+    let snapshot = ck_dir.join(format!("snapshot-{}.json", crate::revision()));
+    let resume = if snapshot.exists() {
+        match train::Snapshot::load(&snapshot) {
+            Ok(s) => {
+                eprintln!(
+                    "  resuming from `{}` at {} env steps",
+                    snapshot.display(),
+                    s.env_steps()
+                );
+                Some(s)
+            }
+            Err(e) => {
+                eprintln!("  {e}: training afresh");
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let mut progress = Resumable(snapshot.clone(), Every(2_000_000));
+    let trained =
+        train::train_from(spec, dvg, cfg, resume, &mut progress).map_err(|e| e.to_string())?;
+    let kept = trained
+        .checkpoint
+        .to_json()
+        .map_err(|e| e.to_string())
+        .and_then(|text| {
+            std::fs::write(ck_dir.join("checkpoint.json"), text).map_err(|e| e.to_string())
+        });
+    if let Err(e) = kept {
+        eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
+    }
+    Ok((trained, snapshot))
+}
+
+/// Removes a recorded run's snapshot ([`train_resumable`]), which would
+/// only make a retraining resume at the end.
+pub fn forget_snapshot(snapshot: &Path) {
+    if let Err(e) = std::fs::remove_file(snapshot) {
+        eprintln!("cannot remove `{}`: {e}", snapshot.display());
+    }
+}
+
 /// A lock file next to the results (`…json.lock`) held while a run loads,
 /// appends and saves, so runs in parallel never lose each other's records.
 /// A lock still there after a minute is taken to be left by a killed run.

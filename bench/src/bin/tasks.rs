@@ -35,7 +35,7 @@ use std::time::Instant;
 use clap::Parser;
 
 use dvg_bench::learning::{mppi_config, MPPI_EPISODES};
-use dvg_bench::records::{algo_name, load, picture_suffix, setup_key, Every, RunArgs};
+use dvg_bench::records::{algo_name, load, picture_suffix, setup_key, RunArgs};
 use dvg_bench::team_tasks::{self, spec_text};
 use dvg_train::eval::{evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
@@ -218,19 +218,11 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
         algo_name(r.algo),
         r.seed
     );
-    let trained = train::train(&spec, &dvg, &cfg, &mut Every(2_000_000))
-        .unwrap_or_else(|e| fail(&e.to_string()));
-    let ck = &trained.checkpoint;
-    // Checkpoints stay out of git (out/ is ignored), for re-evaluation.
     let run_name = team_tasks::run_name(r.task, r.spec.as_deref(), algo_name(r.algo), r.seed);
     let ck_dir = team_tasks::checkpoint_dir(&key, &run_name);
-    let kept = std::fs::create_dir_all(&ck_dir)
-        .map_err(|e| e.to_string())
-        .and_then(|()| ck.to_json().map_err(|e| e.to_string()))
-        .and_then(|t| std::fs::write(ck_dir.join("checkpoint.json"), t).map_err(|e| e.to_string()));
-    if let Err(e) = kept {
-        eprintln!("cannot keep the checkpoint in `{}`: {e}", ck_dir.display());
-    }
+    let (trained, snapshot) = dvg_bench::records::train_resumable(&spec, &dvg, &cfg, &ck_dir)
+        .unwrap_or_else(|e| fail(&e));
+    let ck = &trained.checkpoint;
     let float = evaluate(&spec, &dvg, ck, EPISODES, EVAL_SEED, cfg.threads)
         .unwrap_or_else(|e| fail(&e.to_string()));
     let int8 = match r.algo {
@@ -304,9 +296,11 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
             "validation": dvg_bench::records::validation(&trained),
             "config": cfg,
             "revision": dvg_bench::revision(),
+            "resumed_at": trained.resumed_at,
             "setup": key,
         }),
     );
+    dvg_bench::records::forget_snapshot(&snapshot);
 }
 
 /// Each task's simulator alone: env steps per second over a batch of 4096
