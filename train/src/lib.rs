@@ -178,6 +178,14 @@ pub struct Config {
     /// the safety advantage is that reason. Unset: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub safety_advantage: Option<f32>,
+    /// Teams: clip each agent's probability ratio apart, the loss the sum
+    /// of the agents' clipped terms (MAPPO's), instead of the joint
+    /// action's ratio clipped as one, under which each of N agents moves
+    /// about 1/N as far per iteration as a lone agent
+    /// (`ppo::update::clipped_policy_gradient`). The same as the joint
+    /// ratio for one agent. Left out of the written settings while off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub agent_ratios: bool,
 }
 
 impl Default for Config {
@@ -214,6 +222,7 @@ impl Default for Config {
             entry_starts: None,
             difficulty_shares: None,
             safety_advantage: None,
+            agent_ratios: false,
         }
     }
 }

@@ -67,6 +67,8 @@ struct Batch {
     starts: Vec<bool>,
     /// Each agent's action, `T × E × agents`.
     actions: Vec<u8>,
+    /// The behaviour policy's log-probability of each agent's action,
+    /// `T × E × agents`.
     logp: Vec<f32>,
     rewards: Vec<f32>,
     ends: Vec<End>,
@@ -175,7 +177,7 @@ impl Recurrent {
             x: Vec::with_capacity(steps * envs * dim),
             starts: Vec::with_capacity(steps * envs),
             actions: vec![0; steps * envs * agents],
-            logp: vec![0.0; steps * envs],
+            logp: vec![0.0; steps * envs * agents],
             rewards: vec![0.0; steps * envs],
             ends: vec![End::No; steps * envs],
             values: vec![0.0; (steps + 1) * envs],
@@ -207,14 +209,12 @@ impl Recurrent {
             self.fresh.fill(false);
             let logits = self.nets.actor.forward(&tape.h, envs);
             for (e, z) in logits.output().chunks_exact(outputs).enumerate() {
-                let mut total = 0.0;
                 for (i, zi) in z.chunks_exact(ACTIONS_PER_AGENT).enumerate() {
                     log_softmax(zi, &mut lp);
                     let pick = sample(&lp, self.rngs[e].unit());
                     b.actions[(t * envs + e) * agents + i] = pick as u8;
-                    total += lp[pick];
+                    b.logp[(t * envs + e) * agents + i] = lp[pick];
                 }
-                b.logp[t * envs + e] = total;
             }
             let mut befores = Vec::with_capacity(envs * dim);
             for e in 0..envs {
@@ -393,7 +393,7 @@ impl Recurrent {
                 let (i, s) = (at(t, j), t * rows + j);
                 let taken = Taken {
                     actions: &b.actions[i * agents..][..agents],
-                    logp: b.logp[i],
+                    logp: &b.logp[i * agents..][..agents],
                     advantage: adv[i],
                 };
                 let z = &actor.output()[s * outputs..][..outputs];

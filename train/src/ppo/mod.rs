@@ -423,14 +423,12 @@ impl Learner {
             }
             let logits = self.actor.forward_par(&obs, envs, cfg.threads);
             for (e, z) in logits.chunks_exact(outputs).enumerate() {
-                let mut total = 0.0;
                 for (i, zi) in z.chunks_exact(ACTIONS_PER_AGENT).enumerate() {
                     log_softmax(zi, &mut lp);
                     let pick = sample(&lp, self.rngs[e].unit());
                     batch.actions_mut(e, t)[i] = pick as u8;
-                    total += lp[pick];
+                    batch.transition_mut(e, t).logp[i] = lp[pick];
                 }
-                batch.transition_mut(e, t).logp = total;
             }
             task.env
                 .step(&mut self.batch, &batch.step_actions(t), cfg.threads);

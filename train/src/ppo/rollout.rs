@@ -9,6 +9,8 @@
 //! environment at once, so `x_{t+1}` is already the next episode's start).
 //! Critic queries and proposition values are taken per row.
 
+use dvg_runtime::MAX_AGENTS;
+
 /// How a transition ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum End {
@@ -31,8 +33,9 @@ pub(crate) enum Row {
 /// What one transition recorded besides its states and actions.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Transition {
-    /// The behaviour policy's log-probability of the joint action.
-    pub logp: f32,
+    /// The behaviour policy's log-probability of each agent's action
+    /// (the joint action's is their sum; agents past the team's are 0).
+    pub logp: [f32; MAX_AGENTS],
     pub end: End,
     /// The PPO and LCRL baselines' reward (unused by VDPPO).
     pub reward: f32,
@@ -68,7 +71,7 @@ impl Rollout {
             actions: vec![0; envs * steps * agents],
             transitions: vec![
                 Transition {
-                    logp: 0.0,
+                    logp: [0.0; MAX_AGENTS],
                     end: End::No,
                     reward: 0.0,
                 };

@@ -153,7 +153,7 @@ impl Learner {
             let (env, t) = batch.sample(i);
             let taken = Taken {
                 actions: batch.actions(env, t),
-                logp: batch.transition(env, t).logp,
+                logp: &batch.transition(env, t).logp[..batch.agents],
                 advantage: adv[i],
             };
             ent += clipped_policy_gradient(z, &taken, cfg, n, dz);
@@ -202,11 +202,11 @@ fn add_safety(adv: &mut [f32], safety: &[Option<f32>], weight: f32) {
     }
 }
 
-/// What the behaviour policy did at a sample: each agent's action, the
-/// joint action's log-probability then, and the sample's advantage.
+/// What the behaviour policy did at a sample: each agent's action, its
+/// log-probability then, and the sample's advantage.
 pub(crate) struct Taken<'a> {
     pub actions: &'a [u8],
-    pub logp: f32,
+    pub logp: &'a [f32],
     pub advantage: f32,
 }
 
@@ -214,6 +214,13 @@ pub(crate) struct Taken<'a> {
 /// [`ACTIONS_PER_AGENT`] of them), of the clipped-PPO loss plus the
 /// entropy bonus, each divided by the minibatch size `n`, written into
 /// `dz`; returns the sum of the agents' entropies.
+///
+/// The ratio is the joint action's, `Π_i π(a_i)/π_old(a_i)`, clipped as
+/// one; with `agent_ratios` each agent's own, clipped apart, and the loss
+/// the sum of the agents' clipped terms (MAPPO's): with a joint ratio the
+/// clip range is shared by the team, so each of N agents may move its
+/// policy about 1/N as far per iteration as a lone agent before the
+/// sample's gradient is cut.
 pub(crate) fn clipped_policy_gradient(
     z: &[f32],
     taken: &Taken,
@@ -224,22 +231,43 @@ pub(crate) fn clipped_policy_gradient(
     const A: usize = ACTIONS_PER_AGENT;
     let mut lp = vec![0.0f32; A];
     let mut probs = vec![0.0f32; z.len()];
-    let mut new_logp = 0.0;
+    let mut new_logp = [0.0f32; MAX_AGENTS];
     let mut hs = [0.0f32; MAX_AGENTS];
     for (ag, zz) in z.chunks_exact(A).enumerate() {
         hs[ag] = log_softmax(zz, &mut lp);
-        new_logp += lp[usize::from(taken.actions[ag])];
+        new_logp[ag] = lp[usize::from(taken.actions[ag])];
         for (p, l) in probs[ag * A..][..A].iter_mut().zip(&lp) {
             *p = l.exp();
         }
     }
-    let ratio = (new_logp - taken.logp).exp();
+    let agents = taken.actions.len();
     let a_i = taken.advantage;
-    let clipped = (a_i >= 0.0 && ratio > 1.0 + cfg.clip) || (a_i < 0.0 && ratio < 1.0 - cfg.clip);
-    let coef = if clipped { 0.0 } else { -ratio * a_i / n };
+    // The surrogate's derivative by the log-ratio, 0 where it is clipped.
+    let coef_of = |log_ratio: f32| {
+        let ratio = log_ratio.exp();
+        let clipped =
+            (a_i >= 0.0 && ratio > 1.0 + cfg.clip) || (a_i < 0.0 && ratio < 1.0 - cfg.clip);
+        if clipped {
+            0.0
+        } else {
+            -ratio * a_i / n
+        }
+    };
+    let mut coefs = [0.0f32; MAX_AGENTS];
+    if cfg.agent_ratios {
+        for ag in 0..agents {
+            coefs[ag] = coef_of(new_logp[ag] - taken.logp[ag]);
+        }
+    } else {
+        // Summed in agent order from 0, as the joint log-probability
+        // always was.
+        let joint = |lps: &[f32]| lps.iter().fold(0.0f32, |s, l| s + l);
+        let coef = coef_of(joint(&new_logp[..agents]) - joint(taken.logp));
+        coefs[..agents].fill(coef);
+    }
     let mut ent = 0.0f64;
     for (ag, &act) in taken.actions.iter().enumerate() {
-        let h = hs[ag];
+        let (h, coef) = (hs[ag], coefs[ag]);
         ent += f64::from(h);
         for c in 0..A {
             let p = probs[ag * A + c];
@@ -254,7 +282,127 @@ pub(crate) fn clipped_policy_gradient(
 
 #[cfg(test)]
 mod tests {
-    use super::add_safety;
+    use super::{add_safety, clipped_policy_gradient, Taken};
+    use crate::Config;
+    use dvg_sim::double_int::ACTIONS_PER_AGENT as A;
+
+    /// The clipped surrogate plus entropy bonus over the minibatch size,
+    /// from its definition, in f64: `−(Σ_k min(r_k·Â, clip(r_k)·Â) + c·Σ_i
+    /// H_i) / n`, the terms `k` the joint ratio or each agent's.
+    fn loss(z: &[f64], actions: &[u8], old: &[f64], adv: f64, per_agent: bool) -> f64 {
+        let (clip, entropy, n) = (0.1, 0.01, 4.0);
+        let mut lps = Vec::new();
+        let mut h = 0.0;
+        for zz in z.chunks(A) {
+            let m = zz.iter().cloned().fold(f64::MIN, f64::max);
+            let lse = m + zz.iter().map(|v| (v - m).exp()).sum::<f64>().ln();
+            let lp: Vec<f64> = zz.iter().map(|v| v - lse).collect();
+            h -= lp.iter().map(|l| l.exp() * l).sum::<f64>();
+            lps.push(lp);
+        }
+        let new: Vec<f64> = actions
+            .iter()
+            .zip(&lps)
+            .map(|(&a, lp)| lp[usize::from(a)])
+            .collect();
+        let term = |log_ratio: f64| {
+            let r = log_ratio.exp();
+            (r * adv).min(r.clamp(1.0 - clip, 1.0 + clip) * adv)
+        };
+        let surrogate: f64 = if per_agent {
+            new.iter().zip(old).map(|(a, b)| term(a - b)).sum()
+        } else {
+            term(new.iter().sum::<f64>() - old.iter().sum::<f64>())
+        };
+        -(surrogate + entropy * h) / n
+    }
+
+    /// `clipped_policy_gradient` against central differences of the loss
+    /// written from its definition, for three agents with the joint ratio
+    /// and with each agent's, at ratios inside and outside the clip range
+    /// and both signs of the advantage; with one agent the two agree.
+    #[test]
+    fn policy_gradient_matches_finite_differences_of_the_clipped_loss() {
+        let mut rng = dvg_sim::rng::SplitMix64(41);
+        let z: Vec<f32> = (0..3 * A).map(|_| 2.0 * rng.unit() - 1.0).collect();
+        let actions = [2u8, 7, 4];
+        let z64: Vec<f64> = z.iter().map(|&v| f64::from(v)).collect();
+        let new: Vec<f64> = (0..3)
+            .map(|ag| {
+                let zz = &z64[ag * A..][..A];
+                let m = zz.iter().cloned().fold(f64::MIN, f64::max);
+                let lse = m + zz.iter().map(|v| (v - m).exp()).sum::<f64>().ln();
+                zz[usize::from(actions[ag])] - lse
+            })
+            .collect();
+        let mut differed = false;
+        // Each agent 6 % more likely (jointly 19 %, outside a clip of
+        // 10 %); one agent 20 % (outside) and the others inside.
+        for ratios in [[1.06, 1.06, 1.06], [1.2, 0.97, 1.03]] {
+            let old: Vec<f64> = new
+                .iter()
+                .zip(ratios)
+                .map(|(l, r)| l - f64::ln(r))
+                .collect();
+            let old32: Vec<f32> = old.iter().map(|&v| v as f32).collect();
+            for adv in [0.8, -0.5] {
+                let mut grads = Vec::new();
+                for per_agent in [false, true] {
+                    let cfg = Config {
+                        clip: 0.1,
+                        entropy: 0.01,
+                        agent_ratios: per_agent,
+                        ..Config::default()
+                    };
+                    let taken = Taken {
+                        actions: &actions,
+                        logp: &old32,
+                        advantage: adv as f32,
+                    };
+                    let mut dz = vec![0.0f32; z.len()];
+                    clipped_policy_gradient(&z, &taken, &cfg, 4.0, &mut dz);
+                    for k in 0..z.len() {
+                        let step = 1e-5;
+                        let (mut up, mut down) = (z64.clone(), z64.clone());
+                        up[k] += step;
+                        down[k] -= step;
+                        let fd = (loss(&up, &actions, &old, adv, per_agent)
+                            - loss(&down, &actions, &old, adv, per_agent))
+                            / (2.0 * step);
+                        assert!(
+                            (f64::from(dz[k]) - fd).abs() < 1e-4,
+                            "ratios {ratios:?}, advantage {adv}, per agent {per_agent}, logit {k}: {} vs {fd}",
+                            dz[k]
+                        );
+                    }
+                    grads.push(dz);
+                }
+                differed |= grads[0] != grads[1];
+            }
+        }
+        assert!(
+            differed,
+            "the two ratios give different gradients somewhere"
+        );
+        // One agent: the joint ratio is the agent's.
+        let one = [actions[0]];
+        let old = [new[0] as f32 - f32::ln(1.06)];
+        let grad = |per_agent| {
+            let cfg = Config {
+                agent_ratios: per_agent,
+                ..Config::default()
+            };
+            let taken = Taken {
+                actions: &one,
+                logp: &old,
+                advantage: 0.8,
+            };
+            let mut dz = vec![0.0f32; A];
+            clipped_policy_gradient(&z[..A], &taken, &cfg, 4.0, &mut dz);
+            dz
+        };
+        assert_eq!(grad(false), grad(true));
+    }
 
     /// By hand: safety advantages 1 and 3 (mean 2, spread 1) at weight 0.5
     /// add −0.5 and +0.5; a sample without one is left as it was.
