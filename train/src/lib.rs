@@ -186,6 +186,12 @@ pub struct Config {
     /// ratio for one agent. Left out of the written settings while off.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub agent_ratios: bool,
+    /// VDPPO: back loop members up by the transition-paid operator with
+    /// this discount `γ_B` on moving on (`ppo::LoopOperator::Transition`),
+    /// instead of the paper's, which rewards dwelling in a target. Unset:
+    /// the paper's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub loop_transition_gamma: Option<f32>,
 }
 
 impl Default for Config {
@@ -223,6 +229,7 @@ impl Default for Config {
             difficulty_shares: None,
             safety_advantage: None,
             agent_ratios: false,
+            loop_transition_gamma: None,
         }
     }
 }
@@ -294,6 +301,14 @@ impl Config {
             }
             if self.algo != Algo::Vdppo {
                 return bad("safety_advantage weighs a DVG node's Avoid node: only VDPPO has nodes (leave it out for the baselines)");
+            }
+        }
+        if let Some(g) = self.loop_transition_gamma {
+            if !(0.0..1.0).contains(&g) {
+                return bad("loop_transition_gamma is a discount: it must be in [0, 1)");
+            }
+            if self.algo != Algo::Vdppo {
+                return bad("loop_transition_gamma backs up DVG loop members: only VDPPO has nodes (leave it out for the baselines)");
             }
         }
         if !(self.node_input.is_finite() && self.node_input > 0.0) {

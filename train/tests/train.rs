@@ -5,7 +5,7 @@
 //! against the spec's evaluator, and a small training run that must learn.
 
 use dvg_train::mlp::{tanh, AdamW, AdamWConfig, Mlp, FORWARD_TOLERANCE};
-use dvg_train::ppo::{bellman_targets, reward_targets, End, Sequence};
+use dvg_train::ppo::{bellman_targets, reward_targets, End, LoopOperator, Sequence};
 use dvgc::dvg::NodeKind;
 
 fn close(a: &[f32], b: &[f32], tol: f32) -> bool {
@@ -31,6 +31,7 @@ fn avoid_targets_by_hand() {
         },
         g,
         l,
+        LoopOperator::Paper,
     );
     // t=2: y = v3 = 0.7; G2 = 0.5·0.6 + 0.5·min(0.6, 0.7) = 0.6.
     // t=1: y = 0.5·v2 + 0.5·G2 = 0.55; G1 = 0.5·(−0.2) + 0.5·min(−0.2, 0.55) = −0.2.
@@ -60,6 +61,7 @@ fn reach_avoid_targets_by_hand_with_done_and_truncation() {
         },
         g,
         l,
+        LoopOperator::Paper,
     );
     let ra = |r: f32, q: f32, y: f32| (1.0 - g) * r + g * r.max(q.min(y));
     let g3 = ra(-0.3, 1.0, 0.25);
@@ -93,6 +95,7 @@ fn loop_targets_by_hand() {
         },
         g,
         l,
+        LoopOperator::Paper,
     );
     // t=1: y = 0.4; G1 = 0.1·min(−1, 0.7) + 0.9·min(0.7, max(min(−1, 0.8), 0.4)) = −0.1 + 0.36 = 0.26.
     // t=0 (λ = 1): y = G1 = 0.26; G0 = 0.1·0.5 + 0.9·min(0.5, max(min(1, 0.3), 0.26)) = 0.05 + 0.27 = 0.32.

@@ -25,7 +25,7 @@ mod targets;
 mod update;
 
 pub use rollout::End;
-pub use targets::{bellman_targets, reward_targets, Sequence};
+pub use targets::{bellman_targets, reward_targets, LoopOperator, Sequence};
 pub(crate) use update::{clipped_policy_gradient, Taken};
 
 use dvg_sim::double_int::ACTIONS_PER_AGENT;
@@ -714,6 +714,10 @@ fn node_returns(
         },
         cfg.gamma,
         cfg.lambda,
+        match cfg.loop_transition_gamma {
+            Some(gamma) => LoopOperator::Transition { gamma },
+            None => LoopOperator::Paper,
+        },
     )
 }
 

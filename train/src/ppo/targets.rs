@@ -27,8 +27,30 @@ pub struct Sequence<'a> {
     pub last: &'a [f32],
 }
 
+/// How a loop member's Value is backed up (docs/design.md, "The
+/// discounted loop operator rewards dwelling in a target").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LoopOperator {
+    /// The paper's: `(1−γ)·min(r, q) + γ·min(q, max(min(r, V_next⁺),
+    /// V⁺))`. Its running term pays `min(r, q)` while the member stays
+    /// the member, so dwelling in the target is worth 1 for every γ < 1
+    /// whether the other targets can be reached or not.
+    Paper,
+    /// Paid on moving on, as Büchi acceptance with two discounts: `min(q,
+    /// max(min(r, (1−γ_B)·r + γ_B·V_next⁺), −(1−γ) + γ·V⁺))` — moving on
+    /// to the next member at the target earns `(1−γ_B)·r` and discounts
+    /// the next member by `γ_B`; waiting (staying the member) costs
+    /// `1−γ` a step. Dwelling is worth only what moving on is, and a
+    /// member whose target cannot be reached is worth −1. No Value in
+    /// a running term: a `max(γ, γ_B)`-contraction. A cycle of legs of
+    /// `L` steps is worth more than 0 when `γ^L·(1−γ_B) > 1−γ^L`, so
+    /// `γ_B` must leave the legs' waiting cost below the transition's
+    /// pay; the smaller `γ_B`, the fewer members ahead a Value looks.
+    Transition { gamma: f32 },
+}
+
 /// Bellman λ-returns `G_t` for `t < T`.
-pub fn bellman_targets(s: &Sequence, gamma: f32, lambda: f32) -> Vec<f32> {
+pub fn bellman_targets(s: &Sequence, gamma: f32, lambda: f32, loops: LoopOperator) -> Vec<f32> {
     let n = s.end.len();
     let mut g = vec![0.0f32; n];
     let mut next_g = s.v[n];
@@ -42,9 +64,16 @@ pub fn bellman_targets(s: &Sequence, gamma: f32, lambda: f32) -> Vec<f32> {
         g[t] = match s.kind {
             NodeKind::Avoid => (1.0 - gamma) * q + gamma * q.min(y),
             NodeKind::ReachAvoid => (1.0 - gamma) * r + gamma * r.max(q.min(y)),
-            NodeKind::ReachAvoidLoop => {
-                (1.0 - gamma) * r.min(q) + gamma * q.min(r.min(s.vnext[t]).max(y))
-            }
+            NodeKind::ReachAvoidLoop => match loops {
+                LoopOperator::Paper => {
+                    (1.0 - gamma) * r.min(q) + gamma * q.min(r.min(s.vnext[t]).max(y))
+                }
+                LoopOperator::Transition { gamma: gamma_b } => {
+                    let move_on = r.min((1.0 - gamma_b) * r + gamma_b * s.vnext[t]);
+                    let wait = -(1.0 - gamma) + gamma * y;
+                    q.min(move_on.max(wait))
+                }
+            },
         };
         next_g = g[t];
     }
