@@ -125,13 +125,13 @@ fn the_transition_operator_has_the_recurrence_values_sign() {
             let corridor = Corridor { wall, dense };
             let v = corridor.values(TRANSITION);
             let satisfiable = wall.is_none();
-            for m in 0..2 {
+            for (m, member) in v.iter().enumerate() {
                 for c in free_cells(&corridor) {
                     assert_eq!(
-                        v[m][c] > 0.0,
+                        member[c] > 0.0,
                         satisfiable,
                         "dense {dense}, wall {wall:?}, member {m}, cell {c}: {}",
-                        v[m][c]
+                        member[c]
                     );
                 }
             }
