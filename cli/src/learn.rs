@@ -159,6 +159,9 @@ pub(crate) fn train(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
+    if let Some(s) = &snapshot {
+        pb.set_position(s.env_steps());
+    }
     let mut bar = Bar(pb, dir.clone());
     let trained = dvg_train::train_from(&spec, &dvg, &cfg, snapshot, &mut bar).into_diagnostic()?;
     bar.0.finish_and_clear();
