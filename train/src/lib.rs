@@ -192,6 +192,11 @@ pub struct Config {
     /// the paper's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub loop_transition_gamma: Option<f32>,
+    /// With `loop_transition_gamma`: the cost `c` of waiting, per
+    /// `(1−γ)` of a step, so a member that never moves on is worth `−c`
+    /// (unset: 1). Below 1, waiting safely is worth more than a crash.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub loop_wait_cost: Option<f32>,
 }
 
 impl Default for Config {
@@ -230,6 +235,7 @@ impl Default for Config {
             safety_advantage: None,
             agent_ratios: false,
             loop_transition_gamma: None,
+            loop_wait_cost: None,
         }
     }
 }
@@ -309,6 +315,14 @@ impl Config {
             }
             if self.algo != Algo::Vdppo {
                 return bad("loop_transition_gamma backs up DVG loop members: only VDPPO has nodes (leave it out for the baselines)");
+            }
+        }
+        if let Some(c) = self.loop_wait_cost {
+            if self.loop_transition_gamma.is_none() {
+                return bad("loop_wait_cost is the transition-paid loop operator's: set loop_transition_gamma too");
+            }
+            if !(c > 0.0 && c <= 1.0) {
+                return bad("loop_wait_cost must be in (0, 1]: a member that never moves on is worth −loop_wait_cost");
             }
         }
         if !(self.node_input.is_finite() && self.node_input > 0.0) {

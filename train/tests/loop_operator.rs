@@ -109,7 +109,15 @@ impl Corridor {
 }
 
 const GAMMA: f32 = 0.998;
-const TRANSITION: LoopOperator = LoopOperator::Transition { gamma: 0.8 };
+const TRANSITION: LoopOperator = LoopOperator::Transition {
+    gamma: 0.8,
+    wait: 1.0,
+};
+/// Waiting safely worth −0.5, a crash −1.
+const TRANSITION_HALF_WAIT: LoopOperator = LoopOperator::Transition {
+    gamma: 0.8,
+    wait: 0.5,
+};
 
 fn free_cells(corridor: &Corridor) -> impl Iterator<Item = usize> + '_ {
     (0..LEN).filter(move |&c| Some(c) != corridor.wall)
@@ -123,16 +131,18 @@ fn the_transition_operator_has_the_recurrence_values_sign() {
     for dense in [false, true] {
         for wall in [None, Some(6)] {
             let corridor = Corridor { wall, dense };
-            let v = corridor.values(TRANSITION);
-            let satisfiable = wall.is_none();
-            for (m, member) in v.iter().enumerate() {
-                for c in free_cells(&corridor) {
-                    assert_eq!(
-                        member[c] > 0.0,
-                        satisfiable,
-                        "dense {dense}, wall {wall:?}, member {m}, cell {c}: {}",
-                        member[c]
-                    );
+            for op in [TRANSITION, TRANSITION_HALF_WAIT] {
+                let v = corridor.values(op);
+                let satisfiable = wall.is_none();
+                for (m, member) in v.iter().enumerate() {
+                    for c in free_cells(&corridor) {
+                        assert_eq!(
+                            member[c] > 0.0,
+                            satisfiable,
+                            "{op:?}, dense {dense}, wall {wall:?}, member {m}, cell {c}: {}",
+                            member[c]
+                        );
+                    }
                 }
             }
         }
@@ -159,10 +169,12 @@ fn the_transition_operator_has_the_recurrence_values_sign() {
 fn the_transition_operators_greedy_policy_patrols() {
     for dense in [false, true] {
         let corridor = Corridor { wall: None, dense };
-        let visits = corridor.greedy_visits(TRANSITION, 5, 200);
-        assert!(
-            visits[0] >= 9 && visits[1] >= 9,
-            "dense {dense}: transition operator visits {visits:?}"
-        );
+        for op in [TRANSITION, TRANSITION_HALF_WAIT] {
+            let visits = corridor.greedy_visits(op, 5, 200);
+            assert!(
+                visits[0] >= 9 && visits[1] >= 9,
+                "{op:?}, dense {dense}: visits {visits:?}"
+            );
+        }
     }
 }

@@ -102,6 +102,44 @@ fn loop_targets_by_hand() {
     assert!(close(&got, &[0.32, 0.26], 1e-6), "{got:?}");
 }
 
+/// The transition-paid loop operator by hand: a step that waits, one
+/// that moves on at the target, and a crash (terminal Value −1), which
+/// costs more than waiting at `c = 0.5`.
+#[test]
+fn transition_loop_targets_by_hand() {
+    let (g, l) = (0.9f32, 1.0f32);
+    let op = LoopOperator::Transition {
+        gamma: 0.5,
+        wait: 0.5,
+    };
+    let r = [-0.2, 1.0, -0.4];
+    let q = [1.0, 0.6, 1.0];
+    let vnext = [0.1, 0.8, 0.0];
+    let v = [0.0, 0.0, 0.0, 0.3];
+    let ends = [End::No, End::No, End::Done];
+    let got = bellman_targets(
+        &Sequence {
+            kind: NodeKind::ReachAvoidLoop,
+            r: &r,
+            q: &q,
+            v: &v,
+            vnext: &vnext,
+            end: &ends,
+            last: &[0.0, 0.0, -1.0],
+        },
+        g,
+        l,
+        op,
+    );
+    // t=2 (crash, y = −1): move on min(−0.4, 0.5·−0.4 + 0.5·0) = −0.4,
+    //   wait −0.1·0.5 + 0.9·−1 = −0.95; G2 = min(1, −0.4) = −0.4.
+    // t=1 (at the target, y = G2): move on min(1, 0.5 + 0.4) = 0.9,
+    //   wait −0.05 − 0.36 = −0.41; G1 = min(0.6, 0.9) = 0.6.
+    // t=0 (y = G1): move on min(−0.2, −0.1 + 0.05) = −0.2, wait −0.05 +
+    //   0.54 = 0.49; G0 = 0.49.
+    assert!(close(&got, &[0.49, 0.6, -0.4], 1e-6), "{got:?}");
+}
+
 #[test]
 fn reward_targets_by_hand() {
     let got = reward_targets(

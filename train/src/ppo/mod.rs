@@ -715,7 +715,10 @@ fn node_returns(
         cfg.gamma,
         cfg.lambda,
         match cfg.loop_transition_gamma {
-            Some(gamma) => LoopOperator::Transition { gamma },
+            Some(gamma) => LoopOperator::Transition {
+                gamma,
+                wait: cfg.loop_wait_cost.unwrap_or(1.0),
+            },
             None => LoopOperator::Paper,
         },
     )

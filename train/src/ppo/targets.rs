@@ -37,16 +37,21 @@ pub enum LoopOperator {
     /// whether the other targets can be reached or not.
     Paper,
     /// Paid on moving on, as Büchi acceptance with two discounts: `min(q,
-    /// max(min(r, (1−γ_B)·r + γ_B·V_next⁺), −(1−γ) + γ·V⁺))` — moving on
-    /// to the next member at the target earns `(1−γ_B)·r` and discounts
-    /// the next member by `γ_B`; waiting (staying the member) costs
-    /// `1−γ` a step. Dwelling is worth only what moving on is, and a
-    /// member whose target cannot be reached is worth −1. No Value in
+    /// max(min(r, (1−γ_B)·r + γ_B·V_next⁺), −(1−γ)·c + γ·V⁺))` — moving
+    /// on to the next member at the target earns `(1−γ_B)·r` and
+    /// discounts the next member by `γ_B`; waiting (staying the member)
+    /// costs `(1−γ)·c` a step (`wait`, `c ≤ 1`). Dwelling is worth only
+    /// what moving on is, and a member whose target cannot be reached is
+    /// worth `−c`: below 1, waiting safely for ever is worth more than a
+    /// crash (−1), so safety is learned before any target is (at `c = 1`
+    /// both are −1 and a crash costs nothing until a transition is
+    /// learned); above `(1−γ_B)/γ_B`, one transition then none is still
+    /// worth less than 0. No Value in
     /// a running term: a `max(γ, γ_B)`-contraction. A cycle of legs of
     /// `L` steps is worth more than 0 when `γ^L·(1−γ_B) > 1−γ^L`, so
     /// `γ_B` must leave the legs' waiting cost below the transition's
     /// pay; the smaller `γ_B`, the fewer members ahead a Value looks.
-    Transition { gamma: f32 },
+    Transition { gamma: f32, wait: f32 },
 }
 
 /// Bellman λ-returns `G_t` for `t < T`.
@@ -68,9 +73,12 @@ pub fn bellman_targets(s: &Sequence, gamma: f32, lambda: f32, loops: LoopOperato
                 LoopOperator::Paper => {
                     (1.0 - gamma) * r.min(q) + gamma * q.min(r.min(s.vnext[t]).max(y))
                 }
-                LoopOperator::Transition { gamma: gamma_b } => {
+                LoopOperator::Transition {
+                    gamma: gamma_b,
+                    wait,
+                } => {
                     let move_on = r.min((1.0 - gamma_b) * r + gamma_b * s.vnext[t]);
-                    let wait = -(1.0 - gamma) + gamma * y;
+                    let wait = -(1.0 - gamma) * wait + gamma * y;
                     q.min(move_on.max(wait))
                 }
             },
