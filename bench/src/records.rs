@@ -35,7 +35,7 @@ impl train::Progress for Every {
 /// [`Every`]'s lines, and the run so far kept in `.0` after every
 /// validation, so that a stopped run goes on from there when started
 /// again ([`crate::learning::train_run`]).
-pub struct Resumable(pub std::path::PathBuf, pub Every);
+struct Resumable(PathBuf, Every);
 
 impl train::Progress for Resumable {
     fn iteration(&mut self, p: &train::CurvePoint, per_node: &[f64]) {

@@ -696,12 +696,18 @@ impl Snapshot {
                 serde_json::to_value(&same_but_budget),
                 serde_json::to_value(cfg),
             );
+            // Keys either side: settings left out while off (`agent_ratios`)
+            // are written on one side only.
             let differ: Vec<String> = match (was, now) {
-                (Ok(serde_json::Value::Object(was)), Ok(now)) => was
-                    .iter()
-                    .filter(|(k, v)| now.get(k.as_str()) != Some(v))
-                    .map(|(k, _)| k.clone())
-                    .collect(),
+                (Ok(serde_json::Value::Object(was)), Ok(serde_json::Value::Object(now))) => {
+                    let mut keys: Vec<&String> = was.keys().chain(now.keys()).collect();
+                    keys.sort();
+                    keys.dedup();
+                    keys.into_iter()
+                        .filter(|k| was.get(k.as_str()) != now.get(k.as_str()))
+                        .cloned()
+                        .collect()
+                }
                 _ => Vec::new(),
             };
             return bad(format!(

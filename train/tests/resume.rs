@@ -183,6 +183,13 @@ fn snapshots_that_do_not_fit_the_run_are_refused() {
     };
     let e = refusal(&spec, &dvg, &other);
     assert!(e.contains("differing: entropy"), "{e}");
+    // A setting the snapshot left out of its written settings (off).
+    let switched_on = Config {
+        agent_ratios: true,
+        ..cfg.clone()
+    };
+    let e = refusal(&spec, &dvg, &switched_on);
+    assert!(e.contains("differing: agent_ratios"), "{e}");
 
     let annealed = |steps| Config {
         anneal_lr: true,
