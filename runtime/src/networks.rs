@@ -2,8 +2,12 @@
 //! section: propositions by the stack VM on the state vector, node Values
 //! by the quantised critic and node policies by the quantised actor (int8
 //! weights, int16 activations: [`crate::mlp`]), both fed the state and a
-//! one-hot of the node. [`Networks::parse`] validates the section once;
-//! layers are read by [`QLayer::decode`].
+//! one-hot of the node. A team's actor is either joint (every agent's
+//! logits from one run) or shared: one agent's network, run once per agent
+//! on that agent's view of the state (the state's numbers re-indexed by
+//! the section's `agent_views`, so the agent reads itself as agent 0),
+//! the node's one-hot and the agent's one-hot. [`Networks::parse`]
+//! validates the section once; layers are read by [`QLayer::decode`].
 
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
@@ -32,6 +36,10 @@ pub struct NetTables<'a> {
     pub actor: NetBytes<'a>,
     #[serde(borrow)]
     pub critic: NetBytes<'a>,
+    /// A shared actor's views: `agents × state_dim` `u16` state indices,
+    /// agent `i`'s number `j` read from the state's number
+    /// `agent_views[i·state_dim + j]`. Empty: a joint actor.
+    pub agent_views: &'a [u8],
 }
 
 /// One quantised network as the blob stores it: input quantisation
@@ -57,6 +65,9 @@ pub enum NetworkError {
     JointActions,
     /// The program offsets do not match the propositions.
     ProgramEnds,
+    /// The agent views are not `agents × state_dim` indices into the
+    /// state.
+    AgentViews,
     /// A proposition program does not check.
     Programs,
 }
@@ -111,18 +122,28 @@ impl<'a> Net<'a> {
         nodes: usize,
         out: &mut [i32; MAX_WIDTH],
     ) -> Option<usize> {
-        let mut input = [0i16; MAX_WIDTH];
         let n = state.len().checked_add(nodes)?;
+        self.run_on(n, out, |k| match state.get(k) {
+            Some(&v) => v,
+            None => f32::from(u8::from(
+                k.checked_sub(state.len()) == Some(usize::from(node)),
+            )),
+        })
+    }
+
+    /// Runs the network on `n` inputs, input `k` being `input(k)`.
+    fn run_on(
+        &self,
+        n: usize,
+        out: &mut [i32; MAX_WIDTH],
+        input_at: impl Fn(usize) -> f32,
+    ) -> Option<usize> {
+        let mut input = [0i16; MAX_WIDTH];
         let slots = input.get_mut(..n)?;
         let s = self.bytes.input_scale;
         let max = CODE_MAX as f32;
         for (k, q) in slots.iter_mut().enumerate() {
-            let x = match state.get(k) {
-                Some(&v) => v,
-                None => f32::from(u8::from(
-                    k.checked_sub(state.len()) == Some(usize::from(node)),
-                )),
-            };
+            let x = input_at(k);
             // NaN never reaches here (the runtime faults on it first); a
             // NaN would cast to 0.
             *q = libm::roundf(x / s).clamp(-max, max) as i16;
@@ -157,9 +178,25 @@ impl<'a> Networks<'a> {
         if joint.is_none_or(|j| j > u32::from(u16::MAX)) {
             return Err(NetworkError::JointActions);
         }
-        let inputs = usize::from(state_dim).saturating_add(nodes);
-        let per_agent = usize::from(agents).saturating_mul(usize::from(actions.count()));
-        let actor = Net::parse(tables.actor, inputs, per_agent)?;
+        let dim = usize::from(state_dim);
+        let inputs = dim.saturating_add(nodes);
+        let actor = if tables.agent_views.is_empty() {
+            let per_agent = usize::from(agents).saturating_mul(usize::from(actions.count()));
+            Net::parse(tables.actor, inputs, per_agent)?
+        } else {
+            let entries = usize::from(agents).saturating_mul(dim);
+            let well_formed = agents >= 2
+                && tables.agent_views.len() == entries.saturating_mul(2)
+                && (0..entries).all(|k| {
+                    le::u16_le(tables.agent_views, k.saturating_mul(2))
+                        .is_some_and(|i| usize::from(i) < dim)
+                });
+            if !well_formed {
+                return Err(NetworkError::AgentViews);
+            }
+            let shared_inputs = inputs.saturating_add(usize::from(agents));
+            Net::parse(tables.actor, shared_inputs, usize::from(actions.count()))?
+        };
         let critic = Net::parse(tables.critic, inputs, 1)?;
         let props = usize::from(props);
         if tables.program_ends.len() != props.saturating_mul(4) {
@@ -292,22 +329,73 @@ impl Oracle for NetOracle<'_, '_> {
     fn policy(&self, node: u16, _: &()) -> u16 {
         let mut out = [0i32; MAX_WIDTH];
         let a = usize::from(self.actions_per_agent);
+        if !self.nets.tables.agent_views.is_empty() {
+            return self.shared_policy(node);
+        }
         let Some(n) = self.nets.actor.run(self.state, node, self.nodes, &mut out) else {
             return 0;
         };
         let mut joint = 0usize;
         let mut place = 1usize;
         for chunk in out.get(..n).unwrap_or(&[]).chunks(a.max(1)) {
-            let best = chunk.iter().enumerate().fold(0, |b, (i, &v)| {
-                if chunk.get(b).is_some_and(|&w| v > w) {
-                    i
+            joint = joint.saturating_add(argmax(chunk).saturating_mul(place));
+            place = place.saturating_mul(a);
+        }
+        u16::try_from(joint).unwrap_or(0)
+    }
+}
+
+impl NetOracle<'_, '_> {
+    /// A shared actor's joint action: the network run once per agent on
+    /// its view of the state, the node's one-hot and its own one-hot
+    /// (bounded: at most `agents` runs of a parsed network).
+    fn shared_policy(&self, node: u16) -> u16 {
+        let views = self.nets.tables.agent_views;
+        let dim = self.state.len();
+        let agents = usize::from(self.agents);
+        let a = usize::from(self.actions_per_agent);
+        let n = dim.saturating_add(self.nodes).saturating_add(agents);
+        let mut joint = 0usize;
+        let mut place = 1usize;
+        for agent in 0..agents {
+            let mut out = [0i32; MAX_WIDTH];
+            let input = |k: usize| {
+                if k < dim {
+                    let at = agent
+                        .saturating_mul(dim)
+                        .saturating_add(k)
+                        .saturating_mul(2);
+                    le::u16_le(views, at)
+                        .and_then(|i| self.state.get(usize::from(i)).copied())
+                        .unwrap_or(0.0)
                 } else {
-                    b
+                    // The node's one-hot, then the agent's.
+                    let hot = k.saturating_sub(dim);
+                    let hit = match hot.checked_sub(self.nodes) {
+                        None => hot == usize::from(node),
+                        Some(member) => member == agent,
+                    };
+                    f32::from(u8::from(hit))
                 }
-            });
+            };
+            let Some(got) = self.nets.actor.run_on(n, &mut out, input) else {
+                return 0;
+            };
+            let best = argmax(out.get(..got.min(a)).unwrap_or(&[]));
             joint = joint.saturating_add(best.saturating_mul(place));
             place = place.saturating_mul(a);
         }
         u16::try_from(joint).unwrap_or(0)
     }
+}
+
+/// The index of the largest logit, the first of equals (0 for none).
+fn argmax(chunk: &[i32]) -> usize {
+    chunk.iter().enumerate().fold(0, |b, (i, &v)| {
+        if chunk.get(b).is_some_and(|&w| v > w) {
+            i
+        } else {
+            b
+        }
+    })
 }

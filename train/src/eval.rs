@@ -20,6 +20,7 @@ use super::mlp::Mlp;
 use super::task::Task;
 use super::{Algo, Checkpoint, TrainError};
 use dvgc::blob::props::{formula_program, StateLayout};
+use dvgc::blob::views::AgentViews;
 use dvgc::dvg::Dvg;
 use dvgc::logic::robustness::{on_lasso, Lasso};
 use dvgc::spec::Spec;
@@ -135,6 +136,8 @@ impl Forward for dvgc::quant::FloatMlp {
 /// `dvg_runtime::networks::NetOracle`.
 pub struct FloatOracle<'a, N: Forward> {
     actor: &'a N,
+    /// A shared actor's agent views (none: a joint actor).
+    views: Option<&'a AgentViews>,
     critic: &'a N,
     programs: &'a [Vec<u8>],
     state: &'a [f32],
@@ -154,6 +157,7 @@ impl<'a, N: Forward> FloatOracle<'a, N> {
     ) -> Self {
         FloatOracle {
             actor,
+            views: None,
             critic,
             programs,
             state,
@@ -161,6 +165,13 @@ impl<'a, N: Forward> FloatOracle<'a, N> {
             agents,
             memo: RefCell::new(vec![None; nodes]),
         }
+    }
+
+    /// The oracle of a shared actor, run on each agent's view (`None`: a
+    /// joint actor).
+    pub fn with_views(mut self, views: Option<&'a AgentViews>) -> Self {
+        self.views = views;
+        self
     }
 
     fn input(&self, node: u16) -> Vec<f32> {
@@ -215,8 +226,27 @@ impl<N: Forward> Oracle for FloatOracle<'_, N> {
     }
 
     fn policy(&self, node: u16, _: &()) -> u16 {
-        joint_argmax(&self.actor.run(&self.input(node)), self.agents) as u16
+        joint_argmax(
+            &actor_logits(self.actor, self.views, &self.input(node)),
+            self.agents,
+        ) as u16
     }
+}
+
+/// The actor's logits at one joint input row `x` (the state, then any
+/// one-hot), every agent's back to back: a shared actor (`views`) is run
+/// once per agent on that agent's view.
+fn actor_logits<N: Forward>(actor: &N, views: Option<&AgentViews>, x: &[f32]) -> Vec<f32> {
+    let Some(v) = views else {
+        return actor.run(x);
+    };
+    let mut row = vec![0.0f32; v.inputs(x.len().saturating_sub(v.dim()))];
+    (0..v.agents())
+        .flat_map(|i| {
+            v.write(x, i, &mut row);
+            actor.run(&row)
+        })
+        .collect()
 }
 
 /// Per-agent argmax of logits, as a joint index `Σ a_k · 9^k`.
@@ -336,7 +366,8 @@ fn episode(
                 });
                 if ck.algo == Algo::Vdppo {
                     let oracle =
-                        FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n);
+                        FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n)
+                            .with_views(ck.actor_views.as_ref());
                     let d = shadow.step(graph, &oracle, &()).ok();
                     let float_node = d.and_then(|d| d.node);
                     let float_joint = d
@@ -350,7 +381,8 @@ fn episode(
                 joint
             }
             (Algo::Vdppo, None) => {
-                let oracle = FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n);
+                let oracle = FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n)
+                    .with_views(ck.actor_views.as_ref());
                 let d = exec.step(graph, &oracle, &()).ok();
                 path.nodes.push(d.and_then(|d| d.node));
                 match d {
@@ -360,7 +392,8 @@ fn episode(
             }
             (Algo::Ppo, None) => {
                 path.nodes.push(None);
-                Some(joint_argmax(&ck.actor.forward_row(&sig), n))
+                let views = ck.actor_views.as_ref();
+                Some(joint_argmax(&actor_logits(&ck.actor, views, &sig), n))
             }
             // Not a policy: `mppi::evaluate` runs the planner.
             (Algo::Mppi, None) => {
@@ -383,7 +416,8 @@ fn episode(
                 // A rejected run has nothing left to pursue: hover.
                 q.zip(automaton).map(|(q, a)| {
                     let x = automaton_input(&sig, a.product.states(), q);
-                    joint_argmax(&ck.actor.forward_row(&x), n)
+                    let views = ck.actor_views.as_ref();
+                    joint_argmax(&actor_logits(&ck.actor, views, &x), n)
                 })
             }
         };

@@ -18,6 +18,7 @@ pub mod task;
 
 use serde::{Deserialize, Serialize};
 
+use dvgc::blob::views::AgentViews;
 use dvgc::dvg::Dvg;
 use dvgc::spec::Spec;
 use mlp::Mlp;
@@ -186,6 +187,15 @@ pub struct Config {
     /// ratio for one agent. Left out of the written settings while off.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub agent_ratios: bool,
+    /// Teams: one actor network shared by every agent, each running it on
+    /// its own view of the state (itself as agent 0, the others relabelled
+    /// in turn; `dvgc::blob::views`), beside the node's and the agent's
+    /// one-hots: what one agent learns (keeping off a box) then holds for
+    /// all, where the joint actor learns it once per agent from other
+    /// inputs. The critic stays joint. Left out of the written settings
+    /// while off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub shared_actor: bool,
     /// VDPPO: back loop members up by the transition-paid operator with
     /// this discount `γ_B` on moving on (`ppo::LoopOperator::Transition`),
     /// instead of the paper's, which rewards dwelling in a target. Unset:
@@ -234,6 +244,7 @@ impl Default for Config {
             difficulty_shares: None,
             safety_advantage: None,
             agent_ratios: false,
+            shared_actor: false,
             loop_transition_gamma: None,
             loop_wait_cost: None,
         }
@@ -278,6 +289,9 @@ impl Config {
         }
         if self.train_horizon == Some(0) {
             return bad("train_horizon must be at least 1 step");
+        }
+        if self.shared_actor && self.algo == Algo::PpoLstm {
+            return bad("shared_actor shares a feedforward actor between agents; PPO-LSTM's heads read a joint recurrent trunk (leave it off for PPO-LSTM)");
         }
         if self
             .automaton_epsilon
@@ -355,6 +369,11 @@ pub struct Checkpoint {
     /// PPO-LSTM's recurrent trunk (input scales folded in).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lstm: Option<lstm::Lstm>,
+    /// A shared actor's agent views: the actor is then one agent's network,
+    /// run on each agent's view of the state, the node's one-hot and the
+    /// agent's one-hot ([`Config::shared_actor`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actor_views: Option<AgentViews>,
 }
 
 pub const CHECKPOINT_FORMAT: &str = "dvg-checkpoint-1";
@@ -404,9 +423,20 @@ impl Checkpoint {
             (None, Algo::PpoLstm) | (Some(_), _) => None,
             (None, _) => Some(c.state_dim + nodes),
         };
-        let fits = |m: &Mlp, outs: usize| {
+        let views_fit = match &c.actor_views {
+            None => true,
+            Some(v) => task.views.as_ref().is_ok_and(|t| t == v),
+        };
+        let (actor_inputs, actor_outputs) = match &c.actor_views {
+            Some(v) => (
+                head_inputs.map(|_| v.inputs(nodes)),
+                dvg_sim::double_int::ACTIONS_PER_AGENT,
+            ),
+            None => (head_inputs, task.actor_outputs()),
+        };
+        let fits = |m: &Mlp, inputs: Option<usize>, outs: usize| {
             m.sizes.len() >= 2
-                && Some(m.sizes[0]) == head_inputs
+                && Some(m.sizes[0]) == inputs
                 && m.outputs() == outs
                 && m.params.len()
                     == m.sizes
@@ -416,8 +446,9 @@ impl Checkpoint {
         };
         if !recorded_fits
             || c.state_dim != task.dim
-            || !fits(&c.actor, task.actor_outputs())
-            || !fits(&c.critic, 1)
+            || !views_fit
+            || !fits(&c.actor, actor_inputs, actor_outputs)
+            || !fits(&c.critic, head_inputs, 1)
         {
             return Err(TrainError::Checkpoint(
                 "its networks do not fit this spec's state, nodes or actions".into(),
@@ -496,6 +527,7 @@ pub fn train_from(
 ) -> Result<Trained, TrainError> {
     cfg.check()?;
     let task = Task::new(spec, dvg)?;
+    task.shared_views(cfg.shared_actor)?;
     let product = match cfg.algo {
         Algo::Lcrl => Some(lcrl::Product::of(dvg)?),
         _ => None,
@@ -785,6 +817,7 @@ impl Learner {
                 actor: l.nets.actor.clone(),
                 critic: l.nets.critic.clone(),
                 lstm: Some(l.nets.lstm.fold_input_scales(&task.scales)),
+                actor_views: None,
             }),
         }
     }
@@ -815,9 +848,13 @@ fn checkpoint(
         env_steps: l.env_steps,
         config: serde_json::to_value(cfg)
             .map_err(|e| TrainError::Config(format!("cannot record the settings: {e}")))?,
+        // A shared actor's input slots have the state's scales (views move
+        // numbers only between slots of one scale, `Task::new`), and its
+        // agent one-hot keeps its weights.
         actor: l.actor.fold_input_scales(&scales),
         critic: l.critic.fold_input_scales(&scales),
         lstm: None,
+        actor_views: l.views.clone(),
     })
 }
 
@@ -838,6 +875,8 @@ pub fn export(
     let count = 1024;
     let batch = task.env.initial(count, 0xCA11_B8A7);
     let mut rng = dvg_sim::rng::SplitMix64(0xCA11);
+    // Joint rows: a shared actor is calibrated on every agent's view of
+    // them (`trained_policy`).
     let calibration: Vec<Vec<f32>> = (0..count)
         .map(|e| {
             let mut x = vec![0.0f32; task.dim + ck.nodes];
@@ -850,6 +889,7 @@ pub fn export(
         spec,
         ck.actor.to_float(),
         ck.critic.to_float(),
+        ck.actor_views.clone(),
         &calibration,
     )
     .map_err(|e| TrainError::Checkpoint(e.to_string()))

@@ -9,6 +9,7 @@ use dvg_sim::env::Env;
 use dvg_sim::herding::Herding;
 
 use dvgc::blob::props::{ap_program, formula_program, StateLayout};
+use dvgc::blob::views::{AgentViews, ViewError};
 use dvgc::dvg::{Dvg, NodeKind, VExpr};
 use dvgc::logic::{Fid, Node};
 use dvgc::spec::{EnvKind, Spec};
@@ -133,6 +134,10 @@ pub struct Task {
     pub props: Vec<Vec<u8>>,
     /// VM programs of the declared propositions (for robustness).
     pub aps: Vec<Vec<u8>>,
+    /// Each agent's view of the state, for a shared actor
+    /// ([`super::Config::shared_actor`]); why there are none (one agent, or
+    /// signals the relabelling cannot pair up).
+    pub views: Result<AgentViews, ViewError>,
 }
 
 impl Task {
@@ -211,9 +216,27 @@ impl Task {
                 safety: safety_node(dvg, n.id.index()),
             });
         }
+        let scales = env.signal_scales();
+        let views = AgentViews::of(&layout, env.agents()).and_then(|v| {
+            // The networks' input scales are folded into the first layer
+            // per input slot, so a view may only move a number to a slot
+            // of the same scale (a position to a position).
+            let moves_scale = (0..v.agents()).any(|i| {
+                v.view(i)
+                    .iter()
+                    .zip(&scales)
+                    .any(|(&k, s)| scales.get(usize::from(k)) != Some(s))
+            });
+            if moves_scale {
+                Err(ViewError::Scales)
+            } else {
+                Ok(v)
+            }
+        });
         Ok(Task {
             dim: layout.dim,
-            scales: env.signal_scales(),
+            scales,
+            views,
             agents: env.agents(),
             env,
             nodes,
@@ -223,9 +246,22 @@ impl Task {
         })
     }
 
-    /// Per-agent logits of the actor.
+    /// Logits of the actor at one state, every agent's back to back (a
+    /// shared actor's network gives one agent's a row).
     pub fn actor_outputs(&self) -> usize {
         self.agents * dvg_sim::double_int::ACTIONS_PER_AGENT
+    }
+
+    /// The agents' views when the settings ask for a shared actor (none
+    /// otherwise), or why this task has none.
+    pub fn shared_views(&self, shared: bool) -> Result<Option<&AgentViews>, TrainError> {
+        match (&self.views, shared) {
+            (_, false) => Ok(None),
+            (Ok(v), true) => Ok(Some(v)),
+            (Err(e), true) => Err(TrainError::Config(format!(
+                "shared_actor: {e}; leave it off for this spec"
+            ))),
+        }
     }
 
     /// A node's finite-trace Value at the last state of a trace (after a

@@ -142,6 +142,18 @@ fn delivery_resumes_bit_for_bit() {
     resumes_bit_for_bit(&spec, &dvg, &short(Algo::Vdppo));
 }
 
+/// A team with a shared actor (the snapshot keeps the agents' views).
+#[test]
+fn a_shared_actor_resumes_bit_for_bit() {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 2).unwrap();
+    let (spec, dvg) = compiled("agents 2", &text);
+    let cfg = Config {
+        shared_actor: true,
+        ..short(Algo::Vdppo)
+    };
+    resumes_bit_for_bit(&spec, &dvg, &cfg);
+}
+
 /// A budget larger than the snapshot's goes on training (without
 /// annealing); a smaller one, other settings, another spec, another
 /// format or a file that is not a snapshot are refused, each saying why.

@@ -762,14 +762,29 @@ fn generated_agent_propositions_have_the_sparse_signs() {
 #[test]
 fn two_agents_train_compile_and_fly_through_the_runtime() {
     let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 2).unwrap();
-    through_the_runtime("agents 2", text, 2);
+    through_the_runtime("agents 2", text, 2, false);
+}
+
+/// Three agents with one actor shared between them (`shared_actor`):
+/// the checkpoint's actor is one agent's network (9 logits), the blob
+/// carries the agents' views, and the runtime, reading the views from the
+/// blob by its own code, flies as the float networks do.
+#[test]
+fn a_shared_actor_trains_compiles_and_flies_through_the_runtime() {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 3).unwrap();
+    through_the_runtime("agents 3, shared actor", text, 3, true);
 }
 
 /// Delivery (two drones and the truck) through the same pipeline.
 #[test]
 fn delivery_trains_compiles_and_flies_through_the_runtime() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl");
-    through_the_runtime("delivery.tl", std::fs::read_to_string(path).unwrap(), 3);
+    through_the_runtime(
+        "delivery.tl",
+        std::fs::read_to_string(path).unwrap(),
+        3,
+        false,
+    );
 }
 
 /// Herding (two herders, three sheep moved by their own policy) through
@@ -777,7 +792,12 @@ fn delivery_trains_compiles_and_flies_through_the_runtime() {
 #[test]
 fn herding_trains_compiles_and_flies_through_the_runtime() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/herding.tl");
-    through_the_runtime("herding.tl", std::fs::read_to_string(path).unwrap(), 2);
+    through_the_runtime(
+        "herding.tl",
+        std::fs::read_to_string(path).unwrap(),
+        2,
+        false,
+    );
 }
 
 /// The hardware layouts build trainable tasks whose propositions read the
@@ -815,7 +835,7 @@ fn hardware_variants_build_their_tasks() {
 /// a wrong action matches by chance 1 time in 9 per agent. (Delivery with
 /// its dense inputs: 51 of 64 here; trained policies agree far more, see
 /// bench/tasks' node agreement.)
-fn through_the_runtime(name: &str, text: String, agents: u8) {
+fn through_the_runtime(name: &str, text: String, agents: u8, shared_actor: bool) {
     use dvg_train::eval::{evaluate, evaluate_int8, EVAL_SEED};
     use dvg_train::{train, Config};
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(name, text)).unwrap();
@@ -826,11 +846,14 @@ fn through_the_runtime(name: &str, text: String, agents: u8) {
         hidden: vec![32, 32],
         threads: 2,
         eval_every: 0,
+        shared_actor,
         ..Config::default()
     };
     let trained = train(&spec, &dvg, &cfg, &mut ()).unwrap();
     let ck = &trained.checkpoint;
-    assert_eq!(ck.actor.outputs(), 9 * usize::from(agents));
+    let per_run = if shared_actor { 1 } else { usize::from(agents) };
+    assert_eq!(ck.actor.outputs(), 9 * per_run);
+    assert_eq!(ck.actor_views.is_some(), shared_actor);
     let policy = dvg_train::export(&spec, &dvg, ck).unwrap();
     let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
     let mut rt = dvg_runtime::Runtime::new(&blob).unwrap();

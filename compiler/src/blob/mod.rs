@@ -6,6 +6,7 @@
 pub mod inspect;
 pub mod networks;
 pub mod props;
+pub mod views;
 
 use dvg_runtime::actions::ActionSet;
 use dvg_runtime::blob::{frame, DvgSection, OracleSection, Payload, HEADER_BYTES};

@@ -10,6 +10,7 @@ use dvg_runtime::mlp::Activation;
 use dvg_runtime::networks::{NetBytes, NetTables};
 
 use super::props::{formula_program, StateLayout};
+use super::views::AgentViews;
 use super::{spec_hash, BlobWriteError};
 use crate::dvg::Dvg;
 use crate::quant::{quantize, FloatMlp, QuantMlp, SplitMix64};
@@ -47,6 +48,9 @@ pub struct NetPolicy {
     pub actor_q: QuantMlp,
     pub critic_q: QuantMlp,
     pub layout: StateLayout,
+    /// A shared actor's agent views (the actor is then one agent's
+    /// network; `super::views`); none: a joint actor.
+    pub views: Option<AgentViews>,
 }
 
 /// Random networks for a spec (2 × 128 tanh), calibrated on random states
@@ -90,15 +94,18 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, Blo
                 .collect()
         })
         .collect();
-    trained_policy(spec, actor, critic, &calibration)
+    trained_policy(spec, actor, critic, None, &calibration)
 }
 
 /// Trained float networks (inputs: the state vector, then the node's
-/// one-hot) quantised with calibration inputs.
+/// one-hot; a shared actor's, each agent's view of them and the agent's
+/// one-hot, `views`) quantised with calibration inputs (joint rows: the
+/// shared actor is calibrated on every agent's view of them).
 pub fn trained_policy(
     spec: &Spec,
     actor: FloatMlp,
     critic: FloatMlp,
+    views: Option<AgentViews>,
     calibration: &[Vec<f32>],
 ) -> Result<NetPolicy, BlobWriteError> {
     let layout = StateLayout::of(&spec.env.schema);
@@ -109,7 +116,21 @@ pub fn trained_policy(
             nodes: inputs.saturating_sub(layout.dim),
         });
     }
-    let actor_q = quantize(&actor, calibration);
+    let actor_q = match &views {
+        Some(v) => {
+            let viewed: Vec<Vec<f32>> = calibration
+                .iter()
+                .flat_map(|x| {
+                    v.expand(x, 1)
+                        .chunks_exact(inputs.max(1))
+                        .map(<[f32]>::to_vec)
+                        .collect::<Vec<_>>()
+                })
+                .collect();
+            quantize(&actor, &viewed)
+        }
+        None => quantize(&actor, calibration),
+    };
     let critic_q = quantize(&critic, calibration);
     Ok(NetPolicy {
         actor,
@@ -117,6 +138,7 @@ pub fn trained_policy(
         actor_q,
         critic_q,
         layout,
+        views,
     })
 }
 
@@ -169,6 +191,10 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
         }
     }
     let (actor_bytes, critic_bytes) = (layer_bytes(&policy.actor_q), layer_bytes(&policy.critic_q));
+    let views = policy
+        .views
+        .as_ref()
+        .map_or_else(Vec::new, |v| super::le16(v.index().iter().copied()));
     let payload = Payload {
         spec_hash: spec_hash(&spec.source.text),
         env: &spec.env.name,
@@ -183,6 +209,7 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
             program_ends: &ends,
             actor: net(&policy.actor_q, &actor_bytes),
             critic: net(&policy.critic_q, &critic_bytes),
+            agent_views: &views,
         }),
     };
     super::encode(&payload)

@@ -39,7 +39,7 @@ impl StateLayout {
         StateLayout { signals, dim: at }
     }
 
-    fn find(&self, name: &str) -> Option<(usize, usize)> {
+    pub(crate) fn find(&self, name: &str) -> Option<(usize, usize)> {
         self.signals
             .iter()
             .find(|s| s.0 == name)

@@ -38,6 +38,7 @@ use super::lcrl::{self, Product};
 use super::mlp::{AdamW, AdamWConfig, Mlp};
 use super::task::{Reader as _, Task};
 use super::{Algo, Config};
+use dvgc::blob::views::AgentViews;
 use rollout::{Rollout, Row};
 use targets::{Along, CriticValues, PropValues};
 
@@ -65,6 +66,10 @@ pub struct Learner {
     /// Width of the one-hot beside the state: DVG nodes (VDPPO),
     /// automaton states (LCRL), none (PPO).
     hot_width: usize,
+    /// With `shared_actor`: each agent's view of the state, which the one
+    /// actor network reads once per agent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub views: Option<AgentViews>,
     pub env_steps: u64,
 }
 
@@ -173,10 +178,18 @@ impl Learner {
             _ => 0,
         };
         let inputs = task.dim + hot_width;
+        // `train_from` has checked the views exist when they are asked for.
+        let views = task.shared_views(cfg.shared_actor).ok().flatten().cloned();
         let mut sizes = vec![inputs];
         sizes.extend(&cfg.hidden);
         let mut actor_sizes = sizes.clone();
-        actor_sizes.push(task.actor_outputs());
+        match &views {
+            Some(v) => {
+                actor_sizes[0] = v.inputs(hot_width);
+                actor_sizes.push(ACTIONS_PER_AGENT);
+            }
+            None => actor_sizes.push(task.actor_outputs()),
+        }
         sizes.push(1);
         let actor = Mlp::new(&actor_sizes, 0.01, cfg.seed ^ 0xAC70);
         let critic = Mlp::new(&sizes, 1.0, cfg.seed ^ 0xC217);
@@ -209,6 +222,7 @@ impl Learner {
                 .filter(|_| cfg.algo == Algo::Vdppo)
                 .map(|share| entry::EntryStarts::new(task, cfg.envs, share)),
             hot_width,
+            views,
             env_steps: 0,
         };
         let every: Vec<usize> = (0..cfg.envs).collect();
@@ -220,6 +234,27 @@ impl Learner {
     /// does not keep it: the spec fixes it).
     pub(crate) fn restore_product(&mut self, product: Option<Product>) {
         self.product = product;
+    }
+
+    /// The actor's logits at `rows` joint input rows (`x`, each
+    /// [`Learner::inputs`] wide), every agent's back to back per row: with
+    /// a shared actor, the network run on each agent's view.
+    fn actor_logits(&self, x: &[f32], rows: usize, threads: usize) -> Vec<f32> {
+        match &self.views {
+            Some(v) => self
+                .actor
+                .forward_par(&v.expand(x, rows), rows * v.agents(), threads),
+            None => self.actor.forward_par(x, rows, threads),
+        }
+    }
+
+    /// [`Learner::actor_logits`] on one thread, kept for the backward
+    /// pass; its output lies as `actor_logits`' does.
+    fn actor_tape(&self, x: &[f32], rows: usize) -> super::mlp::Tape {
+        match &self.views {
+            Some(v) => self.actor.forward(&v.expand(x, rows), rows * v.agents()),
+            None => self.actor.forward(x, rows),
+        }
     }
 
     /// Network inputs: the state and the one-hot.
@@ -421,7 +456,7 @@ impl Learner {
                 let hot = self.hot(cfg, &batch, row, self.node_of(cfg, e).unwrap_or(0));
                 write_input(x, batch.signals(row), &task.scales, hot);
             }
-            let logits = self.actor.forward_par(&obs, envs, cfg.threads);
+            let logits = self.actor_logits(&obs, envs, cfg.threads);
             for (e, z) in logits.chunks_exact(outputs).enumerate() {
                 for (i, zi) in z.chunks_exact(ACTIONS_PER_AGENT).enumerate() {
                     log_softmax(zi, &mut lp);

@@ -141,7 +141,7 @@ impl Learner {
         let n = minibatch as f32;
         let out = task.actor_outputs();
         let x = self.inputs_of(task, batch, cfg, samples);
-        let tape = self.actor.forward(&x, samples.len());
+        let tape = self.actor_tape(&x, samples.len());
         let mut dz = vec![0.0f32; samples.len() * out];
         let mut ent = 0.0f64;
         for ((z, dz), &i) in tape

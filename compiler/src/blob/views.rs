@@ -1,0 +1,274 @@
+//! Agent-centred views of the state vector, for a team's shared actor.
+//!
+//! A shared actor is one network that every agent of a team runs on its
+//! own view of the state: the state vector with the agents relabelled so
+//! that the agent acting is agent 0 and the others follow in turn
+//! (agent `i`'s view relabels agent `(i + k) mod N` as agent `k`), then
+//! the node's one-hot, then a one-hot of the agent (heterogeneous teams
+//! still tell their members apart). What one agent learns about, say,
+//! keeping off a box then holds for every agent, where a joint actor
+//! must learn it once per agent from different inputs.
+//!
+//! A view is an index per state number: view `i`'s number `j` is the
+//! state's number `index[i·dim + j]`. It is derived from the signal names
+//! alone: every `agent<k>` (or `herder<k>`) token in a name is relabelled,
+//! and a pair signal whose relabelled agents come out in the other order
+//! (`agent2.distance_to_agent0`) is read from the name in the schema's
+//! order (`agent0.distance_to_agent2`). Signals that name no agent (the
+//! targets, the team's predicates) keep their place. The compiler writes
+//! the index into the blob; the runtime's [`dvg_runtime::networks`] reads
+//! it back; the trainer builds its inputs through the same
+//! [`AgentViews::write`].
+
+use super::props::StateLayout;
+
+/// Prefixes of the names of a team's members, per simulator.
+const MEMBER_PREFIXES: [&str; 2] = ["agent", "herder"];
+
+/// Why a spec's state has no agent views.
+#[derive(Clone, Debug, thiserror::Error, PartialEq, Eq)]
+pub enum ViewError {
+    #[error("a shared actor needs a team: this env has {0} agent")]
+    OneAgent(usize),
+    #[error("no signal names the team's members `agent0`…`agent{last}` (or `herder0`…); a shared actor relabels them", last = .0 - 1)]
+    NoMembers(usize),
+    #[error("signal `{0}` relabelled for agent {1} is `{2}`, which the state does not have; a shared actor needs every member's signals")]
+    Missing(String, usize, String),
+    #[error("the state's {0} numbers outgrow the views' 16-bit indices")]
+    TooWide(usize),
+    #[error(
+        "a view moves a number to an input of another scale (a position to a velocity's place)"
+    )]
+    Scales,
+}
+
+/// The views of every agent of a team: `agents × dim` state indices.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct AgentViews {
+    agents: usize,
+    dim: usize,
+    index: Vec<u16>,
+}
+
+impl AgentViews {
+    /// The views of a team of `agents` over the state `layout`.
+    pub fn of(layout: &StateLayout, agents: usize) -> Result<Self, ViewError> {
+        if agents < 2 {
+            return Err(ViewError::OneAgent(agents));
+        }
+        if layout.dim > usize::from(u16::MAX) {
+            return Err(ViewError::TooWide(layout.dim));
+        }
+        let prefix = MEMBER_PREFIXES
+            .into_iter()
+            .find(|p| {
+                (0..agents).all(|k| {
+                    let token = format!("{p}{k}.");
+                    layout.signals.iter().any(|s| s.0.starts_with(&token))
+                })
+            })
+            .ok_or(ViewError::NoMembers(agents))?;
+        let mut index = Vec::with_capacity(agents * layout.dim);
+        for agent in 0..agents {
+            for (name, _, width) in &layout.signals {
+                let renamed = relabel(name, prefix, agents, agent);
+                let (start, w) = layout
+                    .find(&renamed)
+                    .or_else(|| swap_pair(&renamed, prefix).and_then(|n| layout.find(&n)))
+                    .ok_or_else(|| ViewError::Missing(name.clone(), agent, renamed.clone()))?;
+                if w != *width {
+                    return Err(ViewError::Missing(name.clone(), agent, renamed));
+                }
+                // `dim` fits u16, checked above.
+                index.extend((start..start + w).map(|k| k as u16));
+            }
+        }
+        Ok(AgentViews {
+            agents,
+            dim: layout.dim,
+            index,
+        })
+    }
+
+    /// Rebuilds views from a blob's or a checkpoint's index, checking it.
+    pub fn from_index(agents: usize, dim: usize, index: Vec<u16>) -> Option<Self> {
+        let fits = agents >= 2
+            && index.len() == agents.checked_mul(dim)?
+            && index.iter().all(|&k| usize::from(k) < dim);
+        fits.then_some(AgentViews { agents, dim, index })
+    }
+
+    pub fn agents(&self) -> usize {
+        self.agents
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Agent `i`'s view: the state index of each of its numbers.
+    pub fn view(&self, agent: usize) -> &[u16] {
+        self.index
+            .get(agent * self.dim..(agent + 1) * self.dim)
+            .unwrap_or(&[])
+    }
+
+    /// The flat index, `agents × dim` (what the blob stores).
+    pub fn index(&self) -> &[u16] {
+        &self.index
+    }
+
+    /// Width of the shared actor's input given a one-hot of `hot` beside
+    /// the state: the view, the one-hot, the agent's one-hot.
+    pub fn inputs(&self, hot: usize) -> usize {
+        self.dim + hot + self.agents
+    }
+
+    /// Writes agent `agent`'s input from one joint input row `x` (the state
+    /// then a one-hot of `x.len() − dim`): its view of the state, the same
+    /// one-hot, then the agent's one-hot. `out` is [`AgentViews::inputs`]
+    /// wide.
+    pub fn write(&self, x: &[f32], agent: usize, out: &mut [f32]) {
+        let (state, hot) = x.split_at(self.dim.min(x.len()));
+        let (o_state, rest) = out.split_at_mut(self.dim.min(out.len()));
+        for (o, &k) in o_state.iter_mut().zip(self.view(agent)) {
+            *o = state.get(usize::from(k)).copied().unwrap_or(0.0);
+        }
+        let (o_hot, o_agent) = rest.split_at_mut(hot.len().min(rest.len()));
+        o_hot.copy_from_slice(&hot[..o_hot.len()]);
+        for (k, o) in o_agent.iter_mut().enumerate() {
+            *o = f32::from(u8::from(k == agent));
+        }
+    }
+
+    /// Every agent's input of `rows` joint input rows (`x`: rows × (dim +
+    /// hot)), row `r · agents + i` agent `i`'s of row `r` — so that the
+    /// shared actor's outputs, 9 a row, lie as a joint actor's would (the
+    /// agents' logits of a row back to back).
+    pub fn expand(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let width = x.len() / rows.max(1);
+        let hot = width.saturating_sub(self.dim);
+        let inputs = self.inputs(hot);
+        let mut out = vec![0.0f32; rows * self.agents * inputs];
+        for (r, row) in x.chunks_exact(width.max(1)).take(rows).enumerate() {
+            for agent in 0..self.agents {
+                let at = (r * self.agents + agent) * inputs;
+                self.write(row, agent, &mut out[at..at + inputs]);
+            }
+        }
+        out
+    }
+}
+
+/// `name` with every `<prefix><k>` token read as the member it is in
+/// agent `agent`'s view: `<prefix><(k + agent) mod agents>`.
+fn relabel(name: &str, prefix: &str, agents: usize, agent: usize) -> String {
+    let mut out = String::with_capacity(name.len());
+    let mut rest = name;
+    while let Some(at) = rest.find(prefix) {
+        let (head, tail) = rest.split_at(at + prefix.len());
+        out.push_str(head);
+        let digits = tail.chars().take_while(char::is_ascii_digit).count();
+        match tail[..digits].parse::<usize>() {
+            Ok(k) if k < agents => out.push_str(&((k + agent) % agents).to_string()),
+            _ => out.push_str(&tail[..digits]),
+        }
+        rest = &tail[digits..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// A pair signal's name with its two members swapped
+/// (`agent2.distance_to_agent0` → `agent0.distance_to_agent2`), or none
+/// where the name does not name exactly two.
+fn swap_pair(name: &str, prefix: &str) -> Option<String> {
+    let members: Vec<(usize, usize)> = name
+        .match_indices(prefix)
+        .map(|(at, _)| {
+            let start = at + prefix.len();
+            let len = name[start..]
+                .chars()
+                .take_while(char::is_ascii_digit)
+                .count();
+            (start, len)
+        })
+        .filter(|&(_, len)| len > 0)
+        .collect();
+    let [(a, la), (b, lb)] = members.as_slice() else {
+        return None;
+    };
+    Some(format!(
+        "{}{}{}{}{}",
+        &name[..*a],
+        &name[*b..b + lb],
+        &name[a + la..*b],
+        &name[*a..a + la],
+        &name[b + lb..]
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn layout(names: &[(&str, usize)]) -> StateLayout {
+        let mut at = 0;
+        let signals = names
+            .iter()
+            .map(|&(n, w)| {
+                let s = (n.to_string(), at, w);
+                at += w;
+                s
+            })
+            .collect();
+        StateLayout { signals, dim: at }
+    }
+
+    /// Three agents with a position each and their pairwise distances,
+    /// the views written out by hand.
+    #[test]
+    fn views_relabel_members_and_pairs() {
+        let l = layout(&[
+            ("agent0.pos", 2),
+            ("agent0.distance_to_agent1", 1),
+            ("agent0.distance_to_agent2", 1),
+            ("agent1.pos", 2),
+            ("agent1.distance_to_agent2", 1),
+            ("agent2.pos", 2),
+            ("target0", 1),
+        ]);
+        // Numbers: a0.pos 0 1, d01 2, d02 3, a1.pos 4 5, d12 6, a2.pos 7 8, t 9.
+        let v = AgentViews::of(&l, 3).unwrap();
+        assert_eq!(v.view(0), &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]);
+        // Agent 1: its own pos, d12, d10 = d01, then agent 2 (d20 = d02), agent 0.
+        assert_eq!(v.view(1), &[4, 5, 6, 2, 7, 8, 3, 0, 1, 9]);
+        // Agent 2: pos, d20 = d02, d21 = d12, then agent 0 (d01), agent 1.
+        assert_eq!(v.view(2), &[7, 8, 3, 6, 0, 1, 2, 4, 5, 9]);
+        let x: Vec<f32> = (0..10).map(|k| k as f32).chain([0.0, 4.0]).collect();
+        let mut out = vec![f32::NAN; v.inputs(2)];
+        v.write(&x, 2, &mut out);
+        assert_eq!(
+            out,
+            [7.0, 8.0, 3.0, 6.0, 0.0, 1.0, 2.0, 4.0, 5.0, 9.0, 0.0, 4.0, 0.0, 0.0, 1.0]
+        );
+        let e = v.expand(&x, 1);
+        assert_eq!(&e[2 * 15..], &out[..]);
+    }
+
+    #[test]
+    fn views_refuse_what_they_cannot_relabel() {
+        let l = layout(&[("agent0.pos", 2), ("agent1.pos", 2), ("agent0.extra", 1)]);
+        assert!(matches!(
+            AgentViews::of(&l, 2),
+            Err(ViewError::Missing(n, 1, r)) if n == "agent0.extra" && r == "agent1.extra"
+        ));
+        assert_eq!(AgentViews::of(&l, 1), Err(ViewError::OneAgent(1)));
+        assert_eq!(
+            AgentViews::of(&layout(&[("pos", 2)]), 2),
+            Err(ViewError::NoMembers(2))
+        );
+        assert!(AgentViews::from_index(2, 2, vec![0, 1, 1, 2]).is_none());
+        assert!(AgentViews::from_index(2, 2, vec![0, 1, 1, 0]).is_some());
+    }
+}

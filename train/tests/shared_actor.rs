@@ -1,0 +1,86 @@
+//! A shared actor's agent views against the simulator: agent `i`'s view of
+//! a state is the state the simulator writes once its agents are
+//! relabelled (agent `(i + k) mod N` flown as agent `k`), on the agents
+//! specs, whose task does not care which agent is which.
+
+use dvg_sim::double_int::Batch;
+
+fn task(n: usize) -> dvg_train::task::Task {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, n).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents", text)).unwrap();
+    dvg_train::task::Task::new(&spec, &dvg).unwrap()
+}
+
+/// The batch with agent `(k + shift) mod n` of every environment moved
+/// to place `k`.
+fn relabelled(b: &Batch, n: usize, shift: usize) -> Batch {
+    let take = |xs: &[f32]| -> Vec<f32> {
+        (0..b.envs * n)
+            .map(|at| {
+                let (e, k) = (at / n, at % n);
+                xs[e * n + (k + shift) % n]
+            })
+            .collect()
+    };
+    Batch {
+        envs: b.envs,
+        px: take(&b.px),
+        py: take(&b.py),
+        vx: take(&b.vx),
+        vy: take(&b.vy),
+    }
+}
+
+#[test]
+fn views_are_the_simulator_with_its_agents_relabelled() {
+    for n in [2, 3, 4] {
+        let task = task(n);
+        let dvg_sim::env::Env::DoubleInt(sim) = &task.env else {
+            panic!("agents {n} is not a double integrator");
+        };
+        let views = task.views.as_ref().unwrap();
+        assert_eq!((views.agents(), views.dim()), (n, task.dim));
+        let b = sim.initial(64, 5);
+        let (mut sig, mut want) = (vec![0.0f32; task.dim], vec![0.0f32; task.dim]);
+        for shift in 0..n {
+            let r = relabelled(&b, n, shift);
+            for e in 0..64 {
+                sim.signals(&b, e, &mut sig);
+                sim.signals(&r, e, &mut want);
+                let got: Vec<f32> = views
+                    .view(shift)
+                    .iter()
+                    .map(|&k| sig[usize::from(k)])
+                    .collect();
+                assert_eq!(got, want, "agents {n}, view {shift}, env {e}");
+            }
+        }
+        // Agent 0's view is the state itself; every other moves numbers.
+        assert!(views
+            .view(0)
+            .iter()
+            .enumerate()
+            .all(|(j, &k)| usize::from(k) == j));
+        for i in 1..n {
+            assert!(views
+                .view(i)
+                .iter()
+                .enumerate()
+                .any(|(j, &k)| usize::from(k) != j));
+        }
+    }
+}
+
+#[test]
+fn a_lone_agent_has_no_shared_actor() {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Breadth, 1).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("breadth 1", text)).unwrap();
+    let cfg = dvg_train::Config {
+        shared_actor: true,
+        steps: 1000,
+        envs: 8,
+        ..dvg_train::Config::default()
+    };
+    let err = dvg_train::train(&spec, &dvg, &cfg, &mut ()).err().unwrap();
+    assert!(err.to_string().contains("shared_actor"), "{err}");
+}
