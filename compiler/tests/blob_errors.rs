@@ -37,6 +37,15 @@ fn network(seed: u64) -> Vec<u8> {
     dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
 }
 
+/// Three agents with a random shared actor (the networks section carries
+/// the agents' views).
+fn shared(seed: u64) -> Vec<u8> {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 3).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("agents3.tl", text)).unwrap();
+    let policy = dvgc::blob::networks::random_networks(&spec, &dvg, seed, true).unwrap();
+    dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
+}
+
 fn recrc(blob: &mut [u8]) {
     let n = (blob.len() - HEADER_BYTES) as u32;
     blob[8..12].copy_from_slice(&n.to_le_bytes());
@@ -156,12 +165,18 @@ proptest! {
 
     #[test]
     fn mutations_with_a_fixed_crc_never_panic(
-        which in 0usize..4,
+        which in 0usize..5,
         edits in prop::collection::vec((any::<prop::sample::Index>(), 0u8..4, any::<u8>()), 1..8),
     ) {
-        static BLOBS: std::sync::OnceLock<[Vec<u8>; 4]> = std::sync::OnceLock::new();
+        static BLOBS: std::sync::OnceLock<[Vec<u8>; 5]> = std::sync::OnceLock::new();
         let blobs = BLOBS.get_or_init(|| {
-            [compiled("two_goals.tl"), compiled("grid_reach_until.tl"), filtered(), network(1)]
+            [
+                compiled("two_goals.tl"),
+                compiled("grid_reach_until.tl"),
+                filtered(),
+                network(1),
+                shared(2),
+            ]
         });
         let mut blob = blobs[which].clone();
         for (at, op, byte) in edits {
@@ -177,6 +192,60 @@ proptest! {
         recrc(&mut blob);
         drive(&blob);
     }
+}
+
+/// A shared actor's views that are not `agents × state_dim` indices into
+/// the state are refused: too short, too long, an index past the state.
+/// Unchanged, the blob flies every agent.
+#[test]
+fn bad_agent_views_are_refused() {
+    use dvg_runtime::blob::OracleSection;
+    use dvg_runtime::networks::NetworkError;
+    let blob = shared(3);
+    let mut rt = Runtime::new(&blob).unwrap();
+    let dim = usize::from(rt.blob().payload.state_dim);
+    let step = rt.step(&vec![0.5; dim]).unwrap();
+    assert_eq!(step.agent_actions().len(), 3);
+    let rewrite = |views: &[u8]| {
+        let parsed = dvg_runtime::blob::Blob::parse(&blob).unwrap();
+        let mut payload = parsed.payload;
+        let OracleSection::Networks(t) = &mut payload.oracle else {
+            panic!("not a networks blob");
+        };
+        t.agent_views = views;
+        let body = postcard::to_allocvec(&payload).unwrap();
+        let mut out = vec![0u8; HEADER_BYTES + body.len()];
+        dvg_runtime::blob::frame(&body, &mut out).unwrap();
+        out
+    };
+    let OracleSection::Networks(t) = dvg_runtime::blob::Blob::parse(&blob)
+        .unwrap()
+        .payload
+        .oracle
+    else {
+        panic!("not a networks blob");
+    };
+    let good = t.agent_views.to_vec();
+    assert_eq!(good.len(), 3 * dim * 2);
+    assert!(Runtime::new(&rewrite(&good)).is_ok());
+    let mut past = good.clone();
+    past[2 * dim + 4..2 * dim + 6].copy_from_slice(&(dim as u16).to_le_bytes());
+    let mut longer = good.clone();
+    longer.extend([0, 0]);
+    for bad in [&good[..good.len() - 2], &longer[..], &past[..]] {
+        assert_eq!(
+            Runtime::new(&rewrite(bad)).unwrap_err(),
+            BlobError::Networks(NetworkError::AgentViews),
+            "{} bytes",
+            bad.len()
+        );
+    }
+    // Without views the shared actor (9 outputs, the agents' one-hot in
+    // its input) does not fit a joint actor's shape.
+    assert_eq!(
+        Runtime::new(&rewrite(&[])).unwrap_err(),
+        BlobError::Networks(NetworkError::Layers)
+    );
 }
 
 /// A task whose networks' input is wider than the runtime's layers is

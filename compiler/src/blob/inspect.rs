@@ -134,9 +134,18 @@ pub fn describe(bytes: &[u8]) -> String {
         }
     }
     if let OracleSection::Networks(t) = p.oracle {
+        let actor = if t.agent_views.is_empty() {
+            "joint actor".to_string()
+        } else {
+            format!(
+                "shared actor ({} agent views, {} B)",
+                p.agents,
+                t.agent_views.len()
+            )
+        };
         let _ = writeln!(
             out,
-            "oracle: networks, {} proposition programs ({} B), actor {} B, critic {} B",
+            "oracle: networks, {} proposition programs ({} B), {actor} {} B, critic {} B",
             t.program_ends.len() / 4,
             t.programs.len(),
             t.actor.layers.len(),

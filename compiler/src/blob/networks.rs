@@ -56,6 +56,17 @@ pub struct NetPolicy {
 /// Random networks for a spec (2 × 128 tanh), calibrated on random states
 /// in ±5 (the arena) with random node one-hots.
 pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, BlobWriteError> {
+    random_networks(spec, dvg, seed, false)
+}
+
+/// [`random_policy`], with `shared_actor` a team's shared actor (one
+/// agent's network on each agent's view, `super::views`).
+pub fn random_networks(
+    spec: &Spec,
+    dvg: &Dvg,
+    seed: u64,
+    shared_actor: bool,
+) -> Result<NetPolicy, BlobWriteError> {
     let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
     let layout = StateLayout::of(&spec.env.schema);
     let nodes = dvg.nodes.len();
@@ -66,9 +77,19 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, Blo
             nodes,
         });
     }
-    let outputs = usize::from(agents) * usize::from(ACTIONS.count());
+    let views = match shared_actor {
+        true => Some(
+            AgentViews::of(&layout, usize::from(agents))
+                .map_err(|e| BlobWriteError::Encode(e.to_string()))?,
+        ),
+        false => None,
+    };
+    let (actor_inputs, outputs) = match &views {
+        Some(v) => (v.inputs(nodes), usize::from(ACTIONS.count())),
+        None => (inputs, usize::from(agents) * usize::from(ACTIONS.count())),
+    };
     let actor = FloatMlp::random(
-        &[inputs, HIDDEN[0], HIDDEN[1], outputs],
+        &[actor_inputs, HIDDEN[0], HIDDEN[1], outputs],
         Activation::Tanh,
         1.0,
         seed,
@@ -94,7 +115,7 @@ pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, Blo
                 .collect()
         })
         .collect();
-    trained_policy(spec, actor, critic, None, &calibration)
+    trained_policy(spec, actor, critic, views, &calibration)
 }
 
 /// Trained float networks (inputs: the state vector, then the node's
