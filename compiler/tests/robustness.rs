@@ -115,3 +115,62 @@ fn named_rewrites_hold() {
         assert_eq!(al.print(il), ar.print(ir), "{l} vs {r}");
     }
 }
+
+/// An episode (a finite trace) is scored as the lasso that stays at its
+/// last position, but for recurrences, which count once they happened:
+/// on random episodes, `G F a & G !b & F G c` is the smallest of the best
+/// `a`, the worst `−b` and the best over suffixes of the worst `c` —
+/// written here from those words, not from the evaluator — and the
+/// response `G (a -> F b)` keeps the last-position lasso's value. The
+/// recurrence's exception is seen: `a` held once, early, meets `G F a`
+/// on the episode and fails it on the lasso.
+#[test]
+fn episodes_count_recurrences_once() {
+    use dvgc::logic::robustness::{on_episode, on_lasso, Lasso as Trace};
+    let p = |s: &str| dvgc::spec::parse_formula(s, &APS).unwrap();
+    let (arena, f) = dvgc::logic::normalize(&p("G F a & G !b & F G c"), &APS);
+    let (rarena, response) = dvgc::logic::normalize(&p("G (a -> F b)"), &APS);
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let values = prop::collection::vec(prop::array::uniform3(-1.0f64..1.0), 1..30);
+    for _ in 0..500 {
+        let v = values.new_tree(&mut runner).unwrap().current();
+        let n = v.len();
+        let ap = |t: usize, a: u32| v[t][a as usize];
+        let best_a = v.iter().map(|x| x[0]).fold(-1.0, f64::max);
+        let worst_not_b = v.iter().map(|x| -x[1]).fold(1.0, f64::min);
+        let fg_c = (0..n)
+            .map(|t| v[t..].iter().map(|x| x[2]).fold(1.0, f64::min))
+            .fold(-1.0, f64::max);
+        let want = best_a.min(worst_not_b).min(fg_c);
+        assert_eq!(on_episode(&arena, f, n, &ap), want, "{v:?}");
+        // Response: every `a` answered by a `b` then or later, the last
+        // position's `a` by the last position's `b`.
+        let want_response = (0..n)
+            .map(|t| (-v[t][0]).max(v[t..].iter().map(|x| x[1]).fold(-1.0, f64::max)))
+            .fold(1.0, f64::min);
+        let lasso = Trace {
+            len: n,
+            loop_start: n - 1,
+            ap: &ap,
+        };
+        assert_eq!(on_episode(&rarena, response, n, &ap), want_response);
+        assert_eq!(on_lasso(&rarena, response, &lasso)[0], want_response);
+    }
+    // A recurrence nested in a response keeps the lasso's meaning: `a`
+    // at the end unanswered fails `G (a -> F b) | G c` although `b` held.
+    let (narena, nested) = dvgc::logic::normalize(&p("G (a -> F b) | G c"), &APS);
+    let late = [[-1.0, 0.5, -1.0], [0.5, -1.0, -1.0]];
+    let ap = |t: usize, a: u32| late[t][a as usize];
+    assert_eq!(on_episode(&narena, nested, 2, &ap), -0.5);
+    let (garena, ga) = dvgc::logic::normalize(&p("G F a"), &APS);
+    let once = [[0.5, 0.0, 0.0], [-1.0, 0.0, 0.0], [-0.5, 0.0, 0.0]];
+    let ap = |t: usize, a: u32| once[t][a as usize];
+    assert_eq!(on_episode(&garena, ga, 3, &ap), 0.5);
+    let lasso = Trace {
+        len: 3,
+        loop_start: 2,
+        ap: &ap,
+    };
+    assert_eq!(on_lasso(&garena, ga, &lasso)[0], -0.5);
+    assert_eq!(on_episode(&garena, ga, 0, &ap), -1.0);
+}

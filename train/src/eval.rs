@@ -22,7 +22,7 @@ use super::{Algo, Checkpoint, TrainError};
 use dvgc::blob::props::{formula_program, StateLayout};
 use dvgc::blob::views::AgentViews;
 use dvgc::dvg::Dvg;
-use dvgc::logic::robustness::{on_lasso, Lasso};
+use dvgc::logic::robustness::on_episode;
 use dvgc::spec::Spec;
 
 /// Seed of the evaluation's initial conditions.
@@ -602,8 +602,8 @@ fn task_summary<'a>(
 /// The report of finished episodes: each its trace (the declared
 /// propositions' values, `aps` per step), its length, whether it
 /// terminated, and its path. Robustness and satisfaction are the spec's
-/// on the trace as a lasso looping on its last state, as for every
-/// evaluation.
+/// on the episode ([`on_episode`]: the trace as a lasso looping on its
+/// last state, a recurrence met once it happened).
 pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>) -> EvalReport {
     let dvg = about.dvg;
     let conjuncts = dvg.arena.conjuncts(dvg.formula);
@@ -612,14 +612,9 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
     let mut sat = vec![0usize; conjuncts.len()];
     for (trace, len, _, _) in &results {
         let ap = |t: usize, a: u32| f64::from(trace[t * m + a as usize]);
-        let lasso = Lasso {
-            len: *len,
-            loop_start: len - 1,
-            ap: &ap,
-        };
-        robustness.push(on_lasso(&dvg.arena, dvg.formula, &lasso)[0]);
+        robustness.push(on_episode(&dvg.arena, dvg.formula, *len, &ap));
         for (k, &c) in conjuncts.iter().enumerate() {
-            if on_lasso(&dvg.arena, c, &lasso)[0] > 0.0 {
+            if on_episode(&dvg.arena, c, *len, &ap) > 0.0 {
                 sat[k] += 1;
             }
         }

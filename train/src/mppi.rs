@@ -33,7 +33,7 @@ use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::env::EnvBatch;
 use dvg_sim::rng::SplitMix64;
 use dvgc::dvg::Dvg;
-use dvgc::logic::robustness::{on_lasso, Lasso};
+use dvgc::logic::robustness::on_episode;
 use dvgc::logic::{Arena, Fid};
 use dvgc::spec::Spec;
 
@@ -159,13 +159,7 @@ impl Problem<'_> {
                     own[(t - p) * m + a]
                 })
             };
-            let len = p + lens[s];
-            let lasso = Lasso {
-                len,
-                loop_start: len - 1,
-                ap: &ap,
-            };
-            on_lasso(self.arena, self.formula, &lasso)[0]
+            on_episode(self.arena, self.formula, p + lens[s], &ap)
         })
     }
 

@@ -14,7 +14,9 @@
 //! evaluation starts instead of training;
 //! `-- --plan` every task with every learner and TL-MPPI on seeds 0, 1, 2 (skipping
 //! runs already recorded with the same budget and setup), `-- --speed`
-//! measures the simulators.
+//! measures the simulators, `-- --reeval --task T` evaluates every
+//! recorded run of T again from its kept checkpoint and appends the
+//! results as records of their own (the training records stay).
 //!
 //! A training run is evaluated on 256 evaluation initial states (the
 //! evaluator's seed, never trained or validated on) with the float
@@ -303,6 +305,85 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
     dvg_bench::records::forget_snapshot(&snapshot);
 }
 
+/// Evaluates the kept checkpoint of every training record of `task_name`
+/// again, with this revision's evaluator, on the records' evaluation
+/// starts, and appends each result as a record (`kind: "reevaluation"`,
+/// `reeval_of` naming the training record by its run, setup and
+/// revision). Runs whose checkpoint is gone are named and skipped.
+fn reeval(task_name: &str) {
+    let all = load(&dvg_bench::results_path("tasks"));
+    for v in all.iter().filter(|v| v["kind"] == "training" && v["task"] == task_name) {
+        let (Some(algo_text), Some(seed), Some(setup)) = (
+            v["algo"].as_str(),
+            v["seed"].as_u64(),
+            v["setup"].as_str(),
+        ) else {
+            continue;
+        };
+        let spec_file = v["spec_file"].as_str().map(PathBuf::from);
+        let run_name = team_tasks::run_name(task_name, spec_file.as_deref(), algo_text, seed);
+        let ck_path = team_tasks::checkpoint_dir(setup, &run_name).join("checkpoint.json");
+        let Ok(ck_text) = std::fs::read_to_string(&ck_path) else {
+            eprintln!("skip {run_name} ({setup}): no checkpoint at {}", ck_path.display());
+            continue;
+        };
+        let text = match v["spec_text"].as_str() {
+            Some(t) => t.to_string(),
+            None => spec_text(task_name).unwrap_or_else(|e| fail(&e)),
+        };
+        let source = dvgc::Source::new(format!("{task_name}.tl"), text);
+        let (spec, dvg) = dvgc::spec_to_dvg(&source).unwrap_or_else(|e| fail(&e.render()));
+        let ck = match train::Checkpoint::from_json(&ck_text, &spec, &dvg) {
+            Ok(ck) => ck,
+            Err(e) => {
+                eprintln!("skip {run_name} ({setup}): {e}");
+                continue;
+            }
+        };
+        let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
+        let float = evaluate(&spec, &dvg, &ck, EPISODES, EVAL_SEED, threads)
+            .unwrap_or_else(|e| fail(&e.to_string()));
+        let int8 = (ck.algo == Algo::Vdppo).then(|| {
+            evaluate_int8(&spec, &dvg, &ck, EPISODES, EVAL_SEED, threads)
+                .unwrap_or_else(|e| fail(&e.to_string()))
+        });
+        eprintln!(
+            "{run_name} ({setup}, {}): success {:.1} % float{} (recorded {:.1} %)",
+            v["revision"].as_str().unwrap_or("?"),
+            100.0 * float.success_rate,
+            int8.as_ref().map_or(String::new(), |q| format!(
+                ", {:.1} % int8",
+                100.0 * q.success_rate
+            )),
+            100.0 * v["success_rate"].as_f64().unwrap_or(f64::NAN)
+        );
+        dvg_bench::records::append(
+            "tasks",
+            header(),
+            json!({
+                "kind": "reevaluation",
+                "reeval_of": {
+                    "run": run_name,
+                    "setup": setup,
+                    "revision": v["revision"],
+                },
+                "task": task_name,
+                "algo": algo_text,
+                "seed": seed,
+                "env_steps": ck.env_steps,
+                "eval_episodes": float.episodes,
+                "eval_horizon": float.horizon,
+                "eval_seed": EVAL_SEED,
+                "success_rate": float.success_rate,
+                "float": summary(&float),
+                "int8": int8.as_ref().map(summary),
+                "int8_vs_float": int8.as_ref().map(|q| paired(&float.robustness, &q.robustness)),
+                "revision": dvg_bench::revision(),
+            }),
+        );
+    }
+}
+
 /// Each task's simulator alone: env steps per second over a batch of 4096
 /// environments under random lattice commands, on one thread and on two,
 /// and for Herding the share of a step the sheep's policy takes.
@@ -544,6 +625,11 @@ struct Args {
     /// Measure the simulators alone.
     #[arg(long)]
     speed: bool,
+    /// Evaluate the kept checkpoint of every recorded training run of
+    /// `--task` again (float, and int8 for VDPPO) and append each result
+    /// as a record of its own, naming the run (`reeval_of`).
+    #[arg(long, requires = "task", conflicts_with_all = ["plan", "speed"])]
+    reeval: bool,
     /// The task of a single run.
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(TASKS))]
     task: Option<String>,
@@ -560,6 +646,11 @@ fn main() {
     let args = Args::parse();
     if args.speed {
         speed();
+        return;
+    }
+    if args.reeval {
+        let task = args.task.as_deref().unwrap_or_default();
+        reeval(task);
         return;
     }
     let base = args.run.base_config();

@@ -340,7 +340,7 @@ impl Arena {
         self.until(tt, p)
     }
 
-    fn is_eventually(&self, f: Fid) -> bool {
+    pub(crate) fn is_eventually(&self, f: Fid) -> bool {
         matches!(self.node(f), Node::Until(l, _) if *l == self.tt())
     }
 

@@ -1,6 +1,7 @@
 //! Robustness of a normalised formula on a lasso (an ultimately periodic
 //! trace: positions `0..n`, the last followed by `loop_start`), by the
-//! least fixed point for `U` and the greatest for `G`.
+//! least fixed point for `U` and the greatest for `G`; and of a finite
+//! episode as every evaluation scores one ([`on_episode`]).
 
 use rustc_hash::FxHashMap;
 
@@ -28,6 +29,45 @@ impl Lasso<'_> {
 pub fn on_lasso(arena: &Arena, f: Fid, lasso: &Lasso) -> Vec<f64> {
     let mut memo = FxHashMap::default();
     eval(arena, f, lasso, &mut memo)
+}
+
+/// `ρ[f]` of a finite episode of `len` positions (`ap(t, a)`: proposition
+/// `a` at position `t`), as evaluation, TL-MPPI's objective and PPO's
+/// reward score one: the lasso that stays at the last position (`F r` is
+/// `r` at the end and `max(r_t, ρ')` before, `G` with `min`), except that
+/// a recurrence `G F φ` among the formula's top-level conjuncts counts as
+/// met once `φ` has held (its robustness is `F φ`'s, the best of `φ` over
+/// the episode). Why the exception: on that lasso `G F φ` asks `φ` at the
+/// last position, so two recurrences whose places one cannot be at
+/// together (Delivery's drone at its target and at the truck) could never
+/// both be met, whatever the policy; an episode is a prefix of the
+/// infinite run, and on a prefix a recurrence shows by happening. Only
+/// the spec's own recurrences: a `G F` inside another operator (the
+/// normal form writes the response `G (a -> F b)` with one) keeps the
+/// lasso's meaning, so a response still asks every `a` to be answered.
+/// `F G a` keeps its meaning too: `a` from some position to the end. −1
+/// for an empty episode.
+pub fn on_episode(arena: &Arena, f: Fid, len: usize, ap: &dyn Fn(usize, u32) -> f64) -> f64 {
+    if len == 0 {
+        return -1.0;
+    }
+    let lasso = Lasso {
+        len,
+        loop_start: len - 1,
+        ap,
+    };
+    let mut memo = FxHashMap::default();
+    let mut conjunct = |c: Fid| match arena.node(c) {
+        Node::Always(p) if arena.is_eventually(*p) => eval(arena, *p, &lasso, &mut memo)[0],
+        _ => eval(arena, c, &lasso, &mut memo)[0],
+    };
+    match arena.node(f) {
+        Node::And(cs) => cs
+            .iter()
+            .map(|&c| conjunct(c))
+            .fold(f64::INFINITY, f64::min),
+        _ => conjunct(f),
+    }
 }
 
 fn eval(arena: &Arena, f: Fid, tr: &Lasso, memo: &mut FxHashMap<Fid, Vec<f64>>) -> Vec<f64> {

@@ -31,7 +31,7 @@ pub(crate) use update::{clipped_policy_gradient, Taken};
 use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::env::EnvBatch;
 use dvg_sim::rng::SplitMix64;
-use dvgc::logic::robustness::{on_lasso, Lasso};
+use dvgc::logic::robustness::on_episode;
 use dvgc::logic::{Arena, Fid};
 
 use super::lcrl::{self, Product};
@@ -826,12 +826,7 @@ fn prefix_robustness(task: &Task, arena: &Arena, f: Fid, hist: &mut Vec<f32>, si
     let len = hist.len() / m.max(1);
     let h: &[f32] = hist;
     let ap = move |t: usize, a: u32| f64::from(h[t * m + a as usize]);
-    let lasso = Lasso {
-        len,
-        loop_start: len - 1,
-        ap: &ap,
-    };
-    on_lasso(arena, f, &lasso)[0] as f32
+    on_episode(arena, f, len, &ap) as f32
 }
 
 #[cfg(test)]
