@@ -1,6 +1,8 @@
 //! What a training step costs: env-steps/s of whole VDPPO iterations
 //! (rollout, targets, PPO epochs) at the authors' settings and at the
-//! 20 M-budget settings, for breadth 1 and breadth 4; one forward +
+//! 20 M-budget settings, for breadth 1 and breadth 4, and for agents 3
+//! with the joint and with the shared actor (`shared_actor`: the actor
+//! runs on three times the rows); one forward +
 //! backward + AdamW step of a 2 × 128 tanh MLP on 4096 rows on one and on
 //! all threads; and the tanh that dominates it (`f32::tanh` against the
 //! rational approximation); and one layer's three products (forward,
@@ -17,8 +19,16 @@ use dvg_train::{train, Config};
 use dvgc::gen::{spec_text, Family};
 use serde_json::json;
 
-fn iterations(n: usize, cfg: &Config) -> serde_json::Value {
-    let text = spec_text(Family::Breadth, n).expect("spec");
+fn family_name(family: Family) -> &'static str {
+    match family {
+        Family::Breadth => "breadth",
+        Family::Depth => "depth",
+        Family::Agents => "agents",
+    }
+}
+
+fn iterations(family: Family, n: usize, cfg: &Config) -> serde_json::Value {
+    let text = spec_text(family, n).expect("spec");
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("bench", text)).expect("compiles");
     // Three iterations' worth of steps (the first warms the caches).
     let per_iter = (cfg.envs * cfg.rollout) as u64;
@@ -37,8 +47,9 @@ fn iterations(n: usize, cfg: &Config) -> serde_json::Value {
         .collect();
     let secs = last.iter().sum::<f64>() / last.len().max(1) as f64;
     let r = json!({
-        "spec": format!("breadth {n}"),
+        "spec": format!("{} {n}", family_name(family)),
         "nodes": dvg.nodes.len(),
+        "shared_actor": cfg.shared_actor,
         "envs": cfg.envs,
         "rollout": cfg.rollout,
         "epochs": cfg.epochs,
@@ -142,11 +153,22 @@ fn main() {
     .expect("budget config");
     let budget = Config::from_toml(&budget_text).expect("valid config");
     let its = vec![
-        iterations(1, &authors),
-        iterations(4, &authors),
-        iterations(1, &budget),
-        iterations(4, &budget),
+        iterations(Family::Breadth, 1, &authors),
+        iterations(Family::Breadth, 4, &authors),
+        iterations(Family::Breadth, 1, &budget),
+        iterations(Family::Breadth, 4, &budget),
     ];
+    let joint = iterations(Family::Agents, 3, &budget);
+    let shared = iterations(
+        Family::Agents,
+        3,
+        &Config {
+            shared_actor: true,
+            ..budget.clone()
+        },
+    );
+    let ratio = joint["env_steps_per_s"].as_f64().unwrap_or(f64::NAN)
+        / shared["env_steps_per_s"].as_f64().unwrap_or(f64::NAN);
     let one = mlp_step(1);
     let many = mlp_step(all);
     let std_tanh = tanh_ns(f32::tanh);
@@ -155,6 +177,11 @@ fn main() {
         "benchmark": "train_step",
         "command": "cargo run --release -p dvg-bench --bin train_step",
         "iterations": its,
+        "agents3_shared_actor": {
+            "joint": joint,
+            "shared": shared,
+            "joint_over_shared_env_steps_per_s": ratio,
+        },
         "mlp_step_4096x64_128_128_9": {
             "seconds_1_thread": one,
             "seconds_all_threads": many,
