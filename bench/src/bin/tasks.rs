@@ -312,19 +312,23 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
 /// revision). Runs whose checkpoint is gone are named and skipped.
 fn reeval(task_name: &str) {
     let all = load(&dvg_bench::results_path("tasks"));
-    for v in all.iter().filter(|v| v["kind"] == "training" && v["task"] == task_name) {
-        let (Some(algo_text), Some(seed), Some(setup)) = (
-            v["algo"].as_str(),
-            v["seed"].as_u64(),
-            v["setup"].as_str(),
-        ) else {
+    for v in all
+        .iter()
+        .filter(|v| v["kind"] == "training" && v["task"] == task_name)
+    {
+        let (Some(algo_text), Some(seed), Some(setup)) =
+            (v["algo"].as_str(), v["seed"].as_u64(), v["setup"].as_str())
+        else {
             continue;
         };
         let spec_file = v["spec_file"].as_str().map(PathBuf::from);
         let run_name = team_tasks::run_name(task_name, spec_file.as_deref(), algo_text, seed);
         let ck_path = team_tasks::checkpoint_dir(setup, &run_name).join("checkpoint.json");
         let Ok(ck_text) = std::fs::read_to_string(&ck_path) else {
-            eprintln!("skip {run_name} ({setup}): no checkpoint at {}", ck_path.display());
+            eprintln!(
+                "skip {run_name} ({setup}): no checkpoint at {}",
+                ck_path.display()
+            );
             continue;
         };
         let text = match v["spec_text"].as_str() {
