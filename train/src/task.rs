@@ -217,10 +217,11 @@ impl Task {
             });
         }
         let scales = env.signal_scales();
-        let views = AgentViews::of(&layout, env.agents()).and_then(|v| {
+        let views = AgentViews::of(&layout, env.agents(), &scales).and_then(|v| {
             // The networks' input scales are folded into the first layer
             // per input slot, so a view may only move a number to a slot
-            // of the same scale (a position to a position).
+            // of the same scale (`AgentViews::of` relabels only members
+            // scaled alike; checked here all the same).
             let moves_scale = (0..v.agents()).any(|i| {
                 v.view(i)
                     .iter()

@@ -84,3 +84,23 @@ fn a_lone_agent_has_no_shared_actor() {
     let err = dvg_train::train(&spec, &dvg, &cfg, &mut ()).err().unwrap();
     assert!(err.to_string().contains("shared_actor"), "{err}");
 }
+
+/// Delivery's truck is scaled apart from the drones (its speed limit is a
+/// tenth of theirs): the drones swap places in drone 1's view, the truck
+/// keeps its own in every view, and nothing else moves.
+#[test]
+fn delivery_views_swap_the_drones_and_keep_the_truck() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
+            .unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("delivery.tl", text)).unwrap();
+    let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+    let views = task.views.as_ref().unwrap();
+    // The layout by hand: drones 0 and 1 then the truck, each pos (2) and
+    // vel (2), from number 0; everything after them stays.
+    let swapped: Vec<u16> = (4..8).chain(0..4).chain(8..task.dim as u16).collect();
+    let identity: Vec<u16> = (0..task.dim as u16).collect();
+    assert_eq!(views.view(0), &identity[..]);
+    assert_eq!(views.view(1), &swapped[..]);
+    assert_eq!(views.view(2), &identity[..]);
+}

@@ -79,7 +79,7 @@ pub fn random_networks(
     }
     let views = match shared_actor {
         true => Some(
-            AgentViews::of(&layout, usize::from(agents))
+            AgentViews::of(&layout, usize::from(agents), &[])
                 .map_err(|e| BlobWriteError::Encode(e.to_string()))?,
         ),
         false => None,

@@ -5,7 +5,13 @@
 //! that the agent acting is agent 0 and the others follow in turn
 //! (agent `i`'s view relabels agent `(i + k) mod N` as agent `k`), then
 //! the node's one-hot, then a one-hot of the agent (heterogeneous teams
-//! still tell their members apart). What one agent learns about, say,
+//! still tell their members apart). Only alike members are relabelled
+//! into each other's places: members whose signals are scaled alike (the
+//! networks' input scales are folded into the first layer per input, so a
+//! number may only move to an input of its own scale). In a team of
+//! unlike members (Delivery's two drones and slow truck) each class of
+//! alike members rotates within itself: a drone reads itself as the first
+//! drone, the truck keeps its place. What one agent learns about, say,
 //! keeping off a box then holds for every agent, where a joint actor
 //! must learn it once per agent from different inputs.
 //!
@@ -34,6 +40,8 @@ pub enum ViewError {
     NoMembers(usize),
     #[error("signal `{0}` relabelled for agent {1} is `{2}`, which the state does not have; a shared actor needs every member's signals")]
     Missing(String, usize, String),
+    #[error("no two members of the team are alike (the same signals, scaled alike), so there is nothing to share; leave the actor joint")]
+    NoneAlike,
     #[error("the state's {0} numbers outgrow the views' 16-bit indices")]
     TooWide(usize),
     #[error(
@@ -51,8 +59,10 @@ pub struct AgentViews {
 }
 
 impl AgentViews {
-    /// The views of a team of `agents` over the state `layout`.
-    pub fn of(layout: &StateLayout, agents: usize) -> Result<Self, ViewError> {
+    /// The views of a team of `agents` over the state `layout`, members
+    /// alike when every number of theirs has the same `scales` entry as
+    /// its counterpart (no `scales`: all alike).
+    pub fn of(layout: &StateLayout, agents: usize, scales: &[f32]) -> Result<Self, ViewError> {
         if agents < 2 {
             return Err(ViewError::OneAgent(agents));
         }
@@ -68,13 +78,24 @@ impl AgentViews {
                 })
             })
             .ok_or(ViewError::NoMembers(agents))?;
+        let classes = alike_classes(layout, prefix, agents, scales);
+        if classes.iter().all(|c| c.len() < 2) {
+            return Err(ViewError::NoneAlike);
+        }
         let mut index = Vec::with_capacity(agents * layout.dim);
         for agent in 0..agents {
+            // Agent `agent` at place `p` of its class reads the member `p`
+            // places on from each place of it; other classes stay.
+            let mut member_at: Vec<usize> = (0..agents).collect();
+            if let Some(class) = classes.iter().find(|c| c.contains(&agent)) {
+                let p = class.iter().position(|&m| m == agent).unwrap_or(0);
+                for (q, &m) in class.iter().enumerate() {
+                    member_at[m] = class[(q + p) % class.len()];
+                }
+            }
             for (name, _, width) in &layout.signals {
-                let renamed = relabel(name, prefix, agents, agent);
-                let (start, w) = layout
-                    .find(&renamed)
-                    .or_else(|| swap_pair(&renamed, prefix).and_then(|n| layout.find(&n)))
+                let renamed = relabel(name, prefix, &member_at);
+                let (start, w) = find_relabelled(layout, name, prefix, &member_at)
                     .ok_or_else(|| ViewError::Missing(name.clone(), agent, renamed.clone()))?;
                 if w != *width {
                     return Err(ViewError::Missing(name.clone(), agent, renamed));
@@ -160,18 +181,71 @@ impl AgentViews {
     }
 }
 
-/// `name` with every `<prefix><k>` token read as the member it is in
-/// agent `agent`'s view: `<prefix><(k + agent) mod agents>`.
-fn relabel(name: &str, prefix: &str, agents: usize, agent: usize) -> String {
+/// The team's members in classes of alike members (ascending): members
+/// `k` and `l` are alike when each signal of `k` has the scale of the
+/// signal of `l` its name relabels to (all alike without `scales`).
+fn alike_classes(
+    layout: &StateLayout,
+    prefix: &str,
+    agents: usize,
+    scales: &[f32],
+) -> Vec<Vec<usize>> {
+    let alike = |k: usize, l: usize| {
+        let mut swap: Vec<usize> = (0..agents).collect();
+        swap.swap(k, l);
+        let token = format!("{prefix}{k}.");
+        layout
+            .signals
+            .iter()
+            .filter(|s| s.0.starts_with(&token))
+            .all(
+                |(name, start, width)| match find_relabelled(layout, name, prefix, &swap) {
+                    Some((other, w)) if w == *width => (0..*width)
+                        .all(|j| scales.get(start + j).copied() == scales.get(other + j).copied()),
+                    _ => false,
+                },
+            )
+    };
+    let mut classes: Vec<Vec<usize>> = Vec::new();
+    for m in 0..agents {
+        match classes.iter_mut().find(|c| alike(c[0], m)) {
+            Some(c) => c.push(m),
+            None => classes.push(vec![m]),
+        }
+    }
+    classes
+}
+
+/// Where the signal `name` relabelled by `member_at` lies (start, width),
+/// a pair signal read under the name of the pair in the schema's order.
+fn find_relabelled(
+    layout: &StateLayout,
+    name: &str,
+    prefix: &str,
+    member_at: &[usize],
+) -> Option<(usize, usize)> {
+    let renamed = relabel(name, prefix, member_at);
+    layout
+        .find(&renamed)
+        .or_else(|| swap_pair(&renamed, prefix).and_then(|n| layout.find(&n)))
+}
+
+/// `name` with every `<prefix><k>` token read as the member it is in an
+/// agent's view: `<prefix><member_at[k]>`.
+fn relabel(name: &str, prefix: &str, member_at: &[usize]) -> String {
     let mut out = String::with_capacity(name.len());
     let mut rest = name;
     while let Some(at) = rest.find(prefix) {
         let (head, tail) = rest.split_at(at + prefix.len());
         out.push_str(head);
         let digits = tail.chars().take_while(char::is_ascii_digit).count();
-        match tail[..digits].parse::<usize>() {
-            Ok(k) if k < agents => out.push_str(&((k + agent) % agents).to_string()),
-            _ => out.push_str(&tail[..digits]),
+        match tail[..digits]
+            .parse::<usize>()
+            .ok()
+            .and_then(|k| member_at.get(k))
+        {
+            Some(m) => out.push_str(&m.to_string()),
+            None => out.push_str(&tail[..digits]),
         }
         rest = &tail[digits..];
     }
@@ -239,7 +313,7 @@ mod tests {
             ("target0", 1),
         ]);
         // Numbers: a0.pos 0 1, d01 2, d02 3, a1.pos 4 5, d12 6, a2.pos 7 8, t 9.
-        let v = AgentViews::of(&l, 3).unwrap();
+        let v = AgentViews::of(&l, 3, &[]).unwrap();
         assert_eq!(v.view(0), &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]);
         // Agent 1: its own pos, d12, d10 = d01, then agent 2 (d20 = d02), agent 0.
         assert_eq!(v.view(1), &[4, 5, 6, 2, 7, 8, 3, 0, 1, 9]);
@@ -256,16 +330,34 @@ mod tests {
         assert_eq!(&e[2 * 15..], &out[..]);
     }
 
+    /// Two fast members and a slow one (its velocity scaled apart, as
+    /// Delivery's truck): the fast two swap places, the slow one keeps its
+    /// own in every view.
+    #[test]
+    fn unlike_members_keep_their_places() {
+        let l = layout(&[
+            ("agent0.vel", 1),
+            ("agent1.vel", 1),
+            ("agent2.vel", 1),
+            ("target0", 1),
+        ]);
+        let v = AgentViews::of(&l, 3, &[1.0, 1.0, 10.0, 1.0]).unwrap();
+        assert_eq!(v.view(0), &[0, 1, 2, 3]);
+        assert_eq!(v.view(1), &[1, 0, 2, 3]);
+        assert_eq!(v.view(2), &[0, 1, 2, 3]);
+        // All alike: the rotation.
+        let v = AgentViews::of(&l, 3, &[1.0; 4]).unwrap();
+        assert_eq!(v.view(2), &[2, 0, 1, 3]);
+    }
+
     #[test]
     fn views_refuse_what_they_cannot_relabel() {
         let l = layout(&[("agent0.pos", 2), ("agent1.pos", 2), ("agent0.extra", 1)]);
-        assert!(matches!(
-            AgentViews::of(&l, 2),
-            Err(ViewError::Missing(n, 1, r)) if n == "agent0.extra" && r == "agent1.extra"
-        ));
-        assert_eq!(AgentViews::of(&l, 1), Err(ViewError::OneAgent(1)));
+        // agent0 has a signal agent1 lacks: no two members are alike.
+        assert_eq!(AgentViews::of(&l, 2, &[]), Err(ViewError::NoneAlike));
+        assert_eq!(AgentViews::of(&l, 1, &[]), Err(ViewError::OneAgent(1)));
         assert_eq!(
-            AgentViews::of(&layout(&[("pos", 2)]), 2),
+            AgentViews::of(&layout(&[("pos", 2)]), 2, &[]),
             Err(ViewError::NoMembers(2))
         );
         assert!(AgentViews::from_index(2, 2, vec![0, 1, 1, 2]).is_none());
