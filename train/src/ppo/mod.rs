@@ -31,6 +31,7 @@ pub(crate) use update::{clipped_policy_gradient, Taken};
 use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::env::EnvBatch;
 use dvg_sim::rng::SplitMix64;
+use dvgc::blob::views::AgentViews;
 use dvgc::logic::robustness::on_episode;
 use dvgc::logic::{Arena, Fid};
 
@@ -38,7 +39,6 @@ use super::lcrl::{self, Product};
 use super::mlp::{AdamW, AdamWConfig, Mlp};
 use super::task::{Reader as _, Task};
 use super::{Algo, Config};
-use dvgc::blob::views::AgentViews;
 use rollout::{Rollout, Row};
 use targets::{Along, CriticValues, PropValues};
 
@@ -69,7 +69,7 @@ pub struct Learner {
     /// With `shared_actor`: each agent's view of the state, which the one
     /// actor network reads once per agent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub views: Option<AgentViews>,
+    pub(crate) views: Option<AgentViews>,
     pub env_steps: u64,
 }
 
