@@ -104,3 +104,35 @@ fn delivery_views_swap_the_drones_and_keep_the_truck() {
     assert_eq!(views.view(1), &swapped[..]);
     assert_eq!(views.view(2), &identity[..]);
 }
+
+/// A shared actor's checkpoint reads back with its views, and is refused
+/// when its views are not the spec's (a tampered or stale file).
+#[test]
+fn checkpoints_keep_their_views_and_refuse_other_ones() {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 2).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents 2", text)).unwrap();
+    let cfg = dvg_train::Config {
+        shared_actor: true,
+        steps: 2_000,
+        envs: 16,
+        rollout: 10,
+        hidden: vec![16],
+        eval_every: 0,
+        threads: 1,
+        ..dvg_train::Config::default()
+    };
+    let ck = dvg_train::train(&spec, &dvg, &cfg, &mut ())
+        .unwrap()
+        .checkpoint;
+    let json = ck.to_json().unwrap();
+    let back = dvg_train::Checkpoint::from_json(&json, &spec, &dvg).unwrap();
+    assert_eq!(back.actor_views, ck.actor_views);
+    assert!(back.actor_views.is_some());
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let index = &mut v["actor_views"]["index"];
+    let (a, b) = (index[0].clone(), index[1].clone());
+    index[0] = b;
+    index[1] = a;
+    let err = dvg_train::Checkpoint::from_json(&v.to_string(), &spec, &dvg).unwrap_err();
+    assert!(err.to_string().contains("do not fit"), "{err}");
+}
