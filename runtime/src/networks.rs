@@ -327,11 +327,11 @@ impl Oracle for NetOracle<'_, '_> {
     /// Per-agent argmax of the actor's logits, as one joint index
     /// (`Σ a_k · A^k`).
     fn policy(&self, node: u16, _: &()) -> u16 {
-        let mut out = [0i32; MAX_WIDTH];
-        let a = usize::from(self.actions_per_agent);
         if !self.nets.tables.agent_views.is_empty() {
             return self.shared_policy(node);
         }
+        let mut out = [0i32; MAX_WIDTH];
+        let a = usize::from(self.actions_per_agent);
         let Some(n) = self.nets.actor.run(self.state, node, self.nodes, &mut out) else {
             return 0;
         };
