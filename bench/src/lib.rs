@@ -1,5 +1,6 @@
 //! Shared helpers of the benchmark binaries: timing and result files.
 
+pub mod ceiling;
 pub mod learning;
 pub mod protocol;
 pub mod qemu;
