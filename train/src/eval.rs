@@ -40,6 +40,24 @@ pub struct Conjunct {
     pub satisfaction_rate: f64,
 }
 
+/// The episodes that crashed (ended in a terminating event) while one DVG
+/// node was acting.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Crashes {
+    /// The node that chose the last action before the crash (`None`: no
+    /// node — a baseline's policy, or the executive had none).
+    pub node: Option<u16>,
+    /// That node's formula.
+    pub formula: Option<String>,
+    pub count: usize,
+    /// The median step at which those episodes crashed.
+    pub median_step: usize,
+    /// Per declared proposition true in some crash state (above 0 there):
+    /// its name and in how many of these crashes it held — what the
+    /// agents ran into.
+    pub true_at_crash: Vec<(String, usize)>,
+}
+
 /// One bin of the robustness histogram, `[lo, hi)`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Bin {
@@ -82,6 +100,8 @@ pub struct EvalReport {
     pub mean_length: f64,
     pub conjuncts: Vec<Conjunct>,
     pub histogram: Vec<Bin>,
+    /// Crashed episodes by the node acting before the crash, most first.
+    pub crashes: Vec<Crashes>,
     /// Per episode, the spec's robustness.
     pub robustness: Vec<f64>,
     /// Per episode, the path (not in the JSON: `dvgc eval --paths` draws
@@ -653,12 +673,64 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
             })
             .collect(),
         histogram,
+        crashes: crashes_by_node(dvg, &results),
         robustness,
         node_agreement: share(&results, |p| p.same_node),
         action_agreement: share(&results, |p| p.same_action),
         filter_share: share(&results, |p| p.filtered),
         paths: results.into_iter().map(|r| r.3).collect(),
     }
+}
+
+/// Crashed episodes grouped by the node that chose the last action before
+/// the crash (the path's node entry of the step before the terminating
+/// state; the terminating state's own entry is `None`).
+fn crashes_by_node(dvg: &Dvg, results: &[(Vec<f32>, usize, bool, Path)]) -> Vec<Crashes> {
+    let names = dvg.arena.ap_names();
+    let mut by_node: Vec<(Option<u16>, Vec<usize>, Vec<usize>)> = Vec::new();
+    for (trace, len, terminated, path) in results {
+        if !*terminated {
+            continue;
+        }
+        let node = len
+            .checked_sub(2)
+            .and_then(|t| path.nodes.get(t).copied().flatten());
+        let step = len.saturating_sub(1);
+        let at = |a: usize| trace.get(step * names.len() + a).is_some_and(|&v| v > 0.0);
+        let i = match by_node.iter().position(|(n, _, _)| *n == node) {
+            Some(i) => i,
+            None => {
+                by_node.push((node, Vec::new(), vec![0; names.len()]));
+                by_node.len() - 1
+            }
+        };
+        by_node[i].1.push(step);
+        for (a, held) in by_node[i].2.iter_mut().enumerate() {
+            *held += usize::from(at(a));
+        }
+    }
+    let mut out: Vec<Crashes> = by_node
+        .into_iter()
+        .map(|(node, mut steps, held)| {
+            steps.sort_unstable();
+            Crashes {
+                node,
+                formula: node
+                    .and_then(|n| dvg.nodes.get(usize::from(n)))
+                    .map(|n| dvg.arena.print(n.formula)),
+                count: steps.len(),
+                median_step: steps[steps.len() / 2],
+                true_at_crash: names
+                    .iter()
+                    .zip(held)
+                    .filter(|(_, k)| *k > 0)
+                    .map(|(name, k)| (name.clone(), k))
+                    .collect(),
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| b.count.cmp(&a.count).then(a.node.cmp(&b.node)));
+    out
 }
 
 /// Over all episodes, `count`'s steps out of the compared ones (`None`

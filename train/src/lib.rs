@@ -170,6 +170,12 @@ pub struct Config {
     /// on the most data (`ppo::shares`); unset: fixed shares.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub difficulty_shares: Option<f32>,
+    /// VDPPO: the least share of environments the DVG's root node trains
+    /// (with `difficulty_shares`, after the re-apportioning), the others
+    /// scaled down alike. The dependency prior gives the root the least,
+    /// yet it acts from every start (`ppo::shares`). Unset: no floor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root_share: Option<f32>,
     /// VDPPO: every node's actor also climbs the Value of its Avoid node
     /// (the one `safety_bound` reads) along its own trajectories, with
     /// this weight on the normalised safety advantage. Why: a reach-avoid
@@ -242,6 +248,7 @@ impl Default for Config {
             automaton_epsilon: None,
             entry_starts: None,
             difficulty_shares: None,
+            root_share: None,
             safety_advantage: None,
             agent_ratios: false,
             shared_actor: false,
@@ -313,6 +320,14 @@ impl Config {
             }
             if self.algo != Algo::Vdppo {
                 return bad("difficulty_shares apportions environments among DVG nodes: only VDPPO has nodes (leave it out for the baselines)");
+            }
+        }
+        if let Some(share) = self.root_share {
+            if !(0.0..1.0).contains(&share) {
+                return bad("root_share is a share of environments: it must be in [0, 1)");
+            }
+            if self.algo != Algo::Vdppo {
+                return bad("root_share apportions environments among DVG nodes: only VDPPO has nodes (leave it out for the baselines)");
             }
         }
         if let Some(w) = self.safety_advantage {

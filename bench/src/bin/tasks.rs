@@ -118,6 +118,7 @@ fn summary(r: &EvalReport) -> Value {
         "terminated": r.terminated,
         "mean_length": r.mean_length,
         "conjuncts": r.conjuncts,
+        "crashes": r.crashes,
     })
 }
 

@@ -13,6 +13,14 @@
 //! successor's Value and failure, and its critic error is the largest.
 //! Giving that node the environments is a backward curriculum that follows
 //! training instead of a schedule written per spec.
+//!
+//! `Config::root_share` puts a floor under the root's share. Why: the
+//! dependency prior gives the root the least (nothing reads its Value:
+//! 1/27 of the environments on agents 3, 1/81 on agents 4), yet the root is
+//! the node that acts from every start — every evaluated episode begins
+//! there, with the spread of start velocities — and on agents 3 with the
+//! shared actor, 41 of 44 crashes (23 collisions, 10 boxes, 8 edges, 7 of
+//! them unavoidable) happened while the root acted, at a median step of 7.
 
 use std::collections::BTreeSet;
 
@@ -41,6 +49,9 @@ pub(crate) struct NodeShares {
     mix: f64,
     /// Per node, the moving average of the critic's squared error.
     error: Vec<Option<f64>>,
+    /// With `root_share`: the root node and the least share it trains.
+    #[serde(default)]
+    root: Option<(usize, f64)>,
 }
 
 impl NodeShares {
@@ -51,7 +62,15 @@ impl NodeShares {
         } else {
             vec![1.0 / nodes as f64; nodes]
         };
-        let env_node = if vdppo && cfg.dependency_shares {
+        let root = cfg
+            .root_share
+            .filter(|_| vdppo)
+            .map(|share| (task.root, f64::from(share)));
+        let prior = match root {
+            Some((node, share)) => with_floor(&prior, node, share),
+            None => prior,
+        };
+        let env_node = if vdppo && (cfg.dependency_shares || root.is_some()) {
             interleave(&apportion(&prior, cfg.envs))
         } else {
             // The authors' round robin (and the baselines' one "node").
@@ -65,6 +84,7 @@ impl NodeShares {
                 .map_or(0.0, f64::from),
             error: vec![None; nodes],
             prior,
+            root,
         }
     }
 
@@ -138,7 +158,7 @@ impl NodeShares {
     fn weights(&self) -> Vec<f64> {
         let errors: Option<Vec<f64>> = self.error.iter().copied().collect();
         let total: f64 = errors.iter().flatten().sum();
-        match errors {
+        let mixed = match errors {
             Some(err) if total > 0.0 => self
                 .prior
                 .iter()
@@ -146,8 +166,27 @@ impl NodeShares {
                 .map(|(p, e)| (1.0 - self.mix) * p + self.mix * e / total)
                 .collect(),
             _ => self.prior.clone(),
+        };
+        match self.root {
+            Some((node, share)) => with_floor(&mixed, node, share),
+            None => mixed,
         }
     }
+}
+
+/// Weights summing to 1 with node `node`'s at least `share`: raised to it
+/// where below, every other node's scaled down alike.
+fn with_floor(weights: &[f64], node: usize, share: f64) -> Vec<f64> {
+    let own = weights.get(node).copied().unwrap_or(0.0);
+    if own >= share || own >= 1.0 {
+        return weights.to_vec();
+    }
+    let scale = (1.0 - share) / (1.0 - own);
+    weights
+        .iter()
+        .enumerate()
+        .map(|(k, &w)| if k == node { share } else { w * scale })
+        .collect()
 }
 
 /// Weights in proportion to 1 + the number of nodes that read a node's
@@ -226,6 +265,7 @@ mod tests {
             prior: vec![1.0 / n as f64; n],
             mix,
             error: vec![None; n],
+            root: None,
         }
     }
 
@@ -250,6 +290,21 @@ mod tests {
         }
         assert_eq!(total, 16, "stops at the apportionment");
         assert_eq!(s.env_node.iter().filter(|&&n| n == 1).count(), 80);
+    }
+
+    /// By hand: weights 0.8 / 0.1 / 0.1, node 2 raised to 0.3, the others
+    /// scaled by 0.7 / 0.9 (0.6222…, 0.0777…); a node above its floor keeps
+    /// the weights as they are. Apportioned over 256 environments the
+    /// floor holds: ≥ 0.3 · 256 = 76.8, so 77.
+    #[test]
+    fn a_floor_raises_one_node_and_scales_the_rest() {
+        let w = with_floor(&[0.8, 0.1, 0.1], 2, 0.3);
+        let want = [0.8 * 7.0 / 9.0, 0.1 * 7.0 / 9.0, 0.3];
+        for (a, b) in w.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{w:?}");
+        }
+        assert_eq!(with_floor(&[0.8, 0.1, 0.1], 0, 0.3), vec![0.8, 0.1, 0.1]);
+        assert_eq!(apportion(&w, 256)[2], 77);
     }
 
     /// Mix 0 (the setting unset) never moves an environment.
