@@ -298,6 +298,43 @@ mod tests {
         assert_eq!(judge(&team, 0, 3, SEARCH), Verdict::Doomed { agents: 2 });
     }
 
+    /// Every start of the development set judged doomed crashes under
+    /// 3000 random command sequences (and under holding) in the simulator,
+    /// and the set has some (the verdict is not vacuous).
+    #[test]
+    fn doomed_starts_survive_no_random_commands() {
+        use dvg_sim::rng::SplitMix64;
+        let env = DoubleInt::new(3, 0);
+        let start = env.initial(256, dvg_train::eval::EVAL_SEED);
+        let doomed: Vec<usize> = (0..256)
+            .filter(|&e| matches!(judge(&start, e, 3, SEARCH), Verdict::Doomed { .. }))
+            .collect();
+        assert!(!doomed.is_empty());
+        let mut rng = SplitMix64(5);
+        for &e in &doomed {
+            for k in 0..3001 {
+                let mut b = batch(&[0, 1, 2].map(|i| {
+                    [
+                        start.px[e * 3 + i],
+                        start.py[e * 3 + i],
+                        start.vx[e * 3 + i],
+                        start.vy[e * 3 + i],
+                    ]
+                }));
+                let crashed = (0..SEARCH.depth).any(|_| {
+                    let a: [u8; 3] = if k == 0 {
+                        [HOLD; 3]
+                    } else {
+                        [0; 3].map(|_| rng.below(ACTIONS_PER_AGENT) as u8)
+                    };
+                    step_agents(&mut b.px, &mut b.py, &mut b.vx, &mut b.vy, &a);
+                    env.terminated(&b, 0)
+                });
+                assert!(crashed, "start {e} survived sequence {k}");
+            }
+        }
+    }
+
     /// The closed form of [`holds_forever`] against the simulator: from
     /// random states it accepts, 600 steps of holding never crash.
     #[test]
