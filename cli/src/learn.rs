@@ -233,6 +233,7 @@ pub(crate) fn eval(
     seed: u64,
     json: bool,
     [plot, paths, values]: [Option<PathBuf>; 3],
+    failures: bool,
     int8: bool,
     safety: Option<(f32, f32)>,
 ) -> miette::Result<()> {
@@ -269,8 +270,15 @@ pub(crate) fn eval(
     };
     if let Some(p) = &paths {
         let task = dvg_train::task::Task::new(&spec, &dvg).into_diagnostic()?;
-        dvg_train::plot::paths(p, &file.display().to_string(), &r, &task.env, 16)
-            .into_diagnostic()?;
+        let title = file.display().to_string();
+        if failures {
+            let mut failed = r.clone();
+            failed.paths.retain(|p| p.robustness <= 0.0);
+            let title = format!("{title}, failed episodes only");
+            dvg_train::plot::paths(p, &title, &failed, &task.env, 16).into_diagnostic()?;
+        } else {
+            dvg_train::plot::paths(p, &title, &r, &task.env, 16).into_diagnostic()?;
+        }
     }
     if let Some(p) = &values {
         let maps = dvg_train::eval::value_maps(&spec, &dvg, &ck, 60).into_diagnostic()?;
@@ -312,6 +320,24 @@ pub(crate) fn eval(
     println!("satisfaction per conjunct:");
     for c in &r.conjuncts {
         println!("  {:>6.1} %  {}", 100.0 * c.satisfaction_rate, c.formula);
+    }
+    if !r.crashes.is_empty() {
+        println!("crashes by the node acting (what held at the crash; median step):");
+        for c in &r.crashes {
+            let node = c.node.map_or("no node".to_owned(), |n| format!("n{n}"));
+            let held: Vec<String> = c
+                .true_at_crash
+                .iter()
+                .map(|(name, k)| format!("{name} {k}"))
+                .collect();
+            println!(
+                "  {:>4}  {node} {}  ({}; step {})",
+                c.count,
+                c.formula.as_deref().unwrap_or(""),
+                held.join(", "),
+                c.median_step
+            );
+        }
     }
     println!("robustness histogram:");
     let top = r.tallest_bin();

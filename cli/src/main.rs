@@ -131,6 +131,10 @@ enum Command {
         /// Draw the first 16 paths (coloured by node) to this PNG.
         #[arg(long)]
         paths: Option<PathBuf>,
+        /// With --paths: draw the first 16 episodes that fail the spec
+        /// instead (to see how they fail).
+        #[arg(long, requires = "paths")]
+        failures: bool,
         /// Draw every node's critic Value over the arena at rest to this
         /// PNG (VDPPO checkpoints).
         #[arg(long)]
@@ -403,6 +407,7 @@ fn run(cli: Cli) -> miette::Result<()> {
             safety_margin,
             safety_release,
             paths,
+            failures,
             values,
         } => learn::eval(
             &file,
@@ -411,6 +416,7 @@ fn run(cli: Cli) -> miette::Result<()> {
             seed,
             json,
             [plot, paths, values],
+            failures,
             int8,
             safety_margin.map(|m| (m, safety_release.unwrap_or(m + 0.05))),
         ),
