@@ -386,6 +386,37 @@ fn train_eval_and_compile_a_policy_end_to_end() {
     assert!((0.0..=1.0).contains(&rate));
     assert_eq!(j["episodes"], 8);
     assert_eq!(j["robustness"].as_array().unwrap().len(), 8);
+    // Crashes by node: as many as the simulator ended, each with the
+    // breadth spec's `oob` or `obstacles` true where it ended (the VM's
+    // propositions against the simulator's termination).
+    let crashes = j["crashes"].as_array().unwrap();
+    let count = |c: &serde_json::Value| c["count"].as_u64().unwrap();
+    let total: u64 = crashes.iter().map(count).sum();
+    assert_eq!(total, j["terminated"].as_u64().unwrap());
+    for c in crashes {
+        let hit: u64 = c["true_at_crash"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|h| h[0] == "oob" || h[0] == "obstacles")
+            .map(|h| h[1].as_u64().unwrap())
+            .sum();
+        assert!(hit >= count(c), "{c}");
+    }
+    let (ok, _, err) = dvgc(&[
+        "eval",
+        spec.to_str().unwrap(),
+        "--policy",
+        ck.to_str().unwrap(),
+        "--episodes",
+        "8",
+        "--paths",
+        dir.join("failures.png").to_str().unwrap(),
+        "--failures",
+    ]);
+    assert!(ok, "{err}");
+    let png = std::fs::read(dir.join("failures.png")).expect("failures.png");
+    assert!(png.starts_with(b"\x89PNG"));
     let blob = dir.join("b1.dvgb");
     let (ok, _, err) = dvgc(&[
         "compile",
