@@ -33,9 +33,10 @@ const SLACK: f32 = 1e-3;
 /// What the search says of one start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Verdict {
-    /// No command sequence avoids a crash; `agents` is the smallest group
-    /// shown to be doomed on its own (1, 2 or the whole team).
-    Doomed { agents: usize },
+    /// No command sequence avoids a crash; `members` (a bit per agent) is
+    /// the first group shown to be doomed on its own: one agent, a pair,
+    /// or the whole team.
+    Doomed { members: u8 },
     /// A command sequence that never crashes exists.
     Avoidable,
     /// Neither within the search's depth and budget.
@@ -63,7 +64,7 @@ enum Outcome {
 }
 
 /// The verdict on environment `e` of `start`, a batch of `agents`-agent
-/// DoubleInt starts.
+/// DoubleInt starts (at most 8 agents: one bit each).
 pub fn judge(start: &Batch, e: usize, agents: usize, search: Search) -> Verdict {
     let group = |members: &[usize]| -> Outcome {
         let m = members.len();
@@ -80,21 +81,35 @@ pub fn judge(start: &Batch, e: usize, agents: usize, search: Search) -> Verdict 
     };
     for i in 0..agents {
         if group(&[i]) == Outcome::Crashes {
-            return Verdict::Doomed { agents: 1 };
+            return Verdict::Doomed { members: 1 << i };
         }
     }
     for i in 0..agents {
         for k in i + 1..agents {
             if group(&[i, k]) == Outcome::Crashes {
-                return Verdict::Doomed { agents: 2 };
+                return Verdict::Doomed {
+                    members: (1 << i) | (1 << k),
+                };
             }
         }
     }
     let all: Vec<usize> = (0..agents).collect();
     match group(&all) {
         Outcome::Safe => Verdict::Avoidable,
-        Outcome::Crashes => Verdict::Doomed { agents },
+        Outcome::Crashes => Verdict::Doomed {
+            members: ((1u16 << agents) - 1) as u8,
+        },
         Outcome::Unknown => Verdict::Undecided,
+    }
+}
+
+impl Verdict {
+    /// Agents of the group a doomed start is doomed by (0 otherwise).
+    pub fn culprits(self) -> u32 {
+        match self {
+            Verdict::Doomed { members } => members.count_ones(),
+            _ => 0,
+        }
     }
 }
 
@@ -267,7 +282,7 @@ mod tests {
         let doomed = batch(&[[4.58, -1.0, 1.0, 0.0]]);
         assert_eq!(
             judge(&doomed, 0, 1, SEARCH),
-            Verdict::Doomed { agents: 1 },
+            Verdict::Doomed { members: 0b1 },
             "4.58 + 0.24 = 4.82 > 4.8"
         );
         let room = batch(&[[4.54, -1.0, 1.0, 0.0]]);
@@ -286,7 +301,10 @@ mod tests {
     #[test]
     fn a_pair_closing_too_near_is_doomed_and_one_far_enough_is_not() {
         let near = batch(&[[-3.71, -1.0, 1.0, 0.0], [-3.29, -1.0, -1.0, 0.0]]);
-        assert_eq!(judge(&near, 0, 2, SEARCH), Verdict::Doomed { agents: 2 });
+        assert_eq!(
+            judge(&near, 0, 2, SEARCH),
+            Verdict::Doomed { members: 0b11 }
+        );
         let far = batch(&[[-4.0, -1.0, 1.0, 0.0], [-3.0, -1.0, -1.0, 0.0]]);
         assert_eq!(judge(&far, 0, 2, SEARCH), Verdict::Avoidable);
         // A doomed pair dooms a team of three with a harmless third agent.
@@ -295,7 +313,11 @@ mod tests {
             [3.5, 4.5, 0.0, 0.0],
             [-3.29, -1.0, -1.0, 0.0],
         ]);
-        assert_eq!(judge(&team, 0, 3, SEARCH), Verdict::Doomed { agents: 2 });
+        assert_eq!(
+            judge(&team, 0, 3, SEARCH),
+            Verdict::Doomed { members: 0b101 },
+            "agents 0 and 2"
+        );
     }
 
     /// Every start of the development set judged doomed crashes under

@@ -834,3 +834,94 @@ pub fn values(
     root.present().map_err(|e| err(path, e))?;
     Ok(())
 }
+
+/// One agent of a start drawn by [`starts`]: where it is, its velocity,
+/// and whether it belongs to the group the start is doomed by.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StartAgent {
+    pub position: [f32; 2],
+    pub velocity: [f32; 2],
+    pub culprit: bool,
+}
+
+/// One panel of [`starts`]: a caption and its starts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartsPanel {
+    pub caption: String,
+    pub starts: Vec<Vec<StartAgent>>,
+}
+
+/// Double-integrator starts over the arena, a panel each (`cols` to a
+/// row): the boxes grey, each agent a dot with a line showing where its
+/// velocity takes it in one second, the agents a start is doomed by in
+/// red and the others in grey, an outline at the arena's edge for
+/// agents (4.8 m).
+pub fn starts(
+    path: &Path,
+    title: &str,
+    panels: &[StartsPanel],
+    cols: usize,
+) -> Result<(), PlotError> {
+    use dvg_sim::double_int::{ARENA, RADIUS};
+    let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+    let cols = cols.clamp(1, panels.len().max(1));
+    let rows = panels.len().div_ceil(cols).max(1);
+    let root =
+        BitMapBackend::new(path, (360 * cols as u32, 380 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let root = root.titled(title, (FONT, 18)).map_err(|e| err(path, e))?;
+    let a = f64::from(ARENA);
+    let edge = f64::from(ARENA - RADIUS);
+    let grey = RGBColor(150, 150, 150);
+    for (area, panel) in root.split_evenly((rows, cols)).iter().zip(panels) {
+        let mut c = ChartBuilder::on(area)
+            .caption(&panel.caption, (FONT, 15))
+            .margin(8)
+            .x_label_area_size(22)
+            .y_label_area_size(28)
+            .build_cartesian_2d(-a..a, -a..a)
+            .map_err(|e| err(path, e))?;
+        c.configure_mesh()
+            .label_style((FONT, 11))
+            .disable_mesh()
+            .draw()
+            .map_err(|e| err(path, e))?;
+        c.draw_series(
+            box_corners()
+                .into_iter()
+                .map(|b| Rectangle::new(b, grey.filled())),
+        )
+        .map_err(|e| err(path, e))?;
+        c.draw_series([PathElement::new(
+            vec![
+                (-edge, -edge),
+                (edge, -edge),
+                (edge, edge),
+                (-edge, edge),
+                (-edge, -edge),
+            ],
+            BLACK.mix(0.4),
+        )])
+        .map_err(|e| err(path, e))?;
+        for start in &panel.starts {
+            for agent in start {
+                let colour = if agent.culprit {
+                    RED.to_rgba()
+                } else {
+                    grey.mix(0.8)
+                };
+                let p = (f64::from(agent.position[0]), f64::from(agent.position[1]));
+                let to = (
+                    p.0 + f64::from(agent.velocity[0]),
+                    p.1 + f64::from(agent.velocity[1]),
+                );
+                c.draw_series([PathElement::new(vec![p, to], colour.stroke_width(2))])
+                    .map_err(|e| err(path, e))?;
+                c.draw_series([Circle::new(p, 4, colour.filled())])
+                    .map_err(|e| err(path, e))?;
+            }
+        }
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}

@@ -3,7 +3,8 @@
 //! how many no policy can bring through without a crash
 //! (`dvg_bench::ceiling`). Breadth and depth runs share the one-agent
 //! starts (the starts do not depend on the targets). Writes
-//! bench/results/ceiling.json.
+//! bench/results/ceiling.json and a picture of every doomed start,
+//! bench/results/ceiling.png.
 //!
 //! `cargo run --release -p dvg-bench --bin ceiling -- [--depth K] [--budget N]`
 
@@ -13,6 +14,7 @@ use serde_json::json;
 use dvg_bench::ceiling::{judge, Search, Verdict};
 use dvg_bench::protocol::Purpose;
 use dvg_sim::double_int::DoubleInt;
+use dvg_train::plot::{self, StartAgent, StartsPanel};
 
 #[derive(Parser)]
 struct Args {
@@ -35,6 +37,7 @@ fn main() {
     };
     let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
     let mut sets = Vec::new();
+    let mut panels = Vec::new();
     for purpose in [Purpose::Development, Purpose::Report] {
         for agents in 1..=4 {
             let seed = purpose.eval_seed();
@@ -44,7 +47,7 @@ fn main() {
                 (0..verdicts.len()).filter(|&e| f(&verdicts[e])).collect()
             };
             let doomed = of(&|v| matches!(v, Verdict::Doomed { .. }));
-            let by = |n: usize| of(&|v| *v == Verdict::Doomed { agents: n }).len();
+            let by = |n: u32| of(&|v| v.culprits() == n).len();
             let undecided = of(&|v| *v == Verdict::Undecided);
             let ceiling = 1.0 - doomed.len() as f64 / args.starts as f64;
             eprintln!(
@@ -71,6 +74,43 @@ fn main() {
                 "doomed_starts": doomed,
                 "undecided_starts": undecided,
             }));
+            panels.push(StartsPanel {
+                caption: format!(
+                    "{} set, {agents} agent{}: {} doomed",
+                    purpose.name(),
+                    if agents == 1 { "" } else { "s" },
+                    doomed.len()
+                ),
+                starts: doomed
+                    .iter()
+                    .map(|&e| {
+                        let members = match verdicts[e] {
+                            Verdict::Doomed { members } => members,
+                            _ => 0,
+                        };
+                        (0..agents)
+                            .map(|i| StartAgent {
+                                position: [start.px[e * agents + i], start.py[e * agents + i]],
+                                velocity: [start.vx[e * agents + i], start.vy[e * agents + i]],
+                                culprit: members & (1 << i) != 0,
+                            })
+                            .collect()
+                    })
+                    .collect(),
+            });
+        }
+    }
+    let picture = dvg_bench::results_path("ceiling").with_extension("png");
+    match plot::starts(
+        &picture,
+        "Doomed evaluation starts (red: the agent or pair no command saves; lines: 1 s of velocity)",
+        &panels,
+        4,
+    ) {
+        Ok(()) => eprintln!("wrote {}", picture.display()),
+        Err(e) => {
+            eprintln!("{e}");
+            std::process::exit(1);
         }
     }
     dvg_bench::write_results(
