@@ -176,6 +176,7 @@ fn main() {
     let doc = json!({
         "benchmark": "train_step",
         "command": "cargo run --release -p dvg-bench --bin train_step",
+        "revision": dvg_bench::revision(),
         "iterations": its,
         "agents3_shared_actor": {
             "joint": joint,
