@@ -258,6 +258,48 @@ mod tests {
         assert_eq!(interleave(&[3, 1, 2]), vec![0, 1, 2, 0, 2, 0]);
     }
 
+    /// Agents 3's DVG by hand: the root (all three targets open) is read
+    /// by no node (weight 1), each two-target node by the root (2), each
+    /// one-target node by two two-target nodes and the root (4), the Avoid
+    /// node by all seven (8): 27 in all, the root 1/27 (9 of 256
+    /// environments). With `root_share = 0.25` the root gets 64 of them
+    /// and the others keep their proportions (an Avoid node 8 / 26 of the
+    /// rest).
+    #[test]
+    fn the_root_trains_its_floor_of_the_environments() {
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 3).expect("spec");
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents3.tl", text)).expect("dvg");
+        let task = Task::new(&spec, &dvg).expect("task");
+        let cfg = Config {
+            envs: 256,
+            dependency_shares: true,
+            ..Config::default()
+        };
+        let count = |s: &NodeShares, n: usize| s.env_node.iter().filter(|&&k| k == n).count();
+        let plain = NodeShares::new(&task, &cfg, task.nodes.len());
+        let root = task.root;
+        assert!(
+            (plain.prior[root] - 1.0 / 27.0).abs() < 1e-12,
+            "{:?}",
+            plain.prior
+        );
+        assert_eq!(count(&plain, root), 9);
+        let floored = NodeShares::new(
+            &task,
+            &Config {
+                root_share: Some(0.25),
+                ..cfg
+            },
+            task.nodes.len(),
+        );
+        assert_eq!(count(&floored, root), 64);
+        assert_eq!(floored.env_node.len(), 256);
+        let avoid = (0..task.nodes.len())
+            .max_by(|&a, &b| plain.prior[a].total_cmp(&plain.prior[b]))
+            .expect("nodes");
+        assert!((floored.prior[avoid] - 0.75 * 8.0 / 26.0).abs() < 1e-12);
+    }
+
     fn shares(mix: f64, env_node: Vec<usize>) -> NodeShares {
         let n = 1 + env_node.iter().copied().max().unwrap_or(0);
         NodeShares {
