@@ -1,6 +1,5 @@
 //! Shared helpers of the benchmark binaries: timing and result files.
 
-pub mod ceiling;
 pub mod learning;
 pub mod protocol;
 pub mod qemu;

@@ -304,6 +304,13 @@ pub(crate) fn eval(
         r.terminated,
         r.mean_length
     );
+    if let Some(d) = r.doomed_starts {
+        println!(
+            "{d} of the {} starts are doomed (no command sequence avoids the crash): success ≤ {:.1} %",
+            r.episodes,
+            100.0 * (1.0 - d as f64 / r.episodes.max(1) as f64)
+        );
+    }
     if let (Some(n), Some(a)) = (r.node_agreement, r.action_agreement) {
         println!(
             "the float networks on the same states: same node on {:.2} %, same joint action on {:.2} % of steps",

@@ -393,6 +393,8 @@ fn train_eval_and_compile_a_policy_end_to_end() {
     let count = |c: &serde_json::Value| c["count"].as_u64().unwrap();
     let total: u64 = crashes.iter().map(count).sum();
     assert_eq!(total, j["terminated"].as_u64().unwrap());
+    // A doomed start crashes whatever the policy.
+    assert!(j["doomed_starts"].as_u64().unwrap() <= total);
     for c in crashes {
         let hit: u64 = c["true_at_crash"]
             .as_array()

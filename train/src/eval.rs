@@ -102,6 +102,10 @@ pub struct EvalReport {
     pub histogram: Vec<Bin>,
     /// Crashed episodes by the node acting before the crash, most first.
     pub crashes: Vec<Crashes>,
+    /// Double integrator: the starts no command sequence brings through
+    /// without a crash (`ceiling::doomed`), a bound on success that no
+    /// policy beats; `None` for other simulators.
+    pub doomed_starts: Option<usize>,
     /// Per episode, the spec's robustness.
     pub robustness: Vec<f64>,
     /// Per episode, the path (not in the JSON: `dvgc eval --paths` draws
@@ -558,10 +562,17 @@ fn evaluate_with(
             e,
         )
     });
-    Ok(summarise(
+    let mut report = summarise(
         task_summary(&task, dvg, ck.algo, ck.env_steps, seed),
         results,
-    ))
+    );
+    report.doomed_starts = match &start {
+        dvg_sim::env::EnvBatch::DoubleInt(b) => {
+            Some(crate::ceiling::doomed(b, task.env.agents()).0)
+        }
+        _ => None,
+    };
+    Ok(report)
 }
 
 /// `run(e)` for every episode `e` in `0..episodes`, in order, the
@@ -674,6 +685,7 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
             .collect(),
         histogram,
         crashes: crashes_by_node(dvg, &results),
+        doomed_starts: None,
         robustness,
         node_agreement: share(&results, |p| p.same_node),
         action_agreement: share(&results, |p| p.same_action),

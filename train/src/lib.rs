@@ -4,6 +4,7 @@
 //! phases; [`eval`] runs a checkpoint through the runtime's executive;
 //! [`export`] quantises a checkpoint's networks for the blob.
 
+pub mod ceiling;
 pub mod dense;
 pub mod eval;
 pub mod lcrl;

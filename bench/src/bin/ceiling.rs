@@ -1,7 +1,7 @@
 //! The success ceiling of the DoubleInt tasks: of the 256 evaluation
 //! starts of teams of 1–4 agents (the development set and the report set),
 //! how many no policy can bring through without a crash
-//! (`dvg_bench::ceiling`). Breadth and depth runs share the one-agent
+//! (`dvg_train::ceiling`). Breadth and depth runs share the one-agent
 //! starts (the starts do not depend on the targets). Writes
 //! bench/results/ceiling.json and a picture of every doomed start,
 //! bench/results/ceiling.png.
@@ -11,18 +11,18 @@
 use clap::Parser;
 use serde_json::json;
 
-use dvg_bench::ceiling::{judge, Search, Verdict};
 use dvg_bench::protocol::Purpose;
 use dvg_sim::double_int::DoubleInt;
+use dvg_train::ceiling::{self, judge, Search, Verdict};
 use dvg_train::plot::{self, StartAgent, StartsPanel};
 
 #[derive(Parser)]
 struct Args {
     /// Steps of commands searched before the agents must hold.
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = ceiling::SEARCH.depth)]
     depth: usize,
     /// Most search nodes per group of agents and start.
-    #[arg(long, default_value_t = 2_000_000)]
+    #[arg(long, default_value_t = ceiling::SEARCH.budget)]
     budget: usize,
     /// Evaluation starts per set.
     #[arg(long, default_value_t = 256)]

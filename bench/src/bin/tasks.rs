@@ -119,6 +119,7 @@ fn summary(r: &EvalReport) -> Value {
         "mean_length": r.mean_length,
         "conjuncts": r.conjuncts,
         "crashes": r.crashes,
+        "doomed_starts": r.doomed_starts,
     })
 }
 

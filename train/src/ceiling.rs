@@ -19,7 +19,9 @@
 //! - **undecided**: neither, within the search depth and node budget.
 //!
 //! The ceiling of a set of starts is `1 − doomed / starts`; it is exact
-//! when no start is undecided.
+//! when no start is undecided. `dvgc eval` reports the doomed starts of
+//! its evaluation set ([`doomed`]); `bench/ceiling` those of every team
+//! size and both evaluation sets, with a picture.
 
 use dvg_sim::double_int::{
     obstacle_clearance, step_agents, Batch, DoubleInt, ACC_MAX, ACTIONS_PER_AGENT, ARENA, COLLIDE,
@@ -29,6 +31,23 @@ use dvg_sim::double_int::{
 /// Slack (metres) every bound of [`holds_forever`] keeps, against f32
 /// rounding between the closed form and the simulator's steps.
 const SLACK: f32 = 1e-3;
+
+/// The search `dvgc eval` and `bench/ceiling` run: depth 6 (from full
+/// speed an agent stops within 3 steps), two million nodes per group.
+pub const SEARCH: Search = Search {
+    depth: 6,
+    budget: 2_000_000,
+};
+
+/// Of a batch of DoubleInt starts, how many are doomed and how many
+/// undecided ([`judge`] with [`SEARCH`] on each).
+pub fn doomed(start: &Batch, agents: usize) -> (usize, usize) {
+    (0..start.envs).fold((0, 0), |(d, u), e| match judge(start, e, agents, SEARCH) {
+        Verdict::Doomed { .. } => (d + 1, u),
+        Verdict::Undecided => (d, u + 1),
+        Verdict::Avoidable => (d, u),
+    })
+}
 
 /// What the search says of one start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -327,7 +346,7 @@ mod tests {
     fn doomed_starts_survive_no_random_commands() {
         use dvg_sim::rng::SplitMix64;
         let env = DoubleInt::new(3, 0);
-        let start = env.initial(256, dvg_train::eval::EVAL_SEED);
+        let start = env.initial(256, crate::eval::EVAL_SEED);
         let doomed: Vec<usize> = (0..256)
             .filter(|&e| matches!(judge(&start, e, 3, SEARCH), Verdict::Doomed { .. }))
             .collect();
