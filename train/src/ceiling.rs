@@ -33,10 +33,11 @@ use dvg_sim::double_int::{
 const SLACK: f32 = 1e-3;
 
 /// The search `dvgc eval` and `bench/ceiling` run: depth 6 (from full
-/// speed an agent stops within 3 steps), two million nodes per group.
+/// speed an agent stops within 3 steps), at most 200 000 states visited
+/// per group (about 0.1 s).
 pub const SEARCH: Search = Search {
     depth: 6,
-    budget: 2_000_000,
+    budget: 200_000,
 };
 
 /// Of a batch of DoubleInt starts, how many are doomed and how many
@@ -67,7 +68,7 @@ pub enum Verdict {
 pub struct Search {
     /// Steps of commands searched before the agents must hold.
     pub depth: usize,
-    /// Most search nodes per group (one agent, a pair, the team).
+    /// Most states visited per group (one agent, a pair, the team).
     pub budget: usize,
 }
 
@@ -135,16 +136,21 @@ impl Verdict {
 /// Depth-first search over joint commands, most promising first (each
 /// agent's commands ranked by how safe holding would be after them).
 fn explore(env: &DoubleInt, b: &Batch, depth: usize, budget: &mut usize) -> Outcome {
+    // Every state visited costs one, so a search is bounded in time
+    // whatever the start (a team of four has 6 561 joint commands a step).
+    if *budget == 0 {
+        return Outcome::Unknown;
+    }
+    *budget -= 1;
     if env.terminated(b, 0) {
         return Outcome::Crashes;
     }
     if holds_forever(b) {
         return Outcome::Safe;
     }
-    if depth == 0 || *budget == 0 {
+    if depth == 0 {
         return Outcome::Unknown;
     }
-    *budget -= 1;
     let m = b.px.len();
     let ranked: Vec<Vec<u8>> = (0..m).map(|i| ranked_commands(b, i)).collect();
     let joint = ACTIONS_PER_AGENT.pow(m as u32);

@@ -21,7 +21,7 @@ struct Args {
     /// Steps of commands searched before the agents must hold.
     #[arg(long, default_value_t = ceiling::SEARCH.depth)]
     depth: usize,
-    /// Most search nodes per group of agents and start.
+    /// Most states visited per group of agents and start.
     #[arg(long, default_value_t = ceiling::SEARCH.budget)]
     budget: usize,
     /// Evaluation starts per set.
