@@ -248,7 +248,7 @@ pub(crate) fn eval(
     dvgc::require_rules_nodes(&spec, &dvg).map_err(Report::new)?;
     let ck = read_checkpoint(policy, &spec, &dvg)?;
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let r = if let Some((engage, release)) = safety {
+    let mut r = if let Some((engage, release)) = safety {
         let blob = dvg_train::eval::int8_blob(&spec, &dvg, &ck).into_diagnostic()?;
         let blob =
             dvgc::blob::with_safety_filter(&blob, &dvg, None, engage, release).into_diagnostic()?;
@@ -259,6 +259,8 @@ pub(crate) fn eval(
         dvg_train::eval::evaluate(&spec, &dvg, &ck, episodes, seed, threads)
     }
     .into_diagnostic()?;
+    r.doomed_starts =
+        dvg_train::eval::doomed_starts(&spec, &dvg, episodes, seed).into_diagnostic()?;
     if let Some(p) = &plot {
         dvg_train::plot::histogram(p, &file.display().to_string(), &r).into_diagnostic()?;
     }

@@ -40,14 +40,13 @@ pub const SEARCH: Search = Search {
     budget: 200_000,
 };
 
-/// Of a batch of DoubleInt starts, how many are doomed and how many
-/// undecided ([`judge`] with [`SEARCH`] on each).
-pub fn doomed(start: &Batch, agents: usize) -> (usize, usize) {
-    (0..start.envs).fold((0, 0), |(d, u), e| match judge(start, e, agents, SEARCH) {
-        Verdict::Doomed { .. } => (d + 1, u),
-        Verdict::Undecided => (d, u + 1),
-        Verdict::Avoidable => (d, u),
-    })
+/// Of a batch of DoubleInt starts, how many are doomed ([`judge`] with
+/// [`SEARCH`] on each; an undecided start counts as not doomed, so the
+/// ceiling stays a bound).
+pub fn doomed(start: &Batch, agents: usize) -> usize {
+    (0..start.envs)
+        .filter(|&e| matches!(judge(start, e, agents, SEARCH), Verdict::Doomed { .. }))
+        .count()
 }
 
 /// What the search says of one start.
@@ -221,27 +220,7 @@ fn coast() -> f32 {
 /// moves along the segment to `Δp + coast · Δv` (both decay alike), which
 /// must keep 0.4 from the origin.
 pub fn holds_forever(b: &Batch) -> bool {
-    let c = coast();
-    let m = b.px.len();
-    let edge = ARENA - RADIUS - SLACK;
-    for i in 0..m {
-        let (ex, ey) = (b.px[i] + c * b.vx[i], b.py[i] + c * b.vy[i]);
-        if b.px[i].abs() > edge || b.py[i].abs() > edge || ex.abs() > edge || ey.abs() > edge {
-            return false;
-        }
-        let reach = c * b.vx[i].abs().max(b.vy[i].abs());
-        if obstacle_clearance(b.px[i], b.py[i]) <= reach + SLACK {
-            return false;
-        }
-        for k in i + 1..m {
-            let (dx, dy) = (b.px[k] - b.px[i], b.py[k] - b.py[i]);
-            let (sx, sy) = (c * (b.vx[k] - b.vx[i]), c * (b.vy[k] - b.vy[i]));
-            if segment_distance(dx, dy, sx, sy) < COLLIDE + SLACK {
-                return false;
-            }
-        }
-    }
-    true
+    (0..b.px.len()).all(|i| agent_slack(b, i) > SLACK)
 }
 
 /// The distance from the origin of the segment from `(x, y)` to `(x + sx,
@@ -256,8 +235,10 @@ fn segment_distance(x: f32, y: f32, sx: f32, sy: f32) -> f32 {
     (x + t * sx).hypot(y + t * sy)
 }
 
-/// Agent `i`'s own slack in [`holds_forever`]'s terms: the least margin
-/// of its coasting segment to the edge, the boxes and the other agents.
+/// Agent `i`'s slack in [`holds_forever`]'s terms: the least margin of
+/// its coasting segment to the edge (both ends: each axis is monotone),
+/// the boxes (the clearance beyond the segment's L∞ length) and the
+/// other agents (their offset segments' distance beyond 0.4).
 fn agent_slack(b: &Batch, i: usize) -> f32 {
     let c = coast();
     let edge = ARENA - RADIUS;

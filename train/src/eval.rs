@@ -103,8 +103,9 @@ pub struct EvalReport {
     /// Crashed episodes by the node acting before the crash, most first.
     pub crashes: Vec<Crashes>,
     /// Double integrator: the starts no command sequence brings through
-    /// without a crash (`ceiling::doomed`), a bound on success that no
-    /// policy beats; `None` for other simulators.
+    /// without a crash, a bound on success that no policy beats; `None`
+    /// for other simulators, and until [`doomed_starts`] fills it in (the
+    /// evaluators leave it to their callers).
     pub doomed_starts: Option<usize>,
     /// Per episode, the spec's robustness.
     pub robustness: Vec<f64>,
@@ -562,17 +563,28 @@ fn evaluate_with(
             e,
         )
     });
-    let mut report = summarise(
+    Ok(summarise(
         task_summary(&task, dvg, ck.algo, ck.env_steps, seed),
         results,
-    );
-    report.doomed_starts = match &start {
-        dvg_sim::env::EnvBatch::DoubleInt(b) => {
-            Some(crate::ceiling::doomed(b, task.env.agents()).0)
-        }
+    ))
+}
+
+/// Double integrator: how many of the `episodes` evaluation starts drawn
+/// from `seed` no command sequence brings through without a crash
+/// ([`crate::ceiling::doomed`]), for [`EvalReport::doomed_starts`];
+/// `None` for the other simulators. Kept out of the evaluation itself,
+/// which training's validations run too.
+pub fn doomed_starts(
+    spec: &Spec,
+    dvg: &Dvg,
+    episodes: usize,
+    seed: u64,
+) -> Result<Option<usize>, TrainError> {
+    let task = Task::new(spec, dvg)?;
+    Ok(match task.env.initial(episodes, seed) {
+        dvg_sim::env::EnvBatch::DoubleInt(b) => Some(crate::ceiling::doomed(&b, task.env.agents())),
         _ => None,
-    };
-    Ok(report)
+    })
 }
 
 /// `run(e)` for every episode `e` in `0..episodes`, in order, the

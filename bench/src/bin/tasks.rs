@@ -39,7 +39,7 @@ use clap::Parser;
 use dvg_bench::learning::{mppi_config, MPPI_EPISODES};
 use dvg_bench::records::{algo_name, load, picture_suffix, setup_key, RunArgs};
 use dvg_bench::team_tasks::{self, spec_text};
-use dvg_train::eval::{evaluate, evaluate_int8, EvalReport, EVAL_SEED};
+use dvg_train::eval::{doomed_starts, evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
 use serde_json::{json, Value};
 
@@ -109,6 +109,30 @@ fn sign_test_p(a: u64, b: u64) -> f64 {
         term *= (n - k) as f64 / (k + 1) as f64;
     }
     (2.0 * tail).min(1.0)
+}
+
+/// A checkpoint on the tasks' evaluation starts: the float networks and,
+/// for VDPPO, the int8 blob through the runtime, each report with the
+/// starts' doomed count.
+fn evaluations(
+    spec: &dvgc::spec::Spec,
+    dvg: &dvgc::dvg::Dvg,
+    ck: &train::Checkpoint,
+    threads: usize,
+) -> (EvalReport, Option<EvalReport>) {
+    let doomed =
+        doomed_starts(spec, dvg, EPISODES, EVAL_SEED).unwrap_or_else(|e| fail(&e.to_string()));
+    let float = EvalReport {
+        doomed_starts: doomed,
+        ..evaluate(spec, dvg, ck, EPISODES, EVAL_SEED, threads)
+            .unwrap_or_else(|e| fail(&e.to_string()))
+    };
+    let int8 = (ck.algo == Algo::Vdppo).then(|| EvalReport {
+        doomed_starts: doomed,
+        ..evaluate_int8(spec, dvg, ck, EPISODES, EVAL_SEED, threads)
+            .unwrap_or_else(|e| fail(&e.to_string()))
+    });
+    (float, int8)
 }
 
 fn summary(r: &EvalReport) -> Value {
@@ -227,15 +251,7 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
     let (trained, snapshot) = dvg_bench::records::train_resumable(&spec, &dvg, &cfg, &ck_dir)
         .unwrap_or_else(|e| fail(&e));
     let ck = &trained.checkpoint;
-    let float = evaluate(&spec, &dvg, ck, EPISODES, EVAL_SEED, cfg.threads)
-        .unwrap_or_else(|e| fail(&e.to_string()));
-    let int8 = match r.algo {
-        Algo::Vdppo => Some(
-            evaluate_int8(&spec, &dvg, ck, EPISODES, EVAL_SEED, cfg.threads)
-                .unwrap_or_else(|e| fail(&e.to_string())),
-        ),
-        Algo::Ppo | Algo::PpoLstm | Algo::Lcrl | Algo::Mppi => None,
-    };
+    let (float, int8) = evaluations(&spec, &dvg, ck, cfg.threads);
     let trajectory_agreement = int8.as_ref().map(|q| node_agreement(&float, q));
     let agreement = int8.as_ref().and_then(|q| q.node_agreement);
     eprintln!(
@@ -347,12 +363,7 @@ fn reeval(task_name: &str) {
             }
         };
         let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
-        let float = evaluate(&spec, &dvg, &ck, EPISODES, EVAL_SEED, threads)
-            .unwrap_or_else(|e| fail(&e.to_string()));
-        let int8 = (ck.algo == Algo::Vdppo).then(|| {
-            evaluate_int8(&spec, &dvg, &ck, EPISODES, EVAL_SEED, threads)
-                .unwrap_or_else(|e| fail(&e.to_string()))
-        });
+        let (float, int8) = evaluations(&spec, &dvg, &ck, threads);
         eprintln!(
             "{run_name} ({setup}, {}): success {:.1} % float{} (recorded {:.1} %)",
             v["revision"].as_str().unwrap_or("?"),

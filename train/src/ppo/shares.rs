@@ -178,7 +178,7 @@ impl NodeShares {
 /// where below, every other node's scaled down alike.
 fn with_floor(weights: &[f64], node: usize, share: f64) -> Vec<f64> {
     let own = weights.get(node).copied().unwrap_or(0.0);
-    if own >= share || own >= 1.0 {
+    if own >= share {
         return weights.to_vec();
     }
     let scale = (1.0 - share) / (1.0 - own);
