@@ -66,7 +66,8 @@ enum Command {
         /// Where the filter lets go again (default: the margin + 0.05).
         #[arg(long, requires = "safety_margin", allow_negative_numbers = true)]
         safety_release: Option<f32>,
-        /// The Avoid node the filter watches (default: the DVG's only one).
+        /// The Avoid node the filter watches (default: the DVG's guard, the
+        /// node of the spec's safety obligations; `dvgc dvg` names it).
         #[arg(long, requires = "safety_margin")]
         safety_node: Option<usize>,
     },

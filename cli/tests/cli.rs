@@ -29,9 +29,15 @@ fn dvg_json_parses_and_names_the_root() {
     let (ok, out, err) = dvgc(&["dvg", "specs/herding.tl", "--format", "json"]);
     assert!(ok, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(j["nodes"].as_array().unwrap().len(), 6);
+    // Six nodes and the guard `G !c` (no node has exactly the spec's
+    // safety obligations), added after the root.
+    assert_eq!(j["nodes"].as_array().unwrap().len(), 7);
     let root = j["root"].as_str().unwrap();
-    assert_eq!(j["order"].as_array().unwrap().last().unwrap(), root);
+    let order = j["order"].as_array().unwrap();
+    assert_eq!(order[order.len() - 2], root);
+    assert_eq!(j["guard"], "n6");
+    assert_eq!(j["nodes"][6]["formula"], "G !c");
+    assert_eq!(j["nodes"][6]["kind"], "avoid");
 }
 
 #[test]
@@ -55,6 +61,10 @@ fn dvg_dot_writes_a_file() {
         dot.matches("RA\u{2113}").count(),
         4,
         "four loop members drawn as RAℓ"
+    );
+    assert!(
+        dot.contains("n4 [label=\"n4: A") && dot.contains("dashed"),
+        "the guard drawn dashed"
     );
 }
 
@@ -264,6 +274,30 @@ fn compile_writes_a_blob_that_inspect_reads() {
     let (ok, out, err) = dvgc(&["inspect", net.to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(out.contains("oracle: networks"), "{out}");
+    // Herding's safety obligations `G !c` are no node of its
+    // decomposition (the leaf is `G (rh & !c)`): the filter watches the
+    // guard, n6, without being told, where before it had to be named.
+    let filtered = dir.join("herding-filtered.dvgb");
+    let (ok, out, err) = dvgc(&[
+        "compile",
+        "specs/herding.tl",
+        "--init",
+        "random",
+        "--seed",
+        "2",
+        "--safety-margin",
+        "0.2",
+        "-o",
+        filtered.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("7 nodes"), "{out}");
+    let (ok, out, err) = dvgc(&["inspect", filtered.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("safety filter: acts n6's policy while its Value is below 0.2"),
+        "{out}"
+    );
 }
 
 #[test]

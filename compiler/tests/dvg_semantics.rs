@@ -149,6 +149,22 @@ fn check(f: &Formula, traces: &[Lasso]) -> Result<(), TestCaseError> {
             tr,
             dvg.to_text()
         );
+        // The guard (added or not) is the Value of its own formula, the
+        // spec's safety obligations, read back from its printed form.
+        if let Some(g) = dvg.guard {
+            let text = dvg.arena.print(dvg.node(g).formula);
+            let gf = dvgc::spec::parse_formula(&text, &APS).map_err(|e| {
+                TestCaseError::fail(format!("guard `{text}` does not parse: {e:?}"))
+            })?;
+            prop_assert_eq!(
+                &s.values[g.index()],
+                &rho(&gf, tr),
+                "guard `{}` of {} on {:?}",
+                text,
+                print_formula(f),
+                tr
+            );
+        }
     }
     Ok(())
 }

@@ -31,12 +31,59 @@ fn children_precede_parents(d: &Dvg) {
             }
         }
     }
-    let last = *order.last().unwrap();
+    // The root (or its group) is last, but for a guard added after it.
+    let added_guard = d
+        .guard
+        .filter(|&g| g != d.root && !d.nodes.iter().any(|n| n.children.contains(&g)));
+    let mut last = *order.last().unwrap();
+    if Some(last) == added_guard {
+        last = order[order.len() - 2];
+    }
     let root_group = group_of(d, d.root);
     assert!(
         last == d.root || (root_group.is_some() && group_of(d, last) == root_group),
         "the root (or its group) is last"
     );
+}
+
+/// The guard's avoid expression, and whether it was added (read by no
+/// node).
+fn guard_of(d: &Dvg) -> Option<(String, bool)> {
+    let g = d.guard?;
+    let node = d.node(g);
+    assert_eq!(node.kind, NodeKind::Avoid, "the guard is an Avoid node");
+    let read = d.nodes.iter().any(|n| n.children.contains(&g));
+    Some((d.expr_string(&node.avoid), !read && g != d.root))
+}
+
+#[test]
+fn the_guard_is_the_spec_safety_obligations() {
+    // Where the decomposition has the node (the one left once every goal
+    // is reached, or a pure safety spec) it is that node: nothing added.
+    let d = dvg_of(&grid_spec("F a & F b & G !c")).unwrap();
+    assert_eq!(d.nodes.len(), 4);
+    assert_eq!(guard_of(&d), Some(("!c".into(), false)));
+    let d = dvg_of(&grid_spec("G !c")).unwrap();
+    assert_eq!(d.nodes.len(), 1);
+    assert_eq!(d.guard, Some(d.root));
+    // A loop group has no such node (each member's avoid is the safety,
+    // but their Values are the loop's): one Avoid node is added, last,
+    // and nothing reads it.
+    let d = dvg_of(&grid_spec("G F a & G F b & G !c & G !d")).unwrap();
+    assert_eq!(counts(&d), (1, 0, 2));
+    assert_eq!(d.guard.map(|g| g.index()), Some(2));
+    assert_eq!(guard_of(&d), Some(("!c & !d".into(), true)));
+    // `F G a & G !b` ends in `G (a & !b)`, not the spec's `G !b`.
+    let d = dvg_of(&grid_spec("F G a & G !b")).unwrap();
+    assert_eq!(counts(&d), (2, 1, 0));
+    assert_eq!(guard_of(&d), Some(("!b".into(), true)));
+    // No top-level `G` of a proposition: no guard. A `G` of a temporal
+    // formula is not a safety obligation; a disjunction at the top is
+    // not a conjunction of obligations.
+    for f in ["F a & F b", "F G a", "G (a | F b)", "G !c | F b", "G F a"] {
+        let d = dvg_of(&grid_spec(f)).unwrap();
+        assert_eq!(d.guard, None, "{f}");
+    }
 }
 
 #[test]
@@ -90,7 +137,8 @@ fn generated_breadth_specs_have_the_expected_size() {
 #[test]
 fn recurrence_of_three_goals_is_one_loop_group_of_three() {
     let d = dvg_of(&grid_spec("G F a & G F b & G F c & G !d")).unwrap();
-    assert_eq!(counts(&d), (0, 0, 3));
+    // Three members and the guard `G !d`.
+    assert_eq!(counts(&d), (1, 0, 3));
     assert_eq!(d.loops.len(), 1);
     assert_eq!(d.loops[0].len(), 3);
     // Each member reads the next one at the next state, in a cycle.
@@ -135,7 +183,8 @@ fn reach_stay_is_reach_then_avoid() {
     let d = dvg_of(&grid_spec("F G a")).unwrap();
     assert_eq!(counts(&d), (1, 1, 0));
     let d = dvg_of(&grid_spec("F G a & G !b")).unwrap();
-    assert_eq!(counts(&d), (1, 1, 0));
+    // The stay `G (a & !b)` and the guard `G !b`.
+    assert_eq!(counts(&d), (2, 1, 0));
     let leaf = d.nodes.iter().find(|n| n.kind == NodeKind::Avoid).unwrap();
     assert_eq!(d.expr_string(&leaf.avoid), "a & !b");
 }
@@ -144,7 +193,8 @@ fn reach_stay_is_reach_then_avoid() {
 fn master_form_mixes_goals_and_recurrence() {
     // F c & G F a & G F b & G !d: one Reach-Avoid above a loop group of 2.
     let d = dvg_of(&grid_spec("F c & G F a & G F b & G !d")).unwrap();
-    assert_eq!(counts(&d), (0, 1, 2));
+    // And the guard `G !d`, read by no node.
+    assert_eq!(counts(&d), (1, 1, 2));
     let root = d.node(d.root);
     assert_eq!(root.kind, NodeKind::ReachAvoid);
     assert_eq!(root.children, vec![d.loops[0][0]]);
@@ -152,15 +202,18 @@ fn master_form_mixes_goals_and_recurrence() {
 }
 
 #[test]
-fn herding_builds_with_six_nodes() {
+fn herding_builds_with_six_nodes_and_a_guard() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/herding.tl"))
         .unwrap();
     let d = dvg_of(&text).unwrap();
-    // Root and 5 further nodes; one Avoid leaf `G (rh & !c)`.
-    assert_eq!(counts(&d), (1, 5, 0));
+    // Root and 5 further nodes, one Avoid leaf `G (rh & !c)`; and the
+    // guard `G !c`, which no node has (the leaf keeps `G rh` too).
+    assert_eq!(counts(&d), (2, 5, 0));
     children_precede_parents(&d);
     let leaf = d.nodes.iter().find(|n| n.kind == NodeKind::Avoid).unwrap();
     assert_eq!(d.expr_string(&leaf.avoid), "rh & !c");
+    assert_eq!(d.guard.map(|g| g.index()), Some(6));
+    assert_eq!(guard_of(&d), Some(("!c".into(), true)));
 }
 
 #[test]
@@ -169,8 +222,11 @@ fn delivery_builds_one_loop_group_of_four() {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
             .unwrap();
     let d = dvg_of(&text).unwrap();
-    assert_eq!(counts(&d), (0, 0, 4));
+    // The loop's four members and the guard `G !(ob | oob | ac)`.
+    assert_eq!(counts(&d), (1, 0, 4));
     assert_eq!(d.loops.len(), 1);
+    assert_eq!(d.guard.map(|g| g.index()), Some(4));
+    assert_eq!(guard_of(&d), Some(("!ob & !oob & !ac".into(), true)));
     children_precede_parents(&d);
 }
 

@@ -400,6 +400,32 @@ impl Checkpoint {
         serde_json::to_string(self).map_err(|e| TrainError::Checkpoint(e.to_string()))
     }
 
+    /// A VDPPO checkpoint trained before the DVG had its guard (the Avoid
+    /// node of the spec's safety obligations, added last where no node had
+    /// them, read by none: `dvgc::dvg::Dvg::guard`) has a node one-hot one
+    /// narrower than the DVG's; with a zero weight for the guard's entry
+    /// both networks give every other node exactly the Values and actions
+    /// they were trained to. Anything else is left as it is (and then
+    /// fits or not).
+    fn with_guard_input(mut self, dvg: &Dvg, nodes: usize) -> Self {
+        let Some(guard) = dvg.guard else { return self };
+        let added =
+            guard.index() + 1 == nodes && !dvg.nodes.iter().any(|n| n.children.contains(&guard));
+        if self.algo != Algo::Vdppo || !added || self.nodes + 1 != nodes || self.lstm.is_some() {
+            return self;
+        }
+        let at = self.state_dim + self.nodes;
+        if let (Some(actor), Some(critic)) = (
+            self.actor.with_zero_input(at),
+            self.critic.with_zero_input(at),
+        ) {
+            self.actor = actor;
+            self.critic = critic;
+            self.nodes = nodes;
+        }
+        self
+    }
+
     /// Reads a checkpoint and checks it fits the spec.
     pub fn from_json(text: &str, spec: &Spec, dvg: &Dvg) -> Result<Self, TrainError> {
         let c: Checkpoint =
@@ -426,6 +452,7 @@ impl Checkpoint {
             }
         };
         let task = Task::new(spec, dvg)?;
+        let c = c.with_guard_input(dvg, nodes);
         // The one-hot's width is recorded (a PPO checkpoint has none and
         // records the DVG's node count).
         let recorded_fits = matches!(c.algo, Algo::Ppo | Algo::PpoLstm) || c.nodes == nodes;

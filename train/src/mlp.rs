@@ -247,6 +247,28 @@ impl Mlp {
         m
     }
 
+    /// The network with one more input, at `at` (`at ≤ inputs`), whose
+    /// weights are all zero: on inputs with that entry dropped it gives
+    /// the same outputs (an older checkpoint read by a DVG with a node
+    /// more, see [`crate::Checkpoint::from_json`]). `None` when the
+    /// parameters do not fill the sizes or `at` is past the inputs.
+    pub fn with_zero_input(&self, at: usize) -> Option<Mlp> {
+        let (&i, &o) = (self.sizes.first()?, self.sizes.get(1)?);
+        if at > i || self.params.len() < i * o {
+            return None;
+        }
+        let mut params = Vec::with_capacity(self.params.len() + o);
+        for row in self.params[..i * o].chunks_exact(i) {
+            params.extend_from_slice(&row[..at]);
+            params.push(0.0);
+            params.extend_from_slice(&row[at..]);
+        }
+        params.extend_from_slice(&self.params[i * o..]);
+        let mut sizes = self.sizes.clone();
+        sizes[0] = i + 1;
+        Some(Mlp { sizes, params })
+    }
+
     /// The same network as the compiler's float reference.
     pub fn to_float(&self) -> FloatMlp {
         let layers = (0..self.layers())

@@ -163,7 +163,8 @@ pub fn grid_blob(
 
 /// The blob with a runtime safety filter
 /// ([`dvg_runtime::blob::SafetyFilter`]): while the Value of the Avoid
-/// node `node` (default: the DVG's only Avoid node) is below
+/// node `node` (default: the DVG's guard, the Avoid node of the spec's
+/// safety obligations; without one, its only Avoid node) is below
 /// `engage_below`, the runtime acts that node's policy, until the Value
 /// is back at `release_at`.
 pub fn with_safety_filter(
@@ -195,6 +196,7 @@ pub fn with_safety_filter(
                 describe(&avoid)
             )))
         }
+        (None, _) if dvg.guard.is_some() => dvg.guard.map_or(0, |g| g.index()),
         (None, [one]) => *one,
         (None, []) => {
             return Err(BlobWriteError::Safety(

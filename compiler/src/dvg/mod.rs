@@ -118,6 +118,12 @@ pub struct Dvg {
     pub formula: Fid,
     pub nodes: Vec<DvgNode>,
     pub root: NodeId,
+    /// The Avoid node of the spec's safety obligations (its top-level
+    /// `G p` conjuncts, `p` propositional), if it has any: the node the
+    /// runtime's safety filter watches unless told another. Where no node
+    /// of the decomposition has exactly those obligations it is added
+    /// last, read by no node (so never entered).
+    pub guard: Option<NodeId>,
     /// Loop groups, each its members in loop order (tableau groups too:
     /// their members are Reach-Avoid nodes with a `tableau_reach`).
     pub loops: Vec<Vec<NodeId>>,

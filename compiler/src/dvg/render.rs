@@ -91,13 +91,14 @@ impl Dvg {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "spec {}  ({} nodes: {} avoid, {} reach_avoid, {} reach_avoid_loop; root {})",
+            "spec {}  ({} nodes: {} avoid, {} reach_avoid, {} reach_avoid_loop; root {}{})",
             self.arena.print(self.formula),
             self.nodes.len(),
             self.count(NodeKind::Avoid),
             self.count(NodeKind::ReachAvoid),
             self.count(NodeKind::ReachAvoidLoop),
-            self.root
+            self.root,
+            self.guard.map_or(String::new(), |g| format!(", guard {g}"))
         );
         for n in &self.nodes {
             let reach = n
@@ -142,6 +143,7 @@ impl Dvg {
             "formula": self.arena.print(self.formula),
             "propositions": self.arena.ap_names(),
             "root": self.root.to_string(),
+            "guard": self.guard.map(|g| g.to_string()),
             "nodes": nodes,
             "order": self.order().iter().map(|n| n.to_string()).collect::<Vec<_>>(),
             "loops": self.loops.iter().map(|g| g.iter().map(|n| n.to_string()).collect::<Vec<_>>()).collect::<Vec<_>>(),
@@ -205,8 +207,12 @@ impl Dvg {
             NodeKind::ReachAvoid => ("RA", "#d0ece7"),
             NodeKind::ReachAvoidLoop => ("RA\u{2113}", "#fce5cd"),
         };
+        // The root drawn bold, the guard (the safety obligations' node,
+        // which the safety filter watches) dashed.
         let root = if id == self.root {
             ", penwidth=2.5"
+        } else if Some(id) == self.guard {
+            ", style=\"rounded,filled,dashed\""
         } else {
             ""
         };

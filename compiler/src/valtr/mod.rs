@@ -104,6 +104,7 @@ impl Builder {
             tableau_depth: 0,
             recursed: false,
             root: None,
+            guard: None,
             gaps: Vec::new(),
         }
     }
@@ -124,7 +125,48 @@ impl Builder {
             )?,
         };
         self.root = Some(root);
+        self.guard = self.guard(root_formula)?;
         Ok(())
+    }
+
+    /// The spec's safety obligations — its top-level `G p` conjuncts, `p`
+    /// propositional — as one Avoid node: the Value the runtime's safety
+    /// filter watches and training's `safety_bound` reads. Most specs
+    /// have it already (the node left once every target is reached); a
+    /// loop group's members (Delivery) or a spec whose last node keeps a
+    /// `G` of its own (Herding's `F G rh`) do not, and then it is added
+    /// last, so every other node keeps its index. No node reads it, so
+    /// the executive never enters it.
+    fn guard(&mut self, root_formula: Fid) -> BResult<Option<NodeId>> {
+        let safety: Vec<Fid> = self
+            .arena
+            .conjuncts(root_formula)
+            .into_iter()
+            .filter(|&c| matches!(self.arena.node(c), Node::Always(p) if self.arena.is_pp(*p)))
+            .collect();
+        if safety.is_empty() {
+            return Ok(None);
+        }
+        let t = self.arena.and(safety.iter().copied());
+        if let Some(n) = self
+            .nodes
+            .iter()
+            .find(|n| n.kind == NodeKind::Avoid && n.formula == t)
+        {
+            return Ok(Some(n.id));
+        }
+        let kept: Vec<Fid> = safety
+            .iter()
+            .filter_map(|&c| match self.arena.node(c) {
+                Node::Always(p) => Some(*p),
+                _ => None,
+            })
+            .collect();
+        let q = self.arena.and(kept);
+        let avoid = self.prop(q);
+        let id = self.push(NodeKind::Avoid, t, None, avoid, None)?;
+        self.node_of.insert(t, id);
+        Ok(Some(id))
     }
 
     fn finish(self, root_formula: Fid) -> Dvg {
@@ -133,6 +175,7 @@ impl Builder {
             formula: root_formula,
             nodes: self.nodes,
             root: self.root.unwrap_or(NodeId(0)),
+            guard: self.guard,
             loops: self.loops,
             rules_gaps: self.gaps,
         }
@@ -156,6 +199,8 @@ struct Builder {
     /// Subformulas outside the rules' shapes, decomposed by tableau groups.
     gaps: Vec<RulesGap>,
     root: Option<NodeId>,
+    /// The Avoid node of the spec's safety obligations ([`Builder::guard`]).
+    guard: Option<NodeId>,
 }
 
 type BResult<T> = Result<T, DecomposeError>;
