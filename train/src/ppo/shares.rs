@@ -58,7 +58,7 @@ impl NodeShares {
     pub fn new(task: &Task, cfg: &Config, nodes: usize) -> Self {
         let vdppo = cfg.algo == Algo::Vdppo;
         let prior = if vdppo && cfg.dependency_shares {
-            dependency_weights(task)
+            dependency_weights(task, cfg.safety_bound || cfg.safety_advantage.is_some())
         } else {
             vec![1.0 / nodes as f64; nodes]
         };
@@ -192,14 +192,20 @@ fn with_floor(weights: &[f64], node: usize, share: f64) -> Vec<f64> {
 /// Weights in proportion to 1 + the number of nodes that read a node's
 /// Value, directly or not — every parent's targets bootstrap from its
 /// children's critics, so the leaves (above all the safety node every
-/// other node reads) get the most data. They sum to 1.
-fn dependency_weights(task: &Task) -> Vec<f64> {
+/// other node reads) get the most data. They sum to 1. With
+/// `reads_safety` (`safety_bound`, `safety_advantage`) a node also reads
+/// its safety node: that changes nothing where the safety node is a leaf
+/// every node reaches anyway, but a DVG's added guard (read by no node's
+/// expressions) would otherwise train on the fewest environments of all
+/// while every node's targets lean on it.
+fn dependency_weights(task: &Task, reads_safety: bool) -> Vec<f64> {
     let n = task.nodes.len();
     // readers[k]: nodes that read k, transitively (children come first).
     let mut readers = vec![BTreeSet::new(); n];
     for p in (0..n).rev() {
         let above: Vec<usize> = readers[p].iter().copied().collect();
-        for &c in &task.nodes[p].deps {
+        let safety = task.nodes[p].safety.filter(|_| reads_safety);
+        for &c in task.nodes[p].deps.iter().chain(safety.iter()) {
             if c < n && c != p {
                 readers[c].insert(p);
                 readers[c].extend(above.iter().copied());
@@ -338,6 +344,51 @@ mod tests {
     /// scaled by 0.7 / 0.9 (0.6222…, 0.0777…); a node above its floor keeps
     /// the weights as they are. Apportioned over 256 environments the
     /// floor holds: ≥ 0.3 · 256 = 76.8, so 77.
+    /// Delivery's guard (n4, read by no node's expressions) by hand: with
+    /// `safety_bound` each of the four loop members reads it, so its
+    /// weight is 1 + 4 where it was 1, and the members' own weights stay
+    /// as they were (the guard reads nothing). On agents 3 the safety
+    /// node is the leaf all seven nodes read already: nothing changes.
+    #[test]
+    fn with_safety_bound_the_guard_counts_its_readers() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl");
+        let text = std::fs::read_to_string(path).expect("spec");
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("delivery.tl", text)).expect("dvg");
+        let task = Task::new(&spec, &dvg).expect("task");
+        let cfg = Config {
+            envs: 256,
+            dependency_shares: true,
+            ..Config::default()
+        };
+        let bound = Config {
+            safety_bound: true,
+            ..cfg.clone()
+        };
+        let plain = NodeShares::new(&task, &cfg, 5).prior;
+        let read = NodeShares::new(&task, &bound, 5).prior;
+        // Raw weights: each prior over its smallest member weight.
+        let raw = |w: &[f64]| -> Vec<f64> {
+            let unit = w[..4].iter().copied().fold(f64::INFINITY, f64::min);
+            w.iter().map(|x| x / unit).collect()
+        };
+        let (plain, read) = (raw(&plain), raw(&read));
+        for m in 0..4 {
+            assert!((plain[m] - read[m]).abs() < 1e-12, "{plain:?} {read:?}");
+        }
+        // The smallest member weight is 2 (the loop's first member is read
+        // by the last), so the guard's raw weight is 1/2 then 5/2.
+        assert!((plain[4] - 0.5).abs() < 1e-12, "{plain:?}");
+        assert!((read[4] - 2.5).abs() < 1e-12, "{read:?}");
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 3).expect("spec");
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents3.tl", text)).expect("dvg");
+        let task = Task::new(&spec, &dvg).expect("task");
+        let n = task.nodes.len();
+        assert_eq!(
+            NodeShares::new(&task, &cfg, n).prior,
+            NodeShares::new(&task, &bound, n).prior
+        );
+    }
+
     #[test]
     fn a_floor_raises_one_node_and_scales_the_rest() {
         let w = with_floor(&[0.8, 0.1, 0.1], 2, 0.3);
