@@ -276,7 +276,7 @@ fn compile_writes_a_blob_that_inspect_reads() {
     assert!(out.contains("oracle: networks"), "{out}");
     // Herding's safety obligations `G !c` are no node of its
     // decomposition (the leaf is `G (rh & !c)`): the filter watches the
-    // guard, n6, without being told, where before it had to be named.
+    // guard, n6, without being told, where before it watched that leaf.
     let filtered = dir.join("herding-filtered.dvgb");
     let (ok, out, err) = dvgc(&[
         "compile",
