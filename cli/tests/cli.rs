@@ -258,17 +258,22 @@ fn compile_writes_a_blob_that_inspect_reads() {
         err.contains("needs networks") && err.contains("--init random"),
         "{err}"
     );
+    // Herding with seeded networks, `extra` flags after the seed.
+    let compile_herding = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "compile",
+            "specs/herding.tl",
+            "--init",
+            "random",
+            "--seed",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        args.extend(["-o", out.to_str().unwrap()]);
+        dvgc(&args)
+    };
     let net = dir.join("herding.dvgb");
-    let (ok, out, err) = dvgc(&[
-        "compile",
-        "specs/herding.tl",
-        "--init",
-        "random",
-        "--seed",
-        "2",
-        "-o",
-        net.to_str().unwrap(),
-    ]);
+    let (ok, out, err) = compile_herding(&net, &[]);
     assert!(ok, "{err}");
     assert!(out.contains("random networks (seed 2)"), "{out}");
     let (ok, out, err) = dvgc(&["inspect", net.to_str().unwrap()]);
@@ -278,18 +283,7 @@ fn compile_writes_a_blob_that_inspect_reads() {
     // decomposition (the leaf is `G (rh & !c)`): the filter watches the
     // guard, n6, without being told, where before it watched that leaf.
     let filtered = dir.join("herding-filtered.dvgb");
-    let (ok, out, err) = dvgc(&[
-        "compile",
-        "specs/herding.tl",
-        "--init",
-        "random",
-        "--seed",
-        "2",
-        "--safety-margin",
-        "0.2",
-        "-o",
-        filtered.to_str().unwrap(),
-    ]);
+    let (ok, out, err) = compile_herding(&filtered, &["--safety-margin", "0.2"]);
     assert!(ok, "{err}");
     assert!(out.contains("7 nodes"), "{out}");
     let (ok, out, err) = dvgc(&["inspect", filtered.to_str().unwrap()]);

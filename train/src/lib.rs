@@ -411,7 +411,7 @@ impl Checkpoint {
         let Some(guard) = dvg.guard else { return self };
         let added =
             guard.index() + 1 == nodes && !dvg.nodes.iter().any(|n| n.children.contains(&guard));
-        if self.algo != Algo::Vdppo || !added || self.nodes + 1 != nodes || self.lstm.is_some() {
+        if self.algo != Algo::Vdppo || !added || self.nodes + 1 != nodes {
             return self;
         }
         let at = self.state_dim + self.nodes;

@@ -138,16 +138,20 @@ impl Builder {
     /// last, so every other node keeps its index. No node reads it, so
     /// the executive never enters it.
     fn guard(&mut self, root_formula: Fid) -> BResult<Option<NodeId>> {
-        let safety: Vec<Fid> = self
+        // Each safety conjunct `G p` with its `p`.
+        let (safety, props): (Vec<Fid>, Vec<Fid>) = self
             .arena
             .conjuncts(root_formula)
             .into_iter()
-            .filter(|&c| matches!(self.arena.node(c), Node::Always(p) if self.arena.is_pp(*p)))
-            .collect();
+            .filter_map(|c| match self.arena.node(c) {
+                Node::Always(p) if self.arena.is_pp(*p) => Some((c, *p)),
+                _ => None,
+            })
+            .unzip();
         if safety.is_empty() {
             return Ok(None);
         }
-        let t = self.arena.and(safety.iter().copied());
+        let t = self.arena.and(safety);
         if let Some(n) = self
             .nodes
             .iter()
@@ -155,14 +159,7 @@ impl Builder {
         {
             return Ok(Some(n.id));
         }
-        let kept: Vec<Fid> = safety
-            .iter()
-            .filter_map(|&c| match self.arena.node(c) {
-                Node::Always(p) => Some(*p),
-                _ => None,
-            })
-            .collect();
-        let q = self.arena.and(kept);
+        let q = self.arena.and(props);
         let avoid = self.prop(q);
         let id = self.push(NodeKind::Avoid, t, None, avoid, None)?;
         self.node_of.insert(t, id);

@@ -264,6 +264,18 @@ mod tests {
         assert_eq!(interleave(&[3, 1, 2]), vec![0, 1, 2, 0, 2, 0]);
     }
 
+    fn task_of(name: &str, text: String) -> Task {
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(name, text)).expect("dvg");
+        Task::new(&spec, &dvg).expect("task")
+    }
+
+    fn agents3() -> Task {
+        task_of(
+            "agents3.tl",
+            dvgc::gen::spec_text(dvgc::gen::Family::Agents, 3).expect("spec"),
+        )
+    }
+
     /// Agents 3's DVG by hand: the root (all three targets open) is read
     /// by no node (weight 1), each two-target node by the root (2), each
     /// one-target node by two two-target nodes and the root (4), the Avoid
@@ -273,9 +285,7 @@ mod tests {
     /// rest).
     #[test]
     fn the_root_trains_its_floor_of_the_environments() {
-        let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 3).expect("spec");
-        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents3.tl", text)).expect("dvg");
-        let task = Task::new(&spec, &dvg).expect("task");
+        let task = agents3();
         let cfg = Config {
             envs: 256,
             dependency_shares: true,
@@ -344,6 +354,17 @@ mod tests {
     /// scaled by 0.7 / 0.9 (0.6222…, 0.0777…); a node above its floor keeps
     /// the weights as they are. Apportioned over 256 environments the
     /// floor holds: ≥ 0.3 · 256 = 76.8, so 77.
+    #[test]
+    fn a_floor_raises_one_node_and_scales_the_rest() {
+        let w = with_floor(&[0.8, 0.1, 0.1], 2, 0.3);
+        let want = [0.8 * 7.0 / 9.0, 0.1 * 7.0 / 9.0, 0.3];
+        for (a, b) in w.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{w:?}");
+        }
+        assert_eq!(with_floor(&[0.8, 0.1, 0.1], 0, 0.3), vec![0.8, 0.1, 0.1]);
+        assert_eq!(apportion(&w, 256)[2], 77);
+    }
+
     /// Delivery's guard (n4, read by no node's expressions) by hand: with
     /// `safety_bound` each of the four loop members reads it, so its
     /// weight is 1 + 4 where it was 1, and the members' own weights stay
@@ -352,9 +373,7 @@ mod tests {
     #[test]
     fn with_safety_bound_the_guard_counts_its_readers() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl");
-        let text = std::fs::read_to_string(path).expect("spec");
-        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("delivery.tl", text)).expect("dvg");
-        let task = Task::new(&spec, &dvg).expect("task");
+        let task = task_of("delivery.tl", std::fs::read_to_string(path).expect("spec"));
         let cfg = Config {
             envs: 256,
             dependency_shares: true,
@@ -379,25 +398,12 @@ mod tests {
         // by the last), so the guard's raw weight is 1/2 then 5/2.
         assert!((plain[4] - 0.5).abs() < 1e-12, "{plain:?}");
         assert!((read[4] - 2.5).abs() < 1e-12, "{read:?}");
-        let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 3).expect("spec");
-        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents3.tl", text)).expect("dvg");
-        let task = Task::new(&spec, &dvg).expect("task");
+        let task = agents3();
         let n = task.nodes.len();
         assert_eq!(
             NodeShares::new(&task, &cfg, n).prior,
             NodeShares::new(&task, &bound, n).prior
         );
-    }
-
-    #[test]
-    fn a_floor_raises_one_node_and_scales_the_rest() {
-        let w = with_floor(&[0.8, 0.1, 0.1], 2, 0.3);
-        let want = [0.8 * 7.0 / 9.0, 0.1 * 7.0 / 9.0, 0.3];
-        for (a, b) in w.iter().zip(want) {
-            assert!((a - b).abs() < 1e-12, "{w:?}");
-        }
-        assert_eq!(with_floor(&[0.8, 0.1, 0.1], 0, 0.3), vec![0.8, 0.1, 0.1]);
-        assert_eq!(apportion(&w, 256)[2], 77);
     }
 
     /// Mix 0 (the setting unset) never moves an environment.
