@@ -50,8 +50,16 @@ pub const TARGET_SPAWN: f32 = ARENA - RADIUS;
 /// Bumped whenever a change here changes what a policy trained on this
 /// simulator learns (signals, dynamics, resets), so that benchmarks can
 /// tell results of different versions apart. 2: dense target and base
-/// predicates. 3: dense obstacle, no-fly and collision predicates.
-pub const VERSION: u32 = 3;
+/// predicates. 3: dense obstacle, no-fly and collision predicates. 4:
+/// each drone's own signals named as its own ([`OWNED_TOKENS`]), so that
+/// a shared actor's views relabel them (dynamics and signals unchanged).
+pub const VERSION: u32 = 4;
+/// The tokens besides `agent<k>` that number drone `k`'s own signals:
+/// its target (`target<k>.pos`) and its predicates (`ag<k>_target<k>`,
+/// `ag<k>_base`, their dense twins). A shared actor's view relabels them
+/// with the drone (`dvgc::blob::views`), so each drone reads its own
+/// target where the first drone's is.
+pub const OWNED_TOKENS: [&str; 2] = ["target", "ag"];
 /// Steps per training episode.
 pub const TRAIN_HORIZON: usize = 100;
 /// Steps per evaluation episode.

@@ -468,7 +468,7 @@ impl Checkpoint {
         };
         let views_fit = match &c.actor_views {
             None => true,
-            Some(v) => task.views.as_ref().is_ok_and(|t| t == v),
+            Some(v) => task.accepts_views(v),
         };
         let (actor_inputs, actor_outputs) = match &c.actor_views {
             Some(v) => (

@@ -9,7 +9,7 @@ use dvg_sim::env::Env;
 use dvg_sim::herding::Herding;
 
 use dvgc::blob::props::{ap_program, formula_program, StateLayout};
-use dvgc::blob::views::{AgentViews, ViewError};
+use dvgc::blob::views::{owned_tokens, AgentViews, ViewError};
 use dvgc::dvg::{Dvg, NodeKind, VExpr};
 use dvgc::logic::{Fid, Node};
 use dvgc::spec::{EnvKind, Spec};
@@ -138,9 +138,22 @@ pub struct Task {
     /// ([`super::Config::shared_actor`]); why there are none (one agent, or
     /// signals the relabelling cannot pair up).
     pub views: Result<AgentViews, ViewError>,
+    /// The views the rule gave before it relabelled a member's owned
+    /// signals (`dvgc::blob::views::owned_tokens`; Delivery before
+    /// simulator version 4), where they differ from `views`: a checkpoint
+    /// trained with them still loads and flies as trained.
+    views_before_owned: Option<AgentViews>,
 }
 
 impl Task {
+    /// Whether a checkpoint's shared-actor views are this spec's: the
+    /// views it gives now, or the ones it gave before a member's owned
+    /// signals were relabelled (anything else is a stale or tampered
+    /// file).
+    pub fn accepts_views(&self, v: &AgentViews) -> bool {
+        self.views.as_ref().is_ok_and(|t| t == v) || self.views_before_owned.as_ref() == Some(v)
+    }
+
     /// The node the executive enters from node `n` at a state with
     /// signals `sig` (see [`TExpr::entry`]), if it leaves `n` there;
     /// `props` is scratch for the proposition values (no allocation in
@@ -217,27 +230,32 @@ impl Task {
             });
         }
         let scales = env.signal_scales();
-        let views = AgentViews::of(&layout, env.agents(), &scales).and_then(|v| {
-            // The networks' input scales are folded into the first layer
-            // per input slot, so a view may only move a number to a slot
-            // of the same scale (`AgentViews::of` relabels only members
-            // scaled alike; checked here all the same).
-            let moves_scale = (0..v.agents()).any(|i| {
-                v.view(i)
-                    .iter()
-                    .zip(&scales)
-                    .any(|(&k, s)| scales.get(usize::from(k)) != Some(s))
-            });
-            if moves_scale {
-                Err(ViewError::Scales)
-            } else {
-                Ok(v)
-            }
-        });
+        let views_by = |owned: &[&str]| {
+            AgentViews::of(&layout, env.agents(), &scales, owned).and_then(|v| {
+                // The networks' input scales are folded into the first
+                // layer per input slot, so a view may only move a number
+                // to a slot of the same scale (`AgentViews::of` relabels
+                // only members scaled alike; checked here all the same).
+                let moves_scale = (0..v.agents()).any(|i| {
+                    v.view(i)
+                        .iter()
+                        .zip(&scales)
+                        .any(|(&k, s)| scales.get(usize::from(k)) != Some(s))
+                });
+                if moves_scale {
+                    Err(ViewError::Scales)
+                } else {
+                    Ok(v)
+                }
+            })
+        };
+        let views = views_by(owned_tokens(&spec.env.kind));
+        let views_before_owned = views_by(&[]).ok().filter(|v| views.as_ref() != Ok(v));
         Ok(Task {
             dim: layout.dim,
             scales,
             views,
+            views_before_owned,
             agents: env.agents(),
             env,
             nodes,

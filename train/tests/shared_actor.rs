@@ -4,6 +4,7 @@
 //! specs, whose task does not care which agent is which.
 
 use dvg_sim::double_int::Batch;
+use dvgc::blob::views::AgentViews;
 
 fn task(n: usize) -> dvg_train::task::Task {
     let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, n).unwrap();
@@ -86,23 +87,52 @@ fn a_lone_agent_has_no_shared_actor() {
 }
 
 /// Delivery's truck is scaled apart from the drones (its speed limit is a
-/// tenth of theirs): the drones swap places in drone 1's view, the truck
-/// keeps its own in every view, and nothing else moves.
+/// tenth of theirs): the drones swap places in drone 1's view, with each
+/// drone's own target and predicates; the truck keeps its place in every
+/// view, and the team's predicates stay.
 #[test]
-fn delivery_views_swap_the_drones_and_keep_the_truck() {
+fn delivery_views_swap_the_drones_with_their_own_signals_and_keep_the_truck() {
     let text =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
             .unwrap();
     let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("delivery.tl", text)).unwrap();
     let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
     let views = task.views.as_ref().unwrap();
-    // The layout by hand: drones 0 and 1 then the truck, each pos (2) and
-    // vel (2), from number 0; everything after them stays.
-    let swapped: Vec<u16> = (4..8).chain(0..4).chain(8..task.dim as u16).collect();
+    // The simulated layout by hand (docs/spec-language.md, the schema):
+    // 0–3 drone 0 pos, vel; 4–7 drone 1; 8–11 the truck; 12–13 target 0,
+    // 14–15 target 1; then the predicates ag0_target0 16, ag1_target1 17,
+    // ag0_base 18, ag1_base 19, their dense twins 20–23, obstacles 24, oob
+    // 25, aerial_collide 26, obstacles_dense 27, aerial_collide_dense 28.
+    assert_eq!(task.dim, 29);
+    let mut swapped: Vec<u16> = (4..8).chain(0..4).chain(8..12).collect();
+    swapped.extend([14, 15, 12, 13, 17, 16, 19, 18, 21, 20, 23, 22]);
+    swapped.extend(24..29);
     let identity: Vec<u16> = (0..task.dim as u16).collect();
     assert_eq!(views.view(0), &identity[..]);
     assert_eq!(views.view(1), &swapped[..]);
     assert_eq!(views.view(2), &identity[..]);
+}
+
+/// A Delivery checkpoint trained before the drones' own signals were
+/// relabelled (simulator version 3: drone 1 read drone 0's target) still
+/// loads, with the views it trained with; any other views are refused.
+#[test]
+fn delivery_checkpoints_of_the_views_before_owned_signals_load() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
+            .unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("delivery.tl", text)).unwrap();
+    let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+    // The old rule by hand: only the agents' own numbers swap.
+    let old_view1: Vec<u16> = (4..8).chain(0..4).chain(8..29).collect();
+    let identity: Vec<u16> = (0..29).collect();
+    let index = |view1: &[u16]| [&identity[..], view1, &identity[..]].concat();
+    let old = AgentViews::from_index(3, 29, index(&old_view1)).unwrap();
+    assert!(task.accepts_views(&old));
+    assert!(task.accepts_views(task.views.as_ref().unwrap()));
+    let mut other = old_view1.clone();
+    other.swap(12, 13);
+    assert!(!task.accepts_views(&AgentViews::from_index(3, 29, index(&other)).unwrap()));
 }
 
 /// A shared actor's checkpoint reads back with its views, and is refused

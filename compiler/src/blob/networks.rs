@@ -10,7 +10,7 @@ use dvg_runtime::mlp::Activation;
 use dvg_runtime::networks::{NetBytes, NetTables};
 
 use super::props::{formula_program, StateLayout};
-use super::views::AgentViews;
+use super::views::{owned_tokens, AgentViews};
 use super::{spec_hash, BlobWriteError};
 use crate::dvg::Dvg;
 use crate::quant::{quantize, FloatMlp, QuantMlp, SplitMix64};
@@ -79,8 +79,13 @@ pub fn random_networks(
     }
     let views = match shared_actor {
         true => Some(
-            AgentViews::of(&layout, usize::from(agents), &[])
-                .map_err(|e| BlobWriteError::Encode(e.to_string()))?,
+            AgentViews::of(
+                &layout,
+                usize::from(agents),
+                &[],
+                owned_tokens(&spec.env.kind),
+            )
+            .map_err(|e| BlobWriteError::Encode(e.to_string()))?,
         ),
         false => None,
     };

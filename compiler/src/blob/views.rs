@@ -17,19 +17,42 @@
 //!
 //! A view is an index per state number: view `i`'s number `j` is the
 //! state's number `index[i·dim + j]`. It is derived from the signal names
-//! alone: every `agent<k>` (or `herder<k>`) token in a name is relabelled,
-//! and a pair signal whose relabelled agents come out in the other order
+//! and the simulator's tokens: every `agent<k>` (or `herder<k>`) token in
+//! a name is relabelled, and so is every token the simulator declares as
+//! numbering a member's own signals ([`owned_tokens`]: Delivery's drone
+//! `k` owns `target<k>.pos` and the predicates `ag<k>_…`, so a drone reads
+//! its own target where the first drone's is); a pair signal whose
+//! relabelled agents come out in the other order
 //! (`agent2.distance_to_agent0`) is read from the name in the schema's
-//! order (`agent0.distance_to_agent2`). Signals that name no agent (the
-//! targets, the team's predicates) keep their place. The compiler writes
+//! order (`agent0.distance_to_agent2`). Signals that name no member (the
+//! double integrator's targets, which any agent may reach, and the team's
+//! predicates) keep their place. The compiler writes
 //! the index into the blob; the runtime's [`dvg_runtime::networks`] reads
 //! it back; the trainer builds its inputs through the same
 //! [`AgentViews::write`].
 
 use super::props::StateLayout;
+use crate::spec::EnvKind;
 
 /// Prefixes of the names of a team's members, per simulator.
 const MEMBER_PREFIXES: [&str; 2] = ["agent", "herder"];
+
+/// The tokens besides the member prefix that number a member's own
+/// signals in `env`'s schema (none: only `agent<k>` / `herder<k>` do).
+pub fn owned_tokens(env: &EnvKind) -> &'static [&'static str] {
+    match env {
+        EnvKind::Delivery { .. } => &dvg_sim::delivery::OWNED_TOKENS,
+        _ => &[],
+    }
+}
+
+/// The tokens a view relabels: the members' prefix and the tokens of
+/// their own signals.
+#[derive(Clone, Copy)]
+struct Tokens<'t> {
+    member: &'t str,
+    owned: &'t [&'t str],
+}
 
 /// Why a spec's state has no agent views.
 #[derive(Clone, Debug, thiserror::Error, PartialEq, Eq)]
@@ -61,8 +84,15 @@ pub struct AgentViews {
 impl AgentViews {
     /// The views of a team of `agents` over the state `layout`, members
     /// alike when every number of theirs has the same `scales` entry as
-    /// its counterpart (no `scales`: all alike).
-    pub fn of(layout: &StateLayout, agents: usize, scales: &[f32]) -> Result<Self, ViewError> {
+    /// its counterpart (no `scales`: all alike); `owned` are the tokens
+    /// besides the member prefix that number a member's own signals
+    /// ([`owned_tokens`]).
+    pub fn of(
+        layout: &StateLayout,
+        agents: usize,
+        scales: &[f32],
+        owned: &[&str],
+    ) -> Result<Self, ViewError> {
         if agents < 2 {
             return Err(ViewError::OneAgent(agents));
         }
@@ -78,7 +108,11 @@ impl AgentViews {
                 })
             })
             .ok_or(ViewError::NoMembers(agents))?;
-        let classes = alike_classes(layout, prefix, agents, scales);
+        let tokens = Tokens {
+            member: prefix,
+            owned,
+        };
+        let classes = alike_classes(layout, tokens, agents, scales);
         if classes.iter().all(|c| c.len() < 2) {
             return Err(ViewError::NoneAlike);
         }
@@ -94,8 +128,8 @@ impl AgentViews {
                 }
             }
             for (name, _, width) in &layout.signals {
-                let renamed = relabel(name, prefix, &member_at);
-                let (start, w) = find_relabelled(layout, name, prefix, &member_at)
+                let renamed = relabel(name, tokens, &member_at);
+                let (start, w) = find_relabelled(layout, name, tokens, &member_at)
                     .ok_or_else(|| ViewError::Missing(name.clone(), agent, renamed.clone()))?;
                 if w != *width {
                     return Err(ViewError::Missing(name.clone(), agent, renamed));
@@ -186,20 +220,20 @@ impl AgentViews {
 /// signal of `l` its name relabels to (all alike without `scales`).
 fn alike_classes(
     layout: &StateLayout,
-    prefix: &str,
+    tokens: Tokens,
     agents: usize,
     scales: &[f32],
 ) -> Vec<Vec<usize>> {
     let alike = |k: usize, l: usize| {
         let mut swap: Vec<usize> = (0..agents).collect();
         swap.swap(k, l);
-        let token = format!("{prefix}{k}.");
+        let token = format!("{}{k}.", tokens.member);
         layout
             .signals
             .iter()
             .filter(|s| s.0.starts_with(&token))
             .all(
-                |(name, start, width)| match find_relabelled(layout, name, prefix, &swap) {
+                |(name, start, width)| match find_relabelled(layout, name, tokens, &swap) {
                     Some((other, w)) if w == *width => (0..*width)
                         .all(|j| scales.get(start + j).copied() == scales.get(other + j).copied()),
                     _ => false,
@@ -221,24 +255,43 @@ fn alike_classes(
 fn find_relabelled(
     layout: &StateLayout,
     name: &str,
-    prefix: &str,
+    tokens: Tokens,
     member_at: &[usize],
 ) -> Option<(usize, usize)> {
-    let renamed = relabel(name, prefix, member_at);
+    let renamed = relabel(name, tokens, member_at);
     layout
         .find(&renamed)
-        .or_else(|| swap_pair(&renamed, prefix).and_then(|n| layout.find(&n)))
+        .or_else(|| swap_pair(&renamed, tokens.member).and_then(|n| layout.find(&n)))
 }
 
-/// `name` with every `<prefix><k>` token read as the member it is in an
-/// agent's view: `<prefix><member_at[k]>`.
-fn relabel(name: &str, prefix: &str, member_at: &[usize]) -> String {
+/// `name` with every `<token><k>` (a token of `tokens` at the start of a
+/// word, followed by a member's number) read as the member it is in an
+/// agent's view: `<token><member_at[k]>`. One pass from the left; where
+/// two tokens match at a place the longer is taken (`ag` is a prefix of
+/// `agent`).
+fn relabel(name: &str, tokens: Tokens, member_at: &[usize]) -> String {
     let mut out = String::with_capacity(name.len());
     let mut rest = name;
-    while let Some(at) = rest.find(prefix) {
-        let (head, tail) = rest.split_at(at + prefix.len());
-        out.push_str(head);
+    let mut word_start = true;
+    while let Some(c) = rest.chars().next() {
+        let numbered = std::iter::once(tokens.member)
+            .chain(tokens.owned.iter().copied())
+            .filter(|t| {
+                word_start
+                    && rest
+                        .strip_prefix(t)
+                        .is_some_and(|tail| tail.starts_with(|c: char| c.is_ascii_digit()))
+            })
+            .max_by_key(|t| t.len());
+        let Some(token) = numbered else {
+            out.push(c);
+            rest = &rest[c.len_utf8()..];
+            word_start = !c.is_ascii_alphanumeric();
+            continue;
+        };
+        let tail = &rest[token.len()..];
         let digits = tail.chars().take_while(char::is_ascii_digit).count();
+        out.push_str(token);
         match tail[..digits]
             .parse::<usize>()
             .ok()
@@ -248,8 +301,8 @@ fn relabel(name: &str, prefix: &str, member_at: &[usize]) -> String {
             None => out.push_str(&tail[..digits]),
         }
         rest = &tail[digits..];
+        word_start = false;
     }
-    out.push_str(rest);
     out
 }
 
@@ -313,7 +366,7 @@ mod tests {
             ("target0", 1),
         ]);
         // Numbers: a0.pos 0 1, d01 2, d02 3, a1.pos 4 5, d12 6, a2.pos 7 8, t 9.
-        let v = AgentViews::of(&l, 3, &[]).unwrap();
+        let v = AgentViews::of(&l, 3, &[], &[]).unwrap();
         assert_eq!(v.view(0), &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]);
         // Agent 1: its own pos, d12, d10 = d01, then agent 2 (d20 = d02), agent 0.
         assert_eq!(v.view(1), &[4, 5, 6, 2, 7, 8, 3, 0, 1, 9]);
@@ -341,23 +394,59 @@ mod tests {
             ("agent2.vel", 1),
             ("target0", 1),
         ]);
-        let v = AgentViews::of(&l, 3, &[1.0, 1.0, 10.0, 1.0]).unwrap();
+        let v = AgentViews::of(&l, 3, &[1.0, 1.0, 10.0, 1.0], &[]).unwrap();
         assert_eq!(v.view(0), &[0, 1, 2, 3]);
         assert_eq!(v.view(1), &[1, 0, 2, 3]);
         assert_eq!(v.view(2), &[0, 1, 2, 3]);
         // All alike: the rotation.
-        let v = AgentViews::of(&l, 3, &[1.0; 4]).unwrap();
+        let v = AgentViews::of(&l, 3, &[1.0; 4], &[]).unwrap();
         assert_eq!(v.view(2), &[2, 0, 1, 3]);
+    }
+
+    /// Delivery's layout in small: two drones owning a target and two
+    /// predicates each (`target<k>`, `ag<k>_…`), a truck scaled apart, a
+    /// team predicate. The drones' views, written out by hand: drone 1
+    /// reads its own target and predicates where drone 0's are; without
+    /// the owned tokens it would read drone 0's.
+    #[test]
+    fn owned_signals_move_with_their_member() {
+        let l = layout(&[
+            ("agent0.vel", 1),
+            ("agent1.vel", 1),
+            ("agent2.vel", 1),
+            ("target0.pos", 2),
+            ("target1.pos", 2),
+            ("ag0_target0", 1),
+            ("ag1_target1", 1),
+            ("ag0_base", 1),
+            ("ag1_base", 1),
+            ("aerial_collide", 1),
+        ]);
+        // Numbers: v0 0, v1 1, v2 2, t0 3 4, t1 5 6, a0t0 7, a1t1 8,
+        // a0b 9, a1b 10, collide 11.
+        let mut scales = [1.0; 12];
+        scales[2] = 10.0;
+        let owned = ["target", "ag"];
+        let v = AgentViews::of(&l, 3, &scales, &owned).unwrap();
+        assert_eq!(v.view(0), &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]);
+        assert_eq!(v.view(1), &[1, 0, 2, 5, 6, 3, 4, 8, 7, 10, 9, 11]);
+        assert_eq!(v.view(2), &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]);
+        let plain = AgentViews::of(&l, 3, &scales, &[]).unwrap();
+        assert_eq!(plain.view(1), &[1, 0, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11]);
+        // A token only starts a word: `flag0` names no member.
+        let l = layout(&[("agent0.x", 1), ("agent1.x", 1), ("flag0", 1), ("flag1", 1)]);
+        let v = AgentViews::of(&l, 2, &[], &["ag"]).unwrap();
+        assert_eq!(v.view(1), &[1, 0, 2, 3]);
     }
 
     #[test]
     fn views_refuse_what_they_cannot_relabel() {
         let l = layout(&[("agent0.pos", 2), ("agent1.pos", 2), ("agent0.extra", 1)]);
         // agent0 has a signal agent1 lacks: no two members are alike.
-        assert_eq!(AgentViews::of(&l, 2, &[]), Err(ViewError::NoneAlike));
-        assert_eq!(AgentViews::of(&l, 1, &[]), Err(ViewError::OneAgent(1)));
+        assert_eq!(AgentViews::of(&l, 2, &[], &[]), Err(ViewError::NoneAlike));
+        assert_eq!(AgentViews::of(&l, 1, &[], &[]), Err(ViewError::OneAgent(1)));
         assert_eq!(
-            AgentViews::of(&layout(&[("pos", 2)]), 2, &[]),
+            AgentViews::of(&layout(&[("pos", 2)]), 2, &[], &[]),
             Err(ViewError::NoMembers(2))
         );
         assert!(AgentViews::from_index(2, 2, vec![0, 1, 1, 2]).is_none());
