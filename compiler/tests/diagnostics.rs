@@ -343,6 +343,22 @@ fn reserved_names_and_bad_parameters() {
         dvgc::spec_to_dvg(&Source::new("task.tl", sim)).is_err(),
         "no no-fly zone in the simulated layout"
     );
+    // Delivery's relative vectors: asked for by `true`, absent without.
+    expect(
+        "env delivery { relative = yes }\nspec true\n",
+        ErrorKind::BadParameter,
+        1,
+        27,
+        "yes",
+        "relative = true",
+    );
+    let to_target = |env: &str| {
+        let text = format!("env delivery {{ {env} }}\nap d = agent1.to_target[0]\nspec F d\n");
+        dvgc::spec_to_dvg(&Source::new("task.tl", text)).is_ok()
+    };
+    assert!(to_target("relative = true"));
+    assert!(!to_target("relative = false"));
+    assert!(!to_target(""));
 }
 
 /// Outside the rules' shapes, a formula still compiles (tableau groups)

@@ -100,6 +100,12 @@ pub struct Batch {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Delivery {
     pub variant: Variant,
+    /// Whether the signals end with each drone's vectors to its target
+    /// and to the truck (`agent<i>.to_target`, `agent<i>.to_truck`; a
+    /// spec asks with `env delivery { relative = true }`). The authors'
+    /// state has only the absolute positions, from which a network must
+    /// learn the differences itself; these give them directly.
+    pub relative: bool,
 }
 
 /// The hardware layout's ground boxes: centre and half-size.
@@ -122,7 +128,15 @@ fn box_distance(c: [f32; 2], h: f32, x: f32, y: f32) -> f32 {
 
 impl Delivery {
     pub fn new(variant: Variant) -> Self {
-        Delivery { variant }
+        Delivery {
+            variant,
+            relative: false,
+        }
+    }
+
+    /// The same layout with (or without) the relative vectors.
+    pub fn with_relative(self, relative: bool) -> Self {
+        Delivery { relative, ..self }
     }
 
     /// A target centre uniform in ±[`TARGET_SPAWN`] outside every box
@@ -235,6 +249,12 @@ impl Delivery {
             push("no_fly_dense".to_string(), 1, Predicate);
         }
         push("aerial_collide_dense".to_string(), 1, Predicate);
+        if self.relative {
+            for i in 0..DRONES {
+                push(format!("agent{i}.to_target"), 2, Position);
+                push(format!("agent{i}.to_truck"), 2, Position);
+            }
+        }
         s
     }
 
@@ -316,6 +336,14 @@ impl Delivery {
             push(worst(&|x, y| self.no_fly_clearance(x, y), DRONES));
         }
         push(dense_safety(drones - AERIAL_COLLIDE));
+        if self.relative {
+            for i in 0..DRONES {
+                push(b.tx[t(i)] - b.px[a(i)]);
+                push(b.ty[t(i)] - b.py[a(i)]);
+                push(truck.0 - b.px[a(i)]);
+                push(truck.1 - b.py[a(i)]);
+            }
+        }
     }
 
     /// Whether environment `e` has ended: an agent in a box or out of
@@ -498,6 +526,44 @@ mod tests {
         // p' = 4.02 + 0.02 − 0.01 = 4.03, v' = 0.
         env.step(&mut b, &[4, 4, 4], 1);
         assert!((b.px[2] - 4.03).abs() < 1e-6 && b.vx[2].abs() < 1e-6);
+    }
+
+    /// With `relative` the signals end with each drone's vectors to its
+    /// target and to the truck, by hand at a chosen state; without it
+    /// they are the authors' (the same numbers up to there).
+    #[test]
+    fn relative_vectors_by_hand() {
+        let b = at(
+            [[1.0, 2.0], [-3.0, 0.5], [2.0, -4.0]],
+            [[-1.0, 3.0], [0.0, 0.0]],
+        );
+        let plain = Delivery::default();
+        let env = plain.with_relative(true);
+        assert_eq!(env.signal_dim(), plain.signal_dim() + 8);
+        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        assert_eq!(
+            names[names.len() - 4..],
+            [
+                "agent0.to_target",
+                "agent0.to_truck",
+                "agent1.to_target",
+                "agent1.to_truck"
+            ]
+        );
+        let mut sig = vec![f32::NAN; env.signal_dim()];
+        env.signals(&b, 0, &mut sig);
+        let mut authors = vec![f32::NAN; plain.signal_dim()];
+        plain.signals(&b, 0, &mut authors);
+        assert_eq!(sig[..authors.len()], authors[..]);
+        // Drone 0 (1, 2): target (−1, 3) is (−2, 1) away, the truck (2, −4)
+        // is (1, −6); drone 1 (−3, 0.5): target (0, 0) is (3, −0.5), the
+        // truck (5, −4.5).
+        assert_eq!(
+            sig[authors.len()..],
+            [-2.0, 1.0, 1.0, -6.0, 3.0, -0.5, 5.0, -4.5]
+        );
+        assert_eq!(env.signal_scales().len(), env.signal_dim());
+        assert_eq!(env.signal_scales()[authors.len()], 1.0 / ARENA);
     }
 
     /// A target jumps when its own drone is within 0.3 at the start of a

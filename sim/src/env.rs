@@ -39,7 +39,12 @@ impl Env {
     pub fn version(&self) -> String {
         match self {
             Env::DoubleInt(_) => format!("double_int v{}", double_int::VERSION),
-            Env::Delivery(d) => format!("delivery {} v{}", d.variant.name(), delivery::VERSION),
+            Env::Delivery(d) => format!(
+                "delivery {}{} v{}",
+                d.variant.name(),
+                if d.relative { " relative" } else { "" },
+                delivery::VERSION
+            ),
             Env::Herding(h) => format!("herding {} v{}", h.variant.name(), herding::VERSION),
         }
     }

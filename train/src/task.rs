@@ -177,7 +177,9 @@ impl Task {
             EnvKind::DoubleInt { agents, targets } => {
                 Env::DoubleInt(DoubleInt::new(*agents, *targets))
             }
-            EnvKind::Delivery { variant } => Env::Delivery(Delivery::new(*variant)),
+            EnvKind::Delivery { variant, relative } => {
+                Env::Delivery(Delivery::new(*variant).with_relative(*relative))
+            }
             EnvKind::Herding { variant } => Env::Herding(Herding::new(*variant)),
             EnvKind::Grid(_) => return Err(TrainError::NoSimulator(spec.env.name.clone())),
         };

@@ -113,6 +113,20 @@ fn delivery_views_swap_the_drones_with_their_own_signals_and_keep_the_truck() {
     assert_eq!(views.view(2), &identity[..]);
 }
 
+/// With `relative = true` each drone's vectors to its target and to the
+/// truck (numbers 29–32 drone 0's, 33–36 drone 1's, by hand) swap with
+/// the drone in drone 1's view.
+#[test]
+fn delivery_relative_vectors_move_with_their_drone() {
+    let text = "env delivery { relative = true }\nap r = ag0_target0\nspec F r\n";
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("relative.tl", text)).unwrap();
+    let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+    assert_eq!(task.dim, 37);
+    let views = task.views.as_ref().unwrap();
+    assert_eq!(&views.view(1)[29..], &[33, 34, 35, 36, 29, 30, 31, 32]);
+    assert_eq!(&views.view(0)[29..], &[29, 30, 31, 32, 33, 34, 35, 36]);
+}
+
 /// A Delivery checkpoint trained before the drones' own signals were
 /// relabelled (simulator version 3: drone 1 read drone 0's target) still
 /// loads, with the views it trained with; any other views are refused.

@@ -69,9 +69,19 @@ pub use dvg_sim::variant::Variant;
 #[derive(Clone, Debug, PartialEq)]
 pub enum EnvKind {
     Grid(GridMap),
-    DoubleInt { agents: usize, targets: usize },
-    Herding { variant: Variant },
-    Delivery { variant: Variant },
+    DoubleInt {
+        agents: usize,
+        targets: usize,
+    },
+    Herding {
+        variant: Variant,
+    },
+    /// `relative`: the signals end with each drone's vectors to its
+    /// target and to the truck.
+    Delivery {
+        variant: Variant,
+        relative: bool,
+    },
 }
 
 /// A checked `env` block.
@@ -115,9 +125,10 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
             }
         }
         "delivery" => {
-            params.only(&["variant"])?;
+            params.only(&["variant", "relative"])?;
             EnvKind::Delivery {
                 variant: params.variant()?,
+                relative: params.flag("relative")?,
             }
         }
         other => {
@@ -167,10 +178,12 @@ fn schema_of(kind: &EnvKind) -> Schema {
         EnvKind::Herding { .. } => {
             add_signals(&mut s, dvg_sim::herding::Herding::signal_layout());
         }
-        EnvKind::Delivery { variant } => {
+        EnvKind::Delivery { variant, relative } => {
             add_signals(
                 &mut s,
-                dvg_sim::delivery::Delivery::new(*variant).signal_layout(),
+                dvg_sim::delivery::Delivery::new(*variant)
+                    .with_relative(*relative)
+                    .signal_layout(),
             );
         }
     }
@@ -274,6 +287,24 @@ impl Params<'_> {
                 )),
             )
         })
+    }
+
+    /// A yes/no parameter, `true` or `false` (default false).
+    fn flag(&self, key: &str) -> Result<bool, SpecError> {
+        match self.get(key) {
+            None => Ok(false),
+            Some(p) => match &p.value {
+                Value::Word(w) if w == "true" => Ok(true),
+                Value::Word(w) if w == "false" => Ok(false),
+                _ => Err(self.rep.error(
+                    ErrorKind::BadParameter,
+                    p.value_span,
+                    format!("`{key}` must be `true` or `false`"),
+                    "not true or false",
+                    Some(format!("write `{key} = true`")),
+                )),
+            },
+        }
     }
 
     fn count(&self, key: &str, default: usize, min: usize, max: usize) -> Result<usize, SpecError> {
