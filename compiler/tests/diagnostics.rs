@@ -359,6 +359,12 @@ fn reserved_names_and_bad_parameters() {
     assert!(to_target("relative = true"));
     assert!(!to_target("relative = false"));
     assert!(!to_target(""));
+    let to_sheep = |env: &str| {
+        let text = format!("env herding {{ {env} }}\nap d = herder1.to_sheep2[0]\nspec F d\n");
+        dvgc::spec_to_dvg(&Source::new("task.tl", text)).is_ok()
+    };
+    assert!(to_sheep("relative = true"));
+    assert!(!to_sheep(""));
 }
 
 /// Outside the rules' shapes, a formula still compiles (tableau groups)

@@ -45,7 +45,12 @@ impl Env {
                 if d.relative { " relative" } else { "" },
                 delivery::VERSION
             ),
-            Env::Herding(h) => format!("herding {} v{}", h.variant.name(), herding::VERSION),
+            Env::Herding(h) => format!(
+                "herding {}{} v{}",
+                h.variant.name(),
+                if h.relative { " relative" } else { "" },
+                herding::VERSION
+            ),
         }
     }
 
@@ -54,7 +59,7 @@ impl Env {
         match self {
             Env::DoubleInt(d) => d.signal_dim(),
             Env::Delivery(d) => d.signal_dim(),
-            Env::Herding(_) => Herding::signal_dim(),
+            Env::Herding(h) => h.signal_dim(),
         }
     }
 

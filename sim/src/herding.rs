@@ -70,6 +70,11 @@ pub struct Herding {
     /// Each herder's limits. Herder 0 is the slow one (the Go2 quadruped
     /// on hardware), herder 1 twice as fast (the Crazyflie).
     pub limits: [Limits; HERDERS],
+    /// Whether the signals end with each herder's vector to each sheep
+    /// (`herder<i>.to_sheep<k>`; a spec asks with `env herding { relative
+    /// = true }`), as the authors' observation adds pairwise vectors to
+    /// the 14 positions and velocities.
+    pub relative: bool,
 }
 
 impl Default for Herding {
@@ -181,7 +186,13 @@ impl Herding {
                     vel_max: 2.0,
                 },
             ],
+            relative: false,
         }
+    }
+
+    /// The same layout with (or without) the relative vectors.
+    pub fn with_relative(self, relative: bool) -> Self {
+        Herding { relative, ..self }
     }
 
     /// The wall's thickness.
@@ -209,7 +220,7 @@ impl Herding {
 
     /// The signals, in the order [`Herding::signals`] writes them (the
     /// spec schema's order).
-    pub fn signal_layout() -> Vec<Signal> {
+    pub fn signal_layout(&self) -> Vec<Signal> {
         use SignalKind::{Position, Predicate, Velocity};
         let mut s = Vec::new();
         let mut push = |name: String, width: usize, kind: SignalKind| {
@@ -233,12 +244,19 @@ impl Herding {
         ] {
             push(p.to_string(), 1, Predicate);
         }
+        if self.relative {
+            for i in 0..HERDERS {
+                for k in 0..SHEEP {
+                    push(format!("herder{i}.to_sheep{k}"), 2, Position);
+                }
+            }
+        }
         s
     }
 
     /// Width of the signal vector.
-    pub fn signal_dim() -> usize {
-        Self::signal_layout().iter().map(|s| s.width).sum()
+    pub fn signal_dim(&self) -> usize {
+        self.signal_layout().iter().map(|s| s.width).sum()
     }
 
     /// A scale per signal number that brings it to about ±1: positions
@@ -250,6 +268,9 @@ impl Herding {
             scales.extend([1.0 / ARENA, 1.0 / ARENA, 1.0 / l.vel_max, 1.0 / l.vel_max]);
         }
         scales.extend([1.0; 7]);
+        if self.relative {
+            scales.extend([1.0 / ARENA; 2 * HERDERS * SHEEP]);
+        }
         scales
     }
 
@@ -288,6 +309,14 @@ impl Herding {
         push(herded(&s));
         push(self.unsafe_(&s));
         push(self.unsafe_dense(&s));
+        if self.relative {
+            for h in s.herders {
+                for p in s.sheep {
+                    push(p[0] - h[0]);
+                    push(p[1] - h[1]);
+                }
+            }
+        }
     }
 
     /// Whether environment `e` has ended: a herder at the arena's edge or
@@ -829,6 +858,42 @@ mod tests {
     /// hand: one sheep sticking out by 1.0, two at the centre (−1.39):
     /// T = 0.5 / ln 3 = 0.455120, soft max = 1 + T ln(1 + 2 e^{−2.39/T})
     /// = 1.004740, value −(0.1 + 0.9 · 1.004740 / 5) = −0.280853.
+    /// With `relative` the signals end with each herder's vector to each
+    /// sheep, by hand at a chosen state; the numbers before are the
+    /// authors' state and predicates, unchanged.
+    #[test]
+    fn relative_vectors_by_hand() {
+        let plain = Herding::default();
+        let env = plain.with_relative(true);
+        let mut b = env.empty(1);
+        for (k, p) in [[-3.0, 0.0], [-4.0, 4.0], [-1.0, -2.0]].iter().enumerate() {
+            (b.sx[k], b.sy[k]) = (p[0], p[1]);
+        }
+        for (i, p) in [[2.0, 1.0], [-2.0, 3.0]].iter().enumerate() {
+            (b.px[i], b.py[i]) = (p[0], p[1]);
+        }
+        assert_eq!(env.signal_dim(), plain.signal_dim() + 12);
+        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        assert_eq!(names[names.len() - 6], "herder0.to_sheep0");
+        assert_eq!(names[names.len() - 1], "herder1.to_sheep2");
+        let mut sig = vec![f32::NAN; env.signal_dim()];
+        env.signals(&b, 0, &mut sig);
+        let mut authors = vec![f32::NAN; plain.signal_dim()];
+        plain.signals(&b, 0, &mut authors);
+        let n = authors.len();
+        assert_eq!(sig[..n], authors[..]);
+        // Herder 0 at (2, 1): sheep (−3, 0), (−4, 4), (−1, −2) are (−5, −1),
+        // (−6, 3), (−3, −3) away; herder 1 at (−2, 3): (−1, −3), (−2, 1),
+        // (1, −5).
+        assert_eq!(
+            sig[n..],
+            [-5.0, -1.0, -6.0, 3.0, -3.0, -3.0, -1.0, -3.0, -2.0, 1.0, 1.0, -5.0]
+        );
+        let scales = env.signal_scales();
+        assert_eq!(scales.len(), env.signal_dim());
+        assert_eq!(scales[n..], [1.0 / ARENA; 12]);
+    }
+
     #[test]
     fn gates_and_pen_by_hand() {
         let g = GATES[0];
@@ -877,9 +942,9 @@ mod tests {
             for (i, p) in h.iter().enumerate() {
                 (b.px[i], b.py[i]) = (p[0], p[1]);
             }
-            let mut sig = vec![0.0; Herding::signal_dim()];
+            let mut sig = vec![0.0; env.signal_dim()];
             env.signals(&b, 0, &mut sig);
-            let n = Herding::signal_dim();
+            let n = env.signal_dim();
             let (sparse_part, dense) = (sig[n - 2], sig[n - 1]);
             assert_eq!(
                 sparse_part > 0.0,

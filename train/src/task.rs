@@ -180,7 +180,9 @@ impl Task {
             EnvKind::Delivery { variant, relative } => {
                 Env::Delivery(Delivery::new(*variant).with_relative(*relative))
             }
-            EnvKind::Herding { variant } => Env::Herding(Herding::new(*variant)),
+            EnvKind::Herding { variant, relative } => {
+                Env::Herding(Herding::new(*variant).with_relative(*relative))
+            }
             EnvKind::Grid(_) => return Err(TrainError::NoSimulator(spec.env.name.clone())),
         };
         let layout = StateLayout::of(&spec.env.schema);

@@ -73,8 +73,11 @@ pub enum EnvKind {
         agents: usize,
         targets: usize,
     },
+    /// `relative`: the signals end with each herder's vector to each
+    /// sheep.
     Herding {
         variant: Variant,
+        relative: bool,
     },
     /// `relative`: the signals end with each drone's vectors to its
     /// target and to the truck.
@@ -119,9 +122,10 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
             }
         }
         "herding" => {
-            params.only(&["variant"])?;
+            params.only(&["variant", "relative"])?;
             EnvKind::Herding {
                 variant: params.variant()?,
+                relative: params.flag("relative")?,
             }
         }
         "delivery" => {
@@ -175,8 +179,13 @@ fn schema_of(kind: &EnvKind) -> Schema {
                 dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets),
             );
         }
-        EnvKind::Herding { .. } => {
-            add_signals(&mut s, dvg_sim::herding::Herding::signal_layout());
+        EnvKind::Herding { variant, relative } => {
+            add_signals(
+                &mut s,
+                dvg_sim::herding::Herding::new(*variant)
+                    .with_relative(*relative)
+                    .signal_layout(),
+            );
         }
         EnvKind::Delivery { variant, relative } => {
             add_signals(
