@@ -86,17 +86,22 @@ fn a_lone_agent_has_no_shared_actor() {
     assert!(err.to_string().contains("shared_actor"), "{err}");
 }
 
+/// The training task of a spec's text.
+fn task_of(text: &str) -> dvg_train::task::Task {
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("task.tl", text)).unwrap();
+    dvg_train::task::Task::new(&spec, &dvg).unwrap()
+}
+
 /// Delivery's truck is scaled apart from the drones (its speed limit is a
 /// tenth of theirs): the drones swap places in drone 1's view, with each
 /// drone's own target and predicates; the truck keeps its place in every
 /// view, and the team's predicates stay.
 #[test]
 fn delivery_views_swap_the_drones_with_their_own_signals_and_keep_the_truck() {
-    let text =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
-            .unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("delivery.tl", text)).unwrap();
-    let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+    let task = task_of(
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
+            .unwrap(),
+    );
     let views = task.views.as_ref().unwrap();
     // The simulated layout by hand (docs/spec-language.md, the schema):
     // 0–3 drone 0 pos, vel; 4–7 drone 1; 8–11 the truck; 12–13 target 0,
@@ -118,9 +123,7 @@ fn delivery_views_swap_the_drones_with_their_own_signals_and_keep_the_truck() {
 /// the drone in drone 1's view.
 #[test]
 fn delivery_relative_vectors_move_with_their_drone() {
-    let text = "env delivery { relative = true }\nap r = ag0_target0\nspec F r\n";
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("relative.tl", text)).unwrap();
-    let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+    let task = task_of("env delivery { relative = true }\nap r = ag0_target0\nspec F r\n");
     assert_eq!(task.dim, 37);
     let views = task.views.as_ref().unwrap();
     assert_eq!(&views.view(1)[29..], &[33, 34, 35, 36, 29, 30, 31, 32]);
@@ -132,11 +135,10 @@ fn delivery_relative_vectors_move_with_their_drone() {
 /// loads, with the views it trained with; any other views are refused.
 #[test]
 fn delivery_checkpoints_of_the_views_before_owned_signals_load() {
-    let text =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
-            .unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("delivery.tl", text)).unwrap();
-    let task = dvg_train::task::Task::new(&spec, &dvg).unwrap();
+    let task = task_of(
+        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
+            .unwrap(),
+    );
     // The old rule by hand: only the agents' own numbers swap.
     let old_view1: Vec<u16> = (4..8).chain(0..4).chain(8..29).collect();
     let identity: Vec<u16> = (0..29).collect();

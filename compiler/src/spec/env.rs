@@ -173,28 +173,22 @@ fn schema_of(kind: &EnvKind) -> Schema {
                 choices_from: "the letters on the map".into(),
             });
         }
-        EnvKind::DoubleInt { agents, targets } => {
-            add_signals(
-                &mut s,
-                dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets),
-            );
-        }
-        EnvKind::Herding { variant, relative } => {
-            add_signals(
-                &mut s,
-                dvg_sim::herding::Herding::new(*variant)
-                    .with_relative(*relative)
-                    .signal_layout(),
-            );
-        }
-        EnvKind::Delivery { variant, relative } => {
-            add_signals(
-                &mut s,
-                dvg_sim::delivery::Delivery::new(*variant)
-                    .with_relative(*relative)
-                    .signal_layout(),
-            );
-        }
+        EnvKind::DoubleInt { agents, targets } => add_signals(
+            &mut s,
+            dvg_sim::double_int::DoubleInt::signal_layout(*agents, *targets),
+        ),
+        EnvKind::Herding { variant, relative } => add_signals(
+            &mut s,
+            dvg_sim::herding::Herding::new(*variant)
+                .with_relative(*relative)
+                .signal_layout(),
+        ),
+        EnvKind::Delivery { variant, relative } => add_signals(
+            &mut s,
+            dvg_sim::delivery::Delivery::new(*variant)
+                .with_relative(*relative)
+                .signal_layout(),
+        ),
     }
     s
 }
