@@ -177,6 +177,20 @@ pub struct Config {
     /// yet it acts from every start (`ppo::shares`). Unset: no floor.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub root_share: Option<f32>,
+    /// VDPPO: for the first this many environment steps an episode that
+    /// ends (a crash) is scored as though the spec's safety obligations
+    /// held at its last state — every node's avoid part taken as met
+    /// there ([`task::Task::terminal_values`]) — so a crash costs a node
+    /// only its reach value where it happens; after that they count as
+    /// written. Why: while most episodes of a team crash within a few
+    /// steps every crash scores −1 and the reach Values are flat under
+    /// that noise (Delivery's first leg: 6 % with the obligation, 46 %
+    /// without it, docs/train.md); reach first, then safety. Unset: the
+    /// obligations count from the start. (Safety propositions a node
+    /// carries inside its reach expression — a loop member's — still
+    /// count: only the avoid parts and the Avoid nodes are taken as met.)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safety_warmup: Option<u64>,
     /// VDPPO: every node's actor also climbs the Value of its Avoid node
     /// (the one `safety_bound` reads) along its own trajectories, with
     /// this weight on the normalised safety advantage. Why: a reach-avoid
@@ -250,6 +264,7 @@ impl Default for Config {
             entry_starts: None,
             difficulty_shares: None,
             root_share: None,
+            safety_warmup: None,
             safety_advantage: None,
             agent_ratios: false,
             shared_actor: false,
@@ -322,6 +337,9 @@ impl Config {
             if self.algo != Algo::Vdppo {
                 return bad("difficulty_shares apportions environments among DVG nodes: only VDPPO has nodes (leave it out for the baselines)");
             }
+        }
+        if self.safety_warmup.is_some() && self.algo != Algo::Vdppo {
+            return bad("safety_warmup scores the DVG's terminal Values: only VDPPO has them (leave it out for the baselines)");
         }
         if let Some(share) = self.root_share {
             if !(0.0..1.0).contains(&share) {

@@ -291,7 +291,11 @@ impl Task {
     /// terminating event): Avoid `q`, Reach-Avoid `r`, loop `min(r, q)`,
     /// with the nodes read at that state by the same rule (children come
     /// first in `nodes`, loop partners are taken as their own last value).
-    pub fn terminal_values(&self, prop: &dyn Fn(usize) -> f32) -> Vec<f32> {
+    /// With `obligations_held` every node's avoid part is taken as met
+    /// (+1) at that state (`Config::safety_warmup`): an Avoid node is
+    /// worth +1, a Reach-Avoid node its reach expression (whose child
+    /// Values are read the same way), a loop member its reach.
+    pub fn terminal_values(&self, prop: &dyn Fn(usize) -> f32, obligations_held: bool) -> Vec<f32> {
         struct Last<'a> {
             prop: &'a dyn Fn(usize) -> f32,
             done: &'a [f32],
@@ -307,7 +311,11 @@ impl Task {
         let mut out: Vec<f32> = Vec::with_capacity(self.nodes.len());
         for n in &self.nodes {
             let r = Last { prop, done: &out };
-            let q = n.avoid.eval(&r, 0);
+            let q = if obligations_held {
+                1.0
+            } else {
+                n.avoid.eval(&r, 0)
+            };
             let v = match (n.kind, &n.reach) {
                 (NodeKind::Avoid, _) | (_, None) => q,
                 (NodeKind::ReachAvoid, Some(e)) => e.eval(&r, 0),

@@ -378,7 +378,8 @@ impl Learner {
 
         let (batch, episodes) = self.collect(task, arena, formula, cfg);
         let values = self.query_values(task, &batch, cfg);
-        let props = PropValues::new(task, &batch, cfg.algo == Algo::Vdppo);
+        let warming_up = cfg.safety_warmup.is_some_and(|w| self.env_steps < w);
+        let props = PropValues::new(task, &batch, cfg.algo == Algo::Vdppo, warming_up);
         let targets = self.targets(task, &batch, &values, &props, cfg);
         let adv = self.advantages(task, &batch, &targets, cfg);
         let entropy = self.update(task, &batch, &targets, &adv, cfg);

@@ -189,10 +189,13 @@ impl CriticValues {
 pub(crate) struct PropValues {
     count: usize,
     values: Vec<f32>,
+    /// Terminal rows score the spec's safety obligations as held
+    /// (`Config::safety_warmup`, while it lasts).
+    obligations_held: bool,
 }
 
 impl PropValues {
-    pub fn new(task: &Task, batch: &Rollout, vdppo: bool) -> Self {
+    pub fn new(task: &Task, batch: &Rollout, vdppo: bool, obligations_held: bool) -> Self {
         let count = task.props.len();
         let mut values = vec![0.0f32; batch.rows() * count];
         if vdppo {
@@ -209,7 +212,11 @@ impl PropValues {
                 }
             }
         }
-        PropValues { count, values }
+        PropValues {
+            count,
+            values,
+            obligations_held,
+        }
     }
 
     pub fn at(&self, batch: &Rollout, row: Row, p: usize) -> f32 {
@@ -218,7 +225,7 @@ impl PropValues {
 
     /// The Values every node takes at a terminal row (ended episodes).
     pub fn terminal_values(&self, task: &Task, batch: &Rollout, row: Row) -> Vec<f32> {
-        task.terminal_values(&|p| self.at(batch, row, p))
+        task.terminal_values(&|p| self.at(batch, row, p), self.obligations_held)
     }
 }
 
