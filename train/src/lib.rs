@@ -186,9 +186,9 @@ pub struct Config {
     /// steps every crash scores −1 and the reach Values are flat under
     /// that noise (Delivery's first leg: 6 % with the obligation, 46 %
     /// without it, docs/train.md); reach first, then safety. Unset: the
-    /// obligations count from the start. (Safety propositions a node
-    /// carries inside its reach expression — a loop member's — still
-    /// count: only the avoid parts and the Avoid nodes are taken as met.)
+    /// obligations count from the start. A node's own obligations are
+    /// lifted from its reach expression too (a loop member's target
+    /// `r_i ∧ q` scores as `r_i`: `TaskNode::reach_held`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub safety_warmup: Option<u64>,
     /// VDPPO: every node's actor also climbs the Value of its Avoid node

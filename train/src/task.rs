@@ -108,6 +108,10 @@ pub struct TaskNode {
     pub kind: NodeKind,
     /// `r` (loop members: their propositional target `r_i ∧ q`).
     pub reach: Option<TExpr>,
+    /// `reach` with the node's own safety obligations (the conjuncts of
+    /// its avoid part) taken as met: what `safety_warmup` scores an ended
+    /// episode by, so a loop member's `r_i ∧ q` counts as `r_i`.
+    pub reach_held: Option<TExpr>,
     pub avoid: TExpr,
     /// Loop members: the next member, whose Value the loop target reads.
     pub loop_next: Option<usize>,
@@ -204,11 +208,15 @@ impl Task {
         let mut nodes = Vec::with_capacity(dvg.nodes.len());
         for n in &dvg.nodes {
             let avoid = b.expr(&n.avoid)?;
-            let reach = match (n.kind, &n.loop_target, &n.reach) {
-                (NodeKind::ReachAvoidLoop, Some(t), _) => Some(b.expr(t)?),
-                (_, _, Some(r)) => Some(b.expr(r)?),
+            let reach_source = match (n.kind, &n.loop_target, &n.reach) {
+                (NodeKind::ReachAvoidLoop, Some(t), _) => Some(t),
+                (_, _, Some(r)) => Some(r),
                 _ => None,
             };
+            let reach = reach_source.map(|r| b.expr(r)).transpose()?;
+            let mut obligations = Vec::new();
+            obligation_conjuncts(dvg, &n.avoid, &mut obligations);
+            let reach_held = reach_source.map(|r| b.held(r, &obligations)).transpose()?;
             let loop_next = n.loop_group.and_then(|g| {
                 let members = &dvg.loops[g];
                 let k = members.iter().position(|m| *m == n.id)?;
@@ -227,6 +235,7 @@ impl Task {
             nodes.push(TaskNode {
                 kind: n.kind,
                 reach,
+                reach_held,
                 avoid,
                 loop_next,
                 deps,
@@ -292,9 +301,10 @@ impl Task {
     /// with the nodes read at that state by the same rule (children come
     /// first in `nodes`, loop partners are taken as their own last value).
     /// With `obligations_held` every node's avoid part is taken as met
-    /// (+1) at that state (`Config::safety_warmup`): an Avoid node is
-    /// worth +1, a Reach-Avoid node its reach expression (whose child
-    /// Values are read the same way), a loop member its reach.
+    /// (+1) at that state (`Config::safety_warmup`), in its reach too
+    /// ([`TaskNode::reach_held`]): an Avoid node is worth +1, a
+    /// Reach-Avoid node its reach expression (whose child Values are read
+    /// the same way), a loop member its own target `r_i`.
     pub fn terminal_values(&self, prop: &dyn Fn(usize) -> f32, obligations_held: bool) -> Vec<f32> {
         struct Last<'a> {
             prop: &'a dyn Fn(usize) -> f32,
@@ -316,7 +326,12 @@ impl Task {
             } else {
                 n.avoid.eval(&r, 0)
             };
-            let v = match (n.kind, &n.reach) {
+            let reach = if obligations_held {
+                &n.reach_held
+            } else {
+                &n.reach
+            };
+            let v = match (n.kind, reach) {
                 (NodeKind::Avoid, _) | (_, None) => q,
                 (NodeKind::ReachAvoid, Some(e)) => e.eval(&r, 0),
                 (NodeKind::ReachAvoidLoop, Some(e)) => e.eval(&r, 0).min(q),
@@ -332,6 +347,17 @@ fn conjuncts(dvg: &Dvg, f: Fid) -> Vec<Fid> {
     match dvg.arena.node(f) {
         Node::And(cs) => cs.to_vec(),
         _ => vec![f],
+    }
+}
+
+/// The conjuncts of the propositions an avoid part requires together
+/// (through `Min`, not `Max`: a disjunction's branches are no obligation
+/// each), collected into `out`.
+fn obligation_conjuncts(dvg: &Dvg, e: &VExpr, out: &mut Vec<Fid>) {
+    match e {
+        VExpr::Prop(f) => out.extend(conjuncts(dvg, *f)),
+        VExpr::Min(es) => es.iter().for_each(|x| obligation_conjuncts(dvg, x, out)),
+        VExpr::Const(_) | VExpr::Value(_) | VExpr::Next(_) | VExpr::Max(_) => {}
     }
 }
 
@@ -358,6 +384,39 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
+    /// `e` with every proposition's conjuncts among `met` taken as true
+    /// (a proposition left with none is the constant +1).
+    fn held(&mut self, e: &VExpr, met: &[Fid]) -> Result<TExpr, TrainError> {
+        Ok(match e {
+            VExpr::Prop(f) => {
+                let all = conjuncts(self.dvg, *f);
+                let open: Vec<Fid> = all.iter().copied().filter(|c| !met.contains(c)).collect();
+                match open.as_slice() {
+                    _ if open.len() == all.len() => self.expr(e)?,
+                    [] => TExpr::Const(1.0),
+                    [one] => self.expr(&VExpr::Prop(*one))?,
+                    many => TExpr::Min(
+                        many.iter()
+                            .map(|c| self.expr(&VExpr::Prop(*c)))
+                            .collect::<Result<_, _>>()?,
+                    ),
+                }
+            }
+            VExpr::Const(_) | VExpr::Value(_) => self.expr(e)?,
+            VExpr::Next(inner) => TExpr::Next(Box::new(self.held(inner, met)?)),
+            VExpr::Min(es) => TExpr::Min(
+                es.iter()
+                    .map(|x| self.held(x, met))
+                    .collect::<Result<_, _>>()?,
+            ),
+            VExpr::Max(es) => TExpr::Max(
+                es.iter()
+                    .map(|x| self.held(x, met))
+                    .collect::<Result<_, _>>()?,
+            ),
+        })
+    }
+
     fn expr(&mut self, e: &VExpr) -> Result<TExpr, TrainError> {
         Ok(match e {
             VExpr::Const(c) => TExpr::Const(*c as f32),
