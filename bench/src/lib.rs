@@ -44,6 +44,11 @@ pub fn revision() -> &'static str {
     env!("DVG_BENCH_REVISION")
 }
 
+/// bench/configs/ in the source tree: the benchmarks' settings files.
+pub fn configs_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs")
+}
+
 /// `bench/results/<name>.json` in the source tree.
 pub fn results_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -345,35 +345,42 @@ impl RunArgs {
 
     /// The settings file's path (default bench/configs/[`BUDGET_CONFIG`]).
     pub fn config_path(&self) -> PathBuf {
-        self.config.clone().unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("configs")
-                .join(BUDGET_CONFIG)
-        })
+        self.config
+            .clone()
+            .unwrap_or_else(|| crate::configs_dir().join(BUDGET_CONFIG))
     }
 
     /// The settings file's name, for pictures that show one setup.
     pub fn config_name(&self) -> String {
-        let path = self.config_path();
-        path.file_name().map_or_else(
-            || path.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        )
+        settings_name(&self.config_path())
     }
 
     /// The training settings `--config` names (or the budget config),
     /// exiting with the reason when they cannot be read.
     pub fn base_config(&self) -> Config {
-        let path = self.config_path();
-        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-            eprintln!("error: cannot read {}: {e}", path.display());
-            std::process::exit(2)
-        });
-        Config::from_toml(&text).unwrap_or_else(|e| {
-            eprintln!("error: {}: {e}", path.display());
-            std::process::exit(2)
-        })
+        read_config(&self.config_path())
     }
+}
+
+/// The training settings in a settings file, exiting with the reason
+/// when they cannot be read.
+pub fn read_config(path: &Path) -> Config {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| {
+        eprintln!("error: cannot read {}: {e}", path.display());
+        std::process::exit(2)
+    });
+    Config::from_toml(&text).unwrap_or_else(|e| {
+        eprintln!("error: {}: {e}", path.display());
+        std::process::exit(2)
+    })
+}
+
+/// A settings file's name, for pictures that show one setup.
+pub fn settings_name(path: &Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }
 
 /// Merges other hosts' results files into `into` ([`merge`]), saying

@@ -87,9 +87,7 @@ fn config_file(algo: Algo) -> PathBuf {
         // Read by `learning::mppi_config`.
         Algo::Mppi => "mppi.toml",
     };
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("configs")
-        .join(name)
+    dvg_bench::configs_dir().join(name)
 }
 
 /// A learner's training settings.

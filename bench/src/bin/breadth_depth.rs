@@ -188,7 +188,7 @@ fn report_default_config(args: &mut Args) -> Option<PathBuf> {
     if !(args.sweep.report && args.run.config.is_none()) {
         return args.run.config.clone();
     }
-    let configs = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let configs = dvg_bench::configs_dir();
     args.run.config = Some(configs.join(REPORT_PLAN_CONFIG));
     eprintln!("--report: the report plan's settings, bench/configs/{REPORT_PLAN_CONFIG} (--config names others)");
     Some(PathBuf::from("bench/configs").join(REPORT_PLAN_CONFIG))

@@ -13,7 +13,13 @@
 //! `--algo mppi` runs TL-MPPI (bench/configs/mppi.toml) on the first 64
 //! evaluation starts instead of training;
 //! `-- --plan` every task with every learner and TL-MPPI on seeds 0, 1, 2 (skipping
-//! runs already recorded with the same budget and setup), `-- --speed`
+//! runs already recorded with the same budget and setup), each task with
+//! its own settings and budget from bench/configs/tasks_plan.toml (the
+//! best found for it so far; `--plan-file` names another), and redraws
+//! bench/results/tasks_plan.png from those setups' runs; `--plan --jobs`
+//! prints the plan's runs as one command per line instead (a job list
+//! for GNU parallel or a Slurm array, as breadth_depth's; records merge
+//! as docs/train.md says), `-- --speed`
 //! measures the simulators, `-- --reeval --task T` evaluates every
 //! recorded run of T again from its kept checkpoint and appends the
 //! results as records of their own (the training records stay).
@@ -27,9 +33,11 @@
 //! bench/results/tasks/<task>-<algo>-s<seed>.png (`…-s<seed>_<settings
 //! stem>.png` under another settings file).
 //!
-//! Tuning: the settings are bench/configs/budget_20m.toml, tuned on
-//! double-integrator breadth and depth runs; no setting was chosen by
-//! looking at these tasks' evaluations.
+//! Tuning: a single run's settings default to bench/configs/budget_20m.toml,
+//! tuned on double-integrator breadth and depth runs. The plan's per-task
+//! settings were chosen on these tasks' development runs (seeds 0–2, the
+//! evaluation starts reported here): they are development numbers, as
+//! the README says.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -37,8 +45,8 @@ use std::time::Instant;
 use clap::Parser;
 
 use dvg_bench::learning::{mppi_config, MPPI_EPISODES};
-use dvg_bench::records::{algo_name, load, picture_suffix, setup_key, RunArgs};
-use dvg_bench::team_tasks::{self, spec_text};
+use dvg_bench::records::{algo_name, load, picture_suffix, settings_name, setup_key, RunArgs};
+use dvg_bench::team_tasks::{self, spec_text, TaskSettings};
 use dvg_train::eval::{doomed_starts, evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
 use serde_json::{json, Value};
@@ -160,6 +168,10 @@ struct Run {
     task: &'static str,
     algo: Algo,
     seed: u64,
+    /// The settings file it trains with.
+    settings: PathBuf,
+    /// Environment steps.
+    steps: u64,
     /// A development spec for the task's simulator instead of the shipped
     /// one (bench/specs/), recorded by path and text.
     spec: Option<PathBuf>,
@@ -186,15 +198,54 @@ fn run_config(base: &Config, algo: Algo, env: &dvg_sim::env::Env) -> Config {
     }
 }
 
-fn plan() -> Vec<Run> {
+/// The plan's default per-task settings.
+fn default_plan_file() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/tasks_plan.toml")
+}
+
+/// Each task's settings in a plan file, its settings files resolved
+/// against bench/configs/ and checked to exist.
+fn plan_settings(file: &std::path::Path) -> std::collections::BTreeMap<String, TaskSettings> {
+    let text = std::fs::read_to_string(file)
+        .unwrap_or_else(|e| fail(&format!("cannot read {}: {e}", file.display())));
+    let mut plan = team_tasks::plan_settings(&text, &TASKS)
+        .unwrap_or_else(|e| fail(&format!("{}: {e}", file.display())));
+    for (task, s) in plan.iter_mut() {
+        for name in [&mut s.vdppo, &mut s.baselines] {
+            let path = dvg_bench::configs_dir().join(&*name);
+            if !path.is_file() {
+                fail(&format!(
+                    "{}: [{task}] names {name}, which is not in bench/configs/",
+                    file.display()
+                ));
+            }
+            *name = path.display().to_string();
+        }
+    }
+    plan
+}
+
+/// The settings file a run of `algo` takes from its task's plan entry.
+fn plan_file_of(s: &TaskSettings, algo: Algo) -> &str {
+    match algo {
+        Algo::Vdppo => &s.vdppo,
+        _ => &s.baselines,
+    }
+}
+
+fn plan(file: &std::path::Path) -> Vec<Run> {
+    let settings = plan_settings(file);
     let mut runs = Vec::new();
     for seed in 0..3 {
         for task in TASKS {
+            let s = &settings[task];
             for algo in LEARNERS.into_iter().chain([Algo::Mppi]) {
                 runs.push(Run {
                     task,
                     algo,
                     seed,
+                    settings: PathBuf::from(plan_file_of(s, algo)),
+                    steps: s.steps,
                     spec: None,
                 });
             }
@@ -203,7 +254,30 @@ fn plan() -> Vec<Run> {
     runs
 }
 
-fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
+/// The command that makes one run of a plan by itself.
+fn job(r: &Run) -> String {
+    let mut line = format!(
+        "cargo run --release -p dvg-bench --bin tasks -- --task {} --algo {} --seed {}",
+        r.task,
+        algo_name(r.algo),
+        r.seed
+    );
+    if r.algo != Algo::Mppi {
+        let rel = r
+            .settings
+            .strip_prefix(dvg_bench::configs_dir())
+            .map_or(r.settings.clone(), |p| {
+                PathBuf::from("bench/configs").join(p)
+            });
+        line.push_str(&format!(" --steps {} --config {}", r.steps, rel.display()));
+    }
+    line
+}
+
+fn train_one(r: &Run) {
+    let base = dvg_bench::records::read_config(&r.settings);
+    let budget = r.steps;
+    let settings_name = settings_name(&r.settings);
     let text = match &r.spec {
         Some(p) => {
             std::fs::read_to_string(p).unwrap_or_else(|e| fail(&format!("{}: {e}", p.display())))
@@ -213,7 +287,7 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
     let source = dvgc::Source::new(format!("{}.tl", r.task), text.clone());
     let (spec, dvg) = dvgc::spec_to_dvg(&source).unwrap_or_else(|e| fail(&e.render()));
     let task = train::task::Task::new(&spec, &dvg).unwrap_or_else(|e| fail(&e.to_string()));
-    let settings = run_config(base, r.algo, &task.env);
+    let settings = run_config(&base, r.algo, &task.env);
     let key = setup_key(&text, &task.env.version(), &settings, r.algo);
     let path = dvg_bench::results_path("tasks");
     let done = load(&path).iter().any(|v| {
@@ -266,7 +340,7 @@ fn train_one(r: &Run, base: &Config, budget: u64, settings_name: &str) {
         trained.env_steps_per_s
     );
     let pictures = dvg_bench::results_path("tasks").with_extension("");
-    let picture = pictures.join(format!("{run_name}{}.png", picture_suffix(settings_name)));
+    let picture = pictures.join(format!("{run_name}{}.png", picture_suffix(&settings_name)));
     let drawn = std::fs::create_dir_all(&pictures)
         .map_err(|e| e.to_string())
         .and_then(|()| {
@@ -546,10 +620,13 @@ fn plan_one(r: &Run) {
     );
 }
 
-/// Redraws bench/results/tasks.png (tasks_<settings stem>.png for a
-/// settings file other than the budget one) from the training runs of
-/// the current setup (each task's key under `base`).
-fn figure(base: &Config, budget: u64, settings_name: &str) {
+/// The settings and budget a picture draws a task's runs of a learner
+/// with (`None`: leave them out).
+type SetupOf<'a> = &'a dyn Fn(&str, Algo) -> Option<(Config, u64)>;
+
+/// Redraws bench/results/<name>.png from the training runs of the setups
+/// `setup` gives (each task's key under its settings) and TL-MPPI's.
+fn figure(name: &str, title: &str, setup: SetupOf) {
     let mut bars = Vec::new();
     let runs = load(&dvg_bench::results_path("tasks"));
     for task_name in TASKS {
@@ -563,10 +640,13 @@ fn figure(base: &Config, budget: u64, settings_name: &str) {
             continue;
         };
         for algo in LEARNERS {
+            let Some((base, budget)) = setup(task_name, algo) else {
+                continue;
+            };
             let key = setup_key(
                 &text,
                 &task.env.version(),
-                &run_config(base, algo, &task.env),
+                &run_config(&base, algo, &task.env),
                 algo,
             );
             for v in runs.iter().filter(|v| {
@@ -615,13 +695,8 @@ fn figure(base: &Config, budget: u64, settings_name: &str) {
     if bars.is_empty() {
         return;
     }
-    let out = dvg_bench::results_path(&format!("tasks{}", picture_suffix(settings_name)))
-        .with_extension("png");
-    let title = format!(
-        "success on 256 evaluation starts, {} M env steps per run, {settings_name}",
-        budget / 1_000_000
-    );
-    match train::plot::tasks(&out, &title, &bars) {
+    let out = dvg_bench::results_path(name).with_extension("png");
+    match train::plot::tasks(&out, title, &bars) {
         Ok(()) => eprintln!("wrote {}", out.display()),
         Err(e) => eprintln!("cannot draw {}: {e}", out.display()),
     }
@@ -635,10 +710,19 @@ fn fail(msg: &str) -> ! {
 /// Team tasks: one run, the plan, or the simulators' speed.
 #[derive(Parser)]
 struct Args {
-    /// Every task, VDPPO and the learning baselines, seeds 0..3, skipping
+    /// Every task, VDPPO and the learning baselines, seeds 0..3, each task
+    /// with its plan settings (bench/configs/tasks_plan.toml), skipping
     /// recorded runs.
-    #[arg(long, conflicts_with_all = ["task", "algo", "seed", "speed"])]
+    #[arg(long, conflicts_with_all = ["task", "algo", "seed", "speed", "config", "steps"])]
     plan: bool,
+    /// With `--plan`: print its runs as one command per line (a job list
+    /// for GNU parallel or a Slurm array) instead of running them.
+    #[arg(long, requires = "plan")]
+    jobs: bool,
+    /// With `--plan`: the per-task settings file (default
+    /// bench/configs/tasks_plan.toml).
+    #[arg(long, requires = "plan")]
+    plan_file: Option<PathBuf>,
     /// Measure the simulators alone.
     #[arg(long)]
     speed: bool,
@@ -670,10 +754,9 @@ fn main() {
         reeval(task);
         return;
     }
-    let base = args.run.base_config();
-    let settings_name = args.run.config_name();
+    let plan_file = args.plan_file.clone().unwrap_or_else(default_plan_file);
     let runs = if args.plan {
-        plan()
+        plan(&plan_file)
     } else {
         let Some(task) = args.task.as_deref() else {
             fail("name a --task (or --plan, or --speed)")
@@ -686,9 +769,17 @@ fn main() {
             task,
             algo: args.run.algo(),
             seed: args.run.seed,
+            settings: args.run.config_path(),
+            steps: args.run.steps,
             spec: args.spec.clone(),
         }]
     };
+    if args.jobs {
+        for r in &runs {
+            println!("{}", job(r));
+        }
+        return;
+    }
     for r in &runs {
         if r.algo == Algo::Mppi {
             if r.spec.is_some() {
@@ -696,9 +787,33 @@ fn main() {
             }
             plan_one(r);
         } else {
-            train_one(r, &base, args.run.steps, &settings_name);
+            train_one(r);
         }
-        figure(&base, args.run.steps, &settings_name);
+        if args.plan {
+            let settings = plan_settings(&plan_file);
+            figure(
+                "tasks_plan",
+                "success on 256 evaluation starts, each task with its plan settings (bench/configs/tasks_plan.toml)",
+                &|task, algo| {
+                    let s = settings.get(task)?;
+                    Some((
+                        dvg_bench::records::read_config(std::path::Path::new(plan_file_of(s, algo))),
+                        s.steps,
+                    ))
+                },
+            );
+        } else {
+            let name = settings_name(&r.settings);
+            let base = dvg_bench::records::read_config(&r.settings);
+            figure(
+                &format!("tasks{}", picture_suffix(&name)),
+                &format!(
+                    "success on 256 evaluation starts, {} M env steps per run, {name}",
+                    r.steps / 1_000_000
+                ),
+                &|_, _| Some((base.clone(), r.steps)),
+            );
+        }
     }
 }
 
@@ -793,5 +908,44 @@ mod tests {
             Algo::Vdppo,
         );
         assert_eq!(last["setup"], key.as_str());
+    }
+
+    /// The shipped plan gives every task settings files that exist and
+    /// read as training settings, VDPPO's different from the baselines'
+    /// (a baseline cannot read VDPPO-only settings such as `node_input`).
+    #[test]
+    fn the_shipped_plan_gives_every_task_readable_settings() {
+        let plan = plan_settings(&default_plan_file());
+        assert_eq!(plan.len(), TASKS.len());
+        for (task, s) in &plan {
+            for file in [&s.vdppo, &s.baselines] {
+                let text = std::fs::read_to_string(file).unwrap();
+                Config::from_toml(&text).unwrap_or_else(|e| panic!("[{task}] {file}: {e}"));
+            }
+            assert_ne!(s.vdppo, s.baselines, "[{task}]");
+            assert!(s.steps >= 1_000_000, "[{task}]");
+        }
+    }
+
+    /// A job line names the run's settings relative to the repository
+    /// (it runs from any checkout); TL-MPPI's has none (bench/configs/mppi.toml).
+    #[test]
+    fn job_lines_by_hand() {
+        let run = |algo| Run {
+            task: "agents3",
+            algo,
+            seed: 2,
+            settings: dvg_bench::configs_dir().join("root_share_anneal_20m.toml"),
+            steps: 20_000_000,
+            spec: None,
+        };
+        assert_eq!(
+            job(&run(Algo::Vdppo)),
+            "cargo run --release -p dvg-bench --bin tasks -- --task agents3 --algo vdppo --seed 2 --steps 20000000 --config bench/configs/root_share_anneal_20m.toml"
+        );
+        assert_eq!(
+            job(&run(Algo::Mppi)),
+            "cargo run --release -p dvg-bench --bin tasks -- --task agents3 --algo mppi --seed 2"
+        );
     }
 }
