@@ -159,8 +159,8 @@ fn header() -> Value {
     json!({
         "benchmark": "tasks",
         "what": "team tasks and the agents ablation: VDPPO (float and int8 through the runtime) vs PPO at the same env-step budget, success over 256 evaluation initial states (finite-trace robustness > 0); simulator speed records have kind \"simulator\"",
-        "command": "cargo run --release -p dvg-bench --bin tasks -- --plan | --task T --algo A --seed S | --speed",
-        "tuning": "bench/configs/budget_20m.toml, tuned on double-integrator breadth/depth runs, never on these tasks",
+        "command": "cargo run --release -p dvg-bench --bin tasks -- --plan [--jobs] | --task T --algo A --seed S [--config FILE --steps N] | --speed",
+        "tuning": "a single run's settings default to bench/configs/budget_20m.toml, tuned on double-integrator breadth/depth runs; the plan's per-task settings (bench/configs/tasks_plan.toml) and the settings files runs name were chosen on these tasks' development runs (seeds 0-2, these evaluation starts): development numbers",
     })
 }
 
