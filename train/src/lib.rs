@@ -191,6 +191,20 @@ pub struct Config {
     /// `r_i ∧ q` scores as `r_i`: `TaskNode::reach_held`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub safety_warmup: Option<u64>,
+    /// VDPPO: for the first this many environment steps every Value a
+    /// node's reach part reads (its successors') is floored at a level
+    /// that falls linearly from +1 to −1 over them
+    /// ([`Config::successor_floor`]), so a node's reach target is at first
+    /// its own predicate alone (`a ∧ V[next]` scores as `a`) and becomes
+    /// the written one as the floor sinks below the learned Values. Why: a
+    /// chain learns from its end — until a successor is learned its Value
+    /// is −1 everywhere, `min(a, −1)` is flat, and the node cannot start
+    /// towards its own target (Herding's waypoint node never moved to the
+    /// gap; a depth chain's first nodes wait for the last). Unset: the
+    /// Values count as learned from the start. Loop members' `V_next` is
+    /// left as it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub successor_warmup: Option<u64>,
     /// VDPPO: every node's actor also climbs the Value of its Avoid node
     /// (the one `safety_bound` reads) along its own trajectories, with
     /// this weight on the normalised safety advantage. Why: a reach-avoid
@@ -265,6 +279,7 @@ impl Default for Config {
             difficulty_shares: None,
             root_share: None,
             safety_warmup: None,
+            successor_warmup: None,
             safety_advantage: None,
             agent_ratios: false,
             shared_actor: false,
@@ -275,6 +290,14 @@ impl Default for Config {
 }
 
 impl Config {
+    /// The floor under the Values a node's reach part reads after
+    /// `env_steps` steps of training (`successor_warmup`): `1 − 2·s/W`
+    /// while `s < W`, none after (nor when unset).
+    pub fn successor_floor(&self, env_steps: u64) -> Option<f32> {
+        let w = self.successor_warmup?;
+        (env_steps < w).then(|| 1.0 - 2.0 * (env_steps as f64 / w as f64) as f32)
+    }
+
     pub fn from_toml(text: &str) -> Result<Self, TrainError> {
         let c: Config = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
         c.check()?;
@@ -340,6 +363,14 @@ impl Config {
         }
         if self.safety_warmup.is_some() && self.algo != Algo::Vdppo {
             return bad("safety_warmup scores the DVG's terminal Values: only VDPPO has them (leave it out for the baselines)");
+        }
+        if let Some(w) = self.successor_warmup {
+            if w == 0 {
+                return bad("successor_warmup is a number of environment steps: it must be at least 1 (leave it out for none)");
+            }
+            if self.algo != Algo::Vdppo {
+                return bad("successor_warmup floors the Values a DVG node's reach part reads: only VDPPO has nodes (leave it out for the baselines)");
+            }
         }
         if let Some(share) = self.root_share {
             if !(0.0..1.0).contains(&share) {

@@ -37,6 +37,23 @@ pub trait Reader {
     fn value(&self, node: usize, shift: usize) -> f32;
 }
 
+/// Reads through another reader with every node's Value at least `floor`
+/// (a node's reach part under `Config::successor_warmup`).
+pub struct Floored<'a> {
+    pub inner: &'a dyn Reader,
+    pub floor: f32,
+}
+
+impl Reader for Floored<'_> {
+    fn prop(&self, p: usize, shift: usize) -> f32 {
+        self.inner.prop(p, shift)
+    }
+
+    fn value(&self, node: usize, shift: usize) -> f32 {
+        self.inner.value(node, shift).max(self.floor)
+    }
+}
+
 impl TExpr {
     pub fn eval(&self, r: &dyn Reader, shift: usize) -> f32 {
         match self {

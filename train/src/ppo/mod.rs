@@ -37,7 +37,7 @@ use dvgc::logic::{Arena, Fid};
 
 use super::lcrl::{self, Product};
 use super::mlp::{AdamW, AdamWConfig, Mlp};
-use super::task::{Reader as _, Task};
+use super::task::{Floored, Reader as _, Task};
 use super::{Algo, Config};
 use rollout::{Rollout, Row};
 use targets::{Along, CriticValues, PropValues};
@@ -609,6 +609,7 @@ impl Learner {
         let mut safety = cfg
             .safety_advantage
             .map(|_| Vec::with_capacity(batch.samples()));
+        let floor = cfg.successor_floor(self.env_steps);
         for e in 0..batch.envs {
             if let Some(out) = safety.as_mut() {
                 match self.safety_advantages(task, batch, values, props, cfg, e) {
@@ -619,7 +620,7 @@ impl Learner {
             let v: Vec<f32> = (0..=steps).map(|t| values.at_state(e, t, 0)).collect();
             let ends = batch.ends(e);
             let g = match self.node_of(cfg, e) {
-                Some(n) => node_returns(task, batch, values, props, cfg, e, n, &v),
+                Some(n) => node_returns(task, batch, values, props, cfg, floor, e, n, &v),
                 None => {
                     let last: Vec<f32> = (0..steps)
                         .map(|t| match ends[t] {
@@ -669,7 +670,8 @@ impl Learner {
         let v: Vec<f32> = (0..=batch.steps)
             .map(|t| values.at_state(env, t, j))
             .collect();
-        let g = node_returns(task, batch, values, props, cfg, env, a, &v);
+        // An Avoid node has no reach part: no floor to apply.
+        let g = node_returns(task, batch, values, props, cfg, None, env, a, &v);
         Some(g.iter().zip(&v).map(|(g, v)| g - v).collect())
     }
 }
@@ -692,7 +694,8 @@ fn safety_bound_of(task: &Task, cfg: &Config, n: usize) -> Option<usize> {
 }
 
 /// Node `n`'s Bellman λ-returns along environment `env`'s trajectory,
-/// given the critic's Values `v` at its states.
+/// given the critic's Values `v` at its states; `successor_floor` floors
+/// the Values its reach part reads (`Config::successor_floor`).
 #[allow(clippy::too_many_arguments)]
 fn node_returns(
     task: &Task,
@@ -700,6 +703,7 @@ fn node_returns(
     values: &CriticValues,
     props: &PropValues,
     cfg: &Config,
+    successor_floor: Option<f32>,
     env: usize,
     n: usize,
     v: &[f32],
@@ -728,7 +732,17 @@ fn node_returns(
         if let Some(a) = safety_bound_of(task, cfg, n) {
             q[t] = q[t].min(reader.value(a, 0).max(bound_floor));
         }
-        r[t] = node.reach.as_ref().map_or(-1.0, |x| x.eval(&reader, 0));
+        r[t] = match (&node.reach, successor_floor) {
+            (None, _) => -1.0,
+            (Some(x), None) => x.eval(&reader, 0),
+            (Some(x), Some(floor)) => x.eval(
+                &Floored {
+                    inner: &reader,
+                    floor,
+                },
+                0,
+            ),
+        };
         if let Some(m) = node.loop_next {
             vnext[t] = reader.value(m, 1);
         }
