@@ -5,7 +5,10 @@
 # predicate's sign, so a trace satisfies the spec exactly when it does with
 # the sparse ones, and its slope tells the critic which way is closer (to a
 # target) or safer (from a box or the other drone).
-env delivery {}
+# `relative = true` adds each drone's vectors to its target and to the
+# truck to the signals: the networks learn the legs better with them (seed
+# 0, 20 M steps: 8.6 % against 2.7 % without; docs/train.md, "Team tasks").
+env delivery { relative = true }
 ap r1 = ag0_target0_dense
 ap r2 = ag1_target1_dense
 ap rs1 = ag0_base_dense

@@ -5,7 +5,8 @@
 # predicate's sign, so a trace satisfies the spec exactly when it does with
 # the sparse ones, and its slope tells the critic which way is closer (to a
 # target) or safer (from a box or the other drone).
-env delivery { variant = "hardware" }
+# With the relative vectors, as specs/delivery.tl (same simulator).
+env delivery { variant = "hardware", relative = true }
 ap r1 = ag0_target0_dense
 ap r2 = ag1_target1_dense
 ap rs1 = ag0_base_dense

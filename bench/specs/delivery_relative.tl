@@ -3,6 +3,9 @@
 # predicates, the whole recurrent task) with each drone's vectors to its
 # target and to the truck among the signals (`relative = true`), as the
 # first-leg diagnostics learnt best with (docs/train.md, "Team tasks").
+# Since the run of the shipped spec at the same settings (2.7 % against
+# 8.6 % with them) specs/delivery.tl has them too: this file is the shipped
+# spec, kept because the records of the runs before name it.
 env delivery { relative = true }
 ap r1 = ag0_target0_dense
 ap r2 = ag1_target1_dense

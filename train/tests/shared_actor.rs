@@ -92,6 +92,10 @@ fn task_of(text: &str) -> dvg_train::task::Task {
     dvg_train::task::Task::new(&spec, &dvg).unwrap()
 }
 
+/// Delivery's spec (specs/delivery.tl) without the relative vectors: the
+/// layout of every Delivery run before they were shipped.
+const DELIVERY_PLAIN: &str = "env delivery {}\nap r1 = ag0_target0_dense\nap r2 = ag1_target1_dense\nap rs1 = ag0_base_dense\nap rs2 = ag1_base_dense\nap ob = obstacles_dense\nap oob = oob\nap ac = aerial_collide_dense\nspec G(F r1 & F r2) & G F rs1 & G F rs2 & G !(ac | ob | oob)\n";
+
 /// Delivery's truck is scaled apart from the drones (its speed limit is a
 /// tenth of theirs): the drones swap places in drone 1's view, with each
 /// drone's own target and predicates; the truck keeps its place in every
@@ -99,8 +103,7 @@ fn task_of(text: &str) -> dvg_train::task::Task {
 #[test]
 fn delivery_views_swap_the_drones_with_their_own_signals_and_keep_the_truck() {
     let task = task_of(
-        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
-            .unwrap(),
+        DELIVERY_PLAIN,
     );
     let views = task.views.as_ref().unwrap();
     // The simulated layout by hand (docs/spec-language.md, the schema):
@@ -136,8 +139,7 @@ fn delivery_relative_vectors_move_with_their_drone() {
 #[test]
 fn delivery_checkpoints_of_the_views_before_owned_signals_load() {
     let task = task_of(
-        &std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../specs/delivery.tl"))
-            .unwrap(),
+        DELIVERY_PLAIN,
     );
     // The old rule by hand: only the agents' own numbers swap.
     let old_view1: Vec<u16> = (4..8).chain(0..4).chain(8..29).collect();
