@@ -102,9 +102,7 @@ const DELIVERY_PLAIN: &str = "env delivery {}\nap r1 = ag0_target0_dense\nap r2 
 /// view, and the team's predicates stay.
 #[test]
 fn delivery_views_swap_the_drones_with_their_own_signals_and_keep_the_truck() {
-    let task = task_of(
-        DELIVERY_PLAIN,
-    );
+    let task = task_of(DELIVERY_PLAIN);
     let views = task.views.as_ref().unwrap();
     // The simulated layout by hand (docs/spec-language.md, the schema):
     // 0–3 drone 0 pos, vel; 4–7 drone 1; 8–11 the truck; 12–13 target 0,
@@ -138,9 +136,7 @@ fn delivery_relative_vectors_move_with_their_drone() {
 /// loads, with the views it trained with; any other views are refused.
 #[test]
 fn delivery_checkpoints_of_the_views_before_owned_signals_load() {
-    let task = task_of(
-        DELIVERY_PLAIN,
-    );
+    let task = task_of(DELIVERY_PLAIN);
     // The old rule by hand: only the agents' own numbers swap.
     let old_view1: Vec<u16> = (4..8).chain(0..4).chain(8..29).collect();
     let identity: Vec<u16> = (0..29).collect();
