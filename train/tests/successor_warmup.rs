@@ -69,28 +69,13 @@ fn a_floored_successor_leaves_the_nodes_own_target() {
 /// of no steps is refused with its name.
 #[test]
 fn the_baselines_and_an_empty_warmup_are_refused() {
-    let cfg = dvg_train::Config {
-        algo: dvg_train::Algo::Ppo,
-        successor_warmup: Some(1000),
+    let with = |algo, steps| dvg_train::Config {
+        algo,
+        successor_warmup: Some(steps),
         ..dvg_train::Config::default()
     };
-    assert!(cfg
-        .check()
-        .unwrap_err()
-        .to_string()
-        .contains("successor_warmup"));
-    let cfg = dvg_train::Config {
-        successor_warmup: Some(0),
-        ..dvg_train::Config::default()
-    };
-    assert!(cfg
-        .check()
-        .unwrap_err()
-        .to_string()
-        .contains("successor_warmup"));
-    let cfg = dvg_train::Config {
-        successor_warmup: Some(1000),
-        ..dvg_train::Config::default()
-    };
-    assert!(cfg.check().is_ok());
+    let refusal = |cfg: dvg_train::Config| cfg.check().unwrap_err().to_string();
+    assert!(refusal(with(dvg_train::Algo::Ppo, 1000)).contains("successor_warmup"));
+    assert!(refusal(with(dvg_train::Algo::Vdppo, 0)).contains("successor_warmup"));
+    assert!(with(dvg_train::Algo::Vdppo, 1000).check().is_ok());
 }
