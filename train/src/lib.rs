@@ -192,15 +192,17 @@ pub struct Config {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub safety_warmup: Option<u64>,
     /// VDPPO: for the first this many environment steps every Value a
-    /// node's reach part reads (its successors') is floored at a level
+    /// node's reach part reads (its successors', and the guard's where a
+    /// reach part reads it) is floored at a level
     /// that falls linearly from +1 to −1 over them
     /// ([`Config::successor_floor`]), so a node's reach target is at first
     /// its own predicate alone (`a ∧ V[next]` scores as `a`) and becomes
     /// the written one as the floor sinks below the learned Values. Why: a
     /// chain learns from its end — until a successor is learned its Value
     /// is −1 everywhere, `min(a, −1)` is flat, and the node cannot start
-    /// towards its own target (Herding's waypoint node never moved to the
-    /// gap; a depth chain's first nodes wait for the last). Unset: the
+    /// towards its own target (a depth chain's first nodes wait for the
+    /// last; docs/train.md, "Successor warm-up", for where it helps and
+    /// where it costs). Unset: the
     /// Values count as learned from the start. Loop members' `V_next` is
     /// left as it is.
     #[serde(skip_serializing_if = "Option::is_none")]

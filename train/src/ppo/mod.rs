@@ -732,17 +732,16 @@ fn node_returns(
         if let Some(a) = safety_bound_of(task, cfg, n) {
             q[t] = q[t].min(reader.value(a, 0).max(bound_floor));
         }
-        r[t] = match (&node.reach, successor_floor) {
-            (None, _) => -1.0,
-            (Some(x), None) => x.eval(&reader, 0),
-            (Some(x), Some(floor)) => x.eval(
+        r[t] = node.reach.as_ref().map_or(-1.0, |x| match successor_floor {
+            Some(floor) => x.eval(
                 &Floored {
                     inner: &reader,
                     floor,
                 },
                 0,
             ),
-        };
+            None => x.eval(&reader, 0),
+        });
         if let Some(m) = node.loop_next {
             vnext[t] = reader.value(m, 1);
         }
