@@ -191,10 +191,10 @@ pub struct Config {
     /// `r_i ∧ q` scores as `r_i`: `TaskNode::reach_held`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub safety_warmup: Option<u64>,
-    /// VDPPO: for the first this many environment steps every Value a
-    /// node's reach part reads (its successors', and the guard's where a
-    /// reach part reads it) is floored at a level
-    /// that falls linearly from +1 to −1 over them
+    /// VDPPO: for the first this many environment steps every reach
+    /// node's Value a node's reach part reads (its successors'; never an
+    /// Avoid node's, so a guard `t ∧ V[G !c]` keeps its cost) is floored
+    /// at a level that falls linearly from +1 to −1 over them
     /// ([`Config::successor_floor`]), so a node's reach target is at first
     /// its own predicate alone (`a ∧ V[next]` scores as `a`) and becomes
     /// the written one as the floor sinks below the learned Values. Why: a
@@ -202,9 +202,8 @@ pub struct Config {
     /// is −1 everywhere, `min(a, −1)` is flat, and the node cannot start
     /// towards its own target (a depth chain's first nodes wait for the
     /// last; docs/train.md, "Successor warm-up", for where it helps and
-    /// where it costs). Unset: the
-    /// Values count as learned from the start. Loop members' `V_next` is
-    /// left as it is.
+    /// where it costs). Unset: the Values count as learned from the start.
+    /// Loop members' `V_next` is left as it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub successor_warmup: Option<u64>,
     /// VDPPO: every node's actor also climbs the Value of its Avoid node

@@ -37,10 +37,14 @@ pub trait Reader {
     fn value(&self, node: usize, shift: usize) -> f32;
 }
 
-/// Reads through another reader with every node's Value at least `floor`
-/// (a node's reach part under `Config::successor_warmup`).
+/// Reads through another reader with every reach node's Value at least
+/// `floor` (a node's reach part under `Config::successor_warmup`). An
+/// Avoid node's Value is read as it is: flooring it would score a reach
+/// target `t ∧ V[guard]` as `t` and teach the node that crashing is free
+/// (agents 4 fell from 43.8 % to 0 % when the guard was floored too).
 pub struct Floored<'a> {
     pub inner: &'a dyn Reader,
+    pub nodes: &'a [TaskNode],
     pub floor: f32,
 }
 
@@ -50,7 +54,11 @@ impl Reader for Floored<'_> {
     }
 
     fn value(&self, node: usize, shift: usize) -> f32 {
-        self.inner.value(node, shift).max(self.floor)
+        let v = self.inner.value(node, shift);
+        match self.nodes.get(node).map(|n| n.kind) {
+            Some(NodeKind::Avoid) => v,
+            _ => v.max(self.floor),
+        }
     }
 }
 

@@ -53,7 +53,14 @@ fn a_floored_successor_leaves_the_nodes_own_target() {
         task: &task,
         signals: &sig,
     };
-    let at = |floor: f32, r: &dyn Reader| reach.eval(&Floored { inner: r, floor }, 0);
+    let at = |floor: f32, r: &dyn Reader| {
+        let floored = Floored {
+            inner: r,
+            nodes: &task.nodes,
+            floor,
+        };
+        reach.eval(&floored, 0)
+    };
     assert_eq!(reach.eval(&plain, 0), -1.0);
     assert!((at(1.0, &plain) - 0.3).abs() < 1e-6);
     assert_eq!(at(0.0, &plain), 0.0);
@@ -63,6 +70,35 @@ fn a_floored_successor_leaves_the_nodes_own_target() {
         signals: &sig,
     };
     assert!((at(0.0, &plain) + 0.4).abs() < 1e-6);
+}
+
+/// `F(a & G b)`: the root's reach is `a ∧ V[G b]`, and `G b` is an Avoid
+/// node, whose Value the floor leaves alone: with `a` = 0.3 and every
+/// Value −1, by hand min(0.3, −1) = −1 at any floor (a floored guard
+/// would score the target as 0.3: reach `a`, then crash for free).
+#[test]
+fn an_avoid_nodes_value_is_never_floored() {
+    let text = "env double_int { agents = 1, targets = 1 }\nap a = agent0.pos[0]\nap b = agent0.pos[1]\nspec F(a & G b)\n";
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("guarded.tl", text)).unwrap();
+    let task = Task::new(&spec, &dvg).unwrap();
+    let reach = task.nodes[dvg.root.index()]
+        .reach
+        .as_ref()
+        .expect("the root reaches");
+    let mut sig = vec![0.0f32; task.dim];
+    sig[0] = 0.3;
+    let plain = Unlearned {
+        task: &task,
+        signals: &sig,
+    };
+    for floor in [1.0, 0.0, -0.5] {
+        let floored = Floored {
+            inner: &plain,
+            nodes: &task.nodes,
+            floor,
+        };
+        assert_eq!(reach.eval(&floored, 0), -1.0, "floor {floor}");
+    }
 }
 
 /// Only VDPPO has nodes: the baselines refuse the setting, and a warm-up

@@ -736,6 +736,7 @@ fn node_returns(
             Some(floor) => x.eval(
                 &Floored {
                     inner: &reader,
+                    nodes: &task.nodes,
                     floor,
                 },
                 0,
