@@ -22,7 +22,9 @@
 //! as docs/train.md says), `-- --speed`
 //! measures the simulators, `-- --reeval --task T` evaluates every
 //! recorded run of T again from its kept checkpoint and appends the
-//! results as records of their own (the training records stay).
+//! results as records of their own (the training records stay);
+//! `--again` trains a recorded run anew after a change to the code, the
+//! new record naming the one it takes the place of (`retrain_of`).
 //!
 //! A training run is evaluated on 256 evaluation initial states (the
 //! evaluator's seed, never trained or validated on) with the float
@@ -45,7 +47,9 @@ use std::time::Instant;
 use clap::Parser;
 
 use dvg_bench::learning::{mppi_config, MPPI_EPISODES};
-use dvg_bench::records::{algo_name, load, picture_suffix, settings_name, setup_key, RunArgs};
+use dvg_bench::records::{
+    algo_name, latest, load, picture_suffix, settings_name, setup_key, standing_id, RunArgs,
+};
 use dvg_bench::team_tasks::{self, spec_text, TaskSettings};
 use dvg_train::eval::{doomed_starts, evaluate, evaluate_int8, EvalReport, EVAL_SEED};
 use dvg_train::{self as train, Algo, Config};
@@ -175,6 +179,8 @@ struct Run {
     /// A development spec for the task's simulator instead of the shipped
     /// one (bench/specs/), recorded by path and text.
     spec: Option<PathBuf>,
+    /// Train it even when it is recorded (`--again`).
+    again: bool,
 }
 
 /// The learners a plan trains on every task: VDPPO and the baselines
@@ -247,6 +253,7 @@ fn plan(file: &std::path::Path) -> Vec<Run> {
                     settings: PathBuf::from(plan_file_of(s, algo)),
                     steps: s.steps,
                     spec: None,
+                    again: false,
                 });
             }
         }
@@ -290,15 +297,19 @@ fn train_one(r: &Run) {
     let settings = run_config(&base, r.algo, &task.env);
     let key = setup_key(&text, &task.env.version(), &settings, r.algo);
     let path = dvg_bench::results_path("tasks");
-    let done = load(&path).iter().any(|v| {
-        v["kind"] == "training"
-            && v["task"] == r.task
-            && v["algo"] == algo_name(r.algo)
-            && v["seed"] == r.seed
-            && v["budget_env_steps"] == budget
-            && v["setup"] == key.as_str()
-    });
-    if done {
+    let standing = latest(&load(&path))
+        .iter()
+        .rev()
+        .find(|v| {
+            v["kind"] == "training"
+                && v["task"] == r.task
+                && v["algo"] == algo_name(r.algo)
+                && v["seed"] == r.seed
+                && v["budget_env_steps"] == budget
+                && v["setup"] == key.as_str()
+        })
+        .map(standing_id);
+    if standing.is_some() && !r.again {
         eprintln!(
             "skip {} {} seed {} (recorded)",
             r.task,
@@ -356,10 +367,7 @@ fn train_one(r: &Run) {
     if let Err(e) = drawn {
         eprintln!("cannot draw {}: {e}", picture.display());
     }
-    dvg_bench::records::append(
-        "tasks",
-        header(),
-        json!({
+    let mut record = json!({
             "kind": "training",
             "task": r.task,
             "spec_file": r.spec.as_ref().map(|p| p.display().to_string()),
@@ -392,8 +400,11 @@ fn train_one(r: &Run) {
             "revision": dvg_bench::revision(),
             "resumed_at": trained.resumed_at,
             "setup": key,
-        }),
-    );
+    });
+    if let Some(of) = standing {
+        record["retrain_of"] = json!(of);
+    }
+    dvg_bench::records::append("tasks", header(), record);
     dvg_bench::records::forget_snapshot(&snapshot);
 }
 
@@ -628,7 +639,8 @@ type SetupOf<'a> = &'a dyn Fn(&str, Algo) -> Option<(Config, u64)>;
 /// `setup` gives (each task's key under its settings) and TL-MPPI's.
 fn figure(name: &str, title: &str, setup: SetupOf) {
     let mut bars = Vec::new();
-    let runs = load(&dvg_bench::results_path("tasks"));
+    // A retraining (`--again`) is drawn in place of the run it names.
+    let runs = latest(&load(&dvg_bench::results_path("tasks")));
     for task_name in TASKS {
         let Ok(text) = spec_text(task_name) else {
             continue;
@@ -736,6 +748,11 @@ struct Args {
     task: Option<String>,
     #[command(flatten)]
     run: RunArgs,
+    /// Train the run even when it is recorded (the code changed since):
+    /// the new record names the one it takes the place of (`retrain_of`);
+    /// both stay in the file.
+    #[arg(long, conflicts_with = "plan")]
+    again: bool,
     /// A development spec for the task's simulator (e.g. bench/specs/*.tl)
     /// instead of the shipped one; its runs are recorded with it and left
     /// out of the figure.
@@ -772,6 +789,7 @@ fn main() {
             settings: args.run.config_path(),
             steps: args.run.steps,
             spec: args.spec.clone(),
+            again: args.again,
         }]
     };
     if args.jobs {
@@ -938,6 +956,7 @@ mod tests {
             settings: dvg_bench::configs_dir().join("root_share_anneal_20m.toml"),
             steps: 20_000_000,
             spec: None,
+            again: false,
         };
         assert_eq!(
             job(&run(Algo::Vdppo)),
