@@ -522,20 +522,29 @@ fn speed() {
         let (one, two) = (rate(1), rate(2));
         let sheep_share = match env {
             dvg_sim::env::Env::Herding(h) => {
-                let b = h.training_initial(ENVS, 1);
-                let mut best = f64::INFINITY;
+                // Interleaved on the same states: before each one-thread
+                // step, the sheep's policy alone over the batch as it
+                // stands, so both timings see the same scenes (timed
+                // apart, on the starts only, the share came out above
+                // 100 %).
+                let (mut policy, mut whole) = (0.0f64, 0.0f64);
                 for _ in 0..3 {
-                    let t = Instant::now();
-                    for e in 0..ENVS {
-                        let s = dvg_sim::herding::Herding::scene(&b, e);
-                        for k in 0..dvg_sim::herding::SHEEP {
-                            std::hint::black_box(h.sheep_velocity(&s, k));
+                    let mut b = h.training_initial(ENVS, 1);
+                    for a in &actions {
+                        let t = Instant::now();
+                        for e in 0..ENVS {
+                            let s = dvg_sim::herding::Herding::scene(&b, e);
+                            for k in 0..dvg_sim::herding::SHEEP {
+                                std::hint::black_box(h.sheep_velocity(&s, k));
+                            }
                         }
+                        policy += t.elapsed().as_secs_f64();
+                        let t = Instant::now();
+                        h.step(&mut b, a, 1);
+                        whole += t.elapsed().as_secs_f64();
                     }
-                    best = best.min(t.elapsed().as_secs_f64());
                 }
-                // Per environment step, against one thread's whole step.
-                Some((best / ENVS as f64) * one)
+                Some(policy / whole)
             }
             _ => None,
         };
