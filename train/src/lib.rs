@@ -206,6 +206,19 @@ pub struct Config {
     /// Loop members' `V_next` is left as it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub successor_warmup: Option<u64>,
+    /// The feedforward learners (VDPPO, PPO, LCRL): the actor's initial
+    /// logit of every agent's stay action (no motion commanded) is this
+    /// much above the others' (the last layer's bias), so an untrained
+    /// policy mostly holds still, and keeps doing so wherever its
+    /// advantages stay near zero. Why: on Delivery's safety alone
+    /// (`G !(ac | ob | oob)`) a near-uniform initial policy learns to keep
+    /// 69 % of the starts safe in 5 M steps and its paths wander for
+    /// metres, where braking and hovering keeps 96 % safe
+    /// (sim/tests/delivery_braking.rs): where every action is as safe as
+    /// the next the Avoid node's advantages are zero and its policy stays
+    /// as random as it started. Unset: every action starts alike.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stay_prior: Option<f32>,
     /// VDPPO: every node's actor also climbs the Value of its Avoid node
     /// (the one `safety_bound` reads) along its own trajectories, with
     /// this weight on the normalised safety advantage. Why: a reach-avoid
@@ -281,6 +294,7 @@ impl Default for Config {
             root_share: None,
             safety_warmup: None,
             successor_warmup: None,
+            stay_prior: None,
             safety_advantage: None,
             agent_ratios: false,
             shared_actor: false,
@@ -371,6 +385,14 @@ impl Config {
             }
             if self.algo != Algo::Vdppo {
                 return bad("successor_warmup floors the Values a DVG node's reach part reads: only VDPPO has nodes (leave it out for the baselines)");
+            }
+        }
+        if let Some(p) = self.stay_prior {
+            if !(p.is_finite() && p >= 0.0) {
+                return bad("stay_prior is a logit added to the stay action's: it must be a finite number ≥ 0 (leave it out for none)");
+            }
+            if matches!(self.algo, Algo::PpoLstm | Algo::Mppi) {
+                return bad("stay_prior sets a feedforward actor's initial bias: PPO-LSTM and TL-MPPI have none (leave it out for them)");
             }
         }
         if let Some(share) = self.root_share {

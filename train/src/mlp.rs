@@ -100,6 +100,17 @@ impl Mlp {
         self.sizes[0]
     }
 
+    /// The last layer's bias of output `j` (`None` past the outputs).
+    pub fn output_bias_mut(&mut self, j: usize) -> Option<&mut f32> {
+        let k = self.layers().checked_sub(1)?;
+        let (i, o) = (self.sizes[k], self.sizes[k + 1]);
+        if j >= o {
+            return None;
+        }
+        let at = self.offset(k) + i * o + j;
+        self.params.get_mut(at)
+    }
+
     pub fn outputs(&self) -> usize {
         *self.sizes.last().unwrap_or(&0)
     }

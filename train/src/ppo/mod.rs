@@ -191,7 +191,15 @@ impl Learner {
             None => actor_sizes.push(task.actor_outputs()),
         }
         sizes.push(1);
-        let actor = Mlp::new(&actor_sizes, 0.01, cfg.seed ^ 0xAC70);
+        let mut actor = Mlp::new(&actor_sizes, 0.01, cfg.seed ^ 0xAC70);
+        if let Some(prior) = cfg.stay_prior {
+            let stay = usize::from(dvg_runtime::actions::ActionSet::Lattice.stay());
+            for j in (stay..actor.outputs()).step_by(ACTIONS_PER_AGENT) {
+                if let Some(b) = actor.output_bias_mut(j) {
+                    *b += prior;
+                }
+            }
+        }
         let critic = Mlp::new(&sizes, 1.0, cfg.seed ^ 0xC217);
         let batch = task.env.training_initial(cfg.envs, cfg.seed);
         let nodes = match cfg.algo {
