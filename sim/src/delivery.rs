@@ -19,8 +19,10 @@
 //!   also ends an episode. Touching is the authors' test for these boxes:
 //!   the Euclidean distance from the agent's centre to the box below its
 //!   radius.
-//! - Initial states: agents uniform in ±4.7 at box margin ≥ 0.5,
-//!   velocities uniform in ±their `vel_max`; targets as after a jump.
+//! - Initial states: agents uniform in ±4.7 at box margin ≥ 0.5, the
+//!   drones at least [`AERIAL_COLLIDE`] apart (no safety predicate holds
+//!   at a start), velocities uniform in ±their `vel_max`; targets as
+//!   after a jump.
 //!
 //! The spec schema of `env delivery` is [`Delivery::signal_layout`]; the
 //! trainer reaches the simulator through [`crate::env::Env`].
@@ -53,7 +55,9 @@ pub const TARGET_SPAWN: f32 = ARENA - RADIUS;
 /// predicates. 3: dense obstacle, no-fly and collision predicates. 4:
 /// each drone's own signals named as its own ([`OWNED_TOKENS`]), so that
 /// a shared actor's views relabel them (dynamics and signals unchanged).
-pub const VERSION: u32 = 4;
+/// 5: the drones never start closer than [`AERIAL_COLLIDE`] (1.2 % of
+/// the evaluation starts did).
+pub const VERSION: u32 = 5;
 /// The tokens besides `agent<k>` that number drone `k`'s own signals:
 /// its target (`target<k>.pos`) and its predicates (`ag<k>_target<k>`,
 /// `ag<k>_base`, their dense twins). A shared actor's view relabels them
@@ -381,7 +385,14 @@ impl Delivery {
             let k = e * AGENTS + i;
             loop {
                 let (x, y) = (rng.symmetric() * 4.7, rng.symmetric() * 4.7);
-                if self.clear(x, y, i < DRONES, 0.5) {
+                // The drones do not start in collision either: no safety
+                // predicate holds at a start, as the authors sample them.
+                let apart = i >= DRONES
+                    || (0..i).all(|j| {
+                        let o = e * AGENTS + j;
+                        (x - b.px[o]).hypot(y - b.py[o]) >= AERIAL_COLLIDE
+                    });
+                if self.clear(x, y, i < DRONES, 0.5) && apart {
                     (b.px[k], b.py[k]) = (x, y);
                     break;
                 }
@@ -804,5 +815,22 @@ mod tests {
         assert_eq!(one, two);
         let jumped = (0..37 * DRONES).filter(|&k| one.tx[k] != env.initial(37, 9).tx[k]);
         assert!(jumped.count() > 0, "some target jumped in 150 steps");
+    }
+
+    /// No start has the drones in collision, in either layout: over 4096
+    /// starts the smallest drone gap, measured here, is at least 0.4 m,
+    /// and no start is in a box or out of bounds.
+    #[test]
+    fn no_start_violates_a_safety_predicate() {
+        for variant in [Variant::Sim, Variant::Hardware] {
+            let env = Delivery::new(variant);
+            let b = env.initial(4096, 0xE7A1_5EED);
+            for e in 0..4096 {
+                let k = e * AGENTS;
+                let gap = (b.px[k] - b.px[k + 1]).hypot(b.py[k] - b.py[k + 1]);
+                assert!(gap >= 0.4, "{variant:?} start {e}: drones {gap} m apart");
+                assert!(!env.terminated(&b, e), "{variant:?} start {e} ends at once");
+            }
+        }
     }
 }

@@ -13,7 +13,7 @@
 //! width per side, half of them moving out, for two coordinates of two
 //! drones — and the drones drawn closer than 0.4 (the starts reject boxes
 //! only): about π·0.4²/88 ≈ 0.6 %. So at least 93 % must survive.
-//! (Measured: 245 of 256.)
+//! (Measured: 247 of 256.)
 
 use dvg_runtime::actions::ActionSet;
 use dvg_sim::delivery::{Delivery, Variant};
