@@ -3,8 +3,9 @@
 //! faster than 0.2 m/s, then lets the zero command bleed the rest off)
 //! keeps almost every start clear of the boxes, the edge and the other
 //! drone for the evaluation's 200 steps. Why: the learned Avoid node of
-//! Delivery's safety alone keeps 69 % of them safe (docs/train.md), and
-//! this is what the start distribution allows. The bound comes from the
+//! Delivery's safety alone keeps 69–91 % of them safe after 5 M steps
+//! (docs/train.md, "Stay prior"), and this is what the start
+//! distribution allows. The bound comes from the
 //! dynamics, not from the code: a drone braking at its 2 m/s² from
 //! 1 m/s stops within 0.24 m (steps of 0.2 s: 0.16 + 0.08 m), every start
 //! is at least 0.45 m from a box, so only two kinds of start can fail:

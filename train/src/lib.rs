@@ -211,12 +211,15 @@ pub struct Config {
     /// much above the others' (the last layer's bias), so an untrained
     /// policy mostly holds still, and keeps doing so wherever its
     /// advantages stay near zero. Why: on Delivery's safety alone
-    /// (`G !(ac | ob | oob)`) a near-uniform initial policy learns to keep
-    /// 69 % of the starts safe in 5 M steps and its paths wander for
-    /// metres, where braking and hovering keeps 96 % safe
+    /// (`G !(ac | ob | oob)`, seed 0) a near-uniform initial policy learns
+    /// to keep 69 % of the starts safe in 5 M steps and its paths wander
+    /// for metres, where braking and hovering keeps 96 % safe
     /// (sim/tests/delivery_braking.rs): where every action is as safe as
     /// the next the Avoid node's advantages are zero and its policy stays
-    /// as random as it started. Unset: every action starts alike.
+    /// as random as it started. With the prior that run keeps 91 %, but
+    /// training erodes the early safe policy, and on seed 1 the run
+    /// without it ends higher (83 against 76 %; docs/train.md, "Stay
+    /// prior"): no plan setting uses it. Unset: every action starts alike.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stay_prior: Option<f32>,
     /// VDPPO: every node's actor also climbs the Value of its Avoid node
