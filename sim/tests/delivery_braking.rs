@@ -12,14 +12,14 @@
 //! within 0.24 m of the edge band (`oob` beyond |x| or |y| = 4.8, starts
 //! drawn within 4.7) while moving outwards — about 3 % of the arena's
 //! width per side, half of them moving out, for two coordinates of two
-//! drones — and the drones drawn closer than 0.4 (the starts reject boxes
-//! only): about π·0.4²/88 ≈ 0.6 %. So at least 93 % must survive.
-//! (Measured: 247 of 256.)
+//! drones, about 6 % — and the drones drawn close enough, and flying at
+//! each other fast enough, to meet before they stop (the starts keep them
+//! 0.4 apart; within 0.88 of each other: about π·0.88²/88 ≈ 3 %, of which
+//! a fraction converge). So at least 93 % must survive. (Measured: 247
+//! of 256.)
 
 use dvg_runtime::actions::ActionSet;
-use dvg_sim::delivery::{Delivery, Variant};
-
-const AGENTS: usize = 3;
+use dvg_sim::delivery::{Delivery, Variant, AGENTS};
 
 /// The lattice action commanding `(ax, ay)`.
 fn lattice(ax: i8, ay: i8) -> u8 {

@@ -368,38 +368,38 @@ fn train_one(r: &Run) {
         eprintln!("cannot draw {}: {e}", picture.display());
     }
     let mut record = json!({
-            "kind": "training",
-            "task": r.task,
-            "spec_file": r.spec.as_ref().map(|p| p.display().to_string()),
-            "spec_text": r.spec.as_ref().map(|_| text.clone()),
-            "algo": algo_name(r.algo),
-            "seed": r.seed,
-            "nodes": dvg.nodes.len(),
-            "simulator": task.env.version(),
-            "budget_env_steps": budget,
-            "env_steps": ck.env_steps,
-            "wall_s": trained.wall_s,
-            "env_steps_per_s": trained.env_steps_per_s,
-            "threads": cfg.threads,
-            "eval_episodes": float.episodes,
-            "eval_horizon": float.horizon,
-            "eval_seed": EVAL_SEED,
-            "success_rate": float.success_rate,
-            "float": summary(&float),
-            "int8": int8.as_ref().map(summary),
-            "int8_vs_float": int8.as_ref().map(|q| paired(&float.robustness, &q.robustness)),
-            // Same node at the same step of the int8 and the float flight
-            // (the first records' only measure, hence the plain name).
-            "node_agreement": trajectory_agreement,
-            // Same node, and same joint action, as the float executive on
-            // the int8 flight's own signals.
-            "same_state_node_agreement": agreement,
-            "same_state_action_agreement": int8.as_ref().and_then(|q| q.action_agreement),
-            "validation": dvg_bench::records::validation(&trained),
-            "config": cfg,
-            "revision": dvg_bench::revision(),
-            "resumed_at": trained.resumed_at,
-            "setup": key,
+        "kind": "training",
+        "task": r.task,
+        "spec_file": r.spec.as_ref().map(|p| p.display().to_string()),
+        "spec_text": r.spec.as_ref().map(|_| text.clone()),
+        "algo": algo_name(r.algo),
+        "seed": r.seed,
+        "nodes": dvg.nodes.len(),
+        "simulator": task.env.version(),
+        "budget_env_steps": budget,
+        "env_steps": ck.env_steps,
+        "wall_s": trained.wall_s,
+        "env_steps_per_s": trained.env_steps_per_s,
+        "threads": cfg.threads,
+        "eval_episodes": float.episodes,
+        "eval_horizon": float.horizon,
+        "eval_seed": EVAL_SEED,
+        "success_rate": float.success_rate,
+        "float": summary(&float),
+        "int8": int8.as_ref().map(summary),
+        "int8_vs_float": int8.as_ref().map(|q| paired(&float.robustness, &q.robustness)),
+        // Same node at the same step of the int8 and the float flight
+        // (the first records' only measure, hence the plain name).
+        "node_agreement": trajectory_agreement,
+        // Same node, and same joint action, as the float executive on
+        // the int8 flight's own signals.
+        "same_state_node_agreement": agreement,
+        "same_state_action_agreement": int8.as_ref().and_then(|q| q.action_agreement),
+        "validation": dvg_bench::records::validation(&trained),
+        "config": cfg,
+        "revision": dvg_bench::revision(),
+        "resumed_at": trained.resumed_at,
+        "setup": key,
     });
     if let Some(of) = standing {
         record["retrain_of"] = json!(of);
