@@ -225,6 +225,26 @@ pub(crate) fn read_checkpoint(
         .wrap_err_with(|| format!("`{}`", path.display()))
 }
 
+/// The Avoid node a guard's DVG flies: its guard (the `G` of the spec's
+/// safety obligations), or its only Avoid node.
+fn guard_avoid_node(dvg: &dvgc::dvg::Dvg) -> miette::Result<usize> {
+    let avoid: Vec<usize> = (0..dvg.nodes.len())
+        .filter(|&i| dvg.nodes[i].kind == dvgc::NodeKind::Avoid)
+        .collect();
+    match (dvg.guard, avoid.as_slice()) {
+        (Some(g), _) => Ok(g.index()),
+        (None, [one]) => Ok(*one),
+        (None, []) => Err(miette::miette!(
+            help = "a guard's spec is a `G` of propositions, such as `G !(ob | oob)`",
+            "the guard's spec has no Avoid node"
+        )),
+        (None, _) => Err(miette::miette!(
+            help = "give the guard a spec with one `G` of propositions",
+            "the guard's spec has several Avoid nodes and no guard"
+        )),
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn eval(
     file: &Path,
@@ -236,6 +256,7 @@ pub(crate) fn eval(
     failures: bool,
     int8: bool,
     safety: Option<(f32, f32)>,
+    guard: Option<(PathBuf, PathBuf)>,
 ) -> miette::Result<()> {
     if episodes == 0 {
         return Err(miette::miette!(
@@ -243,12 +264,31 @@ pub(crate) fn eval(
             "`--episodes` must be at least 1"
         ));
     }
+    if safety.is_some() && !int8 && guard.is_none() {
+        return Err(miette::miette!(
+            help = "add `--int8` (the blob's filter on the policy's own Avoid node) or `--guard CK --guard-spec FILE` (a guard trained on its own)",
+            "`--safety-margin` sets a filter's margin, and there is no filter"
+        ));
+    }
     let source = read_source(file)?;
     let (spec, dvg) = spec_to_dvg(&source).map_err(Report::new)?;
     dvgc::require_rules_nodes(&spec, &dvg).map_err(Report::new)?;
     let ck = read_checkpoint(policy, &spec, &dvg)?;
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let mut r = if let Some((engage, release)) = safety {
+    let mut r = if let (Some((guard_file, guard_ck)), Some((engage, release))) = (&guard, safety) {
+        let guard_source = read_source(guard_file)?;
+        let (guard_spec, guard_dvg) = spec_to_dvg(&guard_source).map_err(Report::new)?;
+        let node =
+            guard_avoid_node(&guard_dvg).wrap_err_with(|| format!("`{}`", guard_file.display()))?;
+        let guard_ck = read_checkpoint(guard_ck, &guard_spec, &guard_dvg)?;
+        let g = dvg_train::eval::Guard {
+            ck: &guard_ck,
+            node,
+            engage_below: engage,
+            release_at: release,
+        };
+        dvg_train::eval::evaluate_guarded(&spec, &dvg, &ck, &g, episodes, seed, threads)
+    } else if let Some((engage, release)) = safety {
         let blob = dvg_train::eval::int8_blob(&spec, &dvg, &ck).into_diagnostic()?;
         let blob =
             dvgc::blob::with_safety_filter(&blob, &dvg, None, engage, release).into_diagnostic()?;
@@ -322,7 +362,11 @@ pub(crate) fn eval(
     }
     if let (Some((engage, release)), Some(f)) = (safety, r.filter_share) {
         println!(
-            "safety filter (below {engage}, until {release}): acted on {:.2} % of steps",
+            "{} (below {engage}, until {release}): acted on {:.2} % of steps",
+            match &guard {
+                Some((_, ck)) => format!("guard `{}`", ck.display()),
+                None => "safety filter".to_string(),
+            },
             100.0 * f
         );
     }

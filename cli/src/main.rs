@@ -123,9 +123,19 @@ enum Command {
         #[arg(long)]
         int8: bool,
         /// With --int8: fly the blob with a runtime safety filter at this
-        /// margin (as `dvgc compile --safety-margin`).
-        #[arg(long, requires = "int8", allow_negative_numbers = true)]
+        /// margin (as `dvgc compile --safety-margin`); with --guard: the
+        /// guard's margin.
+        #[arg(long, allow_negative_numbers = true)]
         safety_margin: Option<f32>,
+        /// Fly this VDPPO checkpoint, trained on --guard-spec (the task's
+        /// safety obligations alone, say), as the safety filter over the
+        /// float policy: its Avoid node's policy acts while that node's
+        /// Value is below --safety-margin.
+        #[arg(long, requires_all = ["guard_spec", "safety_margin"], conflicts_with = "int8")]
+        guard: Option<PathBuf>,
+        /// The `.tl` file the --guard checkpoint was trained on.
+        #[arg(long, requires = "guard")]
+        guard_spec: Option<PathBuf>,
         /// Where the filter lets go again (default: the margin + 0.05).
         #[arg(long, requires = "safety_margin", allow_negative_numbers = true)]
         safety_release: Option<f32>,
@@ -407,6 +417,8 @@ fn run(cli: Cli) -> miette::Result<()> {
             int8,
             safety_margin,
             safety_release,
+            guard,
+            guard_spec,
             paths,
             failures,
             values,
@@ -420,6 +432,7 @@ fn run(cli: Cli) -> miette::Result<()> {
             failures,
             int8,
             safety_margin.map(|m| (m, safety_release.unwrap_or(m + 0.05))),
+            guard_spec.zip(guard),
         ),
         Command::Firmware {
             blob,

@@ -79,8 +79,11 @@ pub struct Path {
     pub same_node: usize,
     pub same_action: usize,
     pub compared: usize,
-    /// Steps on which the blob's safety filter acted, out of `compared`.
+    /// Steps on which the blob's safety filter (or a float [`Guard`])
+    /// acted, out of `compared` (or `guarded`).
     pub filtered: usize,
+    /// Float evaluations under a [`Guard`]: the steps it was consulted on.
+    pub guarded: usize,
     pub nodes: Vec<Option<u16>>,
     pub robustness: f64,
 }
@@ -334,10 +337,13 @@ fn episode(
     automaton: Option<&Automaton>,
     graph: &dvg_runtime::graph::Graph,
     programs: &[Vec<u8>],
+    guard: Option<&Guard>,
     start: &EnvBatch,
     e: usize,
 ) -> (Vec<f32>, usize, bool, Path) {
     let n = task.agents;
+    // The guard acts (until its Value is back up).
+    let mut guarding = false;
     let horizon = task.env.eval_horizon();
     let mut path = Path::default();
     let mut b = start.single(e);
@@ -405,7 +411,16 @@ fn episode(
                 }
                 joint
             }
+            (Algo::Vdppo, None) if guard.is_some_and(|g| g.acts(&sig, &mut guarding)) => {
+                path.guarded += 1;
+                path.filtered += 1;
+                // The executive's node is held while the guard acts, as the
+                // runtime's filter holds it.
+                path.nodes.push(path.nodes.last().copied().flatten());
+                guard.map(|g| g.action(&sig, n))
+            }
             (Algo::Vdppo, None) => {
+                path.guarded += usize::from(guard.is_some());
                 let oracle = FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n)
                     .with_views(ck.actor_views.as_ref());
                 let d = exec.step(graph, &oracle, &()).ok();
@@ -471,7 +486,119 @@ pub fn evaluate(
     seed: u64,
     threads: usize,
 ) -> Result<EvalReport, TrainError> {
-    evaluate_with(spec, dvg, ck, None, episodes, seed, threads)
+    evaluate_with(spec, dvg, ck, None, None, episodes, seed, threads)
+}
+
+/// A guard trained on a spec of its own (the task's safety obligations
+/// alone, say) flown as a safety filter over a float VDPPO policy: while
+/// its Avoid node's Value is below `engage_below` the guard's policy acts,
+/// until the Value is back at `release_at` (the runtime's
+/// `SafetyFilter`'s band; the executive's node is held meanwhile). Why a
+/// guard of its own: a task's policy trains its Avoid node among the
+/// reach nodes, and on Delivery that Value came out below every margin on
+/// nearly every step, while the safety obligations trained alone keep
+/// most starts safe.
+pub struct Guard<'a> {
+    pub ck: &'a Checkpoint,
+    /// The guard's Avoid node, in its own DVG.
+    pub node: usize,
+    pub engage_below: f32,
+    pub release_at: f32,
+}
+
+impl Guard<'_> {
+    /// Checks the guard against the policy it guards: a VDPPO checkpoint
+    /// on the same state (dimension and agents' views), with the node in
+    /// its one-hot and a band that releases at or above where it engages.
+    pub fn check(&self, ck: &Checkpoint) -> Result<(), TrainError> {
+        let bad = |m: String| Err(TrainError::Checkpoint(format!("the guard: {m}")));
+        if self.ck.algo != Algo::Vdppo {
+            return bad(format!(
+                "it is a {} checkpoint; a guard is a VDPPO one (a Value and a policy per node)",
+                self.ck.algo.name()
+            ));
+        }
+        if self.ck.state_dim != ck.state_dim || self.ck.actor_views != ck.actor_views {
+            return bad(format!(
+                "it reads a state of {} numbers{}, the policy {}{}; train it on the same simulator and settings (`env` line, shared actor)",
+                self.ck.state_dim,
+                if self.ck.actor_views.is_some() { " with a shared actor" } else { "" },
+                ck.state_dim,
+                if ck.actor_views.is_some() { " with a shared actor" } else { "" },
+            ));
+        }
+        if self.node >= self.ck.nodes {
+            return bad(format!(
+                "it has {} nodes, no node {}",
+                self.ck.nodes, self.node
+            ));
+        }
+        if !(self.engage_below.is_finite() && self.release_at.is_finite())
+            || self.release_at < self.engage_below
+        {
+            return bad(format!(
+                "its band engages below {} and releases at {}: both finite, release at or above engage",
+                self.engage_below, self.release_at
+            ));
+        }
+        Ok(())
+    }
+
+    /// The guard's input at `sig`: the state and its node's one-hot.
+    fn input(&self, sig: &[f32]) -> Vec<f32> {
+        let mut x = sig.to_vec();
+        x.extend((0..self.ck.nodes).map(|k| f32::from(u8::from(k == self.node))));
+        x
+    }
+
+    /// Whether the guard acts at `sig`, given whether it acted the step
+    /// before (`guarding`, updated): a Value that is not a number engages.
+    fn acts(&self, sig: &[f32], guarding: &mut bool) -> bool {
+        let v = self
+            .ck
+            .critic
+            .run(&self.input(sig))
+            .first()
+            .map_or(-1.0, |v| v.clamp(-1.0, 1.0));
+        let threshold = if *guarding {
+            self.release_at
+        } else {
+            self.engage_below
+        };
+        *guarding = v.partial_cmp(&threshold).is_none_or(|o| o.is_lt());
+        *guarding
+    }
+
+    /// The guard policy's joint action at `sig`.
+    fn action(&self, sig: &[f32], agents: usize) -> usize {
+        let logits = actor_logits(
+            &self.ck.actor,
+            self.ck.actor_views.as_ref(),
+            &self.input(sig),
+        );
+        joint_argmax(&logits, agents)
+    }
+}
+
+/// [`evaluate`] with `guard` flown as a safety filter over the float
+/// policy (a VDPPO checkpoint).
+pub fn evaluate_guarded(
+    spec: &Spec,
+    dvg: &Dvg,
+    ck: &Checkpoint,
+    guard: &Guard,
+    episodes: usize,
+    seed: u64,
+    threads: usize,
+) -> Result<EvalReport, TrainError> {
+    if ck.algo != Algo::Vdppo {
+        return Err(TrainError::Checkpoint(format!(
+            "a guard filters a VDPPO policy, and this is {}",
+            ck.algo.name()
+        )));
+    }
+    guard.check(ck)?;
+    evaluate_with(spec, dvg, ck, None, Some(guard), episodes, seed, threads)
 }
 
 /// Evaluates a checkpoint's int8 blob (quantised as `dvgc compile
@@ -488,7 +615,7 @@ pub fn evaluate_int8(
     threads: usize,
 ) -> Result<EvalReport, TrainError> {
     let blob = int8_blob(spec, dvg, ck)?;
-    evaluate_with(spec, dvg, ck, Some(&blob), episodes, seed, threads)
+    evaluate_with(spec, dvg, ck, Some(&blob), None, episodes, seed, threads)
 }
 
 /// The checkpoint's int8 blob, as `dvgc compile --policy` writes it.
@@ -512,14 +639,16 @@ pub fn evaluate_blob(
 ) -> Result<EvalReport, TrainError> {
     dvg_runtime::Runtime::new(blob)
         .map_err(|e| TrainError::Checkpoint(format!("the blob does not parse: {e:?}")))?;
-    evaluate_with(spec, dvg, ck, Some(blob), episodes, seed, threads)
+    evaluate_with(spec, dvg, ck, Some(blob), None, episodes, seed, threads)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn evaluate_with(
     spec: &Spec,
     dvg: &Dvg,
     ck: &Checkpoint,
     blob: Option<&[u8]>,
+    guard: Option<&Guard>,
     episodes: usize,
     seed: u64,
     threads: usize,
@@ -559,6 +688,7 @@ fn evaluate_with(
             automaton.as_ref(),
             &graph,
             &programs,
+            guard,
             &start,
             e,
         )
@@ -701,7 +831,7 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
         robustness,
         node_agreement: share(&results, |p| p.same_node),
         action_agreement: share(&results, |p| p.same_action),
-        filter_share: share(&results, |p| p.filtered),
+        filter_share: share(&results, |p| p.filtered).or_else(|| guarded_share(&results)),
         paths: results.into_iter().map(|r| r.3).collect(),
     }
 }
@@ -763,6 +893,14 @@ fn share(results: &[(Vec<f32>, usize, bool, Path)], count: impl Fn(&Path) -> usi
     let compared: usize = results.iter().map(|r| r.3.compared).sum();
     (compared > 0)
         .then(|| results.iter().map(|r| count(&r.3)).sum::<usize>() as f64 / compared as f64)
+}
+
+/// Over all episodes, the share of a float [`Guard`]'s steps it acted on
+/// (`None` without a guard).
+fn guarded_share(results: &[(Vec<f32>, usize, bool, Path)]) -> Option<f64> {
+    let guarded: usize = results.iter().map(|r| r.3.guarded).sum();
+    (guarded > 0)
+        .then(|| results.iter().map(|r| r.3.filtered).sum::<usize>() as f64 / guarded as f64)
 }
 
 /// One node's critic over the arena at rest (every agent at the same

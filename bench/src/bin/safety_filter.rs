@@ -8,10 +8,14 @@
 //! evaluation starts. Appends one record per run and margin to
 //! bench/results/safety_filter.json; the margin is a deployment setting,
 //! chosen on development runs (the team tasks have no report runs: their
-//! records are development numbers).
+//! records are development numbers). With `--tasks --guard-spec FILE`,
+//! the guard is not the run's own Avoid node but a run of bench/tasks
+//! trained on FILE alone (a task's safety obligations), each such kept
+//! checkpoint over every other run of the same task, in float
+//! (`eval::evaluate_guarded`; the blob carries one set of networks).
 //!
 //! `cargo run --release -p dvg-bench --bin safety_filter -- [--margin M]
-//!  [--release R] [--purpose report|development | --tasks]`
+//!  [--release R] [--purpose report|development | --tasks [--guard-spec FILE]]`
 
 use clap::{Parser, ValueEnum};
 use serde_json::{json, Value};
@@ -36,6 +40,10 @@ struct Args {
     /// bench/tasks' VDPPO runs instead of bench/breadth_depth's.
     #[arg(long, conflicts_with = "purpose")]
     tasks: bool,
+    /// With --tasks: guard each run by the runs trained on this spec
+    /// alone (e.g. bench/specs/delivery_safety.tl), in float.
+    #[arg(long, requires = "tasks")]
+    guard_spec: Option<std::path::PathBuf>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -53,7 +61,11 @@ fn main() {
     let release = args.release.unwrap_or(args.margin + 0.05);
     let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
     if args.tasks {
-        team_tasks_filtered(args.margin, release, threads);
+        let kept = team_tasks_kept();
+        match &args.guard_spec {
+            Some(g) => team_tasks_guarded(&kept, g, (args.margin, release), threads),
+            None => team_tasks_filtered(&kept, args.margin, release, threads),
+        }
         return;
     }
     let runs = latest(&load(&dvg_bench::results_path("breadth_depth")));
@@ -132,9 +144,20 @@ fn without_and_with(
     Ok((fly(&plain)?, fly(&filtered)?))
 }
 
-/// `--tasks`: bench/tasks' VDPPO runs, each checkpoint by the last record
-/// that wrote it (a later run of the same setup and name overwrites it).
-fn team_tasks_filtered(margin: f32, release: f32, threads: usize) {
+/// A bench/tasks VDPPO run whose checkpoint is on disk: its record, run
+/// name, spec and checkpoint.
+struct Kept {
+    record: Value,
+    name: String,
+    spec: dvgc::spec::Spec,
+    dvg: dvgc::dvg::Dvg,
+    ck: train::Checkpoint,
+}
+
+/// bench/tasks' VDPPO runs with a kept checkpoint, each checkpoint by the
+/// last record that wrote it (a later run of the same setup and name
+/// overwrites it).
+fn team_tasks_kept() -> Vec<Kept> {
     let records = load(&dvg_bench::results_path("tasks"));
     let training: Vec<&Value> = records
         .iter()
@@ -147,11 +170,9 @@ fn team_tasks_filtered(margin: f32, release: f32, threads: usize) {
         let name = team_tasks::run_name(task, spec_file, "vdppo", v["seed"].as_u64()?);
         Some((v["setup"].as_str()?.to_owned(), name))
     };
-    let mut measured = 0;
+    let mut kept = Vec::new();
     for (k, v) in training.iter().enumerate() {
-        let (Some((setup, name)), Some(task), Some(seed)) =
-            (place(v), v["task"].as_str(), v["seed"].as_u64())
-        else {
+        let (Some((setup, name)), Some(task)) = (place(v), v["task"].as_str()) else {
             continue;
         };
         let overwritten = training[k + 1..].iter().any(|w| {
@@ -179,24 +200,46 @@ fn team_tasks_filtered(margin: f32, release: f32, threads: usize) {
         let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(format!("{task}.tl"), text))
             .expect("spec compiles");
         let ck = train::Checkpoint::from_json(&ck_text, &spec, &dvg).expect("checkpoint fits");
+        kept.push(Kept {
+            record: (*v).clone(),
+            name,
+            spec,
+            dvg,
+            ck,
+        });
+    }
+    kept
+}
+
+/// `--tasks`: each kept run's blob without and with its own Avoid node's
+/// filter.
+fn team_tasks_filtered(kept: &[Kept], margin: f32, release: f32, threads: usize) {
+    let mut measured = 0;
+    for r in kept {
         let eval_seed = train::eval::EVAL_SEED;
-        let (without, with) =
-            match without_and_with(&spec, &dvg, &ck, (margin, release), eval_seed, threads) {
-                Ok(pair) => pair,
-                Err(e) => {
-                    eprintln!("{name}: {e}");
-                    continue;
-                }
-            };
+        let (without, with) = match without_and_with(
+            &r.spec,
+            &r.dvg,
+            &r.ck,
+            (margin, release),
+            eval_seed,
+            threads,
+        ) {
+            Ok(pair) => pair,
+            Err(e) => {
+                eprintln!("{}: {e}", r.name);
+                continue;
+            }
+        };
         let case = json!({
-            "task": task,
-            "seed": seed,
+            "task": r.record["task"],
+            "seed": r.record["seed"],
             "purpose": "development",
         });
         record(
-            &name,
+            &r.name,
             case,
-            v,
+            &r.record,
             (margin, release),
             eval_seed,
             &without,
@@ -205,6 +248,79 @@ fn team_tasks_filtered(margin: f32, release: f32, threads: usize) {
         measured += 1;
     }
     eprintln!("{measured} runs measured");
+}
+
+/// `--tasks --guard-spec FILE`: every kept run trained on FILE guarding
+/// every other kept run of the same task, in float.
+fn team_tasks_guarded(
+    kept: &[Kept],
+    guard_spec: &std::path::Path,
+    filter: (f32, f32),
+    threads: usize,
+) {
+    let is_guard = |r: &Kept| {
+        r.record["spec_file"]
+            .as_str()
+            .is_some_and(|f| std::path::Path::new(f) == guard_spec)
+    };
+    let guards: Vec<&Kept> = kept.iter().filter(|r| is_guard(r)).collect();
+    if guards.is_empty() {
+        eprintln!(
+            "no kept bench/tasks run was trained on `{}`: train one first (`tasks --task T --spec {}`)",
+            guard_spec.display(),
+            guard_spec.display()
+        );
+        return;
+    }
+    let eval_seed = train::eval::EVAL_SEED;
+    let mut measured = 0;
+    for r in kept.iter().filter(|r| !is_guard(r)) {
+        for g in &guards {
+            // The same simulator (any version: each flies on this
+            // revision's), so the guard reads the policy's state.
+            if g.record["task"] != r.record["task"] {
+                continue;
+            }
+            let Some(node) = g.dvg.guard.map(|n| n.index()) else {
+                eprintln!("{}: its spec has no guard node", g.name);
+                continue;
+            };
+            let guard = train::eval::Guard {
+                ck: &g.ck,
+                node,
+                engage_below: filter.0,
+                release_at: filter.1,
+            };
+            let flights = train::eval::evaluate(&r.spec, &r.dvg, &r.ck, 256, eval_seed, threads)
+                .and_then(|without| {
+                    let with = train::eval::evaluate_guarded(
+                        &r.spec, &r.dvg, &r.ck, &guard, 256, eval_seed, threads,
+                    )?;
+                    Ok((without, with))
+                });
+            let (without, with) = match flights {
+                Ok(pair) => pair,
+                Err(e) => {
+                    eprintln!("{} guarded by {}: {e}", r.name, g.name);
+                    continue;
+                }
+            };
+            let case = json!({
+                "task": r.record["task"],
+                "seed": r.record["seed"],
+                "purpose": "development",
+                "float": true,
+                "guard_run": record_id(&g.record),
+                "guard_spec": guard_spec.display().to_string(),
+                "guard_seed": g.record["seed"],
+                "guard_success_rate": g.record["success_rate"],
+            });
+            let name = format!("{} guarded by {}", r.name, g.name);
+            record(&name, case, &r.record, filter, eval_seed, &without, &with);
+            measured += 1;
+        }
+    }
+    eprintln!("{measured} guarded flights measured");
 }
 
 /// Says what the filter did to run `v` (a results record) and appends
@@ -251,7 +367,7 @@ fn record(
 fn header() -> Value {
     json!({
         "benchmark": "safety_filter",
-        "what": "int8 blobs of bench/breadth_depth's kept VDPPO checkpoints through the runtime, without and with the runtime safety filter, on each run's final-evaluation initial conditions (256 starts)",
+        "what": "int8 blobs of bench/breadth_depth's (or, with `task`, bench/tasks') kept VDPPO checkpoints through the runtime, without and with the runtime safety filter, on each run's final-evaluation initial conditions (256 starts); records with `guard_run` fly the float networks under a guard trained on `guard_spec` alone instead",
         "command": "cargo run --release -p dvg-bench --bin safety_filter -- --margin 0.2",
     })
 }
