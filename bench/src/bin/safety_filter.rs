@@ -197,9 +197,22 @@ fn team_tasks_kept() -> Vec<Kept> {
                 }
             },
         };
-        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new(format!("{task}.tl"), text))
-            .expect("spec compiles");
-        let ck = train::Checkpoint::from_json(&ck_text, &spec, &dvg).expect("checkpoint fits");
+        // A record without its spec's text names the shipped spec, which
+        // may have changed since: such a checkpoint no longer fits.
+        let loaded = dvgc::spec_to_dvg(&dvgc::Source::new(format!("{task}.tl"), text))
+            .map_err(|e| e.render())
+            .and_then(|(spec, dvg)| {
+                let ck = train::Checkpoint::from_json(&ck_text, &spec, &dvg)
+                    .map_err(|e| e.to_string())?;
+                Ok((spec, dvg, ck))
+            });
+        let (spec, dvg, ck) = match loaded {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("{name} (`{}`): skipped: {e}", ck_path.display());
+                continue;
+            }
+        };
         kept.push(Kept {
             record: (*v).clone(),
             name,
