@@ -110,7 +110,19 @@ pub struct Delivery {
     /// state has only the absolute positions, from which a network must
     /// learn the differences itself; these give them directly.
     pub relative: bool,
+    /// Whether the signals end with each agent's own view of the boxes
+    /// (`agent<i>.box_dense`: the dense obstacle predicate of that agent
+    /// alone, the no-fly zone included for a drone; `agent<i>.box_dir`:
+    /// the unit vector away from the nearest box; a spec asks with `env
+    /// delivery { clearance = true }`). The team's `obstacles_dense` is
+    /// the most endangered agent's, so it does not say which agent is in
+    /// danger nor which way is out; the double integrator gives every
+    /// agent its own `obstacle_distance`.
+    pub clearance: bool,
 }
+
+/// Step of the central differences that give `agent<i>.box_dir`, m.
+const DIR_STEP: f32 = 1e-3;
 
 /// The hardware layout's ground boxes: centre and half-size.
 pub const GROUND_BOXES: [([f32; 2], f32); 4] = [
@@ -135,12 +147,45 @@ impl Delivery {
         Delivery {
             variant,
             relative: false,
+            clearance: false,
         }
     }
 
     /// The same layout with (or without) the relative vectors.
     pub fn with_relative(self, relative: bool) -> Self {
         Delivery { relative, ..self }
+    }
+
+    /// The same layout with (or without) each agent's view of the boxes.
+    pub fn with_clearance(self, clearance: bool) -> Self {
+        Delivery { clearance, ..self }
+    }
+
+    /// Agent `i`'s clearance in metres to everything it may not touch:
+    /// the boxes, and for a drone the no-fly zone; negative exactly where
+    /// it touches one.
+    pub fn agent_clearance(&self, i: usize, x: f32, y: f32) -> f32 {
+        let boxes = self.box_clearance(x, y);
+        if i < DRONES {
+            boxes.min(self.no_fly_clearance(x, y))
+        } else {
+            boxes
+        }
+    }
+
+    /// The unit vector along which agent `i`'s clearance grows fastest at
+    /// `(x, y)` (central differences of [`Delivery::agent_clearance`]);
+    /// `(0, 0)` where it is flat.
+    pub fn away_from_boxes(&self, i: usize, x: f32, y: f32) -> [f32; 2] {
+        let c = |x: f32, y: f32| self.agent_clearance(i, x, y);
+        let gx = c(x + DIR_STEP, y) - c(x - DIR_STEP, y);
+        let gy = c(x, y + DIR_STEP) - c(x, y - DIR_STEP);
+        let norm = gx.hypot(gy);
+        if norm.is_finite() && norm > 1e-9 {
+            [gx / norm, gy / norm]
+        } else {
+            [0.0, 0.0]
+        }
     }
 
     /// A target centre uniform in ±[`TARGET_SPAWN`] outside every box
@@ -218,7 +263,7 @@ impl Delivery {
     /// The signals, in the order [`Delivery::signals`] writes them (the
     /// spec schema's order).
     pub fn signal_layout(&self) -> Vec<Signal> {
-        use SignalKind::{Position, Predicate, Velocity};
+        use SignalKind::{Direction, Position, Predicate, Velocity};
         let mut s = Vec::new();
         let mut push = |name: String, width: usize, kind: SignalKind| {
             s.push(Signal { name, width, kind });
@@ -257,6 +302,12 @@ impl Delivery {
             for i in 0..DRONES {
                 push(format!("agent{i}.to_target"), 2, Position);
                 push(format!("agent{i}.to_truck"), 2, Position);
+            }
+        }
+        if self.clearance {
+            for i in 0..AGENTS {
+                push(format!("agent{i}.box_dense"), 1, Predicate);
+                push(format!("agent{i}.box_dir"), 2, Direction);
             }
         }
         s
@@ -346,6 +397,15 @@ impl Delivery {
                 push(b.ty[t(i)] - b.py[a(i)]);
                 push(truck.0 - b.px[a(i)]);
                 push(truck.1 - b.py[a(i)]);
+            }
+        }
+        if self.clearance {
+            for i in 0..AGENTS {
+                let (x, y) = (b.px[a(i)], b.py[a(i)]);
+                push(dense_safety(self.agent_clearance(i, x, y)));
+                let [dx, dy] = self.away_from_boxes(i, x, y);
+                push(dx);
+                push(dy);
             }
         }
     }
@@ -575,6 +635,109 @@ mod tests {
         );
         assert_eq!(env.signal_scales().len(), env.signal_dim());
         assert_eq!(env.signal_scales()[authors.len()], 1.0 / ARENA);
+    }
+
+    /// With `clearance` the signals end with each agent's own dense box
+    /// predicate and direction away from the boxes, by hand in the
+    /// hardware layout (Euclidean boxes): drone 0 at (2.75, 4.05) is 0.30
+    /// above the ground box about (2.75, 2.75) of half-size 1, clearance
+    /// 0.30 − 0.2 = 0.10, dense −0.1 − 0.9 · 0.10 / 0.5 = −0.28, way out
+    /// (0, 1); drone 1 at (2.5, 0.5) is 0.30 right of the no-fly zone
+    /// (half-size 2.2): the same −0.28, way out (1, 0); the truck at the
+    /// same point ignores the no-fly zone: 1.25 below the box about
+    /// (2.75, 2.75), clearance 1.05 (dense −1), way out (0, −1).
+    #[test]
+    fn own_box_signals_by_hand() {
+        let b = at(
+            [[2.75, 4.05], [2.5, 0.5], [2.5, 0.5]],
+            [[-4.0, 0.0], [0.0, -4.5]],
+        );
+        let plain = Delivery::new(Variant::Hardware);
+        let env = plain.with_clearance(true);
+        assert_eq!(env.signal_dim(), plain.signal_dim() + 9);
+        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        assert_eq!(
+            names[names.len() - 6..],
+            [
+                "agent0.box_dense",
+                "agent0.box_dir",
+                "agent1.box_dense",
+                "agent1.box_dir",
+                "agent2.box_dense",
+                "agent2.box_dir"
+            ]
+        );
+        let mut sig = vec![f32::NAN; env.signal_dim()];
+        env.signals(&b, 0, &mut sig);
+        let mut without = vec![f32::NAN; plain.signal_dim()];
+        plain.signals(&b, 0, &mut without);
+        assert_eq!(sig[..without.len()], without[..]);
+        let want = [-0.28, 0.0, 1.0, -0.28, 1.0, 0.0, -1.0, 0.0, -1.0];
+        for (k, (&got, &w)) in sig[without.len()..].iter().zip(&want).enumerate() {
+            assert!((got - w).abs() < 1e-4, "number {k}: {got}, by hand {w}");
+        }
+        assert_eq!(env.signal_scales()[without.len()..], [1.0; 9]);
+        assert!(crate::env::Env::Delivery(env)
+            .version()
+            .contains(" clearance "));
+    }
+
+    /// On 20 000 random points of both layouts, each agent's own box
+    /// predicate is positive exactly where it touches a box (or, a drone,
+    /// the no-fly zone); and away from the ridges between two boxes (the
+    /// nearest two, each box's clearance computed here on its own, more
+    /// than 0.02 apart) a step of 0.01 along the direction away from the
+    /// boxes gains at least 0.005 of clearance (0.01 along the L∞ boxes'
+    /// axes or the Euclidean boxes' normals).
+    #[test]
+    fn own_box_signals_agree_with_contact_and_point_out() {
+        let mut rng = SplitMix64(33);
+        for env in [
+            Delivery::default().with_clearance(true),
+            Delivery::new(Variant::Hardware).with_clearance(true),
+        ] {
+            // Every box's clearance, one at a time, for agent `i`.
+            let each = |i: usize, x: f32, y: f32| -> Vec<f32> {
+                let mut c: Vec<f32> = match env.variant {
+                    Variant::Sim => crate::double_int::OBSTACLES
+                        .iter()
+                        .map(|o| o.clearance(x, y))
+                        .collect(),
+                    Variant::Hardware => GROUND_BOXES
+                        .iter()
+                        .map(|&(c, h)| box_distance(c, h, x, y) - RADIUS)
+                        .collect(),
+                };
+                if env.variant == Variant::Hardware && i < DRONES {
+                    c.push(box_distance(NO_FLY.0, NO_FLY.1, x, y) - RADIUS);
+                }
+                c.sort_by(f32::total_cmp);
+                c
+            };
+            let (mut inside, mut checked) = (0, 0);
+            for _ in 0..20_000 {
+                let (x, y) = (rng.symmetric() * 5.0, rng.symmetric() * 5.0);
+                for i in 0..AGENTS {
+                    let touches = env.in_box(x, y) || (i < DRONES && env.in_no_fly(x, y));
+                    let c = env.agent_clearance(i, x, y);
+                    assert_eq!(dense_safety(c) > 0.0, touches, "agent {i} at ({x}, {y})");
+                    inside += usize::from(touches);
+                    let near = each(i, x, y);
+                    if touches || near[1] - near[0] <= 0.02 {
+                        continue;
+                    }
+                    let [dx, dy] = env.away_from_boxes(i, x, y);
+                    let later = env.agent_clearance(i, x + 0.01 * dx, y + 0.01 * dy);
+                    assert!(later >= c + 0.005, "agent {i} at ({x}, {y}): {c} → {later}");
+                    checked += 1;
+                }
+            }
+            assert!(inside > 100, "the points must reach into the boxes");
+            assert!(
+                checked > 30_000,
+                "most points are off the ridges: {checked}"
+            );
+        }
     }
 
     /// A target jumps when its own drone is within 0.3 at the start of a

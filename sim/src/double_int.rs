@@ -209,16 +209,18 @@ pub enum SignalKind {
     Distance,
     /// A predicate's robustness, already about ±1.
     Predicate,
+    /// A unit vector's component, already in [−1, 1].
+    Direction,
 }
 
 impl SignalKind {
     /// Positions and distances over the arena's half-width, velocities
-    /// over the speed limit, predicates as they are.
+    /// over the speed limit, predicates and directions as they are.
     pub fn scale(self) -> f32 {
         match self {
             SignalKind::Position | SignalKind::Distance => 1.0 / ARENA,
             SignalKind::Velocity => 1.0 / VEL_MAX,
-            SignalKind::Predicate => 1.0,
+            SignalKind::Predicate | SignalKind::Direction => 1.0,
         }
     }
 }

@@ -206,9 +206,15 @@ impl Task {
             EnvKind::DoubleInt { agents, targets } => {
                 Env::DoubleInt(DoubleInt::new(*agents, *targets))
             }
-            EnvKind::Delivery { variant, relative } => {
-                Env::Delivery(Delivery::new(*variant).with_relative(*relative))
-            }
+            EnvKind::Delivery {
+                variant,
+                relative,
+                clearance,
+            } => Env::Delivery(
+                Delivery::new(*variant)
+                    .with_relative(*relative)
+                    .with_clearance(*clearance),
+            ),
             EnvKind::Herding { variant, relative } => {
                 Env::Herding(Herding::new(*variant).with_relative(*relative))
             }

@@ -80,10 +80,12 @@ pub enum EnvKind {
         relative: bool,
     },
     /// `relative`: the signals end with each drone's vectors to its
-    /// target and to the truck.
+    /// target and to the truck; `clearance`: then with each agent's own
+    /// dense obstacle predicate and direction away from the boxes.
     Delivery {
         variant: Variant,
         relative: bool,
+        clearance: bool,
     },
 }
 
@@ -129,10 +131,11 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
             }
         }
         "delivery" => {
-            params.only(&["variant", "relative"])?;
+            params.only(&["variant", "relative", "clearance"])?;
             EnvKind::Delivery {
                 variant: params.variant()?,
                 relative: params.flag("relative")?,
+                clearance: params.flag("clearance")?,
             }
         }
         other => {
@@ -183,10 +186,15 @@ fn schema_of(kind: &EnvKind) -> Schema {
                 .with_relative(*relative)
                 .signal_layout(),
         ),
-        EnvKind::Delivery { variant, relative } => add_signals(
+        EnvKind::Delivery {
+            variant,
+            relative,
+            clearance,
+        } => add_signals(
             &mut s,
             dvg_sim::delivery::Delivery::new(*variant)
                 .with_relative(*relative)
+                .with_clearance(*clearance)
                 .signal_layout(),
         ),
     }
