@@ -147,6 +147,23 @@ fn evaluations(
     (float, int8)
 }
 
+/// Adds the evaluation's fields to a training or re-evaluation record
+/// (one list for both kinds, so they carry the same measures).
+fn with_evaluation(record: &mut Value, float: &EvalReport, int8: Option<&EvalReport>) {
+    let fields = json!({
+        "eval_episodes": float.episodes,
+        "eval_horizon": float.horizon,
+        "eval_seed": EVAL_SEED,
+        "success_rate": float.success_rate,
+        "float": summary(float),
+        "int8": int8.map(summary),
+        "int8_vs_float": int8.map(|q| paired(&float.robustness, &q.robustness)),
+    });
+    if let (Some(r), Value::Object(f)) = (record.as_object_mut(), fields) {
+        r.extend(f);
+    }
+}
+
 fn summary(r: &EvalReport) -> Value {
     json!({
         "success_rate": r.success_rate,
@@ -381,13 +398,6 @@ fn train_one(r: &Run) {
         "wall_s": trained.wall_s,
         "env_steps_per_s": trained.env_steps_per_s,
         "threads": cfg.threads,
-        "eval_episodes": float.episodes,
-        "eval_horizon": float.horizon,
-        "eval_seed": EVAL_SEED,
-        "success_rate": float.success_rate,
-        "float": summary(&float),
-        "int8": int8.as_ref().map(summary),
-        "int8_vs_float": int8.as_ref().map(|q| paired(&float.robustness, &q.robustness)),
         // Same node at the same step of the int8 and the float flight
         // (the first records' only measure, hence the plain name).
         "node_agreement": trajectory_agreement,
@@ -401,6 +411,7 @@ fn train_one(r: &Run) {
         "resumed_at": trained.resumed_at,
         "setup": key,
     });
+    with_evaluation(&mut record, &float, int8.as_ref());
     if let Some(of) = standing {
         record["retrain_of"] = json!(of);
     }
@@ -459,30 +470,21 @@ fn reeval(task_name: &str) {
             )),
             100.0 * v["success_rate"].as_f64().unwrap_or(f64::NAN)
         );
-        dvg_bench::records::append(
-            "tasks",
-            header(),
-            json!({
-                "kind": "reevaluation",
-                "reeval_of": {
-                    "run": run_name,
-                    "setup": setup,
-                    "revision": v["revision"],
-                },
-                "task": task_name,
-                "algo": algo_text,
-                "seed": seed,
-                "env_steps": ck.env_steps,
-                "eval_episodes": float.episodes,
-                "eval_horizon": float.horizon,
-                "eval_seed": EVAL_SEED,
-                "success_rate": float.success_rate,
-                "float": summary(&float),
-                "int8": int8.as_ref().map(summary),
-                "int8_vs_float": int8.as_ref().map(|q| paired(&float.robustness, &q.robustness)),
-                "revision": dvg_bench::revision(),
-            }),
-        );
+        let mut record = json!({
+            "kind": "reevaluation",
+            "reeval_of": {
+                "run": run_name,
+                "setup": setup,
+                "revision": v["revision"],
+            },
+            "task": task_name,
+            "algo": algo_text,
+            "seed": seed,
+            "env_steps": ck.env_steps,
+            "revision": dvg_bench::revision(),
+        });
+        with_evaluation(&mut record, &float, int8.as_ref());
+        dvg_bench::records::append("tasks", header(), record);
     }
 }
 
