@@ -119,6 +119,16 @@ pub struct Delivery {
     /// danger nor which way is out; the double integrator gives every
     /// agent its own `obstacle_distance`.
     pub clearance: bool,
+    /// Whether the signals end with what keeps the agents apart and in
+    /// the arena (a spec asks with `env delivery { separation = true }`):
+    /// each drone's vector to the other drone (`agent<i>.to_drone`), each
+    /// agent's own dense edge predicate (`agent<i>.edge_dense`) and the
+    /// team's (`oob_dense`, the most endangered agent's, for specs). The
+    /// team's `aerial_collide_dense` says how close the drones are but
+    /// not where the other one is relative to each, and `oob` is sparse:
+    /// with both legs learned, the drones' meetings and the arena's edge
+    /// are most of what is left of the crashes.
+    pub separation: bool,
 }
 
 /// Step of the central differences that give `agent<i>.box_dir`, m.
@@ -148,6 +158,7 @@ impl Delivery {
             variant,
             relative: false,
             clearance: false,
+            separation: false,
         }
     }
 
@@ -159,6 +170,17 @@ impl Delivery {
     /// The same layout with (or without) each agent's view of the boxes.
     pub fn with_clearance(self, clearance: bool) -> Self {
         Delivery { clearance, ..self }
+    }
+
+    /// The same layout with (or without) the separation signals.
+    pub fn with_separation(self, separation: bool) -> Self {
+        Delivery { separation, ..self }
+    }
+
+    /// An agent's clearance to the arena's edge in metres, negative
+    /// exactly where it is out of bounds (`oob`).
+    pub fn edge_clearance(x: f32, y: f32) -> f32 {
+        (ARENA - RADIUS) - x.abs().max(y.abs())
     }
 
     /// Agent `i`'s clearance in metres to everything it may not touch:
@@ -310,6 +332,15 @@ impl Delivery {
                 push(format!("agent{i}.box_dir"), 2, Direction);
             }
         }
+        if self.separation {
+            for i in 0..DRONES {
+                push(format!("agent{i}.to_drone"), 2, Position);
+            }
+            for i in 0..AGENTS {
+                push(format!("agent{i}.edge_dense"), 1, Predicate);
+            }
+            push("oob_dense".to_string(), 1, Predicate);
+        }
         s
     }
 
@@ -407,6 +438,17 @@ impl Delivery {
                 push(dx);
                 push(dy);
             }
+        }
+        if self.separation {
+            for i in 0..DRONES {
+                let other = DRONES - 1 - i;
+                push(b.px[a(other)] - b.px[a(i)]);
+                push(b.py[a(other)] - b.py[a(i)]);
+            }
+            for i in 0..AGENTS {
+                push(dense_safety(Self::edge_clearance(b.px[a(i)], b.py[a(i)])));
+            }
+            push(worst(&Self::edge_clearance, AGENTS));
         }
     }
 
@@ -738,6 +780,108 @@ mod tests {
                 "most points are off the ridges: {checked}"
             );
         }
+    }
+
+    /// With `separation` the signals end with each drone's vector to the
+    /// other, each agent's dense edge predicate and the team's, by hand:
+    /// drone 0 at (4.7, 1) is 0.1 inside the edge at 4.8 (5 less the
+    /// radius), dense −0.1 − 0.9 · 0.1 / 0.5 = −0.28; drone 1 at (−3,
+    /// −4.9) is 0.1 beyond it (+1); the truck at (0.5, 0) has 4.3 of
+    /// clearance (−1); the team's is the worst, +1. Drone 0 sees drone 1
+    /// at (−7.7, −5.9), drone 1 sees drone 0 at (7.7, 5.9).
+    #[test]
+    fn separation_signals_by_hand() {
+        let b = at(
+            [[4.7, 1.0], [-3.0, -4.9], [0.5, 0.0]],
+            [[-1.0, 3.0], [0.0, 0.0]],
+        );
+        let plain = Delivery::default().with_relative(true);
+        let env = plain.with_separation(true);
+        assert_eq!(env.signal_dim(), plain.signal_dim() + 8);
+        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        assert_eq!(
+            names[names.len() - 6..],
+            [
+                "agent0.to_drone",
+                "agent1.to_drone",
+                "agent0.edge_dense",
+                "agent1.edge_dense",
+                "agent2.edge_dense",
+                "oob_dense"
+            ]
+        );
+        let mut sig = vec![f32::NAN; env.signal_dim()];
+        env.signals(&b, 0, &mut sig);
+        let mut without = vec![f32::NAN; plain.signal_dim()];
+        plain.signals(&b, 0, &mut without);
+        assert_eq!(sig[..without.len()], without[..]);
+        let want = [-7.7, -5.9, 7.7, 5.9, -0.28, 1.0, -1.0, 1.0];
+        for (k, (&got, &w)) in sig[without.len()..].iter().zip(&want).enumerate() {
+            assert!((got - w).abs() < 1e-4, "number {k}: {got}, by hand {w}");
+        }
+        assert_eq!(
+            env.signal_scales()[without.len()..],
+            [
+                1.0 / ARENA,
+                1.0 / ARENA,
+                1.0 / ARENA,
+                1.0 / ARENA,
+                1.0,
+                1.0,
+                1.0,
+                1.0
+            ]
+        );
+        assert!(crate::env::Env::Delivery(env)
+            .version()
+            .contains(" separation "));
+    }
+
+    /// On 20 000 random states (agents in ±5.2, past the edge on about one
+    /// coordinate in thirteen), each agent's edge predicate is positive
+    /// exactly where that agent is beyond 4.8 on an axis, and the team's
+    /// exactly where the sparse `oob` holds; both rise towards the edge.
+    #[test]
+    fn edge_signals_agree_with_out_of_bounds() {
+        let mut rng = SplitMix64(41);
+        let env = Delivery::default().with_separation(true);
+        let offset = |name: &str| {
+            let mut k = 0;
+            for s in env.signal_layout() {
+                if s.name == name {
+                    return k;
+                }
+                k += s.width;
+            }
+            panic!("no signal {name}")
+        };
+        let mut sig = vec![f32::NAN; env.signal_dim()];
+        let mut outside = 0;
+        for _ in 0..20_000 {
+            let p = |rng: &mut SplitMix64| [rng.symmetric() * 5.2, rng.symmetric() * 5.2];
+            let agents = [p(&mut rng), p(&mut rng), p(&mut rng)];
+            let b = at(agents, [[0.0, 0.0], [1.0, 1.0]]);
+            env.signals(&b, 0, &mut sig);
+            let beyond: Vec<bool> = agents
+                .iter()
+                .map(|q| q[0].abs() > 4.8 || q[1].abs() > 4.8)
+                .collect();
+            for (i, &out) in beyond.iter().enumerate() {
+                let e = sig[offset(&format!("agent{i}.edge_dense"))];
+                assert_eq!(e > 0.0, out, "agent {i} at {:?}: {e}", agents[i]);
+                let inward = Delivery::edge_clearance(agents[i][0] * 0.99, agents[i][1] * 0.99);
+                let here = Delivery::edge_clearance(agents[i][0], agents[i][1]);
+                assert!(inward >= here, "agent {i} at {:?}", agents[i]);
+            }
+            let team = beyond.iter().any(|&o| o);
+            outside += usize::from(team);
+            assert_eq!(sig[offset("oob_dense")] > 0.0, team);
+            assert_eq!(sig[offset("oob")] > 0.0, team);
+        }
+        assert!(
+            outside > 5_000,
+            "the states must reach past the edge: {outside}"
+        );
     }
 
     /// A target jumps when its own drone is within 0.3 at the start of a

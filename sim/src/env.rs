@@ -40,10 +40,11 @@ impl Env {
         match self {
             Env::DoubleInt(_) => format!("double_int v{}", double_int::VERSION),
             Env::Delivery(d) => format!(
-                "delivery {}{}{} v{}",
+                "delivery {}{}{}{} v{}",
                 d.variant.name(),
                 if d.relative { " relative" } else { "" },
                 if d.clearance { " clearance" } else { "" },
+                if d.separation { " separation" } else { "" },
                 delivery::VERSION
             ),
             Env::Herding(h) => format!(

@@ -210,10 +210,12 @@ impl Task {
                 variant,
                 relative,
                 clearance,
+                separation,
             } => Env::Delivery(
                 Delivery::new(*variant)
                     .with_relative(*relative)
-                    .with_clearance(*clearance),
+                    .with_clearance(*clearance)
+                    .with_separation(*separation),
             ),
             EnvKind::Herding { variant, relative } => {
                 Env::Herding(Herding::new(*variant).with_relative(*relative))

@@ -81,11 +81,14 @@ pub enum EnvKind {
     },
     /// `relative`: the signals end with each drone's vectors to its
     /// target and to the truck; `clearance`: then with each agent's own
-    /// dense obstacle predicate and direction away from the boxes.
+    /// dense obstacle predicate and direction away from the boxes;
+    /// `separation`: then with each drone's vector to the other, each
+    /// agent's dense edge predicate and the team's (`oob_dense`).
     Delivery {
         variant: Variant,
         relative: bool,
         clearance: bool,
+        separation: bool,
     },
 }
 
@@ -131,11 +134,12 @@ pub fn build_env(block: &EnvBlock, rep: &Reporter) -> Result<Env, SpecError> {
             }
         }
         "delivery" => {
-            params.only(&["variant", "relative", "clearance"])?;
+            params.only(&["variant", "relative", "clearance", "separation"])?;
             EnvKind::Delivery {
                 variant: params.variant()?,
                 relative: params.flag("relative")?,
                 clearance: params.flag("clearance")?,
+                separation: params.flag("separation")?,
             }
         }
         other => {
@@ -190,11 +194,13 @@ fn schema_of(kind: &EnvKind) -> Schema {
             variant,
             relative,
             clearance,
+            separation,
         } => add_signals(
             &mut s,
             dvg_sim::delivery::Delivery::new(*variant)
                 .with_relative(*relative)
                 .with_clearance(*clearance)
+                .with_separation(*separation)
                 .signal_layout(),
         ),
     }
