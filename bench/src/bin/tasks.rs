@@ -22,7 +22,9 @@
 //! as docs/train.md says), `-- --speed`
 //! measures the simulators, `-- --reeval --task T` evaluates every
 //! recorded run of T again from its kept checkpoint and appends the
-//! results as records of their own (the training records stay);
+//! results as records of their own (the training records stay; `--spec
+//! F` only the runs on development spec F, `--eval-episodes N --eval-seed
+//! S` on another set of starts);
 //! `--again` trains a recorded run anew after a change to the code, the
 //! new record naming the one it takes the place of (`retrain_of`).
 //!
@@ -41,7 +43,7 @@
 //! evaluation starts reported here): they are development numbers, as
 //! the README says.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Parser;
@@ -130,30 +132,44 @@ fn evaluations(
     spec: &dvgc::spec::Spec,
     dvg: &dvgc::dvg::Dvg,
     ck: &train::Checkpoint,
+    starts: Starts,
     threads: usize,
 ) -> (EvalReport, Option<EvalReport>) {
-    let doomed =
-        doomed_starts(spec, dvg, EPISODES, EVAL_SEED).unwrap_or_else(|e| fail(&e.to_string()));
+    let Starts { episodes, seed } = starts;
+    let doomed = doomed_starts(spec, dvg, episodes, seed).unwrap_or_else(|e| fail(&e.to_string()));
     let float = EvalReport {
         doomed_starts: doomed,
-        ..evaluate(spec, dvg, ck, EPISODES, EVAL_SEED, threads)
-            .unwrap_or_else(|e| fail(&e.to_string()))
+        ..evaluate(spec, dvg, ck, episodes, seed, threads).unwrap_or_else(|e| fail(&e.to_string()))
     };
     let int8 = (ck.algo == Algo::Vdppo).then(|| EvalReport {
         doomed_starts: doomed,
-        ..evaluate_int8(spec, dvg, ck, EPISODES, EVAL_SEED, threads)
+        ..evaluate_int8(spec, dvg, ck, episodes, seed, threads)
             .unwrap_or_else(|e| fail(&e.to_string()))
     });
     (float, int8)
 }
 
+/// The evaluation's initial states: how many, and the seed they are
+/// drawn from.
+#[derive(Clone, Copy)]
+struct Starts {
+    episodes: usize,
+    seed: u64,
+}
+
+/// The starts every training record is scored on.
+const REPORT_STARTS: Starts = Starts {
+    episodes: EPISODES,
+    seed: EVAL_SEED,
+};
+
 /// Adds the evaluation's fields to a training or re-evaluation record
 /// (one list for both kinds, so they carry the same measures).
-fn with_evaluation(record: &mut Value, float: &EvalReport, int8: Option<&EvalReport>) {
+fn with_evaluation(record: &mut Value, seed: u64, float: &EvalReport, int8: Option<&EvalReport>) {
     let fields = json!({
         "eval_episodes": float.episodes,
         "eval_horizon": float.horizon,
-        "eval_seed": EVAL_SEED,
+        "eval_seed": seed,
         "success_rate": float.success_rate,
         "float": summary(float),
         "int8": int8.map(summary),
@@ -353,7 +369,7 @@ fn train_one(r: &Run) {
     let (trained, snapshot) = dvg_bench::records::train_resumable(&spec, &dvg, &cfg, &ck_dir)
         .unwrap_or_else(|e| fail(&e));
     let ck = &trained.checkpoint;
-    let (float, int8) = evaluations(&spec, &dvg, ck, cfg.threads);
+    let (float, int8) = evaluations(&spec, &dvg, ck, REPORT_STARTS, cfg.threads);
     let trajectory_agreement = int8.as_ref().map(|q| node_agreement(&float, q));
     let agreement = int8.as_ref().and_then(|q| q.node_agreement);
     eprintln!(
@@ -411,7 +427,7 @@ fn train_one(r: &Run) {
         "resumed_at": trained.resumed_at,
         "setup": key,
     });
-    with_evaluation(&mut record, &float, int8.as_ref());
+    with_evaluation(&mut record, REPORT_STARTS.seed, &float, int8.as_ref());
     if let Some(of) = standing {
         record["retrain_of"] = json!(of);
     }
@@ -424,12 +440,16 @@ fn train_one(r: &Run) {
 /// starts, and appends each result as a record (`kind: "reevaluation"`,
 /// `reeval_of` naming the training record by its run, setup and
 /// revision). Runs whose checkpoint is gone are named and skipped.
-fn reeval(task_name: &str) {
+/// With `only_spec`, only the runs trained on that development spec;
+/// `starts` other than [`REPORT_STARTS`] score them on another set (to
+/// tell, say, an int8 gap from the luck of 256 starts).
+fn reeval(task_name: &str, only_spec: Option<&Path>, starts: Starts) {
     let all = load(&dvg_bench::results_path("tasks"));
-    for v in all
-        .iter()
-        .filter(|v| v["kind"] == "training" && v["task"] == task_name)
-    {
+    for v in all.iter().filter(|v| {
+        v["kind"] == "training"
+            && v["task"] == task_name
+            && only_spec.is_none_or(|f| v["spec_file"].as_str() == f.to_str())
+    }) {
         let (Some(algo_text), Some(seed), Some(setup)) =
             (v["algo"].as_str(), v["seed"].as_u64(), v["setup"].as_str())
         else {
@@ -459,7 +479,7 @@ fn reeval(task_name: &str) {
             }
         };
         let threads = std::thread::available_parallelism().map_or(2, |t| t.get());
-        let (float, int8) = evaluations(&spec, &dvg, &ck, threads);
+        let (float, int8) = evaluations(&spec, &dvg, &ck, starts, threads);
         eprintln!(
             "{run_name} ({setup}, {}): success {:.1} % float{} (recorded {:.1} %)",
             v["revision"].as_str().unwrap_or("?"),
@@ -483,7 +503,7 @@ fn reeval(task_name: &str) {
             "env_steps": ck.env_steps,
             "revision": dvg_bench::revision(),
         });
-        with_evaluation(&mut record, &float, int8.as_ref());
+        with_evaluation(&mut record, starts.seed, &float, int8.as_ref());
         dvg_bench::records::append("tasks", header(), record);
     }
 }
@@ -754,6 +774,14 @@ struct Args {
     /// as a record of its own, naming the run (`reeval_of`).
     #[arg(long, requires = "task", conflicts_with_all = ["plan", "speed"])]
     reeval: bool,
+    /// With `--reeval`: this many initial states instead of the records'
+    /// 256 (with `--eval-seed`, a set the records were not scored on).
+    #[arg(long, requires = "reeval", value_parser = clap::value_parser!(u32).range(1..=65536))]
+    eval_episodes: Option<u32>,
+    /// With `--reeval`: draw the initial states from this seed instead of
+    /// the records' evaluation seed.
+    #[arg(long, requires = "reeval")]
+    eval_seed: Option<u64>,
     /// The task of a single run.
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(TASKS))]
     task: Option<String>,
@@ -779,7 +807,13 @@ fn main() {
     }
     if args.reeval {
         let task = args.task.as_deref().unwrap_or_default();
-        reeval(task);
+        let starts = Starts {
+            episodes: args
+                .eval_episodes
+                .map_or(REPORT_STARTS.episodes, |n| n as usize),
+            seed: args.eval_seed.unwrap_or(REPORT_STARTS.seed),
+        };
+        reeval(task, args.spec.as_deref(), starts);
         return;
     }
     let plan_file = args.plan_file.clone().unwrap_or_else(default_plan_file);
