@@ -376,21 +376,14 @@ pub(crate) fn eval(
     }
     if !r.crashes.is_empty() {
         println!("crashes by the node acting (what held at the crash; median step):");
-        for c in &r.crashes {
-            let node = c.node.map_or("no node".to_owned(), |n| format!("n{n}"));
-            let held: Vec<String> = c
-                .true_at_crash
-                .iter()
-                .map(|(name, k)| format!("{name} {k}"))
-                .collect();
-            println!(
-                "  {:>4}  {node} {}  ({}; step {})",
-                c.count,
-                c.formula.as_deref().unwrap_or(""),
-                held.join(", "),
-                c.median_step
-            );
-        }
+        print_by_node(&r.crashes, true);
+    }
+    for v in r.violations.iter().filter(|v| v.episodes > 0) {
+        println!(
+            "`{}` broken on {} episodes, first by the node acting (what held; median step):",
+            v.conjunct, v.episodes
+        );
+        print_by_node(&v.by_node, false);
     }
     println!("robustness histogram:");
     let top = r.tallest_bin();
@@ -404,4 +397,28 @@ pub(crate) fn eval(
         );
     }
     Ok(())
+}
+
+/// Episodes grouped by the node acting before an event, a line each (with
+/// the node's formula for crashes; a violation's conjunct heads its list).
+fn print_by_node(groups: &[dvg_train::eval::Crashes], formula: bool) {
+    for c in groups {
+        let node = c.node.map_or("no node".to_owned(), |n| format!("n{n}"));
+        let held: Vec<String> = c
+            .true_at_crash
+            .iter()
+            .map(|(name, k)| format!("{name} {k}"))
+            .collect();
+        let text = if formula {
+            c.formula.as_deref().unwrap_or("")
+        } else {
+            ""
+        };
+        println!(
+            "  {:>4}  {node} {text}  ({}; step {})",
+            c.count,
+            held.join(", "),
+            c.median_step
+        );
+    }
 }

@@ -23,6 +23,7 @@ use dvgc::blob::props::{formula_program, StateLayout};
 use dvgc::blob::views::AgentViews;
 use dvgc::dvg::Dvg;
 use dvgc::logic::robustness::on_episode;
+use dvgc::logic::Node;
 use dvgc::spec::Spec;
 
 /// Seed of the evaluation's initial conditions.
@@ -41,7 +42,8 @@ pub struct Conjunct {
 }
 
 /// The episodes that crashed (ended in a terminating event) while one DVG
-/// node was acting.
+/// node was acting; for [`Violations`], the episodes that first broke a
+/// safety conjunct while it was (the crash then being that state).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Crashes {
     /// The node that chose the last action before the crash (`None`: no
@@ -56,6 +58,16 @@ pub struct Crashes {
     /// its name and in how many of these crashes it held — what the
     /// agents ran into.
     pub true_at_crash: Vec<(String, usize)>,
+}
+
+/// The episodes that break one safety conjunct, grouped as crashes are
+/// by the node acting before the first state that breaks it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Violations {
+    /// The conjunct (`G !ac`).
+    pub conjunct: String,
+    pub episodes: usize,
+    pub by_node: Vec<Crashes>,
 }
 
 /// One bin of the robustness histogram, `[lo, hi)`.
@@ -105,6 +117,12 @@ pub struct EvalReport {
     pub histogram: Vec<Bin>,
     /// Crashed episodes by the node acting before the crash, most first.
     pub crashes: Vec<Crashes>,
+    /// Per safety conjunct of the spec (`G p`, `p` propositional), the
+    /// episodes that break it, by the node acting before the first state
+    /// where `p` fails (what held there in `true_at_crash`), crash or not:
+    /// for a predicate that does not end an episode (Delivery's drones
+    /// meeting) the only place its failures show.
+    pub violations: Vec<Violations>,
     /// Double integrator: the starts no command sequence brings through
     /// without a crash, a bound on success that no policy beats; `None`
     /// for other simulators, and until [`doomed_starts`] fills it in (the
@@ -827,6 +845,7 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
             .collect(),
         histogram,
         crashes: crashes_by_node(dvg, &results),
+        violations: violations_by_node(dvg, &results),
         doomed_starts: None,
         robustness,
         node_agreement: share(&results, |p| p.same_node),
@@ -840,16 +859,60 @@ pub fn summarise(about: Summary, mut results: Vec<(Vec<f32>, usize, bool, Path)>
 /// the crash (the path's node entry of the step before the terminating
 /// state; the terminating state's own entry is `None`).
 fn crashes_by_node(dvg: &Dvg, results: &[(Vec<f32>, usize, bool, Path)]) -> Vec<Crashes> {
+    let events = results
+        .iter()
+        .filter(|r| r.2)
+        .map(|(trace, len, _, path)| (trace, path, len.saturating_sub(1)));
+    group_by_node(dvg, events)
+}
+
+/// For each safety conjunct `G p` of the spec (`p` propositional), the
+/// episodes whose trace has a state where `p` fails (its robustness at
+/// that state alone not above 0, the satisfaction test's sign), grouped
+/// by the node acting before the first such state.
+fn violations_by_node(dvg: &Dvg, results: &[(Vec<f32>, usize, bool, Path)]) -> Vec<Violations> {
+    let arena = &dvg.arena;
+    let m = arena.ap_names().len();
+    arena
+        .conjuncts(dvg.formula)
+        .into_iter()
+        .filter_map(|c| match arena.node(c) {
+            Node::Always(p) if arena.is_pp(*p) => Some((c, *p)),
+            _ => None,
+        })
+        .map(|(c, p)| {
+            let events: Vec<_> = results
+                .iter()
+                .filter_map(|(trace, len, _, path)| {
+                    let fails = |t: usize| {
+                        let state = |_: usize, a: u32| f64::from(trace[t * m + a as usize]);
+                        on_episode(arena, p, 1, &state) <= 0.0
+                    };
+                    (0..*len).find(|&t| fails(t)).map(|t| (trace, path, t))
+                })
+                .collect();
+            Violations {
+                conjunct: arena.print(c),
+                episodes: events.len(),
+                by_node: group_by_node(dvg, events.into_iter()),
+            }
+        })
+        .collect()
+}
+
+/// Events (an episode's trace, its path and the step of the event)
+/// grouped by the node that chose the action before the event's state,
+/// most first, with the propositions true in those states.
+fn group_by_node<'r>(
+    dvg: &Dvg,
+    events: impl Iterator<Item = (&'r Vec<f32>, &'r Path, usize)>,
+) -> Vec<Crashes> {
     let names = dvg.arena.ap_names();
     let mut by_node: Vec<(Option<u16>, Vec<usize>, Vec<usize>)> = Vec::new();
-    for (trace, len, terminated, path) in results {
-        if !*terminated {
-            continue;
-        }
-        let node = len
-            .checked_sub(2)
+    for (trace, path, step) in events {
+        let node = step
+            .checked_sub(1)
             .and_then(|t| path.nodes.get(t).copied().flatten());
-        let step = len.saturating_sub(1);
         let at = |a: usize| trace.get(step * names.len() + a).is_some_and(|&v| v > 0.0);
         let i = match by_node.iter().position(|(n, _, _)| *n == node) {
             Some(i) => i,
@@ -980,4 +1043,101 @@ pub fn value_maps(
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three episodes by hand on `F b & G !o & G !oob`: the first touches
+    /// `o` at step 2 without ending (node 0 acted before it), the second
+    /// ends out of bounds at step 2 (node 1 acted), the third is clean.
+    /// The crash list has only the second; the violations name each
+    /// safety conjunct with its one episode, its node, its step and what
+    /// held there; `F b` is no safety conjunct.
+    #[test]
+    fn violations_group_first_failures_by_the_node_acting() {
+        let text = "env double_int { agents = 1, targets = 1 }\n\
+                    ap o = obstacles\nap b = target0\nap oob = oob\n\
+                    spec F b & G !o & G !oob\n";
+        let (_, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("v.tl", text)).unwrap();
+        let names = dvg.arena.ap_names().to_vec();
+        let m = names.len();
+        let idx = |n: &str| names.iter().position(|x| x == n).unwrap();
+        // One trace: per step the propositions that hold (+1), the others −1.
+        let trace = |steps: &[&[&str]]| -> Vec<f32> {
+            let mut t = vec![-1.0; steps.len() * m];
+            for (k, held) in steps.iter().enumerate() {
+                for h in *held {
+                    t[k * m + idx(h)] = 1.0;
+                }
+            }
+            t
+        };
+        let path = |nodes: &[Option<u16>]| Path {
+            nodes: nodes.to_vec(),
+            ..Path::default()
+        };
+        let results = vec![
+            (
+                trace(&[&[], &[], &["o", "b"], &[]]),
+                4,
+                false,
+                path(&[Some(0), Some(0), Some(1), None]),
+            ),
+            (
+                trace(&[&[], &[], &["oob"]]),
+                3,
+                true,
+                path(&[Some(1), Some(1), None]),
+            ),
+            (trace(&[&[] as &[&str]; 5]), 5, false, path(&[Some(0); 5])),
+        ];
+        let about = Summary {
+            dvg: &dvg,
+            aps: m,
+            algo: Algo::Vdppo,
+            env_steps: 0,
+            horizon: 5,
+            seed: 0,
+        };
+        let r = summarise(about, results);
+        assert_eq!(r.crashes.len(), 1);
+        assert_eq!(
+            (
+                r.crashes[0].node,
+                r.crashes[0].count,
+                r.crashes[0].median_step
+            ),
+            (Some(1), 1, 2)
+        );
+        let by_conjunct: Vec<(String, usize)> = r
+            .violations
+            .iter()
+            .map(|v| (v.conjunct.clone(), v.episodes))
+            .collect();
+        let mut want = vec![("G !o".to_string(), 1), ("G !oob".to_string(), 1)];
+        let mut got = by_conjunct.clone();
+        got.sort();
+        want.sort();
+        assert_eq!(got, want, "{by_conjunct:?}");
+        let of = |c: &str| r.violations.iter().find(|v| v.conjunct == c).unwrap();
+        let o = &of("G !o").by_node;
+        assert_eq!(o.len(), 1);
+        assert_eq!((o[0].node, o[0].count, o[0].median_step), (Some(0), 1, 2));
+        // What held there, in the propositions' declared order.
+        let held: Vec<(String, usize)> = names
+            .iter()
+            .filter(|n| *n == "o" || *n == "b")
+            .map(|n| (n.clone(), 1))
+            .collect();
+        assert_eq!(held.len(), 2);
+        assert_eq!(o[0].true_at_crash, held);
+        let oob = &of("G !oob").by_node;
+        assert_eq!(
+            (oob[0].node, oob[0].count, oob[0].median_step),
+            (Some(1), 1, 2)
+        );
+        assert_eq!(oob[0].true_at_crash, [("oob".to_string(), 1)]);
+    }
 }

@@ -131,6 +131,20 @@ fn delivery_relative_vectors_move_with_their_drone() {
     assert_eq!(&views.view(0)[29..], &[29, 30, 31, 32, 33, 34, 35, 36]);
 }
 
+/// With `separation = true` each drone's vector to the other (29–30
+/// drone 0's, 31–32 drone 1's) and its edge predicate (33, 34) swap with
+/// the drone in drone 1's view; the truck's edge predicate (35) and the
+/// team's `oob_dense` (36) keep their places.
+#[test]
+fn delivery_separation_signals_move_with_their_drone() {
+    let task = task_of("env delivery { separation = true }\nap r = ag0_target0\nspec F r\n");
+    assert_eq!(task.dim, 37);
+    let views = task.views.as_ref().unwrap();
+    assert_eq!(&views.view(1)[29..], &[31, 32, 29, 30, 34, 33, 35, 36]);
+    assert_eq!(&views.view(0)[29..], &[29, 30, 31, 32, 33, 34, 35, 36]);
+    assert_eq!(&views.view(2)[29..], &[29, 30, 31, 32, 33, 34, 35, 36]);
+}
+
 /// A Delivery checkpoint trained before the drones' own signals were
 /// relabelled (simulator version 3: drone 1 read drone 0's target) still
 /// loads, with the views it trained with; any other views are refused.

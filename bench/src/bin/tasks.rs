@@ -188,6 +188,7 @@ fn summary(r: &EvalReport) -> Value {
         "mean_length": r.mean_length,
         "conjuncts": r.conjuncts,
         "crashes": r.crashes,
+        "violations": r.violations,
         "doomed_starts": r.doomed_starts,
     })
 }
