@@ -414,8 +414,18 @@ fn print_by_node(groups: &[dvg_train::eval::Crashes], formula: bool) {
         } else {
             ""
         };
+        let out: Vec<String> = c
+            .agents_out
+            .iter()
+            .map(|(i, k)| format!("agent{i} {k}"))
+            .collect();
+        let who = if out.is_empty() {
+            String::new()
+        } else {
+            format!("; out: {}", out.join(", "))
+        };
         println!(
-            "  {:>4}  {node} {text}  ({}; step {})",
+            "  {:>4}  {node} {text}  ({}; step {}{who})",
             c.count,
             held.join(", "),
             c.median_step

@@ -455,10 +455,14 @@ impl Delivery {
     /// Whether environment `e` has ended: an agent in a box or out of
     /// bounds, or a drone in the no-fly zone.
     pub fn terminated(&self, b: &Batch, e: usize) -> bool {
-        (0..AGENTS).any(|i| {
-            let (x, y) = (b.px[e * AGENTS + i], b.py[e * AGENTS + i]);
-            self.in_box(x, y) || out_of_bounds(x, y) || (i < DRONES && self.in_no_fly(x, y))
-        })
+        (0..AGENTS).any(|i| self.agent_out(b, e, i))
+    }
+
+    /// Whether agent `i` of environment `e` is where it ends the episode:
+    /// in a box, out of bounds, or (a drone) in the no-fly zone.
+    pub fn agent_out(&self, b: &Batch, e: usize, i: usize) -> bool {
+        let (x, y) = (b.px[e * AGENTS + i], b.py[e * AGENTS + i]);
+        self.in_box(x, y) || out_of_bounds(x, y) || (i < DRONES && self.in_no_fly(x, y))
     }
 
     /// A batch of `envs` initial states, environment `e` from its own
@@ -882,6 +886,24 @@ mod tests {
             outside > 5_000,
             "the states must reach past the edge: {outside}"
         );
+    }
+
+    /// Who crashed, by hand: the truck at (−2.5, 2.25), 0.05 from the
+    /// centre of the box about (−2.5, 2.2) (inside within 0.8 on both
+    /// axes), with both drones clear names the truck alone; drone 1 past the edge as
+    /// well names both; nobody out, nobody named, and the episode goes on.
+    #[test]
+    fn crashed_agents_name_who_ended_the_episode() {
+        let env = crate::env::Env::Delivery(Delivery::default());
+        let batch = |agents| crate::env::EnvBatch::Delivery(at(agents, [[0.0, 4.0], [1.0, 4.0]]));
+        let truck_in = batch([[4.0, 4.0], [-4.0, -4.5], [-2.5, 2.25]]);
+        assert_eq!(env.crashed_agents(&truck_in, 0), [2]);
+        assert!(env.terminated(&truck_in, 0));
+        let two = batch([[4.0, 4.0], [-4.0, -4.9], [-2.5, 2.25]]);
+        assert_eq!(env.crashed_agents(&two, 0), [1, 2]);
+        let none = batch([[4.0, 4.0], [-4.0, -4.5], [4.0, -4.0]]);
+        assert!(env.crashed_agents(&none, 0).is_empty());
+        assert!(!env.terminated(&none, 0));
     }
 
     /// A target jumps when its own drone is within 0.3 at the start of a

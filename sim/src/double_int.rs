@@ -380,14 +380,18 @@ impl DoubleInt {
     /// Whether environment `e` has ended: an agent in an obstacle, out of
     /// bounds, or (with several agents) two agents colliding.
     pub fn terminated(&self, b: &Batch, e: usize) -> bool {
+        (0..self.agents).any(|i| self.agent_out(b, e, i))
+    }
+
+    /// Whether agent `i` of environment `e` is where it ends the episode:
+    /// in an obstacle, out of bounds, or colliding with another agent.
+    pub fn agent_out(&self, b: &Batch, e: usize, i: usize) -> bool {
         let n = self.agents;
-        (0..n).any(|i| {
-            let (x, y) = (b.px[e * n + i], b.py[e * n + i]);
-            obstacle_margin(x, y) < 0.0
-                || x.abs() > ARENA - RADIUS
-                || y.abs() > ARENA - RADIUS
-                || (i + 1..n).any(|k| (x - b.px[e * n + k]).hypot(y - b.py[e * n + k]) < COLLIDE)
-        })
+        let (x, y) = (b.px[e * n + i], b.py[e * n + i]);
+        obstacle_margin(x, y) < 0.0
+            || x.abs() > ARENA - RADIUS
+            || y.abs() > ARENA - RADIUS
+            || (0..n).any(|k| k != i && (x - b.px[e * n + k]).hypot(y - b.py[e * n + k]) < COLLIDE)
     }
 
     /// A batch of `envs` initial states, environment `e` from its own

@@ -148,6 +148,20 @@ impl Env {
             _ => mismatch(),
         }
     }
+
+    /// The agents of environment `e` whose own state ends the episode (in
+    /// a box, out of bounds, in the no-fly zone, colliding where that
+    /// ends it): who crashed, empty exactly when it goes on.
+    pub fn crashed_agents(&self, b: &EnvBatch, e: usize) -> Vec<usize> {
+        (0..self.agents())
+            .filter(|&i| match (self, b) {
+                (Env::DoubleInt(d), EnvBatch::DoubleInt(b)) => d.agent_out(b, e, i),
+                (Env::Delivery(d), EnvBatch::Delivery(b)) => d.agent_out(b, e, i),
+                (Env::Herding(h), EnvBatch::Herding(b)) => h.agent_out(b, e, i),
+                _ => mismatch(),
+            })
+            .collect()
+    }
 }
 
 impl EnvBatch {
@@ -294,6 +308,36 @@ fn mismatch() -> ! {
 mod tests {
     use super::*;
     use crate::variant::Variant;
+
+    /// Who crashed on the double integrator and Herding, by hand: two of
+    /// three agents 0.3 apart in the open (closer than 0.4) both end the
+    /// episode, the third, clear, does not; herder 1 at (0.2, −2), 0.2
+    /// from the wall at x = 0 (less than its radius 0.41), ends it alone.
+    #[test]
+    fn crashed_agents_by_hand_on_the_double_integrator_and_herding() {
+        let env = Env::DoubleInt(double_int::DoubleInt::new(3, 1));
+        let b = EnvBatch::DoubleInt(double_int::Batch {
+            envs: 1,
+            px: vec![4.0, 4.3, -4.0],
+            py: vec![0.0, 0.0, -1.0],
+            vx: vec![0.0; 3],
+            vy: vec![0.0; 3],
+        });
+        assert_eq!(env.crashed_agents(&b, 0), [0, 1]);
+        assert!(env.terminated(&b, 0));
+        let env = Env::Herding(herding::Herding::new(Variant::Sim));
+        let b = EnvBatch::Herding(herding::Batch {
+            envs: 1,
+            sx: vec![-3.0, -3.0, -2.0],
+            sy: vec![-3.0, 0.0, 3.0],
+            px: vec![3.0, 0.2],
+            py: vec![0.0, -2.0],
+            vx: vec![0.0; 2],
+            vy: vec![0.0; 2],
+        });
+        assert_eq!(env.crashed_agents(&b, 0), [1]);
+        assert!(env.terminated(&b, 0));
+    }
 
     /// Every copy of a repeated environment is the environment: the same
     /// signals as environment 2 stepped inside its own four-environment

@@ -327,11 +327,19 @@ impl Herding {
 
     /// Whether a herder is within a radius of the arena's edge or the wall.
     pub fn herder_out(&self, s: &Scene) -> bool {
-        s.herders.iter().any(|&p| {
-            let edge = (ARENA - p[0].abs()).min(ARENA - p[1].abs());
-            let wall = self.walls().map(|r| r.distance(p));
-            edge.min(wall[0]).min(wall[1]) < RADIUS
-        })
+        s.herders.iter().any(|&p| self.out_at(p))
+    }
+
+    /// Whether herder `i` of environment `e` is where it ends the episode.
+    pub fn agent_out(&self, b: &Batch, e: usize, i: usize) -> bool {
+        self.out_at(Self::scene(b, e).herders[i])
+    }
+
+    /// Whether a herder at `p` is within a radius of the edge or the wall.
+    fn out_at(&self, p: [f32; 2]) -> bool {
+        let edge = (ARENA - p[0].abs()).min(ARENA - p[1].abs());
+        let wall = self.walls().map(|r| r.distance(p));
+        edge.min(wall[0]).min(wall[1]) < RADIUS
     }
 
     /// The dense `unsafe` predicate: +1 when a herder is out (see

@@ -9,6 +9,7 @@
 //! normalised formula, not from the DVG — and of each top-level conjunct.
 
 use std::cell::RefCell;
+use std::collections::BTreeMap;
 
 use dvg_runtime::executive::{Executive, Oracle};
 use dvg_sim::double_int::ACTIONS_PER_AGENT;
@@ -58,6 +59,11 @@ pub struct Crashes {
     /// its name and in how many of these crashes it held — what the
     /// agents ran into.
     pub true_at_crash: Vec<(String, usize)>,
+    /// Per agent whose own state ended some of these episodes (in a box,
+    /// out of bounds…): the agent and in how many — who crashed (empty
+    /// for violations).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub agents_out: Vec<(usize, usize)>,
 }
 
 /// The episodes that break one safety conjunct, grouped as crashes are
@@ -97,6 +103,9 @@ pub struct Path {
     /// Float evaluations under a [`Guard`]: the steps it was consulted on.
     pub guarded: usize,
     pub nodes: Vec<Option<u16>>,
+    /// The agents whose own state ended the episode (empty if it did not
+    /// end).
+    pub crashed: Vec<usize>,
     pub robustness: f64,
 }
 
@@ -389,6 +398,7 @@ fn episode(
         path.others.push(b.others(0));
         if task.env.terminated(&b, 0) {
             path.nodes.push(None);
+            path.crashed = task.env.crashed_agents(&b, 0);
             return (trace, t + 1, true, path);
         }
         if t == horizon {
@@ -863,7 +873,7 @@ fn crashes_by_node(dvg: &Dvg, results: &[(Vec<f32>, usize, bool, Path)]) -> Vec<
         .iter()
         .filter(|r| r.2)
         .map(|(trace, len, _, path)| (trace, path, len.saturating_sub(1)));
-    group_by_node(dvg, events)
+    group_by_node(dvg, events, true)
 }
 
 /// For each safety conjunct `G p` of the spec (`p` propositional), the
@@ -894,7 +904,7 @@ fn violations_by_node(dvg: &Dvg, results: &[(Vec<f32>, usize, bool, Path)]) -> V
             Violations {
                 conjunct: arena.print(c),
                 episodes: events.len(),
-                by_node: group_by_node(dvg, events.into_iter()),
+                by_node: group_by_node(dvg, events.into_iter(), false),
             }
         })
         .collect()
@@ -902,25 +912,33 @@ fn violations_by_node(dvg: &Dvg, results: &[(Vec<f32>, usize, bool, Path)]) -> V
 
 /// Events (an episode's trace, its path and the step of the event)
 /// grouped by the node that chose the action before the event's state,
-/// most first, with the propositions true in those states.
+/// most first, with the propositions true in those states and, when the
+/// events are the episodes' ends (`crashes`), the agents that ended them.
 fn group_by_node<'r>(
     dvg: &Dvg,
     events: impl Iterator<Item = (&'r Vec<f32>, &'r Path, usize)>,
+    crashes: bool,
 ) -> Vec<Crashes> {
     let names = dvg.arena.ap_names();
-    let mut by_node: Vec<(Option<u16>, Vec<usize>, Vec<usize>)> = Vec::new();
+    type Group = (Option<u16>, Vec<usize>, Vec<usize>, BTreeMap<usize, usize>);
+    let mut by_node: Vec<Group> = Vec::new();
     for (trace, path, step) in events {
         let node = step
             .checked_sub(1)
             .and_then(|t| path.nodes.get(t).copied().flatten());
         let at = |a: usize| trace.get(step * names.len() + a).is_some_and(|&v| v > 0.0);
-        let i = match by_node.iter().position(|(n, _, _)| *n == node) {
+        let i = match by_node.iter().position(|g| g.0 == node) {
             Some(i) => i,
             None => {
-                by_node.push((node, Vec::new(), vec![0; names.len()]));
+                by_node.push((node, Vec::new(), vec![0; names.len()], BTreeMap::new()));
                 by_node.len() - 1
             }
         };
+        if crashes {
+            for &agent in &path.crashed {
+                *by_node[i].3.entry(agent).or_insert(0) += 1;
+            }
+        }
         by_node[i].1.push(step);
         for (a, held) in by_node[i].2.iter_mut().enumerate() {
             *held += usize::from(at(a));
@@ -928,7 +946,7 @@ fn group_by_node<'r>(
     }
     let mut out: Vec<Crashes> = by_node
         .into_iter()
-        .map(|(node, mut steps, held)| {
+        .map(|(node, mut steps, held, agents)| {
             steps.sort_unstable();
             Crashes {
                 node,
@@ -943,6 +961,7 @@ fn group_by_node<'r>(
                     .filter(|(_, k)| *k > 0)
                     .map(|(name, k)| (name.clone(), k))
                     .collect(),
+                agents_out: agents.into_iter().collect(),
             }
         })
         .collect();
@@ -1051,8 +1070,9 @@ mod tests {
 
     /// Three episodes by hand on `F b & G !o & G !oob`: the first touches
     /// `o` at step 2 without ending (node 0 acted before it), the second
-    /// ends out of bounds at step 2 (node 1 acted), the third is clean.
-    /// The crash list has only the second; the violations name each
+    /// ends out of bounds at step 2 (node 1 acted, agent 0 out), the third
+    /// is clean. The crash list has only the second, with its agent; the
+    /// violations name each
     /// safety conjunct with its one episode, its node, its step and what
     /// held there; `F b` is no safety conjunct.
     #[test]
@@ -1089,7 +1109,10 @@ mod tests {
                 trace(&[&[], &[], &["oob"]]),
                 3,
                 true,
-                path(&[Some(1), Some(1), None]),
+                Path {
+                    crashed: vec![0],
+                    ..path(&[Some(1), Some(1), None])
+                },
             ),
             (trace(&[&[] as &[&str]; 5]), 5, false, path(&[Some(0); 5])),
         ];
@@ -1111,6 +1134,7 @@ mod tests {
             ),
             (Some(1), 1, 2)
         );
+        assert_eq!(r.crashes[0].agents_out, [(0, 1)], "agent 0 ended it");
         let by_conjunct: Vec<(String, usize)> = r
             .violations
             .iter()
@@ -1139,5 +1163,6 @@ mod tests {
             (Some(1), 1, 2)
         );
         assert_eq!(oob[0].true_at_crash, [("oob".to_string(), 1)]);
+        assert!(oob[0].agents_out.is_empty(), "violations name no agent");
     }
 }

@@ -282,6 +282,7 @@ fn episode(
         path.others.push(b.others(0));
         path.nodes.push(None);
         if task.env.terminated(&b, 0) {
+            path.crashed = task.env.crashed_agents(&b, 0);
             return ((trace, t + 1, true, path), cost);
         }
         if t == horizon {
