@@ -14,6 +14,26 @@ fn load(file: &str) -> (dvgc::spec::Spec, dvgc::Dvg) {
     dvgc::spec_to_dvg(&dvgc::Source::new(file, text)).unwrap()
 }
 
+/// Delivery's safety obligations alone on the shipped spec's signals: its
+/// text with the formula cut to `G !(ac | ob | oob)` (a guard must read
+/// the policy's state, so it follows the shipped spec's `env` line).
+fn load_guard_spec() -> (dvgc::spec::Spec, dvgc::Dvg) {
+    let path = format!("{}/../specs/delivery.tl", env!("CARGO_MANIFEST_DIR"));
+    let text: String = std::fs::read_to_string(&path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            if l.starts_with("spec ") {
+                "spec G !(ac | ob | oob)\n".to_string()
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    assert!(text.contains("spec G !(ac | ob | oob)"));
+    dvgc::spec_to_dvg(&dvgc::Source::new("delivery_safety.tl", text)).unwrap()
+}
+
 /// A seeded untrained VDPPO checkpoint for the spec: random actor (so the
 /// agents move), and a critic whose Value is the constant `value` when
 /// given (zero last-layer weights, that bias), else random.
@@ -50,7 +70,7 @@ const SEED: u64 = 7;
 #[test]
 fn a_guard_that_never_engages_changes_nothing_and_one_that_always_does_flies_its_own_paths() {
     let (spec, dvg) = load("specs/delivery.tl");
-    let (gspec, gdvg) = load("bench/specs/delivery_safety.tl");
+    let (gspec, gdvg) = load_guard_spec();
     let policy = checkpoint(&spec, &dvg, 11, None);
     let guard_ck = checkpoint(&gspec, &gdvg, 23, None);
     let alone = evaluate(&spec, &dvg, &policy, EPISODES, SEED, 2).unwrap();
@@ -95,7 +115,7 @@ fn a_guard_that_never_engages_changes_nothing_and_one_that_always_does_flies_its
 #[test]
 fn the_guard_engages_below_its_margin_and_holds_until_its_release() {
     let (spec, dvg) = load("specs/delivery.tl");
-    let (gspec, gdvg) = load("bench/specs/delivery_safety.tl");
+    let (gspec, gdvg) = load_guard_spec();
     let policy = checkpoint(&spec, &dvg, 11, None);
     let guard_ck = checkpoint(&gspec, &gdvg, 23, Some(0.3));
     let share = |engage_below: f32| {
@@ -122,7 +142,7 @@ fn a_guard_on_another_state_or_node_or_band_is_refused() {
     let text = dvgc::gen::spec_text(dvgc::gen::Family::Agents, 2).unwrap();
     let (aspec, advg) = dvgc::spec_to_dvg(&dvgc::Source::new("agents2.tl", text)).unwrap();
     let other = checkpoint(&aspec, &advg, 5, None);
-    let (gspec, gdvg) = load("bench/specs/delivery_safety.tl");
+    let (gspec, gdvg) = load_guard_spec();
     let guard_ck = checkpoint(&gspec, &gdvg, 23, None);
     let refusal = |ck: &Checkpoint, node: usize, engage: f32, release: f32| {
         let g = Guard {
