@@ -623,6 +623,41 @@ mod tests {
         }
     }
 
+    /// The signals `env` adds to `plain`'s at the state `b`: their names
+    /// and numbers, once the numbers before them are checked to be
+    /// `plain`'s own.
+    fn added(plain: Delivery, env: Delivery, b: &Batch) -> (Vec<String>, Vec<f32>) {
+        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        let old = plain.signal_layout().len();
+        let mut sig = vec![f32::NAN; env.signal_dim()];
+        env.signals(b, 0, &mut sig);
+        let mut before = vec![f32::NAN; plain.signal_dim()];
+        plain.signals(b, 0, &mut before);
+        assert_eq!(sig[..before.len()], before[..]);
+        assert_eq!(env.signal_scales().len(), env.signal_dim());
+        (names[old..].to_vec(), sig[before.len()..].to_vec())
+    }
+
+    /// Where signal `name` starts in `env`'s signal vector.
+    fn offset_of(env: &Delivery, name: &str) -> usize {
+        let mut k = 0;
+        for s in env.signal_layout() {
+            if s.name == name {
+                return k;
+            }
+            k += s.width;
+        }
+        panic!("no signal {name}")
+    }
+
+    /// Every number within 1e-4 of the one worked out by hand.
+    fn assert_close(numbers: &[f32], by_hand: &[f32]) {
+        assert_eq!(numbers.len(), by_hand.len());
+        for (k, (&got, &w)) in numbers.iter().zip(by_hand).enumerate() {
+            assert!((got - w).abs() < 1e-4, "number {k}: {got}, by hand {w}");
+        }
+    }
+
     /// Each agent tracks its own limits. Drone, command +1 on x from rest:
     /// kp = 0.5 · 2 / 1 = 1, acc = clip(1 · (2 − 0), ±2) = 2, p' = ½ · 2 ·
     /// 0.04 = 0.04, v' = 0.4. Truck: kp = 0.5 · 1 / 0.1 = 5, acc =
@@ -656,10 +691,9 @@ mod tests {
         );
         let plain = Delivery::default();
         let env = plain.with_relative(true);
-        assert_eq!(env.signal_dim(), plain.signal_dim() + 8);
-        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        let (names, numbers) = added(plain, env, &b);
         assert_eq!(
-            names[names.len() - 4..],
+            names,
             [
                 "agent0.to_target",
                 "agent0.to_truck",
@@ -667,20 +701,11 @@ mod tests {
                 "agent1.to_truck"
             ]
         );
-        let mut sig = vec![f32::NAN; env.signal_dim()];
-        env.signals(&b, 0, &mut sig);
-        let mut authors = vec![f32::NAN; plain.signal_dim()];
-        plain.signals(&b, 0, &mut authors);
-        assert_eq!(sig[..authors.len()], authors[..]);
         // Drone 0 (1, 2): target (−1, 3) is (−2, 1) away, the truck (2, −4)
         // is (1, −6); drone 1 (−3, 0.5): target (0, 0) is (3, −0.5), the
         // truck (5, −4.5).
-        assert_eq!(
-            sig[authors.len()..],
-            [-2.0, 1.0, 1.0, -6.0, 3.0, -0.5, 5.0, -4.5]
-        );
-        assert_eq!(env.signal_scales().len(), env.signal_dim());
-        assert_eq!(env.signal_scales()[authors.len()], 1.0 / ARENA);
+        assert_eq!(numbers, [-2.0, 1.0, 1.0, -6.0, 3.0, -0.5, 5.0, -4.5]);
+        assert_eq!(env.signal_scales()[plain.signal_dim()..], [1.0 / ARENA; 8]);
     }
 
     /// With `clearance` the signals end with each agent's own dense box
@@ -700,10 +725,9 @@ mod tests {
         );
         let plain = Delivery::new(Variant::Hardware);
         let env = plain.with_clearance(true);
-        assert_eq!(env.signal_dim(), plain.signal_dim() + 9);
-        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        let (names, numbers) = added(plain, env, &b);
         assert_eq!(
-            names[names.len() - 6..],
+            names,
             [
                 "agent0.box_dense",
                 "agent0.box_dir",
@@ -713,16 +737,9 @@ mod tests {
                 "agent2.box_dir"
             ]
         );
-        let mut sig = vec![f32::NAN; env.signal_dim()];
-        env.signals(&b, 0, &mut sig);
-        let mut without = vec![f32::NAN; plain.signal_dim()];
-        plain.signals(&b, 0, &mut without);
-        assert_eq!(sig[..without.len()], without[..]);
         let want = [-0.28, 0.0, 1.0, -0.28, 1.0, 0.0, -1.0, 0.0, -1.0];
-        for (k, (&got, &w)) in sig[without.len()..].iter().zip(&want).enumerate() {
-            assert!((got - w).abs() < 1e-4, "number {k}: {got}, by hand {w}");
-        }
-        assert_eq!(env.signal_scales()[without.len()..], [1.0; 9]);
+        assert_close(&numbers, &want);
+        assert_eq!(env.signal_scales()[plain.signal_dim()..], [1.0; 9]);
         assert!(crate::env::Env::Delivery(env)
             .version()
             .contains(" clearance "));
@@ -801,10 +818,9 @@ mod tests {
         );
         let plain = Delivery::default().with_relative(true);
         let env = plain.with_separation(true);
-        assert_eq!(env.signal_dim(), plain.signal_dim() + 8);
-        let names: Vec<String> = env.signal_layout().into_iter().map(|s| s.name).collect();
+        let (names, numbers) = added(plain, env, &b);
         assert_eq!(
-            names[names.len() - 6..],
+            names,
             [
                 "agent0.to_drone",
                 "agent1.to_drone",
@@ -814,17 +830,10 @@ mod tests {
                 "oob_dense"
             ]
         );
-        let mut sig = vec![f32::NAN; env.signal_dim()];
-        env.signals(&b, 0, &mut sig);
-        let mut without = vec![f32::NAN; plain.signal_dim()];
-        plain.signals(&b, 0, &mut without);
-        assert_eq!(sig[..without.len()], without[..]);
         let want = [-7.7, -5.9, 7.7, 5.9, -0.28, 1.0, -1.0, 1.0];
-        for (k, (&got, &w)) in sig[without.len()..].iter().zip(&want).enumerate() {
-            assert!((got - w).abs() < 1e-4, "number {k}: {got}, by hand {w}");
-        }
+        assert_close(&numbers, &want);
         assert_eq!(
-            env.signal_scales()[without.len()..],
+            env.signal_scales()[plain.signal_dim()..],
             [
                 1.0 / ARENA,
                 1.0 / ARENA,
@@ -849,16 +858,7 @@ mod tests {
     fn edge_signals_agree_with_out_of_bounds() {
         let mut rng = SplitMix64(41);
         let env = Delivery::default().with_separation(true);
-        let offset = |name: &str| {
-            let mut k = 0;
-            for s in env.signal_layout() {
-                if s.name == name {
-                    return k;
-                }
-                k += s.width;
-            }
-            panic!("no signal {name}")
-        };
+        let offset = |name: &str| offset_of(&env, name);
         let mut sig = vec![f32::NAN; env.signal_dim()];
         let mut outside = 0;
         for _ in 0..20_000 {
@@ -920,16 +920,7 @@ mod tests {
         );
         let mut sig = vec![0.0; env.signal_dim()];
         env.signals(&b, 0, &mut sig);
-        let offset = |name: &str| {
-            let mut k = 0;
-            for s in env.signal_layout() {
-                if s.name == name {
-                    return k;
-                }
-                k += s.width;
-            }
-            panic!("{name}");
-        };
+        let offset = |name: &str| offset_of(&env, name);
         assert_eq!(sig[offset("ag0_target0")], 1.0);
         assert_eq!(sig[offset("ag1_target1")], -1.0);
         env.step(&mut b, &[4, 4, 4], 1);
