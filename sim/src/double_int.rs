@@ -380,18 +380,28 @@ impl DoubleInt {
     /// Whether environment `e` has ended: an agent in an obstacle, out of
     /// bounds, or (with several agents) two agents colliding.
     pub fn terminated(&self, b: &Batch, e: usize) -> bool {
-        (0..self.agents).any(|i| self.agent_out(b, e, i))
+        // Each pair once: this runs on every training step.
+        let n = self.agents;
+        (0..n).any(|i| self.out_alone(b, e, i) || (i + 1..n).any(|k| self.collide(b, e, i, k)))
     }
 
     /// Whether agent `i` of environment `e` is where it ends the episode:
     /// in an obstacle, out of bounds, or colliding with another agent.
     pub fn agent_out(&self, b: &Batch, e: usize, i: usize) -> bool {
-        let n = self.agents;
-        let (x, y) = (b.px[e * n + i], b.py[e * n + i]);
-        obstacle_margin(x, y) < 0.0
-            || x.abs() > ARENA - RADIUS
-            || y.abs() > ARENA - RADIUS
-            || (0..n).any(|k| k != i && (x - b.px[e * n + k]).hypot(y - b.py[e * n + k]) < COLLIDE)
+        self.out_alone(b, e, i) || (0..self.agents).any(|k| k != i && self.collide(b, e, i, k))
+    }
+
+    /// Agent `i` in an obstacle or out of bounds.
+    fn out_alone(&self, b: &Batch, e: usize, i: usize) -> bool {
+        let k = e * self.agents + i;
+        let (x, y) = (b.px[k], b.py[k]);
+        obstacle_margin(x, y) < 0.0 || x.abs() > ARENA - RADIUS || y.abs() > ARENA - RADIUS
+    }
+
+    /// Agents `i` and `k` closer than [`COLLIDE`].
+    fn collide(&self, b: &Batch, e: usize, i: usize, k: usize) -> bool {
+        let (i, k) = (e * self.agents + i, e * self.agents + k);
+        (b.px[i] - b.px[k]).hypot(b.py[i] - b.py[k]) < COLLIDE
     }
 
     /// A batch of `envs` initial states, environment `e` from its own
