@@ -248,20 +248,45 @@ fn bad_agent_views_are_refused() {
     );
 }
 
-/// A task whose networks' input is wider than the runtime's layers is
-/// refused with the widths and what to change: depth 64 has a state of
-/// 264 numbers (an agent's position and velocity, 4; its obstacle
-/// clearance, 1; each target's centre, sparse and dense predicate, 4 × 64;
-/// obstacles, oob and collide, 3) and 65 nodes (a node per target and
-/// the safety node), 329 in all; depth 32 (133 + 33) fits.
+/// A task whose whole-state input is wider than the runtime's layers gets
+/// node views: depth 64 has a state of 264 numbers (an agent's position
+/// and velocity, 4; its obstacle clearance, 1; each target's centre,
+/// sparse and dense predicate, 4 × 64; obstacles, oob and collide, 3) and
+/// 65 nodes, 329 in all; its node views are the 8 numbers that are no
+/// target's and two targets' 4 (16), so its random networks read 16 + 65
+/// inputs, and depth 128's 16 + 129. Depth 32 (136 + 33) fits whole. A
+/// shared actor, which has no node views, is refused with the widths and
+/// what to change.
 #[test]
-fn networks_wider_than_the_runtime_are_refused_with_the_fix() {
-    let policy = |n| {
-        let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, n).unwrap();
-        let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("depth.tl", text)).unwrap();
-        dvgc::blob::networks::random_policy(&spec, &dvg, 0).map(|_| ())
+fn networks_wider_than_the_runtime_read_node_views() {
+    use dvg_runtime::blob::OracleSection;
+    let policy = |family, n, shared| {
+        let text = dvgc::gen::spec_text(family, n).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("gen.tl", text)).unwrap();
+        dvgc::blob::networks::random_networks(&spec, &dvg, 0, shared).map(|p| {
+            let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &p).unwrap();
+            let mut rt = Runtime::new(&blob).unwrap();
+            let dim = usize::from(rt.blob().payload.state_dim);
+            rt.step(&vec![0.5; dim]).unwrap();
+            let OracleSection::Networks(t) = rt.blob().payload.oracle else {
+                panic!("not a networks blob");
+            };
+            (p.actor.layers[0].inputs, t.node_views.len())
+        })
     };
-    let err = policy(64).unwrap_err();
+    use dvgc::gen::Family::{Agents, Depth};
+    assert_eq!(policy(Depth, 32, false).unwrap(), (136 + 33, 0));
+    assert_eq!(policy(Depth, 64, false).unwrap(), (16 + 65, 65 * 16 * 2));
+    assert_eq!(policy(Depth, 128, false).unwrap(), (16 + 129, 129 * 16 * 2));
+    // Agents 4 with a shared actor: 4 × 5 agent numbers, 6 pair distances,
+    // 4 × 4 target numbers, 3 predicates (45); 16 nodes.
+    assert!(policy(Agents, 4, true).is_ok());
+    let text = dvgc::gen::spec_text(Depth, 64).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("depth.tl", text)).unwrap();
+    let err = dvgc::blob::networks::random_networks(&spec, &dvg, 0, true)
+        .map(|_| ())
+        .unwrap_err();
+    let text = err.to_string();
     assert!(
         matches!(
             err,
@@ -272,11 +297,72 @@ fn networks_wider_than_the_runtime_are_refused_with_the_fix() {
         ),
         "{err:?}"
     );
-    let text = err.to_string();
     assert!(
         text.contains("329 wide") && text.contains("at most 256"),
         "{text}"
     );
-    assert!(text.contains("fewer agents or targets"), "{text}");
-    assert!(policy(32).is_ok());
+    assert!(text.contains("node_views = true"), "{text}");
+}
+
+/// Node views that are not `nodes × width` indices into the state (or
+/// padding) are refused: too short, one byte long, an index past the
+/// state, with agent views beside them. Unchanged, the blob flies.
+#[test]
+fn bad_node_views_are_refused() {
+    use dvg_runtime::blob::OracleSection;
+    use dvg_runtime::networks::{NetworkError, PAD};
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, 64).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("depth64.tl", text)).unwrap();
+    let policy = dvgc::blob::networks::random_policy(&spec, &dvg, 2).unwrap();
+    let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
+    let rewrite = |node_views: &[u8], agent_views: &[u8]| {
+        let parsed = dvg_runtime::blob::Blob::parse(&blob).unwrap();
+        let mut payload = parsed.payload;
+        let OracleSection::Networks(t) = &mut payload.oracle else {
+            panic!("not a networks blob");
+        };
+        t.node_views = node_views;
+        t.agent_views = agent_views;
+        let body = postcard::to_allocvec(&payload).unwrap();
+        let mut out = vec![0u8; HEADER_BYTES + body.len()];
+        dvg_runtime::blob::frame(&body, &mut out).unwrap();
+        out
+    };
+    let OracleSection::Networks(t) = dvg_runtime::blob::Blob::parse(&blob)
+        .unwrap()
+        .payload
+        .oracle
+    else {
+        panic!("not a networks blob");
+    };
+    let good = t.node_views.to_vec();
+    let dim = 264u16;
+    assert_eq!(good.len(), 65 * 16 * 2);
+    assert!(Runtime::new(&rewrite(&good, &[])).is_ok());
+    // Padding is allowed anywhere; the state's last number too.
+    let mut padded = good.clone();
+    padded[..2].copy_from_slice(&PAD.to_le_bytes());
+    padded[2..4].copy_from_slice(&(dim - 1).to_le_bytes());
+    assert!(Runtime::new(&rewrite(&padded, &[])).is_ok());
+    let mut past = good.clone();
+    past[40..42].copy_from_slice(&dim.to_le_bytes());
+    let agents = vec![0u8; 2 * usize::from(dim)];
+    for (bad, agent_views) in [
+        (&good[..good.len() - 2], &[][..]),
+        (&good[..1], &[][..]),
+        (&past[..], &[][..]),
+        (&good[..], &agents[..]),
+    ] {
+        assert_eq!(
+            Runtime::new(&rewrite(bad, agent_views)).unwrap_err(),
+            BlobError::Networks(NetworkError::NodeViews),
+            "{} bytes",
+            bad.len()
+        );
+    }
+    // Without views the networks (81 inputs) do not fit the whole state.
+    assert_eq!(
+        Runtime::new(&rewrite(&[], &[])).unwrap_err(),
+        BlobError::Networks(NetworkError::Layers)
+    );
 }

@@ -13,12 +13,13 @@ use crate::networks::{NetTables, NetworkError, Networks};
 use crate::tables::{GridTables, TableError};
 
 pub const MAGIC: [u8; 4] = *b"DVGB";
-/// Format version. 5: a networks section may carry a shared actor's
+/// Format version. 6: a networks section may carry node views; 5: a
+/// networks section may carry a shared actor's
 /// agent views; 4: the payload may carry a safety filter; 3: the
 /// payload names its action set (2 gave only a count of actions per
 /// agent); 2: networks with int16 activations and no zero points (1 had
 /// int8 activations with zero points).
-pub const VERSION: u16 = 5;
+pub const VERSION: u16 = 6;
 pub const HEADER_BYTES: usize = 16;
 
 /// CRC-32 (IEEE 802.3, as zlib's `crc32`) of the payload.

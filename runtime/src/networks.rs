@@ -6,8 +6,12 @@
 //! logits from one run) or shared: one agent's network, run once per agent
 //! on that agent's view of the state (the state's numbers re-indexed by
 //! the section's `agent_views`, so the agent reads itself as agent 0),
-//! the node's one-hot and the agent's one-hot. [`Networks::parse`]
-//! validates the section once; layers are read by [`QLayer::decode`].
+//! the node's one-hot and the agent's one-hot. With node views (the
+//! section's `node_views`, written by `dvgc::blob::node_views`) a joint
+//! actor and the critic read, in place of the whole state, the node's own
+//! selection of it — the signals of its goal and the next, so the input
+//! does not grow with a chain's length. [`Networks::parse`] validates the
+//! section once; layers are read by [`QLayer::decode`].
 
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
@@ -40,7 +44,15 @@ pub struct NetTables<'a> {
     /// agent `i`'s number `j` read from the state's number
     /// `agent_views[i·state_dim + j]`. Empty: a joint actor.
     pub agent_views: &'a [u8],
+    /// Node views: `nodes × width` `u16` state indices, node `n`'s input
+    /// number `j` read from the state's number `node_views[n·width + j]`
+    /// ([`PAD`]: 0). Empty: every node reads the whole state. Not with
+    /// agent views.
+    pub node_views: &'a [u8],
 }
+
+/// A node view's padding index: the input reads 0.
+pub const PAD: u16 = u16::MAX;
 
 /// One quantised network as the blob stores it: input quantisation
 /// (symmetric int16 codes `round(x / input_scale)`), output scale, and its
@@ -68,6 +80,9 @@ pub enum NetworkError {
     /// The agent views are not `agents × state_dim` indices into the
     /// state.
     AgentViews,
+    /// The node views are not `nodes × width` indices into the state (or
+    /// padding), or come with agent views.
+    NodeViews,
     /// A proposition program does not check.
     Programs,
 }
@@ -113,24 +128,6 @@ impl<'a> Net<'a> {
         &self.layers
     }
 
-    /// Runs the network on `state ⊕ one-hot(node)`; the last layer's int32
-    /// outputs go to `out`, which gets the outputs' count.
-    fn run(
-        &self,
-        state: &[f32],
-        node: u16,
-        nodes: usize,
-        out: &mut [i32; MAX_WIDTH],
-    ) -> Option<usize> {
-        let n = state.len().checked_add(nodes)?;
-        self.run_on(n, out, |k| match state.get(k) {
-            Some(&v) => v,
-            None => f32::from(u8::from(
-                k.checked_sub(state.len()) == Some(usize::from(node)),
-            )),
-        })
-    }
-
     /// Runs the network on `n` inputs, input `k` being `input(k)`.
     fn run_on(
         &self,
@@ -160,6 +157,8 @@ pub struct Networks<'a> {
     pub tables: NetTables<'a>,
     pub actor: Net<'a>,
     pub critic: Net<'a>,
+    /// Numbers of a node's view (0: no node views, the whole state).
+    pub view_width: usize,
 }
 
 impl<'a> Networks<'a> {
@@ -179,7 +178,12 @@ impl<'a> Networks<'a> {
             return Err(NetworkError::JointActions);
         }
         let dim = usize::from(state_dim);
-        let inputs = dim.saturating_add(nodes);
+        let view_width = node_view_width(&tables, dim, nodes)?;
+        let inputs = match view_width {
+            0 => dim,
+            w => w,
+        }
+        .saturating_add(nodes);
         let actor = if tables.agent_views.is_empty() {
             let per_agent = usize::from(agents).saturating_mul(usize::from(actions.count()));
             Net::parse(tables.actor, inputs, per_agent)?
@@ -220,7 +224,30 @@ impl<'a> Networks<'a> {
             tables,
             actor,
             critic,
+            view_width,
         })
+    }
+}
+
+/// The width of the section's node views, checked (0: none).
+fn node_view_width(tables: &NetTables, dim: usize, nodes: usize) -> Result<usize, NetworkError> {
+    let bytes = tables.node_views.len();
+    if bytes == 0 {
+        return Ok(0);
+    }
+    let row = nodes.saturating_mul(2);
+    let width = bytes.checked_div(row).unwrap_or(0);
+    let well_formed = tables.agent_views.is_empty()
+        && width > 0
+        && width.saturating_mul(row) == bytes
+        && (0..bytes / 2).all(|k| {
+            le::u16_le(tables.node_views, k.saturating_mul(2))
+                .is_some_and(|i| i == PAD || usize::from(i) < dim)
+        });
+    if well_formed {
+        Ok(width)
+    } else {
+        Err(NetworkError::NodeViews)
     }
 }
 
@@ -258,9 +285,45 @@ impl<'n, 's> NetOracle<'n, 's> {
         }
     }
 
+    /// Input `k` of a joint network for `node`: the node's view of the
+    /// state (the whole state without node views), then its one-hot.
+    fn input(&self, node: u16, k: usize) -> f32 {
+        let width = match self.nets.view_width {
+            0 => self.state.len(),
+            w => w,
+        };
+        if let Some(hot) = k.checked_sub(width) {
+            return f32::from(u8::from(hot == usize::from(node)));
+        }
+        if self.nets.view_width == 0 {
+            return self.state.get(k).copied().unwrap_or(0.0);
+        }
+        let at = usize::from(node)
+            .saturating_mul(width)
+            .saturating_add(k)
+            .saturating_mul(2);
+        le::u16_le(self.nets.tables.node_views, at)
+            .and_then(|i| self.state.get(usize::from(i)).copied())
+            .unwrap_or(0.0)
+    }
+
+    /// Inputs of a joint network.
+    fn inputs(&self) -> usize {
+        match self.nets.view_width {
+            0 => self.state.len(),
+            w => w,
+        }
+        .saturating_add(self.nodes)
+    }
+
     fn critic_value(&self, node: u16) -> f32 {
         let mut out = [0i32; MAX_WIDTH];
-        match self.nets.critic.run(self.state, node, self.nodes, &mut out) {
+        let n = self.inputs();
+        match self
+            .nets
+            .critic
+            .run_on(n, &mut out, |k| self.input(node, k))
+        {
             Some(1) => (out.first().copied().unwrap_or(0) as f32
                 * self.nets.critic.bytes.output_scale)
                 .clamp(-1.0, 1.0),
@@ -332,7 +395,12 @@ impl Oracle for NetOracle<'_, '_> {
         }
         let mut out = [0i32; MAX_WIDTH];
         let a = usize::from(self.actions_per_agent);
-        let Some(n) = self.nets.actor.run(self.state, node, self.nodes, &mut out) else {
+        let inputs = self.inputs();
+        let Some(n) = self
+            .nets
+            .actor
+            .run_on(inputs, &mut out, |k| self.input(node, k))
+        else {
             return 0;
         };
         let mut joint = 0usize;

@@ -92,6 +92,24 @@ pub fn check(program: &[u8], state_len: usize) -> Result<usize, ProgramError> {
     }
 }
 
+/// Calls `f` with the state index of every `LOAD` of `program`, in
+/// order (what a program reads; the compiler derives a node's input
+/// view from it). Stops at the first byte that is not an opcode.
+pub fn for_each_load(program: &[u8], mut f: impl FnMut(u16)) {
+    let mut pc = 0usize;
+    while let Some(&op) = program.get(pc) {
+        let Some((_, _, operand)) = arity(op) else {
+            return;
+        };
+        if op == LOAD {
+            let lo = program.get(pc.saturating_add(1)).copied().unwrap_or(0);
+            let hi = program.get(pc.saturating_add(2)).copied().unwrap_or(0);
+            f(u16::from_le_bytes([lo, hi]));
+        }
+        pc = pc.saturating_add(1).saturating_add(operand);
+    }
+}
+
 fn clip1(x: f32) -> f32 {
     if x.is_nan() {
         -1.0

@@ -20,6 +20,7 @@ use super::lcrl::{self, Product};
 use super::mlp::Mlp;
 use super::task::Task;
 use super::{Algo, Checkpoint, TrainError};
+use dvgc::blob::node_views::NodeViews;
 use dvgc::blob::props::{formula_program, StateLayout};
 use dvgc::blob::views::AgentViews;
 use dvgc::dvg::Dvg;
@@ -193,6 +194,8 @@ pub struct FloatOracle<'a, N: Forward> {
     actor: &'a N,
     /// A shared actor's agent views (none: a joint actor).
     views: Option<&'a AgentViews>,
+    /// Node views (none: the networks read the whole state).
+    node_views: Option<&'a NodeViews>,
     critic: &'a N,
     programs: &'a [Vec<u8>],
     state: &'a [f32],
@@ -213,6 +216,7 @@ impl<'a, N: Forward> FloatOracle<'a, N> {
         FloatOracle {
             actor,
             views: None,
+            node_views: None,
             critic,
             programs,
             state,
@@ -229,9 +233,23 @@ impl<'a, N: Forward> FloatOracle<'a, N> {
         self
     }
 
+    /// The oracle of networks on node views (`None`: the whole state).
+    pub fn with_node_views(mut self, views: Option<&'a NodeViews>) -> Self {
+        self.node_views = views;
+        self
+    }
+
     fn input(&self, node: u16) -> Vec<f32> {
-        let mut x = self.state.to_vec();
-        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == usize::from(node)))));
+        let node = usize::from(node);
+        let mut x = Vec::with_capacity(self.state.len() + self.nodes);
+        match self.node_views {
+            Some(v) => {
+                x.resize(v.width(), 0.0);
+                v.write(node, self.state, &[], &mut x);
+            }
+            None => x.extend_from_slice(self.state),
+        }
+        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == node))));
         x
     }
 }
@@ -426,7 +444,8 @@ fn episode(
                 if ck.algo == Algo::Vdppo {
                     let oracle =
                         FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n)
-                            .with_views(ck.actor_views.as_ref());
+                            .with_views(ck.actor_views.as_ref())
+                            .with_node_views(ck.node_views.as_ref());
                     let d = shadow.step(graph, &oracle, &()).ok();
                     let float_node = d.and_then(|d| d.node);
                     let float_joint = d
@@ -450,7 +469,8 @@ fn episode(
             (Algo::Vdppo, None) => {
                 path.guarded += usize::from(guard.is_some());
                 let oracle = FloatOracle::new(&ck.actor, &ck.critic, programs, &sig, ck.nodes, n)
-                    .with_views(ck.actor_views.as_ref());
+                    .with_views(ck.actor_views.as_ref())
+                    .with_node_views(ck.node_views.as_ref());
                 let d = exec.step(graph, &oracle, &()).ok();
                 path.nodes.push(d.and_then(|d| d.node));
                 match d {
@@ -572,11 +592,10 @@ impl Guard<'_> {
         Ok(())
     }
 
-    /// The guard's input at `sig`: the state and its node's one-hot.
+    /// The guard's input at `sig`: the state (or its node's view of it)
+    /// and its node's one-hot.
     fn input(&self, sig: &[f32]) -> Vec<f32> {
-        let mut x = sig.to_vec();
-        x.extend((0..self.ck.nodes).map(|k| f32::from(u8::from(k == self.node))));
-        x
+        self.ck.input(sig, self.node)
     }
 
     /// Whether the guard acts at `sig`, given whether it acted the step
@@ -1034,14 +1053,12 @@ pub fn value_maps(
         });
         env.signals(&b, 0, &mut states[k * task.dim..][..task.dim]);
     }
-    let inputs = task.dim + dvg.nodes.len();
     let mut out = Vec::with_capacity(dvg.nodes.len());
     for (node, n) in dvg.nodes.iter().enumerate() {
-        let mut x = vec![0.0f32; res * res * inputs];
-        for k in 0..res * res {
-            x[k * inputs..][..task.dim].copy_from_slice(&states[k * task.dim..][..task.dim]);
-            x[k * inputs + task.dim + node] = 1.0;
-        }
+        let x: Vec<f32> = states
+            .chunks_exact(task.dim)
+            .flat_map(|sig| ck.input(sig, node))
+            .collect();
         let values = ck
             .critic
             .forward(&x, res * res)

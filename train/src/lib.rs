@@ -19,6 +19,7 @@ pub mod task;
 
 use serde::{Deserialize, Serialize};
 
+use dvgc::blob::node_views::NodeViews;
 use dvgc::blob::views::AgentViews;
 use dvgc::dvg::Dvg;
 use dvgc::spec::Spec;
@@ -259,6 +260,15 @@ pub struct Config {
     /// (unset: 1). Below 1, waiting safely is worth more than a crash.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub loop_wait_cost: Option<f32>,
+    /// VDPPO: each node's networks read its own view of the state — the
+    /// agents' state, the safety signals, and the signals of the node's
+    /// goal and of the goals just after it (`dvgc::blob::node_views`) —
+    /// beside the node one-hot, instead of the whole state, so a chain's
+    /// input does not grow with its length and slot 0 is "my target" at
+    /// every node. Not with `shared_actor`. Left out of the written
+    /// settings while off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub node_views: bool,
 }
 
 impl Default for Config {
@@ -303,6 +313,7 @@ impl Default for Config {
             shared_actor: false,
             loop_transition_gamma: None,
             loop_wait_cost: None,
+            node_views: false,
         }
     }
 }
@@ -353,6 +364,12 @@ impl Config {
         }
         if self.train_horizon == Some(0) {
             return bad("train_horizon must be at least 1 step");
+        }
+        if self.node_views && self.algo != Algo::Vdppo {
+            return bad("node_views selects each DVG node's inputs; only VDPPO has nodes (leave it off for the baselines)");
+        }
+        if self.node_views && self.shared_actor {
+            return bad("node_views and shared_actor each re-index the state, and the runtime runs one or the other: choose one");
         }
         if self.shared_actor && self.algo == Algo::PpoLstm {
             return bad("shared_actor shares a feedforward actor between agents; PPO-LSTM's heads read a joint recurrent trunk (leave it off for PPO-LSTM)");
@@ -465,11 +482,31 @@ pub struct Checkpoint {
     /// agent's one-hot ([`Config::shared_actor`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub actor_views: Option<AgentViews>,
+    /// Node views: both networks read each node's view of the state in
+    /// place of the whole state ([`Config::node_views`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub node_views: Option<NodeViews>,
 }
 
 pub const CHECKPOINT_FORMAT: &str = "dvg-checkpoint-1";
 
 impl Checkpoint {
+    /// The exported networks' input at a state `sig` for `node`: the
+    /// state (with node views, the node's view of it), then the node's
+    /// one-hot (a shared actor then takes each agent's view of this row).
+    pub fn input(&self, sig: &[f32], node: usize) -> Vec<f32> {
+        let mut x = Vec::with_capacity(sig.len() + self.nodes);
+        match &self.node_views {
+            Some(v) => {
+                x.resize(v.width(), 0.0);
+                v.write(node, sig, &[], &mut x);
+            }
+            None => x.extend_from_slice(sig),
+        }
+        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == node))));
+        x
+    }
+
     /// The checkpoint as JSON (what [`Checkpoint::from_json`] reads).
     pub fn to_json(&self) -> Result<String, TrainError> {
         serde_json::to_string(self).map_err(|e| TrainError::Checkpoint(e.to_string()))
@@ -486,7 +523,11 @@ impl Checkpoint {
         let Some(guard) = dvg.guard else { return self };
         let added =
             guard.index() + 1 == nodes && !dvg.nodes.iter().any(|n| n.children.contains(&guard));
-        if self.algo != Algo::Vdppo || !added || self.nodes + 1 != nodes {
+        if self.algo != Algo::Vdppo
+            || !added
+            || self.nodes + 1 != nodes
+            || self.node_views.is_some()
+        {
             return self;
         }
         let at = self.state_dim + self.nodes;
@@ -539,7 +580,11 @@ impl Checkpoint {
                 Some(l.hidden)
             }
             (None, Algo::PpoLstm) | (Some(_), _) => None,
-            (None, _) => Some(c.state_dim + nodes),
+            (None, _) => Some(task.state_inputs(c.node_views.as_ref()) + nodes),
+        };
+        let node_views_fit = match &c.node_views {
+            None => true,
+            Some(v) => task.node_views.as_ref() == Ok(v),
         };
         let views_fit = match &c.actor_views {
             None => true,
@@ -565,6 +610,7 @@ impl Checkpoint {
         if !recorded_fits
             || c.state_dim != task.dim
             || !views_fit
+            || !node_views_fit
             || !fits(&c.actor, actor_inputs, actor_outputs)
             || !fits(&c.critic, head_inputs, 1)
         {
@@ -646,6 +692,7 @@ pub fn train_from(
     cfg.check()?;
     let task = Task::new(spec, dvg)?;
     task.shared_views(cfg.shared_actor)?;
+    task.node_views(cfg.node_views)?;
     let product = match cfg.algo {
         Algo::Lcrl => Some(lcrl::Product::of(dvg)?),
         _ => None,
@@ -745,8 +792,8 @@ impl Snapshot {
     ) -> Self {
         let hot = product.as_ref().map_or(dvg.nodes.len(), |p| p.states());
         let learner = match cfg.algo {
-            Algo::PpoLstm => Learner::Recurrent(ppo_lstm::Recurrent::new(task, cfg)),
-            _ => Learner::Feedforward(ppo::Learner::new(task, cfg, product), hot),
+            Algo::PpoLstm => Learner::Recurrent(Box::new(ppo_lstm::Recurrent::new(task, cfg))),
+            _ => Learner::Feedforward(Box::new(ppo::Learner::new(task, cfg, product)), hot),
         };
         Snapshot {
             format: SNAPSHOT_FORMAT.into(),
@@ -895,8 +942,8 @@ impl Snapshot {
 /// with the width of its one-hot) or PPO-LSTM's.
 #[derive(Serialize, Deserialize)]
 enum Learner {
-    Feedforward(ppo::Learner, usize),
-    Recurrent(ppo_lstm::Recurrent),
+    Feedforward(Box<ppo::Learner>, usize),
+    Recurrent(Box<ppo_lstm::Recurrent>),
 }
 
 impl Learner {
@@ -936,6 +983,7 @@ impl Learner {
                 critic: l.nets.critic.clone(),
                 lstm: Some(l.nets.lstm.fold_input_scales(&task.scales)),
                 actor_views: None,
+                node_views: None,
             }),
         }
     }
@@ -951,12 +999,17 @@ fn checkpoint(
     l: &ppo::Learner,
     hot: usize,
 ) -> Result<Checkpoint, TrainError> {
-    let mut scales = task.scales.clone();
+    // A node view's slots hold numbers of one scale each
+    // (`NodeViews::of` checked it), so they fold like the state's.
+    let mut scales = match &l.node_views {
+        Some(v) => v.slot_scales(&task.scales),
+        None => task.scales.clone(),
+    };
     let hot_value = match cfg.algo {
         Algo::Vdppo => cfg.node_input,
         Algo::Ppo | Algo::Lcrl | Algo::Mppi | Algo::PpoLstm => 1.0,
     };
-    scales.resize(task.dim + hot, hot_value);
+    scales.resize(scales.len() + hot, hot_value);
     Ok(Checkpoint {
         format: CHECKPOINT_FORMAT.into(),
         algo: cfg.algo,
@@ -973,6 +1026,7 @@ fn checkpoint(
         critic: l.critic.fold_input_scales(&scales),
         lstm: None,
         actor_views: l.views.clone(),
+        node_views: l.node_views.clone(),
     })
 }
 
@@ -995,21 +1049,24 @@ pub fn export(
     let mut rng = dvg_sim::rng::SplitMix64(0xCA11);
     // Joint rows: a shared actor is calibrated on every agent's view of
     // them (`trained_policy`).
+    let mut sig = vec![0.0f32; task.dim];
     let calibration: Vec<Vec<f32>> = (0..count)
         .map(|e| {
-            let mut x = vec![0.0f32; task.dim + ck.nodes];
-            task.env.signals(&batch, e, &mut x[..task.dim]);
-            x[task.dim + rng.below(ck.nodes.max(1))] = 1.0;
-            x
+            task.env.signals(&batch, e, &mut sig);
+            ck.input(&sig, rng.below(ck.nodes.max(1)))
         })
         .collect();
-    dvgc::blob::networks::trained_policy(
+    let policy = dvgc::blob::networks::trained_policy(
         spec,
         ck.actor.to_float(),
         ck.critic.to_float(),
         ck.actor_views.clone(),
         &calibration,
-    )
+    );
+    match &ck.node_views {
+        None => policy,
+        Some(v) => policy.and_then(|p| p.with_node_views(v.clone())),
+    }
     .map_err(|e| TrainError::Checkpoint(e.to_string()))
 }
 
@@ -1050,6 +1107,52 @@ mod tests {
                 let (a, b) = (exported.forward(&raw, 1), trained.forward(&scaled, 1));
                 for (x, y) in a.output().iter().zip(b.output()) {
                     assert!((x - y).abs() < 1e-5, "node {node}: {x} vs {y}");
+                }
+            }
+        }
+    }
+
+    /// On node views the exported networks read each node's view of the
+    /// raw state (`Checkpoint::input`) and give what the training networks
+    /// give on the view of the scaled state — the views' slots folded with
+    /// the scales of the numbers they hold. Depth 3's view of node 2 is
+    /// written out by hand (context 0–4 and 17–19, then targets 1 and 2:
+    /// 9–16; `dvgc::blob::node_views`).
+    #[test]
+    fn checkpoint_folds_node_view_scales() {
+        let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, 3).unwrap();
+        let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("d3", text)).unwrap();
+        let cfg = Config {
+            envs: 8,
+            node_input: 4.0,
+            threads: 1,
+            node_views: true,
+            ..Config::default()
+        };
+        let task = Task::new(&spec, &dvg).unwrap();
+        let l = ppo::Learner::new(&task, &cfg, None);
+        let ck = checkpoint(&spec, &cfg, &task, &l, dvg.nodes.len()).unwrap();
+        let batch = task.env.initial(8, 3);
+        let mut sig = vec![0.0f32; task.dim];
+        let view2: Vec<usize> = [0, 1, 2, 3, 4, 17, 18, 19]
+            .into_iter()
+            .chain(9..17)
+            .collect();
+        for e in 0..8 {
+            task.env.signals(&batch, e, &mut sig);
+            let node = 2;
+            let raw = ck.input(&sig, node);
+            let mut scaled: Vec<f32> = view2.iter().map(|&k| sig[k] * task.scales[k]).collect();
+            let mut by_hand: Vec<f32> = view2.iter().map(|&k| sig[k]).collect();
+            for k in 0..4 {
+                scaled.push(if k == node { 4.0 } else { 0.0 });
+                by_hand.push(f32::from(u8::from(k == node)));
+            }
+            assert_eq!(raw, by_hand);
+            for (exported, trained) in [(&ck.actor, &l.actor), (&ck.critic, &l.critic)] {
+                let (a, b) = (exported.forward(&raw, 1), trained.forward(&scaled, 1));
+                for (x, y) in a.output().iter().zip(b.output()) {
+                    assert!((x - y).abs() < 1e-5, "{x} vs {y}");
                 }
             }
         }

@@ -8,6 +8,7 @@ use dvg_sim::double_int::DoubleInt;
 use dvg_sim::env::Env;
 use dvg_sim::herding::Herding;
 
+use dvgc::blob::node_views::{NodeViewError, NodeViews};
 use dvgc::blob::props::{ap_program, formula_program, StateLayout};
 use dvgc::blob::views::{owned_tokens, AgentViews, ViewError};
 use dvgc::dvg::{Dvg, NodeKind, VExpr};
@@ -172,6 +173,9 @@ pub struct Task {
     /// simulator version 4), where they differ from `views`: a checkpoint
     /// trained with them still loads and flies as trained.
     views_before_owned: Option<AgentViews>,
+    /// Each node's view of the state ([`super::Config::node_views`]), or
+    /// why there are none.
+    pub node_views: Result<NodeViews, NodeViewError>,
 }
 
 impl Task {
@@ -297,7 +301,9 @@ impl Task {
         };
         let views = views_by(owned_tokens(&spec.env.kind));
         let views_before_owned = views_by(&[]).ok().filter(|v| views.as_ref() != Ok(v));
+        let node_views = NodeViews::of(spec, dvg, &layout, &scales);
         Ok(Task {
+            node_views,
             dim: layout.dim,
             scales,
             views,
@@ -327,6 +333,24 @@ impl Task {
                 "shared_actor: {e}; leave it off for this spec"
             ))),
         }
+    }
+
+    /// The nodes' views when the settings ask for them (none otherwise),
+    /// or why this task has none.
+    pub fn node_views(&self, wanted: bool) -> Result<Option<&NodeViews>, TrainError> {
+        match (&self.node_views, wanted) {
+            (_, false) => Ok(None),
+            (Ok(v), true) => Ok(Some(v)),
+            (Err(e), true) => Err(TrainError::Config(format!(
+                "node_views: {e}; leave it off for this spec"
+            ))),
+        }
+    }
+
+    /// The width of a network's state part: a node view's, or the whole
+    /// state's.
+    pub fn state_inputs(&self, views: Option<&NodeViews>) -> usize {
+        views.map_or(self.dim, NodeViews::width)
     }
 
     /// A node's finite-trace Value at the last state of a trace (after a

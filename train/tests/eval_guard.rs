@@ -61,6 +61,7 @@ fn checkpoint(
         critic,
         lstm: None,
         actor_views: None,
+        node_views: None,
     }
 }
 

@@ -26,6 +26,7 @@ fn checkpoint(spec: &dvgc::spec::Spec, dim: usize, nodes: usize, outputs: usize)
         critic: Mlp::new(&[dim + nodes, 16, 1], 1.0, 4),
         lstm: None,
         actor_views: None,
+        node_views: None,
     }
 }
 

@@ -143,6 +143,17 @@ pub fn describe(bytes: &[u8]) -> String {
                 t.agent_views.len()
             )
         };
+        let nodes = blob.graph.num_nodes().max(1);
+        let input = if t.node_views.is_empty() {
+            "inputs: the whole state".to_string()
+        } else {
+            format!(
+                "inputs: node views, {} numbers a node ({} B)",
+                t.node_views.len() / 2 / nodes,
+                t.node_views.len()
+            )
+        };
+        let _ = writeln!(out, "{input}");
         let _ = writeln!(
             out,
             "oracle: networks, {} proposition programs ({} B), {actor} {} B, critic {} B",

@@ -5,6 +5,7 @@
 
 pub mod inspect;
 pub mod networks;
+pub mod node_views;
 pub mod props;
 pub mod views;
 
@@ -33,7 +34,7 @@ pub enum BlobWriteError {
     NotContinuous,
     #[error("a network layer (or its input: the state plus a one-hot of the node) would be {0} wide; the runtime takes at most {max}", max = dvg_runtime::networks::MAX_WIDTH)]
     TooWide(usize),
-    #[error("the networks' input would be {} wide (the state's {state} numbers and a one-hot of the DVG's {nodes} nodes); the runtime takes at most {max}: declare fewer agents or targets in the env, or split the task into specs of fewer goals", state + nodes, max = dvg_runtime::networks::MAX_WIDTH)]
+    #[error("the networks' input would be {} wide (the state's {state} numbers and a one-hot of the DVG's {nodes} nodes); the runtime takes at most {max}: train with `node_views = true` (each node reads its own goals' signals, docs/train.md), declare fewer agents or targets in the env, or split the task into specs of fewer goals", state + nodes, max = dvg_runtime::networks::MAX_WIDTH)]
     InputTooWide { state: usize, nodes: usize },
     #[error("a network has {0} layers; the runtime runs at most {max}", max = dvg_runtime::networks::MAX_LAYERS)]
     TooManyLayers(usize),

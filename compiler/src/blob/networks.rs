@@ -9,6 +9,7 @@ use dvg_runtime::blob::{OracleSection, Payload};
 use dvg_runtime::mlp::Activation;
 use dvg_runtime::networks::{NetBytes, NetTables};
 
+use super::node_views::NodeViews;
 use super::props::{formula_program, StateLayout};
 use super::views::{owned_tokens, AgentViews};
 use super::{spec_hash, BlobWriteError};
@@ -51,10 +52,15 @@ pub struct NetPolicy {
     /// A shared actor's agent views (the actor is then one agent's
     /// network; `super::views`); none: a joint actor.
     pub views: Option<AgentViews>,
+    /// Node views (each node's networks read its own selection of the
+    /// state, `super::node_views`); none: the whole state.
+    pub node_views: Option<NodeViews>,
 }
 
 /// Random networks for a spec (2 × 128 tanh), calibrated on random states
-/// in ±5 (the arena) with random node one-hots.
+/// in ±5 (the arena) with random node one-hots. Where the whole state and
+/// the one-hot are too wide for the runtime, the networks read node views
+/// (`super::node_views`) if the spec has them.
 pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, BlobWriteError> {
     random_networks(spec, dvg, seed, false)
 }
@@ -70,12 +76,22 @@ pub fn random_networks(
     let agents = agents(&spec.env.kind).ok_or(BlobWriteError::NotContinuous)?;
     let layout = StateLayout::of(&spec.env.schema);
     let nodes = dvg.nodes.len();
-    let inputs = layout.dim + nodes;
+    let mut inputs = layout.dim + nodes;
+    let mut node_views = None;
     if inputs > dvg_runtime::networks::MAX_WIDTH {
-        return Err(BlobWriteError::InputTooWide {
+        let too_wide = BlobWriteError::InputTooWide {
             state: layout.dim,
             nodes,
-        });
+        };
+        let views = match shared_actor {
+            true => return Err(too_wide),
+            false => NodeViews::of(spec, dvg, &layout, &[]).map_err(|_| too_wide)?,
+        };
+        inputs = views.width() + nodes;
+        if inputs > dvg_runtime::networks::MAX_WIDTH {
+            return Err(BlobWriteError::TooWide(inputs));
+        }
+        node_views = Some(views);
     }
     let views = match shared_actor {
         true => Some(
@@ -106,27 +122,33 @@ pub fn random_networks(
         seed ^ 0x5EED,
     );
     let mut rng = SplitMix64(seed ^ 0xCA11);
+    let state_inputs = inputs - nodes;
     let calibration: Vec<Vec<f32>> = (0..512)
         .map(|_| {
             let node = (rng.next_u64() % nodes as u64) as usize;
             (0..inputs)
                 .map(|k| {
-                    if k < layout.dim {
+                    if k < state_inputs {
                         rng.symmetric() * 5.0
                     } else {
-                        f32::from(u8::from(k - layout.dim == node))
+                        f32::from(u8::from(k - state_inputs == node))
                     }
                 })
                 .collect()
         })
         .collect();
-    trained_policy(spec, actor, critic, views, &calibration)
+    let policy = trained_policy(spec, actor, critic, views, &calibration)?;
+    match node_views {
+        Some(v) => policy.with_node_views(v),
+        None => Ok(policy),
+    }
 }
 
 /// Trained float networks (inputs: the state vector, then the node's
 /// one-hot; a shared actor's, each agent's view of them and the agent's
 /// one-hot, `views`) quantised with calibration inputs (joint rows: the
-/// shared actor is calibrated on every agent's view of them).
+/// shared actor is calibrated on every agent's view of them). Networks
+/// on node views: [`NetPolicy::with_node_views`].
 pub fn trained_policy(
     spec: &Spec,
     actor: FloatMlp,
@@ -165,7 +187,30 @@ pub fn trained_policy(
         critic_q,
         layout,
         views,
+        node_views: None,
     })
+}
+
+impl NetPolicy {
+    /// The policy's networks read `views` (their calibration rows were
+    /// already each node's view, then its one-hot).
+    pub fn with_node_views(mut self, views: NodeViews) -> Result<Self, BlobWriteError> {
+        if self.views.is_some() {
+            return Err(BlobWriteError::Encode(
+                "node views with a shared actor: the runtime runs one or the other".into(),
+            ));
+        }
+        let want = views.width() + views.nodes();
+        let got = [&self.actor, &self.critic].map(|n| n.layers.first().map_or(0, |l| l.inputs));
+        if got != [want, want] {
+            return Err(BlobWriteError::Encode(format!(
+                "the networks read {} and {} inputs, the node views {want} (view and one-hot)",
+                got[0], got[1]
+            )));
+        }
+        self.node_views = Some(views);
+        Ok(self)
+    }
 }
 
 /// Checks a network against what the runtime runs: at most
@@ -221,6 +266,10 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
         .views
         .as_ref()
         .map_or_else(Vec::new, |v| super::le16(v.index().iter().copied()));
+    let node_views = policy
+        .node_views
+        .as_ref()
+        .map_or_else(Vec::new, |v| super::le16(v.index().iter().copied()));
     let payload = Payload {
         spec_hash: spec_hash(&spec.source.text),
         env: &spec.env.name,
@@ -236,6 +285,7 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
             actor: net(&policy.actor_q, &actor_bytes),
             critic: net(&policy.critic_q, &critic_bytes),
             agent_views: &views,
+            node_views: &node_views,
         }),
     };
     super::encode(&payload)

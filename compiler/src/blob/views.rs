@@ -35,7 +35,7 @@ use super::props::StateLayout;
 use crate::spec::EnvKind;
 
 /// Prefixes of the names of a team's members, per simulator.
-const MEMBER_PREFIXES: [&str; 2] = ["agent", "herder"];
+pub(crate) const MEMBER_PREFIXES: [&str; 2] = ["agent", "herder"];
 
 /// The tokens besides the member prefix that number a member's own
 /// signals in `env`'s schema (none: only `agent<k>` / `herder<k>` do).

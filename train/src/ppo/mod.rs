@@ -31,6 +31,7 @@ pub(crate) use update::{clipped_policy_gradient, Taken};
 use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::env::EnvBatch;
 use dvg_sim::rng::SplitMix64;
+use dvgc::blob::node_views::NodeViews;
 use dvgc::blob::views::AgentViews;
 use dvgc::logic::robustness::on_episode;
 use dvgc::logic::{Arena, Fid};
@@ -70,6 +71,10 @@ pub struct Learner {
     /// actor network reads once per agent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(crate) views: Option<AgentViews>,
+    /// With `node_views`: each node's view of the state, which both
+    /// networks read in place of the whole state.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) node_views: Option<NodeViews>,
     pub env_steps: u64,
 }
 
@@ -138,17 +143,24 @@ pub(crate) fn train_horizon(task: &Task, cfg: &Config) -> usize {
     cfg.train_horizon.unwrap_or(task.env.train_horizon()).max(1)
 }
 
-/// Writes the network input of a state row for a node: the state scaled
-/// by [`Task::scales`], then the node's one-hot.
+/// Writes the network input of a state row for a node: the state (with
+/// node `views`, the node's view of it) scaled by [`Task::scales`], then
+/// the node's one-hot.
 pub(crate) fn write_input(
     out: &mut [f32],
     sig: &[f32],
     scales: &[f32],
     node: Option<(usize, f32)>,
+    views: Option<&NodeViews>,
 ) {
-    let (s, hot) = out.split_at_mut(sig.len());
-    for ((o, x), k) in s.iter_mut().zip(sig).zip(scales) {
-        *o = x * k;
+    let (s, hot) = out.split_at_mut(views.map_or(sig.len(), NodeViews::width));
+    match views {
+        Some(v) => v.write(node.map_or(0, |(n, _)| n), sig, scales, s),
+        None => {
+            for ((o, x), k) in s.iter_mut().zip(sig).zip(scales) {
+                *o = x * k;
+            }
+        }
     }
     hot.fill(0.0);
     if let Some((n, v)) = node {
@@ -177,9 +189,10 @@ impl Learner {
             (Algo::Lcrl, Some(p)) => p.states(),
             _ => 0,
         };
-        let inputs = task.dim + hot_width;
         // `train_from` has checked the views exist when they are asked for.
         let views = task.shared_views(cfg.shared_actor).ok().flatten().cloned();
+        let node_views = task.node_views(cfg.node_views).ok().flatten().cloned();
+        let inputs = task.state_inputs(node_views.as_ref()) + hot_width;
         let mut sizes = vec![inputs];
         sizes.extend(&cfg.hidden);
         let mut actor_sizes = sizes.clone();
@@ -231,6 +244,7 @@ impl Learner {
                 .map(|share| entry::EntryStarts::new(task, cfg.envs, share)),
             hot_width,
             views,
+            node_views,
             env_steps: 0,
         };
         let every: Vec<usize> = (0..cfg.envs).collect();
@@ -265,9 +279,10 @@ impl Learner {
         }
     }
 
-    /// Network inputs: the state and the one-hot.
+    /// Network inputs: the state (or a node's view of it) and the
+    /// one-hot.
     pub(crate) fn inputs(&self, task: &Task) -> usize {
-        task.dim + self.hot_width
+        task.state_inputs(self.node_views.as_ref()) + self.hot_width
     }
 
     /// The one-hot beside a row's state: VDPPO's `node`, LCRL's automaton
@@ -323,6 +338,7 @@ impl Learner {
                 &signals[k * dim..][..dim],
                 &task.scales,
                 Some((to, 1.0)),
+                None,
             );
         }
         let values = if asks.is_empty() {
@@ -463,7 +479,13 @@ impl Learner {
             for (e, x) in obs.chunks_exact_mut(inputs).enumerate() {
                 let row = Row::State { env: e, t };
                 let hot = self.hot(cfg, &batch, row, self.node_of(cfg, e).unwrap_or(0));
-                write_input(x, batch.signals(row), &task.scales, hot);
+                write_input(
+                    x,
+                    batch.signals(row),
+                    &task.scales,
+                    hot,
+                    self.node_views.as_ref(),
+                );
             }
             let logits = self.actor_logits(&obs, envs, cfg.threads);
             for (e, z) in logits.chunks_exact(outputs).enumerate() {
@@ -588,7 +610,13 @@ impl Learner {
             let mut x = vec![0.0f32; chunk.len() * inputs];
             for (xi, &(row, node)) in x.chunks_exact_mut(inputs).zip(chunk) {
                 let hot = self.hot(cfg, batch, row, node);
-                write_input(xi, batch.signals(row), &task.scales, hot);
+                write_input(
+                    xi,
+                    batch.signals(row),
+                    &task.scales,
+                    hot,
+                    self.node_views.as_ref(),
+                );
             }
             let v = self.critic.forward_par(&x, chunk.len(), cfg.threads);
             values.extend(v.iter().map(|v| v.clamp(-1.0, 1.0)));

@@ -121,7 +121,13 @@ impl Learner {
             let (env, t) = batch.sample(i);
             let row = Row::State { env, t };
             let hot = self.hot(cfg, batch, row, self.node_of(cfg, env).unwrap_or(0));
-            write_input(xi, batch.signals(row), &task.scales, hot);
+            write_input(
+                xi,
+                batch.signals(row),
+                &task.scales,
+                hot,
+                self.node_views.as_ref(),
+            );
         }
         x
     }
