@@ -194,6 +194,26 @@ proptest! {
     }
 }
 
+/// A networks blob with its agent and node views replaced (`None`: kept),
+/// framed again.
+fn with_views(blob: &[u8], agent_views: Option<&[u8]>, node_views: Option<&[u8]>) -> Vec<u8> {
+    use dvg_runtime::blob::OracleSection;
+    let mut payload = dvg_runtime::blob::Blob::parse(blob).unwrap().payload;
+    let OracleSection::Networks(t) = &mut payload.oracle else {
+        panic!("not a networks blob");
+    };
+    if let Some(v) = agent_views {
+        t.agent_views = v;
+    }
+    if let Some(v) = node_views {
+        t.node_views = v;
+    }
+    let body = postcard::to_allocvec(&payload).unwrap();
+    let mut out = vec![0u8; HEADER_BYTES + body.len()];
+    dvg_runtime::blob::frame(&body, &mut out).unwrap();
+    out
+}
+
 /// A shared actor's views that are not `agents × state_dim` indices into
 /// the state are refused: too short, too long, an index past the state.
 /// Unchanged, the blob flies every agent.
@@ -206,18 +226,7 @@ fn bad_agent_views_are_refused() {
     let dim = usize::from(rt.blob().payload.state_dim);
     let step = rt.step(&vec![0.5; dim]).unwrap();
     assert_eq!(step.agent_actions().len(), 3);
-    let rewrite = |views: &[u8]| {
-        let parsed = dvg_runtime::blob::Blob::parse(&blob).unwrap();
-        let mut payload = parsed.payload;
-        let OracleSection::Networks(t) = &mut payload.oracle else {
-            panic!("not a networks blob");
-        };
-        t.agent_views = views;
-        let body = postcard::to_allocvec(&payload).unwrap();
-        let mut out = vec![0u8; HEADER_BYTES + body.len()];
-        dvg_runtime::blob::frame(&body, &mut out).unwrap();
-        out
-    };
+    let rewrite = |views: &[u8]| with_views(&blob, Some(views), None);
     let OracleSection::Networks(t) = dvg_runtime::blob::Blob::parse(&blob)
         .unwrap()
         .payload
@@ -316,17 +325,7 @@ fn bad_node_views_are_refused() {
     let policy = dvgc::blob::networks::random_policy(&spec, &dvg, 2).unwrap();
     let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
     let rewrite = |node_views: &[u8], agent_views: &[u8]| {
-        let parsed = dvg_runtime::blob::Blob::parse(&blob).unwrap();
-        let mut payload = parsed.payload;
-        let OracleSection::Networks(t) = &mut payload.oracle else {
-            panic!("not a networks blob");
-        };
-        t.node_views = node_views;
-        t.agent_views = agent_views;
-        let body = postcard::to_allocvec(&payload).unwrap();
-        let mut out = vec![0u8; HEADER_BYTES + body.len()];
-        dvg_runtime::blob::frame(&body, &mut out).unwrap();
-        out
+        with_views(&blob, Some(agent_views), Some(node_views))
     };
     let OracleSection::Networks(t) = dvg_runtime::blob::Blob::parse(&blob)
         .unwrap()

@@ -301,6 +301,22 @@ impl Learner {
         }
     }
 
+    /// Writes the network input of `batch`'s `row` for `node` into `out`
+    /// ([`write_input`] with the row's one-hot and the node views).
+    pub(crate) fn write_row(
+        &self,
+        task: &Task,
+        cfg: &Config,
+        batch: &Rollout,
+        row: Row,
+        node: usize,
+        out: &mut [f32],
+    ) {
+        let hot = self.hot(cfg, batch, row, node);
+        let views = self.node_views.as_ref();
+        write_input(out, batch.signals(row), &task.scales, hot, views);
+    }
+
     /// LCRL: the automaton move of each `(env, state)` of `from` at the
     /// simulator state whose signals are `signals`' `k`-th row — the
     /// critic's choice among the enabled moves, a uniform one with
@@ -478,14 +494,8 @@ impl Learner {
             }
             for (e, x) in obs.chunks_exact_mut(inputs).enumerate() {
                 let row = Row::State { env: e, t };
-                let hot = self.hot(cfg, &batch, row, self.node_of(cfg, e).unwrap_or(0));
-                write_input(
-                    x,
-                    batch.signals(row),
-                    &task.scales,
-                    hot,
-                    self.node_views.as_ref(),
-                );
+                let node = self.node_of(cfg, e).unwrap_or(0);
+                self.write_row(task, cfg, &batch, row, node, x);
             }
             let logits = self.actor_logits(&obs, envs, cfg.threads);
             for (e, z) in logits.chunks_exact(outputs).enumerate() {
@@ -609,14 +619,7 @@ impl Learner {
         for chunk in queries.chunks(16384) {
             let mut x = vec![0.0f32; chunk.len() * inputs];
             for (xi, &(row, node)) in x.chunks_exact_mut(inputs).zip(chunk) {
-                let hot = self.hot(cfg, batch, row, node);
-                write_input(
-                    xi,
-                    batch.signals(row),
-                    &task.scales,
-                    hot,
-                    self.node_views.as_ref(),
-                );
+                self.write_row(task, cfg, batch, row, node, xi);
             }
             let v = self.critic.forward_par(&x, chunk.len(), cfg.threads);
             values.extend(v.iter().map(|v| v.clamp(-1.0, 1.0)));

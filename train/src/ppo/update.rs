@@ -6,7 +6,7 @@ use dvg_sim::double_int::ACTIONS_PER_AGENT;
 use dvg_sim::rng::SplitMix64;
 
 use super::rollout::{Rollout, Row};
-use super::{log_softmax, write_input, Learner, Targets};
+use super::{log_softmax, Learner, Targets};
 use crate::mlp::par_grad;
 use crate::task::Task;
 use crate::{Algo, Config};
@@ -120,14 +120,8 @@ impl Learner {
         for (xi, &i) in x.chunks_exact_mut(inputs).zip(samples) {
             let (env, t) = batch.sample(i);
             let row = Row::State { env, t };
-            let hot = self.hot(cfg, batch, row, self.node_of(cfg, env).unwrap_or(0));
-            write_input(
-                xi,
-                batch.signals(row),
-                &task.scales,
-                hot,
-                self.node_views.as_ref(),
-            );
+            let node = self.node_of(cfg, env).unwrap_or(0);
+            self.write_row(task, cfg, batch, row, node, xi);
         }
         x
     }
