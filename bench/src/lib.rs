@@ -104,3 +104,47 @@ pub fn trajectory_states(n: usize, seed: u64) -> Vec<Vec<f32>> {
     }
     out
 }
+
+/// Env-steps/s of whole training iterations (rollout, targets, PPO
+/// epochs) of `cfg` on a generated spec: three iterations, the first
+/// warming the caches, timed from the training curve; as JSON with the
+/// settings that decide the cost.
+pub fn iterations(
+    family: dvgc::gen::Family,
+    n: usize,
+    cfg: &dvg_train::Config,
+) -> serde_json::Value {
+    let text = dvgc::gen::spec_text(family, n).expect("spec");
+    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("bench", text)).expect("compiles");
+    let per_iter = (cfg.envs * cfg.rollout) as u64;
+    let cfg = dvg_train::Config {
+        steps: 3 * per_iter,
+        // Iterations only: no validations, so nothing to keep the best of.
+        eval_every: 0,
+        keep_best: false,
+        ..cfg.clone()
+    };
+    let t = dvg_train::train(&spec, &dvg, &cfg, &mut ()).expect("training");
+    let last: Vec<f64> = t
+        .curve
+        .windows(2)
+        .map(|w| w[1].wall_s - w[0].wall_s)
+        .collect();
+    let secs = last.iter().sum::<f64>() / last.len().max(1) as f64;
+    let r = serde_json::json!({
+        "spec": format!("{} {n}", learning::family_name(family)),
+        "nodes": dvg.nodes.len(),
+        "shared_actor": cfg.shared_actor,
+        "node_views": cfg.node_views,
+        "network_inputs": t.checkpoint.critic.sizes[0],
+        "envs": cfg.envs,
+        "rollout": cfg.rollout,
+        "epochs": cfg.epochs,
+        "minibatches": cfg.minibatches,
+        "threads": cfg.threads,
+        "seconds_per_iteration": secs,
+        "env_steps_per_s": per_iter as f64 / secs,
+    });
+    eprintln!("{r}");
+    r
+}

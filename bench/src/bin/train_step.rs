@@ -15,52 +15,9 @@
 
 use dvg_train::dense::{self, Kernel};
 use dvg_train::mlp::{par_grad, tanh, AdamW, AdamWConfig, Mlp};
-use dvg_train::{train, Config};
-use dvgc::gen::{spec_text, Family};
+use dvg_train::Config;
+use dvgc::gen::Family;
 use serde_json::json;
-
-fn family_name(family: Family) -> &'static str {
-    match family {
-        Family::Breadth => "breadth",
-        Family::Depth => "depth",
-        Family::Agents => "agents",
-    }
-}
-
-fn iterations(family: Family, n: usize, cfg: &Config) -> serde_json::Value {
-    let text = spec_text(family, n).expect("spec");
-    let (spec, dvg) = dvgc::spec_to_dvg(&dvgc::Source::new("bench", text)).expect("compiles");
-    // Three iterations' worth of steps (the first warms the caches).
-    let per_iter = (cfg.envs * cfg.rollout) as u64;
-    let cfg = Config {
-        steps: 3 * per_iter,
-        // Iterations only: no validations, so nothing to keep the best of.
-        eval_every: 0,
-        keep_best: false,
-        ..cfg.clone()
-    };
-    let t = train(&spec, &dvg, &cfg, &mut ()).expect("training");
-    let last: Vec<f64> = t
-        .curve
-        .windows(2)
-        .map(|w| w[1].wall_s - w[0].wall_s)
-        .collect();
-    let secs = last.iter().sum::<f64>() / last.len().max(1) as f64;
-    let r = json!({
-        "spec": format!("{} {n}", family_name(family)),
-        "nodes": dvg.nodes.len(),
-        "shared_actor": cfg.shared_actor,
-        "envs": cfg.envs,
-        "rollout": cfg.rollout,
-        "epochs": cfg.epochs,
-        "minibatches": cfg.minibatches,
-        "threads": cfg.threads,
-        "seconds_per_iteration": secs,
-        "env_steps_per_s": per_iter as f64 / secs,
-    });
-    eprintln!("{r}");
-    r
-}
 
 fn mlp_step(threads: usize) -> f64 {
     let rows = 4096;
@@ -153,13 +110,13 @@ fn main() {
     .expect("budget config");
     let budget = Config::from_toml(&budget_text).expect("valid config");
     let its = vec![
-        iterations(Family::Breadth, 1, &authors),
-        iterations(Family::Breadth, 4, &authors),
-        iterations(Family::Breadth, 1, &budget),
-        iterations(Family::Breadth, 4, &budget),
+        dvg_bench::iterations(Family::Breadth, 1, &authors),
+        dvg_bench::iterations(Family::Breadth, 4, &authors),
+        dvg_bench::iterations(Family::Breadth, 1, &budget),
+        dvg_bench::iterations(Family::Breadth, 4, &budget),
     ];
-    let joint = iterations(Family::Agents, 3, &budget);
-    let shared = iterations(
+    let joint = dvg_bench::iterations(Family::Agents, 3, &budget);
+    let shared = dvg_bench::iterations(
         Family::Agents,
         3,
         &Config {
