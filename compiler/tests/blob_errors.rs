@@ -46,6 +46,15 @@ fn shared(seed: u64) -> Vec<u8> {
     dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
 }
 
+/// Depth 64 with random networks on node views (the whole state is too
+/// wide for the runtime; the networks section carries the views).
+fn deep(seed: u64) -> Vec<u8> {
+    let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, 64).unwrap();
+    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("depth64.tl", text)).unwrap();
+    let policy = dvgc::blob::networks::random_policy(&spec, &dvg, seed).unwrap();
+    dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap()
+}
+
 fn recrc(blob: &mut [u8]) {
     let n = (blob.len() - HEADER_BYTES) as u32;
     blob[8..12].copy_from_slice(&n.to_le_bytes());
@@ -165,10 +174,10 @@ proptest! {
 
     #[test]
     fn mutations_with_a_fixed_crc_never_panic(
-        which in 0usize..5,
+        which in 0usize..6,
         edits in prop::collection::vec((any::<prop::sample::Index>(), 0u8..4, any::<u8>()), 1..8),
     ) {
-        static BLOBS: std::sync::OnceLock<[Vec<u8>; 5]> = std::sync::OnceLock::new();
+        static BLOBS: std::sync::OnceLock<[Vec<u8>; 6]> = std::sync::OnceLock::new();
         let blobs = BLOBS.get_or_init(|| {
             [
                 compiled("two_goals.tl"),
@@ -176,6 +185,7 @@ proptest! {
                 filtered(),
                 network(1),
                 shared(2),
+                deep(3),
             ]
         });
         let mut blob = blobs[which].clone();
@@ -320,10 +330,7 @@ fn networks_wider_than_the_runtime_read_node_views() {
 fn bad_node_views_are_refused() {
     use dvg_runtime::blob::OracleSection;
     use dvg_runtime::networks::{NetworkError, PAD};
-    let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, 64).unwrap();
-    let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("depth64.tl", text)).unwrap();
-    let policy = dvgc::blob::networks::random_policy(&spec, &dvg, 2).unwrap();
-    let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
+    let blob = deep(2);
     let rewrite = |node_views: &[u8], agent_views: &[u8]| {
         with_views(&blob, Some(agent_views), Some(node_views))
     };
