@@ -204,6 +204,14 @@ proptest! {
     }
 }
 
+/// The networks section of a blob that parses.
+fn net_tables(blob: &[u8]) -> dvg_runtime::networks::NetTables<'_> {
+    match dvg_runtime::blob::Blob::parse(blob).unwrap().payload.oracle {
+        dvg_runtime::blob::OracleSection::Networks(t) => t,
+        dvg_runtime::blob::OracleSection::Grid(_) => panic!("not a networks blob"),
+    }
+}
+
 /// A networks blob with its agent and node views replaced (`None`: kept),
 /// framed again.
 fn with_views(blob: &[u8], agent_views: Option<&[u8]>, node_views: Option<&[u8]>) -> Vec<u8> {
@@ -229,7 +237,6 @@ fn with_views(blob: &[u8], agent_views: Option<&[u8]>, node_views: Option<&[u8]>
 /// Unchanged, the blob flies every agent.
 #[test]
 fn bad_agent_views_are_refused() {
-    use dvg_runtime::blob::OracleSection;
     use dvg_runtime::networks::NetworkError;
     let blob = shared(3);
     let mut rt = Runtime::new(&blob).unwrap();
@@ -237,13 +244,7 @@ fn bad_agent_views_are_refused() {
     let step = rt.step(&vec![0.5; dim]).unwrap();
     assert_eq!(step.agent_actions().len(), 3);
     let rewrite = |views: &[u8]| with_views(&blob, Some(views), None);
-    let OracleSection::Networks(t) = dvg_runtime::blob::Blob::parse(&blob)
-        .unwrap()
-        .payload
-        .oracle
-    else {
-        panic!("not a networks blob");
-    };
+    let t = net_tables(&blob);
     let good = t.agent_views.to_vec();
     assert_eq!(good.len(), 3 * dim * 2);
     assert!(Runtime::new(&rewrite(&good)).is_ok());
@@ -278,7 +279,6 @@ fn bad_agent_views_are_refused() {
 /// what to change.
 #[test]
 fn networks_wider_than_the_runtime_read_node_views() {
-    use dvg_runtime::blob::OracleSection;
     let policy = |family, n, shared| {
         let text = dvgc::gen::spec_text(family, n).unwrap();
         let (spec, dvg) = dvgc::spec_to_dvg(&Source::new("gen.tl", text)).unwrap();
@@ -287,10 +287,7 @@ fn networks_wider_than_the_runtime_read_node_views() {
             let mut rt = Runtime::new(&blob).unwrap();
             let dim = usize::from(rt.blob().payload.state_dim);
             rt.step(&vec![0.5; dim]).unwrap();
-            let OracleSection::Networks(t) = rt.blob().payload.oracle else {
-                panic!("not a networks blob");
-            };
-            (p.actor.layers[0].inputs, t.node_views.len())
+            (p.actor.layers[0].inputs, net_tables(&blob).node_views.len())
         })
     };
     use dvgc::gen::Family::{Agents, Depth};
@@ -328,19 +325,12 @@ fn networks_wider_than_the_runtime_read_node_views() {
 /// state, with agent views beside them. Unchanged, the blob flies.
 #[test]
 fn bad_node_views_are_refused() {
-    use dvg_runtime::blob::OracleSection;
     use dvg_runtime::networks::{NetworkError, PAD};
     let blob = deep(2);
     let rewrite = |node_views: &[u8], agent_views: &[u8]| {
         with_views(&blob, Some(agent_views), Some(node_views))
     };
-    let OracleSection::Networks(t) = dvg_runtime::blob::Blob::parse(&blob)
-        .unwrap()
-        .payload
-        .oracle
-    else {
-        panic!("not a networks blob");
-    };
+    let t = net_tables(&blob);
     let good = t.node_views.to_vec();
     let dim = 264u16;
     assert_eq!(good.len(), 65 * 16 * 2);
