@@ -179,11 +179,7 @@ impl<'a> Networks<'a> {
         }
         let dim = usize::from(state_dim);
         let view_width = node_view_width(&tables, dim, nodes)?;
-        let inputs = match view_width {
-            0 => dim,
-            w => w,
-        }
-        .saturating_add(nodes);
+        let inputs = state_inputs(view_width, dim).saturating_add(nodes);
         let actor = if tables.agent_views.is_empty() {
             let per_agent = usize::from(agents).saturating_mul(usize::from(actions.count()));
             Net::parse(tables.actor, inputs, per_agent)?
@@ -226,6 +222,15 @@ impl<'a> Networks<'a> {
             critic,
             view_width,
         })
+    }
+}
+
+/// The numbers a joint network reads before the one-hot: a node view's
+/// `view_width`, or (0: no node views) the whole state's `dim`.
+fn state_inputs(view_width: usize, dim: usize) -> usize {
+    match view_width {
+        0 => dim,
+        w => w,
     }
 }
 
@@ -288,10 +293,7 @@ impl<'n, 's> NetOracle<'n, 's> {
     /// Input `k` of a joint network for `node`: the node's view of the
     /// state (the whole state without node views), then its one-hot.
     fn input(&self, node: u16, k: usize) -> f32 {
-        let width = match self.nets.view_width {
-            0 => self.state.len(),
-            w => w,
-        };
+        let width = state_inputs(self.nets.view_width, self.state.len());
         if let Some(hot) = k.checked_sub(width) {
             return f32::from(u8::from(hot == usize::from(node)));
         }
@@ -309,11 +311,7 @@ impl<'n, 's> NetOracle<'n, 's> {
 
     /// Inputs of a joint network.
     fn inputs(&self) -> usize {
-        match self.nets.view_width {
-            0 => self.state.len(),
-            w => w,
-        }
-        .saturating_add(self.nodes)
+        state_inputs(self.nets.view_width, self.state.len()).saturating_add(self.nodes)
     }
 
     fn critic_value(&self, node: u16) -> f32 {

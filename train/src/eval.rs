@@ -240,17 +240,7 @@ impl<'a, N: Forward> FloatOracle<'a, N> {
     }
 
     fn input(&self, node: u16) -> Vec<f32> {
-        let node = usize::from(node);
-        let mut x = Vec::with_capacity(self.state.len() + self.nodes);
-        match self.node_views {
-            Some(v) => {
-                x.resize(v.width(), 0.0);
-                v.write(node, self.state, &[], &mut x);
-            }
-            None => x.extend_from_slice(self.state),
-        }
-        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == node))));
-        x
+        NodeViews::input_row(self.node_views, self.state, usize::from(node), self.nodes)
     }
 }
 

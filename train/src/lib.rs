@@ -495,16 +495,7 @@ impl Checkpoint {
     /// state (with node views, the node's view of it), then the node's
     /// one-hot (a shared actor then takes each agent's view of this row).
     pub fn input(&self, sig: &[f32], node: usize) -> Vec<f32> {
-        let mut x = Vec::with_capacity(sig.len() + self.nodes);
-        match &self.node_views {
-            Some(v) => {
-                x.resize(v.width(), 0.0);
-                v.write(node, sig, &[], &mut x);
-            }
-            None => x.extend_from_slice(sig),
-        }
-        x.extend((0..self.nodes).map(|k| f32::from(u8::from(k == node))));
-        x
+        NodeViews::input_row(self.node_views.as_ref(), sig, node, self.nodes)
     }
 
     /// The checkpoint as JSON (what [`Checkpoint::from_json`] reads).

@@ -39,8 +39,8 @@ use crate::dvg::{Dvg, VExpr};
 use crate::logic::{Arena, Fid, Node};
 use crate::spec::Spec;
 
-/// The index of a padding slot: the input reads 0.
-pub const PAD: u16 = u16::MAX;
+/// The index of a padding slot: the input reads 0 (the runtime's).
+pub use dvg_runtime::networks::PAD;
 
 /// Why a spec's nodes have no views.
 #[derive(Clone, Debug, thiserror::Error, PartialEq, Eq)]
@@ -280,6 +280,22 @@ impl NodeViews {
             let k = usize::from(k);
             *o = sig.get(k).copied().unwrap_or(0.0) * scales.get(k).copied().unwrap_or(1.0);
         }
+    }
+
+    /// A network's input row at the state `sig` for `node`: the state
+    /// (with `views`, the node's view of it, unscaled), then the node's
+    /// one-hot of `nodes` — what exported networks read.
+    pub fn input_row(views: Option<&Self>, sig: &[f32], node: usize, nodes: usize) -> Vec<f32> {
+        let mut x = Vec::with_capacity(sig.len() + nodes);
+        match views {
+            Some(v) => {
+                x.resize(v.width(), 0.0);
+                v.write(node, sig, &[], &mut x);
+            }
+            None => x.extend_from_slice(sig),
+        }
+        x.extend((0..nodes).map(|k| f32::from(u8::from(k == node))));
+        x
     }
 
     /// The scale of each input slot: the first node's number there that
