@@ -28,6 +28,7 @@ fn decode_networks<'a>(parsed: &Blob<'a>, inputs: usize, logits: usize) -> Netwo
         actor: Net::parse(t.actor, inputs, logits).unwrap(),
         critic: Net::parse(t.critic, inputs, 1).unwrap(),
         view_width: 0,
+        landmarks: 0,
     }
 }
 

@@ -19,7 +19,7 @@ pub const MAGIC: [u8; 4] = *b"DVGB";
 /// payload names its action set (2 gave only a count of actions per
 /// agent); 2: networks with int16 activations and no zero points (1 had
 /// int8 activations with zero points).
-pub const VERSION: u16 = 6;
+pub const VERSION: u16 = 7;
 pub const HEADER_BYTES: usize = 16;
 
 /// CRC-32 (IEEE 802.3, as zlib's `crc32`) of the payload.

@@ -10,8 +10,12 @@
 //! section's `node_views`, written by `dvgc::blob::node_views`) a joint
 //! actor and the critic read, in place of the whole state, the node's own
 //! selection of it — the signals of its goal and the next, so the input
-//! does not grow with a chain's length. [`Networks::parse`] validates the
-//! section once; layers are read by [`QLayer::decode`].
+//! does not grow with a chain's length; after the view come the section's
+//! `landmarks`, each an agent's distance to a fixed point of the arena (a
+//! code of where the agent is, which a view that keeps only two targets'
+//! distances otherwise lacks: docs/design.md, "Node views for long
+//! chains"). [`Networks::parse`] validates the section once; layers are
+//! read by [`QLayer::decode`].
 
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
@@ -49,7 +53,15 @@ pub struct NetTables<'a> {
     /// ([`PAD`]: 0). Empty: every node reads the whole state. Not with
     /// agent views.
     pub node_views: &'a [u8],
+    /// With node views, the landmark code read after each node's view:
+    /// entries of [`LANDMARK_BYTES`], a `u16` state index `i` and two
+    /// `f32` (`cx`, `cy`); the input is the distance from the point
+    /// (state `i`, state `i + 1`) to (`cx`, `cy`). Empty: no code.
+    pub landmarks: &'a [u8],
 }
+
+/// Bytes of one landmark entry: `u16` index, `f32` x, `f32` y.
+pub const LANDMARK_BYTES: usize = 10;
 
 /// A node view's padding index: the input reads 0.
 pub const PAD: u16 = u16::MAX;
@@ -83,6 +95,9 @@ pub enum NetworkError {
     /// The node views are not `nodes × width` indices into the state (or
     /// padding), or come with agent views.
     NodeViews,
+    /// The landmarks are not whole entries, come without node views, read
+    /// a position past the state or have a centre that is not finite.
+    Landmarks,
     /// A proposition program does not check.
     Programs,
 }
@@ -159,6 +174,8 @@ pub struct Networks<'a> {
     pub critic: Net<'a>,
     /// Numbers of a node's view (0: no node views, the whole state).
     pub view_width: usize,
+    /// Landmark distances after the view (0 without node views).
+    pub landmarks: usize,
 }
 
 impl<'a> Networks<'a> {
@@ -179,7 +196,8 @@ impl<'a> Networks<'a> {
         }
         let dim = usize::from(state_dim);
         let view_width = node_view_width(&tables, dim, nodes)?;
-        let inputs = state_inputs(view_width, dim).saturating_add(nodes);
+        let landmarks = landmark_count(&tables, dim, view_width)?;
+        let inputs = state_inputs(view_width, landmarks, dim).saturating_add(nodes);
         let actor = if tables.agent_views.is_empty() {
             let per_agent = usize::from(agents).saturating_mul(usize::from(actions.count()));
             Net::parse(tables.actor, inputs, per_agent)?
@@ -221,17 +239,56 @@ impl<'a> Networks<'a> {
             actor,
             critic,
             view_width,
+            landmarks,
         })
     }
 }
 
 /// The numbers a joint network reads before the one-hot: a node view's
-/// `view_width`, or (0: no node views) the whole state's `dim`.
-fn state_inputs(view_width: usize, dim: usize) -> usize {
+/// `view_width` and its `landmarks`, or (0: no node views) the whole
+/// state's `dim`.
+fn state_inputs(view_width: usize, landmarks: usize, dim: usize) -> usize {
     match view_width {
         0 => dim,
-        w => w,
+        w => w.saturating_add(landmarks),
     }
+}
+
+/// The number of the section's landmark entries, checked: whole entries,
+/// only with node views, each position's two numbers inside the state and
+/// a finite centre.
+fn landmark_count(
+    tables: &NetTables,
+    dim: usize,
+    view_width: usize,
+) -> Result<usize, NetworkError> {
+    let bytes = tables.landmarks;
+    if bytes.is_empty() {
+        return Ok(0);
+    }
+    let count = bytes.len() / LANDMARK_BYTES;
+    let well_formed = view_width > 0
+        && count.saturating_mul(LANDMARK_BYTES) == bytes.len()
+        && count <= MAX_WIDTH
+        && (0..count).all(|k| {
+            landmark(bytes, k).is_some_and(|(i, cx, cy)| {
+                usize::from(i) < dim.saturating_sub(1) && cx.is_finite() && cy.is_finite()
+            })
+        });
+    if well_formed {
+        Ok(count)
+    } else {
+        Err(NetworkError::Landmarks)
+    }
+}
+
+/// Landmark entry `k`: the state index of its position's x, and its centre.
+fn landmark(bytes: &[u8], k: usize) -> Option<(u16, f32, f32)> {
+    let at = k.checked_mul(LANDMARK_BYTES)?;
+    let i = le::u16_le(bytes, at)?;
+    let cx = f32::from_bits(le::u32_le(bytes, at.checked_add(2)?)?);
+    let cy = f32::from_bits(le::u32_le(bytes, at.checked_add(6)?)?);
+    Some((i, cx, cy))
 }
 
 /// The width of the section's node views, checked (0: none).
@@ -293,12 +350,26 @@ impl<'n, 's> NetOracle<'n, 's> {
     /// Input `k` of a joint network for `node`: the node's view of the
     /// state (the whole state without node views), then its one-hot.
     fn input(&self, node: u16, k: usize) -> f32 {
-        let width = state_inputs(self.nets.view_width, self.state.len());
+        let nets = self.nets;
+        let width = state_inputs(nets.view_width, nets.landmarks, self.state.len());
         if let Some(hot) = k.checked_sub(width) {
             return f32::from(u8::from(hot == usize::from(node)));
         }
-        if self.nets.view_width == 0 {
+        if nets.view_width == 0 {
             return self.state.get(k).copied().unwrap_or(0.0);
+        }
+        if let Some(j) = k.checked_sub(nets.view_width) {
+            let Some((i, cx, cy)) = landmark(nets.tables.landmarks, j) else {
+                return 0.0;
+            };
+            let at = |d: usize| {
+                usize::from(i)
+                    .checked_add(d)
+                    .and_then(|m| self.state.get(m).copied())
+                    .unwrap_or(0.0)
+            };
+            let (dx, dy) = (at(0) - cx, at(1) - cy);
+            return libm::sqrtf(dx * dx + dy * dy);
         }
         let at = usize::from(node)
             .saturating_mul(width)
@@ -311,7 +382,8 @@ impl<'n, 's> NetOracle<'n, 's> {
 
     /// Inputs of a joint network.
     fn inputs(&self) -> usize {
-        state_inputs(self.nets.view_width, self.state.len()).saturating_add(self.nodes)
+        state_inputs(self.nets.view_width, self.nets.landmarks, self.state.len())
+            .saturating_add(self.nodes)
     }
 
     fn critic_value(&self, node: u16) -> f32 {

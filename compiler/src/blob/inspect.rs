@@ -148,9 +148,10 @@ pub fn describe(bytes: &[u8]) -> String {
             "inputs: the whole state".to_string()
         } else {
             format!(
-                "inputs: node views, {} numbers a node ({} B)",
+                "inputs: node views, {} numbers a node ({} B), then {} landmark distances",
                 t.node_views.len() / 2 / nodes,
-                t.node_views.len()
+                t.node_views.len(),
+                t.landmarks.len() / dvg_runtime::networks::LANDMARK_BYTES
             )
         };
         let _ = writeln!(out, "{input}");

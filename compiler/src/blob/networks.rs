@@ -270,6 +270,15 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
         .node_views
         .as_ref()
         .map_or_else(Vec::new, |v| super::le16(v.index().iter().copied()));
+    let landmarks: Vec<u8> = policy.node_views.as_ref().map_or_else(Vec::new, |v| {
+        v.landmarks()
+            .iter()
+            .flat_map(|l| {
+                let [x, y] = l.centre.map(f32::to_le_bytes);
+                l.at.to_le_bytes().into_iter().chain(x).chain(y)
+            })
+            .collect()
+    });
     let payload = Payload {
         spec_hash: spec_hash(&spec.source.text),
         env: &spec.env.name,
@@ -286,6 +295,7 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
             critic: net(&policy.critic_q, &critic_bytes),
             agent_views: &views,
             node_views: &node_views,
+            landmarks: &landmarks,
         }),
     };
     super::encode(&payload)

@@ -29,9 +29,23 @@
 //! node, so what one node learns about flying to its target is in the
 //! inputs every node reads. The node one-hot stays beside the view.
 //!
-//! A view is a `nodes × width` table of state indices; the compiler
-//! writes it into the blob, the runtime (`dvg_runtime::networks`) gathers
-//! the inputs from it, the trainer through [`NodeViews::write`].
+//! After the view comes a *landmark code*: each agent's distance to the
+//! 16 points of a 4 × 4 grid over the arena (centres at ±0.25 and ±0.75
+//! of the half-width the position's input scale implies). The whole
+//! state carries every target's distance-shaped dense predicate, so a
+//! network reading it sees where the agent is through 16–128 smooth
+//! functions of position; a view keeps two, and a network then learns
+//! Values that bend around the boxes from raw coordinates alone. On the
+//! development runs of docs/train.md ("Node views") the code brings the
+//! depth-4 chain's first success from 5.5 M steps back to the whole
+//! state's 2.0 M, and learns the depth-16 seed the view alone does not
+//! learn in 10 M steps. The grid needs the positions' scales: views built
+//! without scales (random networks) have no code.
+//!
+//! A view is a `nodes × width` table of state indices and a list of
+//! landmarks; the compiler writes both into the blob, the runtime
+//! (`dvg_runtime::networks`) gathers and computes the inputs from them,
+//! the trainer through [`NodeViews::write`].
 
 use super::props::{ap_program, StateLayout};
 use super::views::MEMBER_PREFIXES;
@@ -55,12 +69,67 @@ pub enum NodeViewError {
     Proposition(String, String),
 }
 
-/// Every node's view: `nodes × width` state indices ([`PAD`]: 0).
-#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// Every node's view: `nodes × width` state indices ([`PAD`]: 0), then
+/// the landmark code every node reads.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NodeViews {
     nodes: usize,
     width: usize,
     index: Vec<u16>,
+    #[serde(default)]
+    landmarks: Vec<Landmark>,
+}
+
+/// One input of the landmark code: the distance from the position whose
+/// x is state number `at` (y at `at + 1`) to `centre`, in the state's
+/// units.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Landmark {
+    pub at: u16,
+    pub centre: [f32; 2],
+}
+
+/// The landmark grid on each axis, in units of the arena's half-width
+/// (the inverse of a position's input scale).
+const LANDMARK_GRID: [f32; 4] = [-0.75, -0.25, 0.25, 0.75];
+
+impl Landmark {
+    /// The input at the state `sig` (0 where the position is missing).
+    fn distance(&self, sig: &[f32]) -> f32 {
+        let at = usize::from(self.at);
+        let (x, y) = (sig.get(at), sig.get(at + 1));
+        let (dx, dy) = (
+            x.map_or(0.0, |x| x - self.centre[0]),
+            y.map_or(0.0, |y| y - self.centre[1]),
+        );
+        (dx * dx + dy * dy).sqrt()
+    }
+}
+
+/// The landmark code of the team members' positions (`<member>.pos`, two
+/// numbers scaled alike): the grid's 16 points for each; none without
+/// scales.
+fn landmarks_of(layout: &StateLayout, scales: &[f32]) -> Vec<Landmark> {
+    let mut out = Vec::new();
+    for (name, start, width) in &layout.signals {
+        let member_position =
+            *width == 2 && is_member(token(name)) && name.strip_suffix(".pos") == Some(token(name));
+        let (Some(&sx), Some(&sy)) = (scales.get(*start), scales.get(start + 1)) else {
+            continue;
+        };
+        if !member_position || sx != sy || !(sx.is_finite() && sx > 0.0) {
+            continue;
+        }
+        for &gy in &LANDMARK_GRID {
+            for &gx in &LANDMARK_GRID {
+                out.push(Landmark {
+                    at: *start as u16,
+                    centre: [gx / sx, gy / sx],
+                });
+            }
+        }
+    }
+    out
 }
 
 /// The first token of a signal name: up to the first `.` or `_`.
@@ -235,19 +304,30 @@ impl NodeViews {
             nodes: dvg.nodes.len(),
             width,
             index,
+            landmarks: landmarks_of(layout, scales),
         })
     }
 
-    /// Rebuilds views from a blob's or a checkpoint's table, checking it
-    /// against a state of `dim` numbers.
-    pub fn from_index(nodes: usize, width: usize, dim: usize, index: Vec<u16>) -> Option<Self> {
+    /// Rebuilds views from a blob's or a checkpoint's table and landmarks,
+    /// checking them against a state of `dim` numbers.
+    pub fn from_index(
+        nodes: usize,
+        width: usize,
+        dim: usize,
+        index: Vec<u16>,
+        landmarks: Vec<Landmark>,
+    ) -> Option<Self> {
         let fits = nodes > 0
             && index.len() == nodes.checked_mul(width)?
-            && index.iter().all(|&k| k == PAD || usize::from(k) < dim);
+            && index.iter().all(|&k| k == PAD || usize::from(k) < dim)
+            && landmarks
+                .iter()
+                .all(|l| usize::from(l.at) + 1 < dim && l.centre.iter().all(|c| c.is_finite()));
         fits.then_some(NodeViews {
             nodes,
             width,
             index,
+            landmarks,
         })
     }
 
@@ -255,9 +335,15 @@ impl NodeViews {
         self.nodes
     }
 
-    /// Numbers in every node's view.
+    /// Inputs before the one-hot: the view's numbers and the landmark
+    /// code's.
     pub fn width(&self) -> usize {
-        self.width
+        self.width + self.landmarks.len()
+    }
+
+    /// The landmark code, read after every node's view.
+    pub fn landmarks(&self) -> &[Landmark] {
+        &self.landmarks
     }
 
     /// Node `n`'s view: the state index of each of its numbers.
@@ -267,18 +353,25 @@ impl NodeViews {
             .unwrap_or(&[])
     }
 
-    /// The flat table, `nodes × width` (what the blob stores).
+    /// The flat table, `nodes ×` the view's numbers (what the blob
+    /// stores; the landmarks are stored apart).
     pub fn index(&self) -> &[u16] {
         &self.index
     }
 
-    /// Writes node `node`'s view of the state `sig` into `out` (`width`
-    /// long), each number times its `scales` entry (empty: 1); padding
+    /// Writes node `node`'s view of the state `sig`, then the landmark
+    /// code, into `out` ([`Self::width`] long), each number times its
+    /// `scales` entry (empty: 1; a landmark's: its position's); padding
     /// reads 0.
     pub fn write(&self, node: usize, sig: &[f32], scales: &[f32], out: &mut [f32]) {
-        for (o, &k) in out.iter_mut().zip(self.view(node)) {
+        let scale = |k: usize| scales.get(k).copied().unwrap_or(1.0);
+        let (view, code) = out.split_at_mut(self.width.min(out.len()));
+        for (o, &k) in view.iter_mut().zip(self.view(node)) {
             let k = usize::from(k);
-            *o = sig.get(k).copied().unwrap_or(0.0) * scales.get(k).copied().unwrap_or(1.0);
+            *o = sig.get(k).copied().unwrap_or(0.0) * scale(k);
+        }
+        for (o, l) in code.iter_mut().zip(&self.landmarks) {
+            *o = l.distance(sig) * scale(usize::from(l.at));
         }
     }
 
@@ -300,8 +393,12 @@ impl NodeViews {
 
     /// The scale of each input slot: the first node's number there that
     /// is not padding ([`NodeViews::of`] checked they agree), 1 where
-    /// every node pads.
+    /// every node pads; then each landmark's, its position's scale.
     pub fn slot_scales(&self, scales: &[f32]) -> Vec<f32> {
+        let code = self
+            .landmarks
+            .iter()
+            .map(|l| scales.get(usize::from(l.at)).copied().unwrap_or(1.0));
         (0..self.width)
             .map(|j| {
                 (0..self.nodes)
@@ -311,6 +408,7 @@ impl NodeViews {
                     })
                     .unwrap_or(1.0)
             })
+            .chain(code)
             .collect()
     }
 }
