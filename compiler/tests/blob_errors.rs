@@ -273,8 +273,9 @@ fn bad_agent_views_are_refused() {
 /// and velocity, 4; its obstacle clearance, 1; each target's centre,
 /// sparse and dense predicate, 4 × 64; obstacles, oob and collide, 3) and
 /// 65 nodes, 329 in all; its node views are the 8 numbers that are no
-/// target's and two targets' 4 (16), so its random networks read 16 + 65
-/// inputs, and depth 128's 16 + 129. Depth 32 (136 + 33) fits whole. A
+/// target's and two targets' 4 (16), then the agent's 16 landmark
+/// distances, so its random networks read 32 + 65 inputs, and depth
+/// 128's 32 + 129. Depth 32 (136 + 33) fits whole. A
 /// shared actor, which has no node views, is refused with the widths and
 /// what to change.
 #[test]
@@ -287,13 +288,25 @@ fn networks_wider_than_the_runtime_read_node_views() {
             let mut rt = Runtime::new(&blob).unwrap();
             let dim = usize::from(rt.blob().payload.state_dim);
             rt.step(&vec![0.5; dim]).unwrap();
-            (p.actor.layers[0].inputs, net_tables(&blob).node_views.len())
+            let t = net_tables(&blob);
+            (
+                p.actor.layers[0].inputs,
+                t.node_views.len(),
+                t.landmarks.len(),
+            )
         })
     };
     use dvgc::gen::Family::{Agents, Depth};
-    assert_eq!(policy(Depth, 32, false).unwrap(), (136 + 33, 0));
-    assert_eq!(policy(Depth, 64, false).unwrap(), (16 + 65, 65 * 16 * 2));
-    assert_eq!(policy(Depth, 128, false).unwrap(), (16 + 129, 129 * 16 * 2));
+    assert_eq!(policy(Depth, 32, false).unwrap(), (136 + 33, 0, 0));
+    let code = 16 * 14;
+    assert_eq!(
+        policy(Depth, 64, false).unwrap(),
+        (32 + 65, 65 * 16 * 2, code)
+    );
+    assert_eq!(
+        policy(Depth, 128, false).unwrap(),
+        (32 + 129, 129 * 16 * 2, code)
+    );
     // Agents 4 with a shared actor: 4 × 5 agent numbers, 6 pair distances,
     // 4 × 4 target numbers, 3 predicates (45); 16 nodes.
     assert!(policy(Agents, 4, true).is_ok());
@@ -356,9 +369,84 @@ fn bad_node_views_are_refused() {
             bad.len()
         );
     }
-    // Without views the networks (81 inputs) do not fit the whole state.
+    // Without views the networks (97 inputs) do not fit the whole state,
+    // and the landmarks have no view to follow.
     assert_eq!(
         Runtime::new(&rewrite(&[], &[])).unwrap_err(),
+        BlobError::Networks(NetworkError::Landmarks)
+    );
+    let no_code = with_landmarks(&blob, Some(&[]), &[]);
+    assert_eq!(
+        Runtime::new(&no_code).unwrap_err(),
+        BlobError::Networks(NetworkError::Layers)
+    );
+}
+
+/// A networks blob with its landmark code (and, given, its node views)
+/// replaced, framed again.
+fn with_landmarks(blob: &[u8], node_views: Option<&[u8]>, landmarks: &[u8]) -> Vec<u8> {
+    use dvg_runtime::blob::OracleSection;
+    let mut payload = dvg_runtime::blob::Blob::parse(blob).unwrap().payload;
+    let OracleSection::Networks(t) = &mut payload.oracle else {
+        panic!("not a networks blob");
+    };
+    if let Some(v) = node_views {
+        t.node_views = v;
+    }
+    t.landmarks = landmarks;
+    let body = postcard::to_allocvec(&payload).unwrap();
+    let mut out = vec![0u8; HEADER_BYTES + body.len()];
+    dvg_runtime::blob::frame(&body, &mut out).unwrap();
+    out
+}
+
+/// Landmarks the runtime cannot compute are refused: a partial entry, a
+/// position whose y would be past the state, a centre or radius that is
+/// not a number, a code without node views. The grid by hand: 16 entries
+/// for agent0.pos (state number 0) at ±1.25 and ±3.75 m, x fastest, each
+/// less 2.5 m.
+#[test]
+fn bad_landmarks_are_refused() {
+    use dvg_runtime::networks::{NetworkError, LANDMARK_BYTES};
+    let blob = deep(2);
+    let good = net_tables(&blob).landmarks.to_vec();
+    assert_eq!(good.len(), 16 * LANDMARK_BYTES);
+    let entry = |k: usize| {
+        let e = &good[k * LANDMARK_BYTES..][..LANDMARK_BYTES];
+        let f = |at: usize| f32::from_le_bytes(e[at..at + 4].try_into().unwrap());
+        (u16::from_le_bytes([e[0], e[1]]), f(2), f(6), f(10))
+    };
+    assert_eq!(entry(0), (0, -3.75, -3.75, 2.5));
+    assert_eq!(entry(1), (0, -1.25, -3.75, 2.5));
+    assert_eq!(entry(6), (0, 1.25, -1.25, 2.5));
+    assert_eq!(entry(15), (0, 3.75, 3.75, 2.5));
+    assert!(Runtime::new(&with_landmarks(&blob, None, &good)).is_ok());
+    let dim = 264u16;
+    let mut past = good.clone();
+    past[..2].copy_from_slice(&(dim - 1).to_le_bytes());
+    let mut nan = good.clone();
+    nan[2..6].copy_from_slice(&f32::NAN.to_le_bytes());
+    let mut inf = good.clone();
+    inf[20..24].copy_from_slice(&f32::INFINITY.to_le_bytes());
+    let mut radius = good.clone();
+    radius[10..14].copy_from_slice(&f32::NAN.to_le_bytes());
+    for bad in [
+        &good[..good.len() - 1],
+        &past[..],
+        &nan[..],
+        &inf[..],
+        &radius[..],
+    ] {
+        assert_eq!(
+            Runtime::new(&with_landmarks(&blob, None, bad)).unwrap_err(),
+            BlobError::Networks(NetworkError::Landmarks),
+            "{} bytes",
+            bad.len()
+        );
+    }
+    // Without the code the networks (97 inputs) read 16 too many.
+    assert_eq!(
+        Runtime::new(&with_landmarks(&blob, None, &[])).unwrap_err(),
         BlobError::Networks(NetworkError::Layers)
     );
 }

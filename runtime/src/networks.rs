@@ -54,14 +54,15 @@ pub struct NetTables<'a> {
     /// agent views.
     pub node_views: &'a [u8],
     /// With node views, the landmark code read after each node's view:
-    /// entries of [`LANDMARK_BYTES`], a `u16` state index `i` and two
-    /// `f32` (`cx`, `cy`); the input is the distance from the point
-    /// (state `i`, state `i + 1`) to (`cx`, `cy`). Empty: no code.
+    /// entries of [`LANDMARK_BYTES`], a `u16` state index `i` and three
+    /// `f32` (`cx`, `cy`, `r`); the input is the distance from the point
+    /// (state `i`, state `i + 1`) to (`cx`, `cy`) less `r` (negative
+    /// inside that circle). Empty: no code.
     pub landmarks: &'a [u8],
 }
 
-/// Bytes of one landmark entry: `u16` index, `f32` x, `f32` y.
-pub const LANDMARK_BYTES: usize = 10;
+/// Bytes of one landmark entry: `u16` index, `f32` x, y and radius.
+pub const LANDMARK_BYTES: usize = 14;
 
 /// A node view's padding index: the input reads 0.
 pub const PAD: u16 = u16::MAX;
@@ -96,7 +97,8 @@ pub enum NetworkError {
     /// padding), or come with agent views.
     NodeViews,
     /// The landmarks are not whole entries, come without node views, read
-    /// a position past the state or have a centre that is not finite.
+    /// a position past the state or have a centre or radius that is not
+    /// finite.
     Landmarks,
     /// A proposition program does not check.
     Programs,
@@ -271,8 +273,8 @@ fn landmark_count(
         && count.saturating_mul(LANDMARK_BYTES) == bytes.len()
         && count <= MAX_WIDTH
         && (0..count).all(|k| {
-            landmark(bytes, k).is_some_and(|(i, cx, cy)| {
-                usize::from(i) < dim.saturating_sub(1) && cx.is_finite() && cy.is_finite()
+            landmark(bytes, k).is_some_and(|(i, c)| {
+                usize::from(i) < dim.saturating_sub(1) && c.iter().all(|v| v.is_finite())
             })
         });
     if well_formed {
@@ -282,13 +284,17 @@ fn landmark_count(
     }
 }
 
-/// Landmark entry `k`: the state index of its position's x, and its centre.
-fn landmark(bytes: &[u8], k: usize) -> Option<(u16, f32, f32)> {
+/// Landmark entry `k`: the state index of its position's x, and its
+/// centre's x, y and radius.
+fn landmark(bytes: &[u8], k: usize) -> Option<(u16, [f32; 3])> {
     let at = k.checked_mul(LANDMARK_BYTES)?;
     let i = le::u16_le(bytes, at)?;
-    let cx = f32::from_bits(le::u32_le(bytes, at.checked_add(2)?)?);
-    let cy = f32::from_bits(le::u32_le(bytes, at.checked_add(6)?)?);
-    Some((i, cx, cy))
+    let f = |d: usize| {
+        at.checked_add(d)
+            .and_then(|o| le::u32_le(bytes, o))
+            .map(f32::from_bits)
+    };
+    Some((i, [f(2)?, f(6)?, f(10)?]))
 }
 
 /// The width of the section's node views, checked (0: none).
@@ -359,7 +365,7 @@ impl<'n, 's> NetOracle<'n, 's> {
             return self.state.get(k).copied().unwrap_or(0.0);
         }
         if let Some(j) = k.checked_sub(nets.view_width) {
-            let Some((i, cx, cy)) = landmark(nets.tables.landmarks, j) else {
+            let Some((i, [cx, cy, r])) = landmark(nets.tables.landmarks, j) else {
                 return 0.0;
             };
             let at = |d: usize| {
@@ -369,7 +375,7 @@ impl<'n, 's> NetOracle<'n, 's> {
                     .unwrap_or(0.0)
             };
             let (dx, dy) = (at(0) - cx, at(1) - cy);
-            return libm::sqrtf(dx * dx + dy * dy);
+            return libm::sqrtf(dx * dx + dy * dy) - r;
         }
         let at = usize::from(node)
             .saturating_mul(width)

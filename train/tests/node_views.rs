@@ -26,19 +26,21 @@ fn short(node_views: bool) -> Config {
 }
 
 /// Depth 4 on node views: both networks read 8 context numbers, two
-/// targets' 4 and the 5-node one-hot (21 inputs; the whole state is 4 +
-/// 1 + 16 + 3 = 24, with the one-hot 29). The int8 blob carries the views
-/// (5 nodes × 16 indices) and the runtime, gathering them from the blob,
-/// switches nodes as the float executive does on the same signals.
+/// targets' 4, the agent's 16 landmark distances and the 5-node one-hot
+/// (37 inputs; the whole state is 4 + 1 + 16 + 3 = 24, with the one-hot
+/// 29). The int8 blob carries the views (5 nodes × 16 indices) and the
+/// landmarks (16 of 14 bytes), and the runtime, gathering the views and
+/// computing the distances by its own code, switches nodes as the float
+/// executive does on the same signals.
 #[test]
 fn a_chain_on_node_views_trains_compiles_and_flies_through_the_runtime() {
     let (spec, dvg) = depth(4);
     let trained = train(&spec, &dvg, &short(true), &mut ()).unwrap();
     let ck = &trained.checkpoint;
-    assert_eq!(ck.actor.sizes[0], 21);
-    assert_eq!(ck.critic.sizes[0], 21);
+    assert_eq!(ck.actor.sizes[0], 37);
+    assert_eq!(ck.critic.sizes[0], 37);
     let views = ck.node_views.as_ref().expect("node views");
-    assert_eq!((views.nodes(), views.width()), (5, 16));
+    assert_eq!((views.nodes(), views.width()), (5, 32));
     let back = Checkpoint::from_json(&ck.to_json().unwrap(), &spec, &dvg).unwrap();
     assert_eq!(back.node_views, ck.node_views);
     let policy = dvg_train::export(&spec, &dvg, &back).unwrap();
@@ -48,6 +50,7 @@ fn a_chain_on_node_views_trains_compiles_and_flies_through_the_runtime() {
         panic!("not a networks blob");
     };
     assert_eq!(t.node_views.len(), 5 * 16 * 2);
+    assert_eq!(t.landmarks.len(), 16 * 14);
     let float = evaluate(&spec, &dvg, &back, 64, EVAL_SEED, 2).unwrap();
     let int8 = evaluate_int8(&spec, &dvg, &back, 64, EVAL_SEED, 2).unwrap();
     let first_same = float
@@ -96,6 +99,14 @@ fn checkpoints_keep_their_node_views_and_refuse_other_ones() {
     index[at] = 9.into();
     let err = Checkpoint::from_json(&v.to_string(), &spec, &dvg).unwrap_err();
     assert!(err.to_string().contains("do not fit"), "{err}");
+    // So is a landmark moved off the spec's grid (the first at
+    // (-3.75, -3.75), the arena's half-width 5 over its scale).
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let centre = &mut v["node_views"]["landmarks"][0]["centre"];
+    assert_eq!(centre[0].as_f64(), Some(-3.75));
+    centre[0] = (-3.5).into();
+    let err = Checkpoint::from_json(&v.to_string(), &spec, &dvg).unwrap_err();
+    assert!(err.to_string().contains("do not fit"), "{err}");
     let plain = train(
         &spec,
         &dvg,
@@ -141,7 +152,8 @@ fn node_views_are_refused_where_they_mean_nothing() {
 
 /// Depth 64 trained on the whole state cannot be compiled (329 inputs;
 /// the runtime takes 256) and the error says to train on node views; on
-/// node views (16 + 65) it compiles and the runtime steps it.
+/// node views (16 view numbers and 16 landmark distances, + 65) it
+/// compiles and the runtime steps it.
 #[test]
 fn a_deep_chain_compiles_only_on_node_views() {
     let (spec, dvg) = depth(64);
@@ -159,7 +171,7 @@ fn a_deep_chain_compiles_only_on_node_views() {
         .to_string();
     assert!(err.contains("node_views = true"), "{err}");
     let viewed = train(&spec, &dvg, &cfg(true), &mut ()).unwrap().checkpoint;
-    assert_eq!(viewed.actor.sizes[0], 16 + 65);
+    assert_eq!(viewed.actor.sizes[0], 32 + 65);
     let policy = dvg_train::export(&spec, &dvg, &viewed).unwrap();
     let blob = dvgc::blob::networks::network_blob(&spec, &dvg, &policy).unwrap();
     let mut rt = dvg_runtime::Runtime::new(&blob).unwrap();

@@ -60,7 +60,8 @@ pub struct NetPolicy {
 /// Random networks for a spec (2 × 128 tanh), calibrated on random states
 /// in ±5 (the arena) with random node one-hots. Where the whole state and
 /// the one-hot are too wide for the runtime, the networks read node views
-/// (`super::node_views`) if the spec has them.
+/// and their landmark code over that arena (`super::node_views`) if the
+/// spec has them.
 pub fn random_policy(spec: &Spec, dvg: &Dvg, seed: u64) -> Result<NetPolicy, BlobWriteError> {
     random_networks(spec, dvg, seed, false)
 }
@@ -85,7 +86,11 @@ pub fn random_networks(
         };
         let views = match shared_actor {
             true => return Err(too_wide),
-            false => NodeViews::of(spec, dvg, &layout, &[]).map_err(|_| too_wide)?,
+            // Every number scaled as a position in the calibration's ±5
+            // arena: one scale for all keeps every slot's scales alike and
+            // places the landmark grid over that arena.
+            false => NodeViews::of(spec, dvg, &layout, &vec![1.0 / 5.0; layout.dim])
+                .map_err(|_| too_wide)?,
         };
         inputs = views.width() + nodes;
         if inputs > dvg_runtime::networks::MAX_WIDTH {
@@ -275,7 +280,8 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
             .iter()
             .flat_map(|l| {
                 let [x, y] = l.centre.map(f32::to_le_bytes);
-                l.at.to_le_bytes().into_iter().chain(x).chain(y)
+                let r = l.radius.to_le_bytes();
+                l.at.to_le_bytes().into_iter().chain(x).chain(y).chain(r)
             })
             .collect()
     });

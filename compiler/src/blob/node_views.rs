@@ -31,7 +31,10 @@
 //!
 //! After the view comes a *landmark code*: each agent's distance to the
 //! 16 points of a 4 × 4 grid over the arena (centres at ±0.25 and ±0.75
-//! of the half-width the position's input scale implies). The whole
+//! of the half-width the position's input scale implies), less half that
+//! half-width, so the inputs are about centred (−0.5 to 2 once scaled;
+//! left uncentred, 0 to 2.5, the depth-4 chain did not learn in 5 M
+//! steps where the centred code learns in 2 M). The whole
 //! state carries every target's distance-shaped dense predicate, so a
 //! network reading it sees where the agent is through 16–128 smooth
 //! functions of position; a view keeps two, and a network then learns
@@ -81,12 +84,13 @@ pub struct NodeViews {
 }
 
 /// One input of the landmark code: the distance from the position whose
-/// x is state number `at` (y at `at + 1`) to `centre`, in the state's
-/// units.
+/// x is state number `at` (y at `at + 1`) to `centre`, less `radius`, in
+/// the state's units.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Landmark {
     pub at: u16,
     pub centre: [f32; 2],
+    pub radius: f32,
 }
 
 /// The landmark grid on each axis, in units of the arena's half-width
@@ -102,7 +106,7 @@ impl Landmark {
             x.map_or(0.0, |x| x - self.centre[0]),
             y.map_or(0.0, |y| y - self.centre[1]),
         );
-        (dx * dx + dy * dy).sqrt()
+        (dx * dx + dy * dy).sqrt() - self.radius
     }
 }
 
@@ -125,6 +129,7 @@ fn landmarks_of(layout: &StateLayout, scales: &[f32]) -> Vec<Landmark> {
                 out.push(Landmark {
                     at: *start as u16,
                     centre: [gx / sx, gy / sx],
+                    radius: 0.5 / sx,
                 });
             }
         }
@@ -320,9 +325,10 @@ impl NodeViews {
         let fits = nodes > 0
             && index.len() == nodes.checked_mul(width)?
             && index.iter().all(|&k| k == PAD || usize::from(k) < dim)
-            && landmarks
-                .iter()
-                .all(|l| usize::from(l.at) + 1 < dim && l.centre.iter().all(|c| c.is_finite()));
+            && landmarks.iter().all(|l| {
+                usize::from(l.at) + 1 < dim
+                    && l.centre.iter().chain([&l.radius]).all(|c| c.is_finite())
+            });
         fits.then_some(NodeViews {
             nodes,
             width,
@@ -467,10 +473,69 @@ spec G !oob & G !obstacles & F(target0 & F(target1 & F target2))
         );
         assert_eq!(&out[..8], &[0.5, 1.5, 2.5, 3.5, 4.5, 17.5, 18.5, 19.5]);
         assert_eq!(
-            NodeViews::from_index(4, 16, 20, v.index().to_vec()).as_ref(),
+            NodeViews::from_index(4, 16, 20, v.index().to_vec(), Vec::new()).as_ref(),
             Some(&v)
         );
-        assert_eq!(NodeViews::from_index(4, 16, 19, v.index().to_vec()), None);
+        assert_eq!(
+            NodeViews::from_index(4, 16, 19, v.index().to_vec(), Vec::new()),
+            None
+        );
+        let past = Landmark {
+            at: 19,
+            centre: [0.0, 0.0],
+            radius: 1.0,
+        };
+        assert_eq!(
+            NodeViews::from_index(4, 16, 20, v.index().to_vec(), vec![past]),
+            None
+        );
+    }
+
+    /// The landmark code of the depth-3 chain with the double
+    /// integrator's position scale (1/5): agent0.pos (numbers 0, 1)
+    /// against a grid at ±1.25 and ±3.75 m, x fastest; each input is the
+    /// distance in metres less 2.5 m, times that scale, after every node's
+    /// view, and every node reads the same code. Without scales there is
+    /// none.
+    #[test]
+    fn the_landmark_code_is_the_agents_distance_to_a_grid() {
+        let spec = crate::spec::parse_spec(&Source::new("t.tl", DEPTH3)).expect("spec");
+        let dvg = crate::valtr::decompose(&spec).expect("dvg");
+        let layout = StateLayout::of(&spec.env.schema);
+        let mut scales = vec![1.0f32; layout.dim];
+        scales[0] = 0.2;
+        scales[1] = 0.2;
+        let v = NodeViews::of(&spec, &dvg, &layout, &scales).expect("views");
+        assert_eq!(v.width(), 16 + 16);
+        let grid = [-3.75, -1.25, 1.25, 3.75];
+        for (k, l) in v.landmarks().iter().enumerate() {
+            let want = (0, [grid[k % 4], grid[k / 4]], 2.5);
+            assert_eq!((l.at, l.centre, l.radius), want, "landmark {k}");
+        }
+        // The agent at (1.25, -0.75): landmark 6, (1.25, -1.25), is 0.5 m
+        // away; 5, (-1.25, -1.25), √(2.5² + 0.5²); 15, (3.75, 3.75),
+        // √(2.5² + 4.5²).
+        let mut sig = vec![0.0f32; layout.dim];
+        sig[0] = 1.25;
+        sig[1] = -0.75;
+        let mut out = vec![9.0f32; v.width()];
+        for node in 0..4 {
+            v.write(node, &sig, &scales, &mut out);
+            let code = &out[16..];
+            assert!((code[6] - (0.5 - 2.5) * 0.2).abs() < 1e-6, "{code:?}");
+            assert!((code[5] - ((2.5f32 * 2.5 + 0.25).sqrt() - 2.5) * 0.2).abs() < 1e-6);
+            assert!((code[15] - ((2.5f32 * 2.5 + 4.5 * 4.5).sqrt() - 2.5) * 0.2).abs() < 1e-6);
+            assert_eq!(out[0], 1.25 * 0.2);
+        }
+        // Unscaled (an exported network's row): metres.
+        let row = NodeViews::input_row(Some(&v), &sig, 1, 4);
+        assert_eq!(row.len(), 32 + 4);
+        assert!((row[16 + 6] - (0.5 - 2.5)).abs() < 1e-6);
+        assert_eq!(&row[32..], &[0.0, 1.0, 0.0, 0.0]);
+        let folded = v.slot_scales(&scales);
+        assert_eq!(folded.len(), 32);
+        assert!(folded[16..].iter().all(|&s| s == 0.2));
+        assert!(views(DEPTH3).expect("views").landmarks().is_empty());
     }
 
     #[test]
