@@ -377,8 +377,9 @@ impl<'n, 's> NetOracle<'n, 's> {
             let (dx, dy) = (at(0) - cx, at(1) - cy);
             return libm::sqrtf(dx * dx + dy * dy) - r;
         }
+        // The table's rows are the views alone (the code is not in it).
         let at = usize::from(node)
-            .saturating_mul(width)
+            .saturating_mul(nets.view_width)
             .saturating_add(k)
             .saturating_mul(2);
         le::u16_le(self.nets.tables.node_views, at)

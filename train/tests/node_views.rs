@@ -60,16 +60,26 @@ fn a_chain_on_node_views_trains_compiles_and_flies_through_the_runtime() {
         .filter(|(a, b)| a.positions.len() > 1 && a.positions.get(1) == b.positions.get(1))
         .count();
     let nodes = int8.node_agreement.unwrap();
+    let actions = int8.action_agreement.unwrap();
     println!(
-        "depth 4 on node views after {} steps: float {:.1} %, int8 {:.1} %, same node on {:.1} % of steps, first step alike on {first_same}/64",
+        "depth 4 on node views after {} steps: float {:.1} %, int8 {:.1} %, same node on {:.1} % of steps, same joint action on {:.1} %, first step alike on {first_same}/64",
         back.env_steps,
         100.0 * float.success_rate,
         100.0 * int8.success_rate,
-        100.0 * nodes
+        100.0 * nodes,
+        100.0 * actions
     );
     assert!(nodes >= 0.9, "same node on {:.1} % of steps", 100.0 * nodes);
+    // A node reading another node's view (a table read with the wrong
+    // row length) still switches nodes by the propositions but acts
+    // otherwise: 34 % of actions alike on a trained depth-4 blob.
     assert!(
-        first_same >= 48,
+        actions >= 0.9,
+        "same action on {:.1} % of steps",
+        100.0 * actions
+    );
+    assert!(
+        first_same >= 60,
         "first steps differ on {}",
         64 - first_same
     );
