@@ -212,24 +212,38 @@ fn net_tables(blob: &[u8]) -> dvg_runtime::networks::NetTables<'_> {
     }
 }
 
-/// A networks blob with its agent and node views replaced (`None`: kept),
+/// A networks blob with its networks section's tables changed by `edit`,
 /// framed again.
-fn with_views(blob: &[u8], agent_views: Option<&[u8]>, node_views: Option<&[u8]>) -> Vec<u8> {
+fn rewritten<'a>(
+    blob: &'a [u8],
+    edit: impl FnOnce(&mut dvg_runtime::networks::NetTables<'a>),
+) -> Vec<u8> {
     use dvg_runtime::blob::OracleSection;
     let mut payload = dvg_runtime::blob::Blob::parse(blob).unwrap().payload;
     let OracleSection::Networks(t) = &mut payload.oracle else {
         panic!("not a networks blob");
     };
-    if let Some(v) = agent_views {
-        t.agent_views = v;
-    }
-    if let Some(v) = node_views {
-        t.node_views = v;
-    }
+    edit(t);
     let body = postcard::to_allocvec(&payload).unwrap();
     let mut out = vec![0u8; HEADER_BYTES + body.len()];
     dvg_runtime::blob::frame(&body, &mut out).unwrap();
     out
+}
+
+/// A networks blob with its agent and node views replaced (`None`: kept).
+fn with_views<'a>(
+    blob: &'a [u8],
+    agent_views: Option<&'a [u8]>,
+    node_views: Option<&'a [u8]>,
+) -> Vec<u8> {
+    rewritten(blob, |t| {
+        if let Some(v) = agent_views {
+            t.agent_views = v;
+        }
+        if let Some(v) = node_views {
+            t.node_views = v;
+        }
+    })
 }
 
 /// A shared actor's views that are not `agents × state_dim` indices into
@@ -383,21 +397,18 @@ fn bad_node_views_are_refused() {
 }
 
 /// A networks blob with its landmark code (and, given, its node views)
-/// replaced, framed again.
-fn with_landmarks(blob: &[u8], node_views: Option<&[u8]>, landmarks: &[u8]) -> Vec<u8> {
-    use dvg_runtime::blob::OracleSection;
-    let mut payload = dvg_runtime::blob::Blob::parse(blob).unwrap().payload;
-    let OracleSection::Networks(t) = &mut payload.oracle else {
-        panic!("not a networks blob");
-    };
-    if let Some(v) = node_views {
-        t.node_views = v;
-    }
-    t.landmarks = landmarks;
-    let body = postcard::to_allocvec(&payload).unwrap();
-    let mut out = vec![0u8; HEADER_BYTES + body.len()];
-    dvg_runtime::blob::frame(&body, &mut out).unwrap();
-    out
+/// replaced.
+fn with_landmarks<'a>(
+    blob: &'a [u8],
+    node_views: Option<&'a [u8]>,
+    landmarks: &'a [u8],
+) -> Vec<u8> {
+    rewritten(blob, |t| {
+        if let Some(v) = node_views {
+            t.node_views = v;
+        }
+        t.landmarks = landmarks;
+    })
 }
 
 /// Landmarks the runtime cannot compute are refused: a partial entry, a

@@ -1108,7 +1108,9 @@ mod tests {
     /// give on the view of the scaled state — the views' slots folded with
     /// the scales of the numbers they hold. Depth 3's view of node 2 is
     /// written out by hand (context 0–4 and 17–19, then targets 1 and 2:
-    /// 9–16; `dvgc::blob::node_views`).
+    /// 9–16; `dvgc::blob::node_views`), then the landmark code: the
+    /// agent's distance to (±1.25 or ±3.75, ±1.25 or ±3.75), x fastest,
+    /// less 2.5 m, scaled as its position (1/5).
     #[test]
     fn checkpoint_folds_node_view_scales() {
         let text = dvgc::gen::spec_text(dvgc::gen::Family::Depth, 3).unwrap();
@@ -1135,6 +1137,13 @@ mod tests {
             let raw = ck.input(&sig, node);
             let mut scaled: Vec<f32> = view2.iter().map(|&k| sig[k] * task.scales[k]).collect();
             let mut by_hand: Vec<f32> = view2.iter().map(|&k| sig[k]).collect();
+            let grid = [-3.75f32, -1.25, 1.25, 3.75];
+            for j in 0..16 {
+                let (dx, dy) = (sig[0] - grid[j % 4], sig[1] - grid[j / 4]);
+                let d = (dx * dx + dy * dy).sqrt() - 2.5;
+                by_hand.push(d);
+                scaled.push(d * 0.2);
+            }
             for k in 0..4 {
                 scaled.push(if k == node { 4.0 } else { 0.0 });
                 by_hand.push(f32::from(u8::from(k == node)));
