@@ -354,7 +354,8 @@ impl<'n, 's> NetOracle<'n, 's> {
     }
 
     /// Input `k` of a joint network for `node`: the node's view of the
-    /// state (the whole state without node views), then its one-hot.
+    /// state and the landmark code (the whole state without node views),
+    /// then its one-hot.
     fn input(&self, node: u16, k: usize) -> f32 {
         let nets = self.nets;
         let width = state_inputs(nets.view_width, nets.landmarks, self.state.len());
