@@ -284,6 +284,21 @@ fn landmark_count(
     }
 }
 
+/// One landmark entry as the blob stores it (what [`landmark`] reads):
+/// the state index of its position's x, then its centre's x, y and
+/// radius, little-endian.
+pub fn landmark_entry(at: u16, centre_radius: [f32; 3]) -> [u8; LANDMARK_BYTES] {
+    let mut out = [0u8; LANDMARK_BYTES];
+    let bytes = at
+        .to_le_bytes()
+        .into_iter()
+        .chain(centre_radius.into_iter().flat_map(f32::to_le_bytes));
+    for (o, b) in out.iter_mut().zip(bytes) {
+        *o = b;
+    }
+    out
+}
+
 /// Landmark entry `k`: the state index of its position's x, and its
 /// centre's x, y and radius.
 fn landmark(bytes: &[u8], k: usize) -> Option<(u16, [f32; 3])> {
@@ -544,4 +559,26 @@ fn argmax(chunk: &[i32]) -> usize {
             b
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An entry written by [`landmark_entry`] reads back by [`landmark`],
+    /// field by field, at its place in a table; the bytes by hand: the
+    /// index 0x0102 little-endian, then 1.0 (0x3F800000), −2.5
+    /// (0xC0200000) and 0.5 (0x3F000000).
+    #[test]
+    fn a_landmark_entry_reads_back() {
+        let e = landmark_entry(0x0102, [1.0, -2.5, 0.5]);
+        assert_eq!(
+            e,
+            [0x02, 0x01, 0, 0, 0x80, 0x3F, 0, 0, 0x20, 0xC0, 0, 0, 0, 0x3F]
+        );
+        let mut table = [0u8; 2 * LANDMARK_BYTES];
+        table[LANDMARK_BYTES..].copy_from_slice(&e);
+        assert_eq!(landmark(&table, 1), Some((0x0102, [1.0, -2.5, 0.5])));
+        assert_eq!(landmark(&table, 2), None);
+    }
 }

@@ -279,9 +279,8 @@ pub fn network_blob(spec: &Spec, dvg: &Dvg, policy: &NetPolicy) -> Result<Vec<u8
         v.landmarks()
             .iter()
             .flat_map(|l| {
-                let [x, y] = l.centre.map(f32::to_le_bytes);
-                let r = l.radius.to_le_bytes();
-                l.at.to_le_bytes().into_iter().chain(x).chain(y).chain(r)
+                let [x, y] = l.centre;
+                dvg_runtime::networks::landmark_entry(l.at, [x, y, l.radius])
             })
             .collect()
     });

@@ -77,6 +77,7 @@ pub enum NodeViewError {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NodeViews {
     nodes: usize,
+    /// The view's numbers per node ([`Self::width`] adds the code's).
     width: usize,
     index: Vec<u16>,
     #[serde(default)]
